@@ -1,0 +1,239 @@
+"""Dynamics from MuJoCo — the only module that calls it.
+
+Two routes to the same quantities, kept apart so that each checks the other:
+
+* :class:`PointDynamics`: one configuration at a time on the user's model: ``mj_fullM`` for H,
+  ``subtree_com`` for the CoM, ``mj_jacSubtreeCom`` for the CoM Jacobian, and the CoM velocity
+  from ``mj_subtreeVel`` (the paper's ``cmpv``, Method I).
+* :class:`BatchDynamics`: many configurations per MuJoCo call. The robot is rebuilt from the
+  compiled model's arrays K times side by side in one model, each copy hung from the world by
+  three fictitious world-axis slides (the paper's Method III, Eq. 9). One ``mj_kinematics`` /
+  ``mj_comPos`` / ``mj_crb`` pass then gives K inertia matrices, and the slides' rows of them are
+  ``m J`` — the CoM Jacobian times the mass — so no Jacobian call is needed. A robot whose root
+  already has a free joint uses that joint's translations instead.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import mujoco
+import numpy as np
+
+from .model import joint_kind
+
+
+def robot_root(model: mujoco.MjModel, body: int) -> int:
+    """The child of the world body that ``body`` hangs from."""
+    while model.body_parentid[body] != 0:
+        body = int(model.body_parentid[body])
+    return body
+
+
+def subtree_bodies(model: mujoco.MjModel, root: int) -> np.ndarray:
+    """Body ids of the subtree at ``root``, in MuJoCo's (depth-first) order."""
+    ids = [root]
+    for b in range(root + 1, model.nbody):
+        p = int(model.body_parentid[b])
+        if p in ids:
+            ids.append(b)
+    return np.array(ids)
+
+
+def subtree_joints(model: mujoco.MjModel, root: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(joint ids, qpos indices, dof indices) of the subtree at ``root``."""
+    bodies = set(subtree_bodies(model, root).tolist())
+    jids = np.array([j for j in range(model.njnt) if int(model.jnt_bodyid[j]) in bodies], int)
+    q, v = [], []
+    for j in jids:
+        nq = {"free": 7, "ball": 4}.get(joint_kind(model, j), 1)
+        nv = {"free": 6, "ball": 3}.get(joint_kind(model, j), 1)
+        q += range(model.jnt_qposadr[j], model.jnt_qposadr[j] + nq)
+        v += range(model.jnt_dofadr[j], model.jnt_dofadr[j] + nv)
+    return jids, np.array(q, int), np.array(v, int)
+
+
+class PointDynamics:
+    """H, CoM and CoM Jacobian of the robot subtree at one configuration (MuJoCo, per point)."""
+
+    def __init__(self, model: mujoco.MjModel, root: int) -> None:
+        self.model, self.root = model, root
+        self.data = mujoco.MjData(model)
+        _, self.qidx, self.dofs = subtree_joints(model, root)
+        self.mass = float(model.body_subtreemass[root])
+        self._H = np.zeros((model.nv, model.nv))
+        self._J = np.zeros((3, model.nv))
+
+    def compute(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """H (nr, nr) [kg m²], CoM (3,) [m], J (3, nr) over the robot's dofs.
+
+        Args:
+            qpos: (nq,) full model configuration.
+        """
+        m, d = self.model, self.data
+        d.qpos[:] = qpos
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_crb(m, d)
+        mujoco.mj_fullM(m, d, self._H)
+        mujoco.mj_jacSubtreeCom(m, d, self._J, self.root)
+        r = self.dofs
+        return self._H[np.ix_(r, r)].copy(), d.subtree_com[self.root].copy(), self._J[:, r].copy()
+
+    def com_velocity(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        """CoM velocity (3,) of the robot for joint velocities ``qvel`` (nv,) — ``cmpv``."""
+        m, d = self.model, self.data
+        d.qpos[:] = qpos
+        d.qvel[:] = qvel
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_comVel(m, d)
+        mujoco.mj_subtreeVel(m, d)
+        out = d.subtree_linvel[self.root].copy()
+        d.qvel[:] = 0
+        return out
+
+    def bias(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        """Velocity-dependent generalized forces C(q, q̇) (nv,) with gravity off (Sec. 8)."""
+        m, d = self.model, self.data
+        saved = m.opt.gravity.copy()
+        m.opt.gravity[:] = 0
+        try:
+            d.qpos[:] = qpos
+            d.qvel[:] = qvel
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_comVel(m, d)
+            out = np.zeros(m.nv)
+            mujoco.mj_rne(m, d, 0, out)
+        finally:
+            m.opt.gravity[:] = saved
+            d.qvel[:] = 0
+        return out
+
+
+def _f(x: float) -> str:
+    return repr(float(x))
+
+
+def _v(a) -> str:
+    return " ".join(_f(x) for x in a)
+
+
+class BatchDynamics:
+    """H, CoM and ``m J`` for many configurations per MuJoCo call (see module docstring)."""
+
+    def __init__(self, model: mujoco.MjModel, root: int, copies: int | None = None,
+                 threads: int | None = None) -> None:
+        self.model, self.root = model, root
+        self.bodies = subtree_bodies(model, root)
+        self.jids, self.qidx, self.dofs = subtree_joints(model, root)
+        self.mass = float(model.body_subtreemass[root])
+        first = model.body_jntadr[root]
+        self.free_root = bool(model.body_jntnum[root] > 0 and joint_kind(model, first) == "free")
+        self.off = 0 if self.free_root else 3
+        self.nq_c = len(self.qidx) + self.off
+        self.nv_c = len(self.dofs) + self.off
+        self.K = copies or int(np.clip(2048 // self.nv_c, 1, 256))
+        self.batch_model = mujoco.MjModel.from_xml_string(self._xml())
+        bm = self.batch_model
+        self.threads = threads or min(2, os.cpu_count() or 1)
+        self._datas = [mujoco.MjData(bm) for _ in range(self.threads)]
+        # gather map: dense H of copy k from the sparse d.M, found by mj_fullM on markers
+        d = self._datas[0]
+        d.M[:] = np.arange(1, bm.nC + 1)
+        F = np.zeros((bm.nv, bm.nv))
+        mujoco.mj_fullM(bm, d, F)
+        n = self.nv_c
+        self._idx = np.stack([F[k * n:(k + 1) * n, k * n:(k + 1) * n] for k in range(self.K)])
+        self._idx = self._idx.astype(np.intp)
+        self._roots = np.array([mujoco.mj_name2id(bm, mujoco.mjtObj.mjOBJ_BODY, f"c{k}_0")
+                                for k in range(self.K)])
+
+    def _xml(self) -> str:
+        m = self.model
+        rank = {int(b): i for i, b in enumerate(self.bodies)}
+        children: dict[int, list[int]] = {}
+        for b in self.bodies[1:]:
+            children.setdefault(int(m.body_parentid[b]), []).append(int(b))
+
+        def body(b: int, k: int, top: bool) -> str:
+            i = rank[b]
+            pos, quat = m.body_pos[b], m.body_quat[b]
+            s = [f'<body name="c{k}_{i}" pos="{_v(pos)}" quat="{_v(quat)}">']
+            if m.body_mass[b] > 0 or np.any(m.body_inertia[b] > 0):
+                s.append(f'<inertial pos="{_v(m.body_ipos[b])}" quat="{_v(m.body_iquat[b])}" '
+                         f'mass="{_f(m.body_mass[b])}" diaginertia="{_v(m.body_inertia[b])}"/>')
+            for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
+                kind = joint_kind(m, j)
+                arm = m.dof_armature[m.jnt_dofadr[j]]
+                if kind == "free":
+                    s.append(f'<freejoint name="j{k}_{j}"/>')
+                    continue
+                attrs = f'name="j{k}_{j}" type="{kind}" pos="{_v(m.jnt_pos[j])}" ' \
+                    f'armature="{_f(arm)}" limited="false"'
+                if kind in ("hinge", "slide"):
+                    attrs += f' axis="{_v(m.jnt_axis[j])}" ref="{_f(m.qpos0[m.jnt_qposadr[j]])}"'
+                s.append(f"<joint {attrs}/>")
+            for c in children.get(b, []):
+                s.append(body(c, k, False))
+            s.append("</body>")
+            return "".join(s)
+
+        parts = ['<mujoco><compiler angle="radian" inertiafromgeom="false" autolimits="false"/>',
+                 '<option gravity="0 0 0"/><worldbody>']
+        for k in range(self.K):
+            if self.free_root:
+                parts.append(body(self.root, k, True))
+            else:
+                parts.append(f'<body name="w{k}"><inertial pos="0 0 0" mass="1" '
+                             f'diaginertia="1 1 1"/>')
+                for ax in ("1 0 0", "0 1 0", "0 0 1"):
+                    parts.append(f'<joint type="slide" axis="{ax}" limited="false"/>')
+                parts.append(body(self.root, k, True))
+                parts.append("</body>")
+        parts.append("</worldbody></mujoco>")
+        return "".join(parts)
+
+    def compute(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """H (N, nr, nr), CoM (N, 3), and the slides' rows ``H0 = m J`` (N, 3, nr).
+
+        Args:
+            qpos: (N, nq) full model configurations.
+        """
+        N = qpos.shape[0]
+        n, off = self.nv_c, self.off
+        qr = qpos[:, self.qidx]
+        Hc = np.empty((N, n, n))
+        com = np.empty((N, 3))
+        starts = list(range(0, N, self.K))
+        if self.threads > 1 and len(starts) > 1:
+            chunks = np.array_split(np.array(starts), self.threads)
+            with ThreadPoolExecutor(self.threads) as ex:
+                futs = [ex.submit(self._run, d, c, qr, Hc, com)
+                        for d, c in zip(self._datas, chunks) if len(c)]
+                for f in futs:
+                    f.result()
+        else:
+            self._run(self._datas[0], starts, qr, Hc, com)
+        if self.free_root:
+            return Hc, com, Hc[:, 0:3, :].copy()
+        return Hc[:, off:, off:], com, Hc[:, 0:3, off:]
+
+    def _run(self, d: mujoco.MjData, starts, qr, Hc, com) -> None:
+        bm, K, off = self.batch_model, self.K, self.off
+        qp = d.qpos.reshape(K, self.nq_c)
+        qp[:, :off] = 0.0
+        Mext = np.zeros(bm.nC + 1)
+        N = qr.shape[0]
+        for s in starts:
+            e = min(N, s + K)
+            k = e - s
+            qp[:k, off:] = qr[s:e]
+            mujoco.mj_kinematics(bm, d)
+            mujoco.mj_comPos(bm, d)
+            mujoco.mj_crb(bm, d)
+            Mext[1:] = d.M
+            Hc[s:e] = Mext[self._idx[:k]]
+            com[s:e] = d.subtree_com[self._roots[:k]]

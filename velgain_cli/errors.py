@@ -1,0 +1,52 @@
+"""The velgain exception tree.
+
+Every error a user can cause is a :class:`VelgainError`; the CLI turns it into one line on stderr
+and exit code 2. Messages name the file, key path or option, what was given, and what would be
+valid.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+
+
+class VelgainError(Exception):
+    """Base class: a problem with the user's input that the user can act on."""
+
+
+class ModelError(VelgainError):
+    """A model file that cannot be read, compiled or trusted."""
+
+
+class SpecError(VelgainError):
+    """A spec (YAML) that is malformed or does not fit the model."""
+
+
+class InputError(VelgainError):
+    """A command-line value that is malformed (a ``-q`` value, a range, a format)."""
+
+
+class UnknownName(VelgainError):
+    """A joint, body, parameter or model name that does not exist."""
+
+    def __init__(self, what: str, name: str, valid: Iterable[str], where: str = "") -> None:
+        valid = list(valid)
+        self.name, self.valid = name, valid
+        msg = f"{where}: " if where else ""
+        msg += f"unknown {what} '{name}'"
+        close = difflib.get_close_matches(name, valid, n=3, cutoff=0.5)
+        if close:
+            msg += f"; did you mean {' or '.join(repr(c) for c in close)}?"
+        elif valid:
+            shown = ", ".join(valid[:12]) + (" …" if len(valid) > 12 else "")
+            msg += f"; valid: {shown}"
+        else:
+            msg += f"; there is no {what} to choose from"
+        super().__init__(msg)
+
+
+def suggest(name: str, valid: Iterable[str]) -> str:
+    """A ``"; did you mean 'x'?"`` suffix, or an empty string."""
+    close = difflib.get_close_matches(name, list(valid), n=3, cutoff=0.5)
+    return f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""

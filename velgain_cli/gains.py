@@ -1,0 +1,337 @@
+"""Pure gain math (IJRR 2016). No I/O, no MuJoCo: arrays in, frozen dataclasses of arrays out.
+
+Every function is batched over a leading axis of ``N`` configurations. Shapes use ``nθ`` for the
+number of independent velocity coordinates (passive + actuated), ``k`` for the number of balancing
+directions (actuated joints and virtual joints, Eq. 21) and ``na`` for the number of actuated
+coordinates.
+
+Conventions (design document §2): planar and line contact give scalar gains with
+``G_v = x̂·Δċ`` and ``G_ω = n·(c × Δċ)/|c|²`` (Eq. 7/17); spatial point contact gives
+``G_v = [e1·Δċ, e2·Δċ]`` (horizontal world components) and ``G_ω = c × Δċ/|c|²`` (Eq. 32).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Reason bits of :attr:`GainResult.status`.
+OK = 0
+ZERO_C = 1  #: |c| = 0: G_ω and G_o undefined.
+SINGULAR_HPP = 2  #: H_pp singular: the passive response (Eq. 19) and every gain undefined.
+CURVATURE_STEP = 4  #: step change of foot curvature at the contact.
+REASONS = {
+    ZERO_C: "|c| = 0: the CoM is at the contact point, so G_omega is undefined",
+    SINGULAR_HPP: "H_pp is singular: the passive freedoms have no inertia (Eq. 19 undefined)",
+    CURVATURE_STEP: "step change of foot curvature at the contact: gains undefined",
+}
+
+#: |c| below this [m] counts as zero.
+C_EPS = 1e-12
+#: H_pp with λ_min/λ_max below this counts as singular.
+HPP_RCOND = 1e-13
+
+
+def reasons(status: int) -> list[str]:
+    """The reason texts of a status bitmask."""
+    return [text for bit, text in REASONS.items() if status & bit]
+
+
+@dataclass(frozen=True)
+class Frame:
+    """The analysis frame.
+
+    Attributes:
+        kind: ``"planar"`` (sharp point in a vertical plane), ``"line"`` (3D knife edge: planar
+            formulas about the edge) or ``"spatial"`` (point contact in 3D).
+        up: world up, unit (3,).
+        n: plane normal / edge direction, unit (3,) (planar and line).
+        xhat: horizontal in-plane axis ``up × n`` (planar and line); e1 for spatial.
+        e2: second horizontal axis ``up × e1`` (spatial).
+    """
+
+    kind: str
+    up: np.ndarray
+    n: np.ndarray
+    xhat: np.ndarray
+    e2: np.ndarray
+
+    @property
+    def scalar(self) -> bool:
+        return self.kind in ("planar", "line")
+
+    @staticmethod
+    def planar(up, n, kind: str = "planar") -> Frame:
+        up = _unit(np.asarray(up, float))
+        n = _unit(np.asarray(n, float))
+        xhat = _unit(np.cross(up, n))
+        return Frame(kind, up, n, xhat, up)
+
+    @staticmethod
+    def spatial(up) -> Frame:
+        up = _unit(np.asarray(up, float))
+        ref = np.array([1.0, 0, 0]) if abs(up[0]) < 0.9 else np.array([0, 1.0, 0])
+        e1 = _unit(ref - up * (ref @ up))
+        return Frame("spatial", up, np.zeros(3), e1, np.cross(up, e1))
+
+    def relative(self, c: np.ndarray) -> np.ndarray:
+        """c with its component along the edge removed (planar/line); unchanged for spatial."""
+        if self.scalar:
+            return c - np.einsum("...i,i->...", c, self.n)[..., None] * self.n
+        return c
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+@dataclass(frozen=True)
+class GainResult:
+    """Gains at N configurations for k balancing directions.
+
+    Attributes:
+        dtheta: (N, nθ, k) velocity step of every independent coordinate per unit step of each
+            balancing direction (Eq. 19 for the passive part).
+        dc: (N, 3, k) step of the CoM velocity relative to the contact point [m/rad].
+        c: (N, 3) CoM relative to the contact point [m].
+        G_v: (N, k) planar/line [m]; (N, k, 2) spatial.
+        G_omega: (N, k) planar/line [-]; (N, k, 3) spatial.
+        inertia: (N, k) effective inertia ``sᵀ(H_aa − H_ap H_pp⁻¹ H_pa)s`` seen by each
+            direction: the impulse per unit velocity step (generalises Eq. 13).
+        G_m: like G_v: linear momentum gain ``m G_v / inertia`` (Eq. 11).
+        G_o: like G_omega: angular momentum gain ``m |c|² G_ω / inertia`` (Eq. 12).
+        status: (N,) reason bits (:data:`ZERO_C`, :data:`SINGULAR_HPP`); NaN where undefined.
+    """
+
+    dtheta: np.ndarray
+    dc: np.ndarray
+    c: np.ndarray
+    G_v: np.ndarray
+    G_omega: np.ndarray
+    inertia: np.ndarray
+    G_m: np.ndarray
+    G_o: np.ndarray
+    status: np.ndarray
+
+
+def passive_singular(H_pp: np.ndarray) -> np.ndarray:
+    """(N,) True where H_pp (N, np, np) is singular."""
+    ev = np.linalg.eigvalsh(H_pp)
+    return ~(ev[..., 0] > HPP_RCOND * np.maximum(ev[..., -1], 1e-300))
+
+
+def passive_response(
+    H: np.ndarray, passive: np.ndarray, actuated: np.ndarray, S: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Velocity steps of all independent coordinates for unit steps along ``S`` (Eqs. 18–19).
+
+    Args:
+        H: (N, nθ, nθ) inertia matrix in the independent coordinates ``GᵀH′G`` [kg m²].
+        passive, actuated: index arrays into nθ.
+        S: (na, k) balancing directions: columns of actuated-velocity steps (Eq. 21).
+
+    Returns:
+        dtheta (N, nθ, k), effective inertia (N, k) ``sᵀ(H/H_pp)s``, singular mask (N,).
+    """
+    N, nth = H.shape[0], H.shape[-1]
+    k = S.shape[1]
+    Hpp = H[:, passive[:, None], passive[None, :]]
+    Hpa = H[:, passive[:, None], actuated[None, :]]
+    Haa = H[:, actuated[:, None], actuated[None, :]]
+    bad = passive_singular(Hpp)
+    Hpp_safe = np.where(bad[:, None, None], np.eye(len(passive)), Hpp)
+    X = np.linalg.solve(Hpp_safe, Hpa)  # H_pp⁻¹ H_pa  (N, np, na)
+    dth = np.zeros((N, nth, k))
+    dth[:, passive, :] = -X @ S  # Eq. 19
+    dth[:, actuated, :] = S
+    schur = Haa - np.swapaxes(Hpa, 1, 2) @ X
+    inertia = np.einsum("ik,nij,jk->nk", S, schur, S)
+    dth[bad] = np.nan
+    inertia[bad] = np.nan
+    return dth, inertia, bad
+
+
+def velocity_gains(
+    c: np.ndarray, dc: np.ndarray, frame: Frame
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """G_v and G_ω from c and Δċ (Eq. 7/17, Eq. 32).
+
+    Args:
+        c: (N, 3) CoM relative to the contact point [m] (already relative, see Frame.relative).
+        dc: (N, 3, k) CoM velocity steps [m/rad].
+
+    Returns:
+        G_v, G_omega, zero-|c| mask (N,).
+    """
+    c2 = np.einsum("ni,ni->n", c, c)
+    zero = np.sqrt(c2) < C_EPS
+    inv = np.where(zero, np.nan, 1.0 / np.where(zero, 1.0, c2))
+    cross = np.cross(c[:, :, None], dc, axis=1)  # (N, 3, k)
+    if frame.scalar:
+        G_v = np.einsum("i,nik->nk", frame.xhat, dc)
+        G_w = np.einsum("i,nik->nk", frame.n, cross) * inv[:, None]
+    else:
+        G_v = np.stack([np.einsum("i,nik->nk", e, dc) for e in (frame.xhat, frame.e2)], axis=-1)
+        G_w = np.swapaxes(cross, 1, 2) * inv[:, None, None]
+    return G_v, G_w, zero
+
+
+def gains(
+    H: np.ndarray,
+    Jrel: np.ndarray,
+    c: np.ndarray,
+    passive: np.ndarray,
+    actuated: np.ndarray,
+    S: np.ndarray,
+    frame: Frame,
+    mass: float,
+) -> GainResult:
+    """All velocity and momentum gains by the CoM-Jacobian route (Eq. 19, Eq. 22, Eq. 17/32).
+
+    Args:
+        H: (N, nθ, nθ) inertia in the independent coordinates [kg m²].
+        Jrel: (N, 3, nθ) velocity of the CoM relative to the contact point per unit θ̇
+            (``J G`` minus the contact point's rate) [m].
+        c: (N, 3) CoM relative to the contact point [m].
+        passive, actuated: index arrays into nθ.
+        S: (na, k) balancing directions.
+        frame: analysis frame.
+        mass: total mass [kg].
+    """
+    dth, inertia, bad = passive_response(H, passive, actuated, S)
+    dc = Jrel @ dth
+    return finish(dth, dc, c, inertia, bad, frame, mass)
+
+
+def finish(dth, dc, c, inertia, bad, frame: Frame, mass: float) -> GainResult:
+    """Gains from already computed velocity steps (shared by the three calculation methods)."""
+    c = frame.relative(c)
+    G_v, G_w, zero = velocity_gains(c, dc, frame)
+    c2 = np.einsum("ni,ni->n", c, c)
+    if frame.scalar:
+        G_m = mass * G_v / inertia
+        G_o = mass * c2[:, None] * G_w / inertia
+    else:
+        G_m = mass * G_v / inertia[..., None]
+        G_o = mass * c2[:, None, None] * G_w / inertia[..., None]
+    status = np.where(zero, ZERO_C, OK) | np.where(bad, SINGULAR_HPP, OK)
+    return GainResult(dth, dc, c, G_v, G_w, inertia, G_m, G_o, status.astype(np.uint8))
+
+
+def augmented_com_step(H0: np.ndarray, dtheta: np.ndarray, mass: float) -> np.ndarray:
+    """Δċ of the CoM from the augmented inertia matrix (Eqs. 9–10, 23–24).
+
+    With fictitious slides along the three world axes between the ground and the robot, their
+    rows ``H0`` (N, 3, nθ) of the inertia matrix give the ground-reaction impulse
+    ``ι0 = H0 Δθ̇ = m Δċ_o``.
+
+    Returns:
+        (N, 3, k) absolute CoM velocity steps [m/rad].
+    """
+    return H0 @ dtheta / mass
+
+
+def dual_norm(v: np.ndarray, norm: str, axis: int = -1) -> np.ndarray:
+    """The dual of the ``norm`` (1 ↔ inf, 2 ↔ 2) of ``v`` along ``axis``."""
+    if norm == "inf":
+        return np.sum(np.abs(v), axis=axis)
+    if norm == "2":
+        return np.sqrt(np.sum(v * v, axis=axis))
+    return np.max(np.abs(v), axis=axis)
+
+
+def best_combination(
+    g: np.ndarray, weights: np.ndarray, norm: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """The unit combination of balancing joints with the largest |gain| (Sec. 4.1).
+
+    Maximises ``|g·s|`` subject to ``||diag(w) s||_norm = 1``; the optimum is the dual norm of
+    ``g/w``. The direction is signed so that the gain is negative (the usable sign of the
+    paper's maps).
+
+    Args:
+        g: (N, na) scalar gain of each actuated joint (per unit joint velocity).
+        weights: (na,) metric weights (> 0).
+        norm: ``"1"``, ``"2"`` or ``"inf"``.
+
+    Returns:
+        best gain (N,) (≤ 0), combination s (N, na).
+    """
+    gw = g / weights
+    if norm == "inf":
+        u = np.sign(gw)
+        u[u == 0] = 1.0
+    elif norm == "2":
+        nrm = np.linalg.norm(gw, axis=-1, keepdims=True)
+        u = gw / np.where(nrm == 0, 1.0, nrm)
+    else:
+        i = np.argmax(np.abs(gw), axis=-1)
+        u = np.zeros_like(gw)
+        np.put_along_axis(u, i[:, None], np.sign(np.take_along_axis(gw, i[:, None], -1)), -1)
+    s = u / weights
+    val = np.einsum("ni,ni->n", g, s)
+    flip = np.where(val > 0, -1.0, 1.0)
+    return val * flip, s * flip[:, None]
+
+
+def g_min(M: np.ndarray, weights: np.ndarray, norm: str) -> np.ndarray:
+    """Smallest gain over all directions in a plane (Fig. 6).
+
+    The unit combinations ``||diag(w) s|| = 1`` of the balancing joints map to the boundary of
+    a convex set ``{M s}``: a zonotope (∞-norm), an ellipse (2-norm) or a polygon (1-norm).
+    G_min is the distance from the origin to that boundary: ``min_|u|=1 ||(M/w)ᵀ u||_dual``.
+
+    Args:
+        M: (N, 2, na) planar gain vectors of the balancing joints (columns).
+        weights: (na,).
+    Returns:
+        (N,) G_min (0 when the joints cannot move the CoM in some direction).
+    """
+    Mw = M / weights
+    N, _, na = Mw.shape
+    if norm == "2":
+        if na < 2:
+            return np.zeros(N)
+        return np.linalg.svd(Mw, compute_uv=False)[:, -1]
+    cands = [np.stack([-Mw[:, 1, i], Mw[:, 0, i]], axis=-1) for i in range(na)]
+    if norm == "1":  # polygon conv{±m_i}: normals of every pair's chords
+        for i in range(na):
+            for j in range(i + 1, na):
+                for sgn in (1.0, -1.0):
+                    d = Mw[:, :, i] - sgn * Mw[:, :, j]
+                    cands.append(np.stack([-d[:, 1], d[:, 0]], axis=-1))
+    U = np.stack(cands, axis=1)  # (N, nc, 2)
+    nrm = np.linalg.norm(U, axis=-1, keepdims=True)
+    valid = nrm[..., 0] > 1e-300
+    U = U / np.where(nrm == 0, 1.0, nrm)
+    h = dual_norm(np.einsum("nci,nij->ncj", U, Mw), norm)  # (N, nc)
+    h = np.where(valid, h, np.inf)
+    out = h.min(axis=1)
+    return np.where(np.isfinite(out), out, 0.0)
+
+
+def toppling_time(H_pp: np.ndarray, mass: float, g: float, c_norm: np.ndarray) -> np.ndarray:
+    """T_c = sqrt(H_pp / (m g |c|)) [s]: the robot frozen into one rigid body (Eq. 46).
+
+    Args:
+        H_pp: (N,) inertia of the whole (locked) robot about the contact [kg m²].
+        c_norm: (N,) |c| [m].
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.sqrt(H_pp / (mass * g * c_norm))
+
+
+def balance_parameters(
+    G_v: np.ndarray, T_c: np.ndarray, mass: float, g: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Y1 = 1/(m g T_c² G_v) [1/(N m s)·…], Y2 = −1/(m g G_v) (Eq. 46).
+
+    Args:
+        G_v: (N, k) linear velocity gains [m].
+        T_c: (N,) toppling time constant [s].
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        Y1 = 1.0 / (mass * g * T_c[:, None] ** 2 * G_v)
+        Y2 = -1.0 / (mass * g * G_v)
+    return Y1, Y2

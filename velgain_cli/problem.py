@@ -1,0 +1,314 @@
+"""Binding a spec to a model: which dofs are passive, which balance, the analysis frame.
+
+The result, a :class:`Problem`, is everything the evaluator needs: the mapping (θ → q, G), the
+frame, the balancing directions (actuated joints, then virtual joints, Eq. 21) and the metric.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from . import model as mdl
+from .dynamics import BatchDynamics, PointDynamics, robot_root, subtree_joints
+from .errors import InputError, ModelError, SpecError, UnknownName
+from .gains import Frame
+from .mappings import Mapping, PointContact
+from .spec import Spec, load_spec
+from .values import parse_number
+
+PARALLEL_TOL = 1e-9
+
+
+@dataclass
+class Problem:
+    """A model and spec bound together (see module docstring)."""
+
+    loaded: mdl.LoadedModel
+    spec: Spec
+    mapping: Mapping
+    frame: Frame
+    root: int
+    mass: float
+    actuated_names: tuple[str, ...]
+    direction_names: tuple[str, ...]
+    S: np.ndarray
+    weights: np.ndarray
+    contact_joints: tuple[str, ...]
+    notes: tuple[str, ...] = ()
+    _point: PointDynamics | None = field(default=None, repr=False)
+    _batch: BatchDynamics | None = field(default=None, repr=False)
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self.loaded.model
+
+    @property
+    def g(self) -> float:
+        return self.spec.g
+
+    @property
+    def point_dynamics(self) -> PointDynamics:
+        if self._point is None:
+            self._point = PointDynamics(self.model, self.root)
+        return self._point
+
+    @property
+    def batch_dynamics(self) -> BatchDynamics:
+        if self._batch is None:
+            self._batch = BatchDynamics(self.model, self.root)
+        return self._batch
+
+    def input_joints(self) -> list[str]:
+        """Model joints a user may set (all but those the mapping computes)."""
+        return [n for n in mdl.joint_names(self.model) if n and n not in self.mapping.dependent]
+
+    def configuration(self, assignments: dict[str, str], where: str = "-q") -> np.ndarray:
+        """qpos (nq,) from ``{joint: text}``; unset joints keep the model's reference value."""
+        q = self.model.qpos0.copy()
+        for name, text in assignments.items():
+            if name in self.mapping.dependent:
+                raise InputError(f"{where} {name}: this joint is computed from the contact, "
+                                 "not given")
+            jid = mdl.joint_id(self.model, name, where)
+            q[mdl.joint_qpos(self.model, jid)] = joint_value(self.model, jid, text, f"{where} {name}")
+        return q
+
+
+def joint_value(model: mujoco.MjModel, jid: int, text: str, where: str) -> np.ndarray:
+    """Parse one joint's qpos from text: a number (``deg`` allowed) for hinge/slide, ``w,x,y,z``
+    or ``rpy:a,b,c`` for a ball, ``x,y,z,w,qx,qy,qz`` or ``x,y,z,rpy:a,b,c`` for a free joint."""
+    kind = mdl.joint_kind(model, jid)
+    text = str(text).strip()
+    if kind in ("hinge", "slide"):
+        v = parse_number(text, where)
+        if kind == "slide" and text.lower().endswith("deg"):
+            raise InputError(f"{where}: a slide joint takes metres, not degrees")
+        return np.array([v])
+    if kind == "ball":
+        return _quat(text, where)
+    if "rpy:" in text:
+        xyz, _, rpy = text.partition("rpy:")
+        parts = [p for p in xyz.split(",") if p.strip()]
+        if len(parts) != 3:
+            raise InputError(f"{where}: free joint takes x,y,z,rpy:a,b,c or x,y,z,w,qx,qy,qz")
+        pos = [parse_number(p, where) for p in parts]
+        return np.concatenate([pos, _quat("rpy:" + rpy, where)])
+    parts = text.split(",")
+    if len(parts) != 7:
+        raise InputError(f"{where}: free joint takes 7 values x,y,z,w,qx,qy,qz "
+                         f"(got {len(parts)}) or x,y,z,rpy:a,b,c")
+    v = np.array([parse_number(p, where) for p in parts])
+    v[3:] = _quat(",".join(parts[3:]), where)
+    return v
+
+
+def _quat(text: str, where: str) -> np.ndarray:
+    if text.startswith("rpy:"):
+        parts = text[4:].split(",")
+        if len(parts) != 3:
+            raise InputError(f"{where}: rpy: takes three angles a,b,c (R = Rz(c) Ry(b) Rx(a))")
+        a, b, c = (parse_number(p, where) for p in parts)
+        return _quat_rpy(a, b, c)
+    parts = text.split(",")
+    if len(parts) != 4:
+        raise InputError(f"{where}: a ball joint takes a quaternion w,x,y,z or rpy:a,b,c")
+    q = np.array([parse_number(p, where) for p in parts])
+    n = np.linalg.norm(q)
+    if n < 1e-12:
+        raise InputError(f"{where}: the quaternion {text} has zero length")
+    return q / n
+
+
+def _quat_rpy(a: float, b: float, c: float) -> np.ndarray:
+    """Quaternion (w, x, y, z) of R = Rz(c)·Ry(b)·Rx(a)."""
+    def axis(i, t):
+        q = np.zeros(4)
+        q[0] = math.cos(t / 2)
+        q[1 + i] = math.sin(t / 2)
+        return q
+    out = np.zeros(4)
+    tmp = np.zeros(4)
+    mujoco.mju_mulQuat(tmp, axis(2, c), axis(1, b))
+    mujoco.mju_mulQuat(out, tmp, axis(0, a))
+    return out
+
+
+# ---- building -------------------------------------------------------------------------------
+
+
+def find_spec_for(model_path: Path) -> Path | None:
+    """The spec shipped beside a model: same stem, ``.yaml``."""
+    p = model_path.with_suffix(".yaml")
+    return p if p.is_file() else None
+
+
+def build_problem(model_arg: str | Path | None, spec_arg: str | Path | None) -> Problem:
+    """Load the model and spec and bind them.
+
+    The model comes from ``MODEL`` (a path or a shipped model's name), else from the spec's
+    ``model:``. Without ``-s``, a spec beside the model (same name, ``.yaml``) is used, else the
+    default: the root body's first joint is the contact and every other joint balances.
+    """
+    spec = load_spec(spec_arg) if spec_arg is not None else None
+    if model_arg is None:
+        if spec is None or spec.model_path() is None:
+            raise InputError("MODEL: no model given, and the spec names none (model: ...)")
+        path = spec.model_path()
+        if not path.is_file():
+            raise ModelError(f"{spec.path}: model: {spec.model}: no such file ({path})")
+    else:
+        path = mdl.resolve_model(model_arg)
+    if spec is None:
+        found = find_spec_for(path)
+        spec = load_spec(found) if found else Spec()
+    loaded = mdl.load_model(path, floating_base=spec.floating_base)
+    return bind(loaded, spec)
+
+
+def _where(spec: Spec, key: str) -> str:
+    return f"{spec.path}: {key}" if spec.path else key
+
+
+def bind(loaded: mdl.LoadedModel, spec: Spec) -> Problem:
+    """Bind a parsed spec to a loaded model (names, joint types, frame)."""
+    m = loaded.model
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    contact = spec.contact
+    if contact is None:
+        contact = _default_contact(m)
+    if contact.type in ("rolling", "area") or not contact.joints:
+        raise SpecError(f"{_where(spec, 'contact.type')}: '{contact.type}' contact"
+                        f"{' on a floating base' if not contact.joints else ''} is not "
+                        "supported by this version of velgain (supported: point, line)")
+    key = "contact.joint"
+    jids = [mdl.joint_id(m, j, _where(spec, key)) for j in contact.joints]
+    kinds = [mdl.joint_kind(m, j) for j in jids]
+    first = int(m.body_jntadr[int(m.jnt_bodyid[jids[0]])])
+    bodies = {int(m.jnt_bodyid[j]) for j in jids}
+    if len(bodies) != 1 or m.body_parentid[bodies.pop()] != 0 or \
+            [int(j) for j in jids] != list(range(first, first + len(jids))):
+        raise SpecError(f"{_where(spec, key)}: the contact joint(s) must be the first joint(s) "
+                        "of a body attached to the world (the foot at a fixed point)")
+    root = robot_root(m, int(m.jnt_bodyid[jids[0]]))
+    up = np.asarray(spec.up)
+    anchor = d.xanchor[jids[0]].copy()
+    if contact.type == "point" and kinds == ["hinge"]:
+        frame = Frame.planar(up, d.xaxis[jids[0]])
+    elif contact.type == "line" and kinds == ["hinge"]:
+        frame = Frame.planar(up, d.xaxis[jids[0]], kind="line")
+    elif contact.type == "point" and (kinds == ["ball"] or kinds == ["hinge"] * 3):
+        frame = Frame.spatial(up)
+        if len(jids) == 3:
+            ax = np.array([d.xaxis[j] for j in jids])
+            if abs(np.linalg.det(ax)) < 1e-6 or any(
+                    np.linalg.norm(np.cross(d.xanchor[j] - anchor, d.xaxis[j])) > 1e-9
+                    for j in jids):
+                raise SpecError(f"{_where(spec, key)}: three hinges make a point contact only "
+                                "if their axes are independent and meet in one point")
+    else:
+        valid = {"point": "one hinge (planar) or one ball joint / three hinges (spatial)",
+                 "line": "one hinge (the knife edge)"}[contact.type]
+        raise SpecError(f"{_where(spec, key)}: {contact.type} contact needs {valid}; got "
+                        + ", ".join(f"'{m.joint(j).name}' ({k})" for j, k in zip(jids, kinds)))
+    if frame.scalar and abs(float(frame.n @ up)) > 1e-9:
+        raise SpecError(f"{_where(spec, key)}: the contact hinge axis "
+                        f"{np.round(frame.n, 6).tolist()} is not horizontal (up = {list(spec.up)})")
+
+    robot_jids, _, robot_dofs = _robot(m, root)
+    dof_pos = {int(v): i for i, v in enumerate(robot_dofs)}
+    contact_names = tuple(m.joint(j).name for j in jids)
+    for j in spec.spinning:
+        mdl.joint_id(m, j, _where(spec, "spinning"))
+    if spec.actuated is not None:
+        act = list(spec.actuated)
+        for j in act:
+            jid = mdl.joint_id(m, j, _where(spec, "actuated"))
+            if j in contact_names:
+                raise SpecError(f"{_where(spec, 'actuated')}: '{j}' is the passive contact joint")
+            if jid not in robot_jids:
+                raise SpecError(f"{_where(spec, 'actuated')}: '{j}' is not part of the robot "
+                                f"standing on '{contact_names[0]}'")
+    else:
+        act = [m.joint(j).name for j in robot_jids
+               if m.joint(j).name not in contact_names and m.joint(j).name not in spec.spinning]
+    if not act:
+        raise SpecError(f"{_where(spec, 'actuated')}: the robot has no actuated joint to balance with")
+    for j in act:
+        jid = mdl.joint_id(m, j)
+        kind = mdl.joint_kind(m, jid)
+        if kind not in ("hinge", "slide"):
+            raise SpecError(f"{_where(spec, 'actuated')}: '{j}' is a {kind} joint; balancing joints "
+                            "must be hinges or slides (split a ball joint into hinges)")
+    notes = []
+    if frame.kind == "planar":
+        for j in act:
+            jid = mdl.joint_id(m, j)
+            ax = d.xaxis[jid]
+            kind = mdl.joint_kind(m, jid)
+            off = np.linalg.norm(np.cross(ax, frame.n)) if kind == "hinge" else abs(ax @ frame.n)
+            if off > 1e-6:
+                raise SpecError(
+                    f"{_where(spec, 'contact.type')}: joint '{j}' moves out of the plane of the "
+                    f"contact hinge: the robot is not planar; use type: line for a 3D knife edge")
+    passive_dofs = [int(v) for j in jids for v in mdl.joint_dofs(m, j)]
+    act_dofs = [int(mdl.joint_dofs(m, mdl.joint_id(m, j))[0]) for j in act]
+    theta_dofs = passive_dofs + act_dofs
+    names = [_dof_name(m, v) for v in passive_dofs] + act
+    npass = len(passive_dofs)
+    mapping = PointContact(names, np.arange(npass), np.arange(npass, len(theta_dofs)),
+                           [dof_pos[v] for v in theta_dofs], anchor)
+    # balancing directions: every actuated joint, then every virtual joint (Eq. 21)
+    cols = [np.eye(len(act))[:, i] for i in range(len(act))]
+    dnames = list(act)
+    for vname, coeffs in spec.virtual_joints.items():
+        if vname in dnames:
+            raise SpecError(f"{_where(spec, 'virtual_joints.' + vname)}: the name is already a "
+                            "joint's; choose another")
+        s = np.zeros(len(act))
+        for j, cf in coeffs.items():
+            if j not in act:
+                raise UnknownName("actuated joint", j, act, _where(spec, f"virtual_joints.{vname}"))
+            s[act.index(j)] = cf
+        cols.append(s)
+        dnames.append(vname)
+    w = np.ones(len(act))
+    for j, x in spec.metric.weights.items():
+        if j not in act:
+            raise UnknownName("actuated joint", j, act, _where(spec, "metric.weights"))
+        w[act.index(j)] = x
+    mass = float(m.body_subtreemass[root])
+    if mass <= 0:
+        raise ModelError(f"{loaded.path}: the robot has no mass")
+    return Problem(loaded, spec, mapping, frame, root, mass, tuple(act), tuple(dnames),
+                   np.array(cols).T, w, contact_names, tuple(notes))
+
+
+def _robot(m, root):
+    return subtree_joints(m, root)
+
+
+def _dof_name(m: mujoco.MjModel, dof: int) -> str:
+    jid = int(m.dof_jntid[dof])
+    name = m.joint(jid).name or f"joint{jid}"
+    k = dof - int(m.jnt_dofadr[jid])
+    return name if mdl.joint_kind(m, jid) in ("hinge", "slide") else f"{name}[{k}]"
+
+
+def _default_contact(m: mujoco.MjModel):
+    from .spec import Contact
+
+    for b in range(1, m.nbody):
+        if m.body_parentid[b] == 0 and m.body_jntnum[b] > 0:
+            j = int(m.body_jntadr[b])
+            kind = mdl.joint_kind(m, j)
+            if kind in ("hinge", "ball"):
+                return Contact("point", (m.joint(j).name,))
+            break
+    raise SpecError("no spec given and the model's root has no hinge or ball joint to stand on; "
+                    "give a spec with contact: (-s SPEC)")

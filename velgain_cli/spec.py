@@ -1,0 +1,400 @@
+"""The spec: YAML → frozen typed objects (design document §4).
+
+A spec says which model joints are the passive contact freedoms, what the foot looks like,
+which joints balance, which virtual joints (Eq. 21) to evaluate, the metric (Sec. 4.1), spinning
+joints (Sec. 8), sweepable model parameters and CI check rules. Parsing checks the shape of every
+value and rejects unknown keys (with a did-you-mean); names are checked against the model when
+the spec is bound to it (:mod:`velgain_cli.problem`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import SpecError, suggest
+
+SCHEMA = 1
+CONTACT_TYPES = ("point", "line", "rolling", "area")
+NORMS = ("1", "2", "inf")
+SHAPES_2D = ("circle", "ellipse", "profile")
+SHAPES_3D = ("sphere", "ellipsoid")
+PARAM_FIELDS = ("pos", "mass", "inertia", "ipos", "quat", "length")
+
+
+@dataclass(frozen=True)
+class Foot:
+    """A rolling foot: its body and shape in that body's frame [m]."""
+
+    body: str
+    shape: str
+    radius: float | None = None
+    semi_axes: tuple[float, ...] | None = None
+    points: tuple[tuple[float, float], ...] | None = None
+    center: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    size: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
+class Contact:
+    """The passive contact with the ground."""
+
+    type: str
+    joints: tuple[str, ...] = ()
+    foot: Foot | None = None
+    body: str | None = None
+    point: tuple[float, float, float] | None = None
+    points: tuple[tuple[str, tuple[float, float, float]], ...] | None = None
+    stiffness: float | None = None
+    ground_radius: float | None = None
+
+
+@dataclass(frozen=True)
+class Metric:
+    """Norm and weights for combining balancing joints (Sec. 4.1): ``||diag(w) s||_norm``."""
+
+    norm: str = "inf"
+    weights: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A model field a sweep or optimisation may vary."""
+
+    name: str
+    element: str  # body | joint | geom
+    target: str
+    field: str
+    index: int | None = None
+    bounds: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
+class CheckRule:
+    """One rule of ``velgain check``."""
+
+    joint: str
+    gain: str
+    over: tuple[tuple[str, str], ...]
+    max: float | None = None
+    min: float | None = None
+    min_abs: float | None = None
+    no_sign_change: bool = False
+    name: str | None = None
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A parsed spec. ``path`` is None for the default spec (no file given)."""
+
+    path: Path | None = None
+    text: str = ""
+    schema: int = SCHEMA
+    model: str | None = None
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    floating_base: bool = False
+    g: float = 9.81
+    contact: Contact | None = None
+    actuated: tuple[str, ...] | None = None
+    virtual_joints: dict[str, dict[str, float]] = field(default_factory=dict)
+    metric: Metric = field(default_factory=Metric)
+    spinning: dict[str, float] = field(default_factory=dict)
+    parameters: dict[str, Parameter] = field(default_factory=dict)
+    check: tuple[CheckRule, ...] = ()
+
+    def model_path(self) -> Path | None:
+        """The spec's ``model:`` resolved relative to the spec file."""
+        if self.model is None:
+            return None
+        p = Path(self.model)
+        if not p.is_absolute() and self.path is not None:
+            p = self.path.parent / p
+        return p
+
+
+# ---- parsing helpers ------------------------------------------------------------------------
+
+
+class _Ctx:
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def err(self, where: str, msg: str) -> SpecError:
+        return SpecError(f"{self.source}: {where}: {msg}")
+
+    def mapping(self, v: Any, where: str, allowed: tuple[str, ...]) -> dict:
+        if not isinstance(v, dict):
+            raise self.err(where, f"expected a mapping with keys {', '.join(allowed)}, got {_t(v)}")
+        for k in v:
+            if not isinstance(k, str) or k not in allowed:
+                raise self.err(
+                    f"{where}.{k}" if where else str(k),
+                    f"unknown key{suggest(str(k), allowed)} (valid: {', '.join(allowed)})",
+                )
+        return v
+
+    def free_mapping(self, v: Any, where: str) -> dict:
+        if v is None:
+            return {}
+        if not isinstance(v, dict):
+            raise self.err(where, f"expected a mapping, got {_t(v)}")
+        return v
+
+    def number(self, v: Any, where: str, positive: bool = False, nonneg: bool = False) -> float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            if isinstance(v, str):
+                from .errors import InputError
+                from .values import parse_number
+
+                try:
+                    v = parse_number(v, where)
+                except InputError:
+                    raise self.err(where, f"'{v}' is not a number") from None
+            else:
+                raise self.err(where, f"expected a number, got {_t(v)}")
+        v = float(v)
+        if not math.isfinite(v):
+            raise self.err(where, f"{v} is not a finite number")
+        if positive and v <= 0:
+            raise self.err(where, f"{v:g} must be > 0")
+        if nonneg and v < 0:
+            raise self.err(where, f"{v:g} must be >= 0")
+        return v
+
+    def vector(self, v: Any, where: str, n: int | tuple[int, ...]) -> tuple[float, ...]:
+        ns = (n,) if isinstance(n, int) else n
+        if not isinstance(v, (list, tuple)) or len(v) not in ns:
+            want = " or ".join(str(k) for k in ns)
+            raise self.err(where, f"expected a list of {want} numbers, got {_t(v)}")
+        return tuple(self.number(x, f"{where}[{i}]") for i, x in enumerate(v))
+
+    def name(self, v: Any, where: str) -> str:
+        if not isinstance(v, str) or not v:
+            raise self.err(where, f"expected a name, got {_t(v)}")
+        return v
+
+    def names(self, v: Any, where: str) -> tuple[str, ...]:
+        if isinstance(v, str):
+            return (v,)
+        if not isinstance(v, (list, tuple)) or not v:
+            raise self.err(where, f"expected a name or a list of names, got {_t(v)}")
+        return tuple(self.name(x, f"{where}[{i}]") for i, x in enumerate(v))
+
+
+def _t(v: Any) -> str:
+    if v is None:
+        return "nothing"
+    if isinstance(v, (list, tuple)):
+        return f"a list of {len(v)}"
+    if isinstance(v, dict):
+        return "a mapping"
+    return f"{type(v).__name__} {v!r}"
+
+
+TOP_KEYS = (
+    "schema", "model", "up", "floating_base", "g", "contact", "actuated", "virtual_joints",
+    "metric", "spinning", "parameters", "check",
+)
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Read and parse a spec file.
+
+    Raises:
+        SpecError: unreadable file, YAML syntax error, unknown keys or ill-shaped values.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise SpecError(f"{path}: cannot read spec: {e.strerror}") from e
+    except UnicodeDecodeError:
+        raise SpecError(f"{path}: spec is not UTF-8 text") from None
+    return parse_spec(text, path)
+
+
+def parse_spec(text: str, path: Path | None = None) -> Spec:
+    import yaml
+
+    source = str(path) if path else "<spec>"
+    ctx = _Ctx(source)
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        raise SpecError(f"{source}: {where}: YAML syntax error: {problem}") from None
+    if raw is None:
+        raw = {}
+    raw = ctx.mapping(raw, "", TOP_KEYS)
+    schema = raw.get("schema", SCHEMA)
+    if schema != SCHEMA:
+        raise ctx.err("schema", f"{schema!r} is not a supported schema version (valid: {SCHEMA})")
+    model = raw.get("model")
+    if model is not None:
+        model = ctx.name(model, "model")
+    up = ctx.vector(raw.get("up", [0, 0, 1]), "up", 3)
+    nrm = math.sqrt(sum(x * x for x in up))
+    if nrm < 1e-12:
+        raise ctx.err("up", "must not be the zero vector")
+    up = tuple(x / nrm for x in up)
+    fb = raw.get("floating_base", False)
+    if not isinstance(fb, bool):
+        raise ctx.err("floating_base", f"expected true or false, got {_t(fb)}")
+    g = ctx.number(raw.get("g", 9.81), "g", positive=True)
+    contact = _contact(ctx, raw["contact"]) if "contact" in raw else None
+    actuated = ctx.names(raw["actuated"], "actuated") if "actuated" in raw else None
+    vj = {}
+    for name, coeffs in ctx.free_mapping(raw.get("virtual_joints"), "virtual_joints").items():
+        where = f"virtual_joints.{name}"
+        if not isinstance(coeffs, dict) or not coeffs:
+            raise ctx.err(where, f"expected a mapping joint: coefficient, got {_t(coeffs)}")
+        vj[name] = {ctx.name(j, where): ctx.number(c, f"{where}.{j}") for j, c in coeffs.items()}
+        if all(c == 0 for c in vj[name].values()):
+            raise ctx.err(where, "all coefficients are zero: the virtual joint does not move")
+    metric = _metric(ctx, raw.get("metric", {}) or {})
+    spinning = {}
+    for j, w in ctx.free_mapping(raw.get("spinning"), "spinning").items():
+        spinning[ctx.name(j, "spinning")] = ctx.number(w, f"spinning.{j}")
+    params = {}
+    for name, p in ctx.free_mapping(raw.get("parameters"), "parameters").items():
+        params[name] = _parameter(ctx, name, p)
+    rules = raw.get("check", []) or []
+    if not isinstance(rules, list):
+        raise ctx.err("check", f"expected a list of rules, got {_t(rules)}")
+    check = tuple(_rule(ctx, i, r) for i, r in enumerate(rules))
+    return Spec(path, text, schema, model, up, fb, g, contact, actuated, vj, metric, spinning,
+                params, check)
+
+
+def _contact(ctx: _Ctx, raw: Any) -> Contact:
+    keys = ("type", "joint", "joints", "foot", "body", "point", "points", "stiffness", "g",
+            "ground_radius")
+    raw = ctx.mapping(raw, "contact", keys)
+    typ = raw.get("type")
+    if typ not in CONTACT_TYPES:
+        raise ctx.err("contact.type", f"{typ!r} is not a contact type{suggest(str(typ), CONTACT_TYPES)}"
+                      f" (valid: {', '.join(CONTACT_TYPES)})")
+    if "joint" in raw and "joints" in raw:
+        raise ctx.err("contact", "give either joint or joints, not both")
+    joints: tuple[str, ...] = ()
+    if "joint" in raw:
+        joints = ctx.names(raw["joint"], "contact.joint")
+    elif "joints" in raw:
+        joints = ctx.names(raw["joints"], "contact.joints")
+    foot = _foot(ctx, raw["foot"]) if "foot" in raw else None
+    body = ctx.name(raw["body"], "contact.body") if "body" in raw else None
+    point = ctx.vector(raw["point"], "contact.point", 3) if "point" in raw else None
+    points = None
+    if "points" in raw:
+        pts = raw["points"]
+        if not isinstance(pts, list) or len(pts) < 2:
+            raise ctx.err("contact.points", "expected a list of at least two [body, [x, y, z]]")
+        points = []
+        for i, p in enumerate(pts):
+            w = f"contact.points[{i}]"
+            if not isinstance(p, (list, tuple)) or len(p) != 2:
+                raise ctx.err(w, f"expected [body, [x, y, z]], got {_t(p)}")
+            points.append((ctx.name(p[0], w), ctx.vector(p[1], w, 3)))
+        points = tuple(points)
+    stiffness = ctx.number(raw["stiffness"], "contact.stiffness", positive=True) \
+        if "stiffness" in raw else None
+    gr = ctx.number(raw["ground_radius"], "contact.ground_radius", positive=True) \
+        if "ground_radius" in raw else None
+    if not joints and body is None:
+        raise ctx.err("contact", "name the passive contact joint(s) with joint: (or, for a "
+                      "floating base, the standing body with body: and point:)")
+    if typ in ("rolling", "area") and foot is None:
+        raise ctx.err("contact.foot", f"a {typ} contact needs foot: {{body: ..., shape: ...}}")
+    if typ == "area" and stiffness is None:
+        raise ctx.err("contact.stiffness", "an area contact needs the ground stiffness K [N/m]")
+    return Contact(typ, joints, foot, body, point, points, stiffness, gr)
+
+
+def _foot(ctx: _Ctx, raw: Any) -> Foot:
+    keys = ("body", "shape", "radius", "semi_axes", "points", "center", "size")
+    raw = ctx.mapping(raw, "contact.foot", keys)
+    body = ctx.name(raw.get("body"), "contact.foot.body")
+    shapes = SHAPES_2D + SHAPES_3D + ("flat",)
+    shape = raw.get("shape", "flat" if "size" in raw else None)
+    if shape not in shapes:
+        raise ctx.err("contact.foot.shape", f"{shape!r} is not a foot shape{suggest(str(shape), shapes)}"
+                      f" (valid: {', '.join(shapes)})")
+    radius = ctx.number(raw["radius"], "contact.foot.radius", positive=True) \
+        if "radius" in raw else None
+    semi = None
+    if "semi_axes" in raw:
+        semi = ctx.vector(raw["semi_axes"], "contact.foot.semi_axes", (2, 3))
+        if min(semi) <= 0:
+            raise ctx.err("contact.foot.semi_axes", "every semi-axis must be > 0")
+    points = None
+    if "points" in raw:
+        pts = raw["points"]
+        if not isinstance(pts, list) or len(pts) < 3:
+            raise ctx.err("contact.foot.points", "expected a list of at least three [x, z] points")
+        points = tuple(ctx.vector(p, f"contact.foot.points[{i}]", 2) for i, p in enumerate(pts))
+    center = ctx.vector(raw.get("center", [0, 0, 0]), "contact.foot.center", 3)
+    size = ctx.vector(raw["size"], "contact.foot.size", (1, 2)) if "size" in raw else None
+    need = {"circle": "radius", "sphere": "radius", "ellipse": "semi_axes",
+            "ellipsoid": "semi_axes", "profile": "points", "flat": "size"}[shape]
+    if need not in raw:
+        raise ctx.err(f"contact.foot.{need}", f"a {shape} foot needs {need}")
+    return Foot(body, shape, radius, semi, points, center, size)
+
+
+def _metric(ctx: _Ctx, raw: Any) -> Metric:
+    raw = ctx.mapping(raw, "metric", ("norm", "weights"))
+    norm = str(raw.get("norm", "inf")).lower()
+    if norm not in NORMS:
+        raise ctx.err("metric.norm", f"{raw.get('norm')!r} is not a norm (valid: 1, 2, inf)")
+    w = raw.get("weights", {}) or {}
+    if not isinstance(w, dict):
+        raise ctx.err("metric.weights", f"expected a mapping joint: weight, got {_t(w)}")
+    weights = {ctx.name(j, "metric.weights"): ctx.number(x, f"metric.weights.{j}", positive=True)
+               for j, x in w.items()}
+    return Metric(norm, weights)
+
+
+def _parameter(ctx: _Ctx, name: str, raw: Any) -> Parameter:
+    where = f"parameters.{name}"
+    raw = ctx.mapping(raw, where, ("body", "joint", "geom", "field", "index", "bounds"))
+    elems = [k for k in ("body", "joint", "geom") if k in raw]
+    if len(elems) != 1:
+        raise ctx.err(where, "name exactly one of body:, joint:, geom:")
+    el = elems[0]
+    fld = raw.get("field")
+    if fld not in PARAM_FIELDS:
+        raise ctx.err(f"{where}.field", f"{fld!r} is not a parameter field{suggest(str(fld), PARAM_FIELDS)}"
+                      f" (valid: {', '.join(PARAM_FIELDS)})")
+    index = raw.get("index")
+    if index is not None and (isinstance(index, bool) or not isinstance(index, int) or index < 0):
+        raise ctx.err(f"{where}.index", f"expected a whole number >= 0, got {_t(index)}")
+    bounds = None
+    if "bounds" in raw:
+        bounds = ctx.vector(raw["bounds"], f"{where}.bounds", 2)
+        if bounds[0] >= bounds[1]:
+            raise ctx.err(f"{where}.bounds", f"lower {bounds[0]:g} must be below upper {bounds[1]:g}")
+    return Parameter(name, el, ctx.name(raw[el], f"{where}.{el}"), fld, index, bounds)
+
+
+def _rule(ctx: _Ctx, i: int, raw: Any) -> CheckRule:
+    where = f"check[{i}]"
+    raw = ctx.mapping(raw, where, ("joint", "gain", "over", "max", "min", "min_abs",
+                                   "no_sign_change", "name"))
+    joint = ctx.name(raw.get("joint"), f"{where}.joint")
+    gain = ctx.name(raw.get("gain", "G_omega"), f"{where}.gain")
+    over = raw.get("over", {}) or {}
+    if not isinstance(over, dict):
+        raise ctx.err(f"{where}.over", f"expected a mapping NAME: 'START:STOP:N', got {_t(over)}")
+    over_t = tuple((ctx.name(k, f"{where}.over"), str(v)) for k, v in over.items())
+    lim = {k: ctx.number(raw[k], f"{where}.{k}") for k in ("max", "min", "min_abs") if k in raw}
+    nsc = raw.get("no_sign_change", False)
+    if not isinstance(nsc, bool):
+        raise ctx.err(f"{where}.no_sign_change", f"expected true or false, got {_t(nsc)}")
+    if not lim and not nsc:
+        raise ctx.err(where, "a rule needs max:, min:, min_abs: or no_sign_change: true")
+    name = str(raw["name"]) if "name" in raw else None
+    return CheckRule(joint, gain, over_t, lim.get("max"), lim.get("min"), lim.get("min_abs"), nsc, name)

@@ -1,0 +1,73 @@
+"""Parsing of user-given numbers: ``30deg``, ``START:STOP:N`` ranges, ``NAME=VALUE`` pairs."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InputError
+
+
+def parse_number(text: str, where: str) -> float:
+    """A finite float; a ``deg`` suffix converts degrees to radians.
+
+    Raises:
+        InputError: not a number, or NaN/inf.
+    """
+    s = str(text).strip()
+    scale = 1.0
+    if s.lower().endswith("deg"):
+        s, scale = s[:-3].strip(), math.pi / 180.0
+    try:
+        v = float(s)
+    except ValueError:
+        raise InputError(f"{where}: '{text}' is not a number (e.g. 0.5, -1e-3, 30deg)") from None
+    if not math.isfinite(v):
+        raise InputError(f"{where}: '{text}' is not a finite number")
+    return v * scale
+
+
+@dataclass(frozen=True)
+class Range:
+    """An inclusive range of ``n`` evenly spaced values (``numpy.linspace``)."""
+
+    start: float
+    stop: float
+    n: int
+
+    def values(self) -> np.ndarray:
+        return np.linspace(self.start, self.stop, self.n)
+
+
+def parse_range(text: str, where: str, allow_single: bool = False) -> Range:
+    """``START:STOP:N`` (values may carry ``deg``); ``N`` >= 2 unless ``allow_single``."""
+    parts = str(text).split(":")
+    if len(parts) != 3:
+        raise InputError(f"{where}: '{text}' is not START:STOP:N (e.g. 0:3.1416:101 or 0:180deg:91)")
+    a = parse_number(parts[0], where)
+    b = parse_number(parts[1], where)
+    try:
+        n = int(parts[2])
+    except ValueError:
+        raise InputError(f"{where}: N in '{text}' must be a whole number of points") from None
+    lo = 1 if allow_single else 2
+    if n < lo:
+        raise InputError(f"{where}: N = {n} in '{text}': a range needs at least {lo} points")
+    if n > 1 and a == b:
+        raise InputError(f"{where}: '{text}' has START = STOP: the range is empty")
+    if n > 20_000_000:
+        raise InputError(f"{where}: N = {n} is more points than velgain will hold in memory")
+    return Range(a, b, n)
+
+
+def split_assignment(text: str, where: str) -> tuple[str, str]:
+    """``NAME=VALUE`` → (name, value)."""
+    if "=" not in text:
+        raise InputError(f"{where}: '{text}' is not NAME=VALUE (e.g. q2=30deg)")
+    name, _, value = text.partition("=")
+    name = name.strip()
+    if not name:
+        raise InputError(f"{where}: '{text}' has no name before '='")
+    return name, value.strip()
