@@ -63,11 +63,28 @@ def shipped_models() -> dict[str, Path]:
     return {p.stem: p for p in sorted(MODELS_DIR.iterdir()) if p.suffix in (".xml", ".urdf")}
 
 
+def hyq_urdf() -> Path:
+    """The HyQ URDF shipped by the ``example-robot-data`` package (Apache-2.0)."""
+    from importlib import metadata
+
+    rel = "share/example-robot-data/robots/hyq_description/robots/hyq_no_sensors.urdf"
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        raise ModelError("hyq: the example-robot-data package is not installed") from None
+    for f in dist.files or []:
+        if str(f).endswith(rel):
+            return Path(dist.locate_file(f))
+    raise ModelError(f"hyq: example-robot-data has no {rel}")
+
+
 def resolve_model(name_or_path: str | Path) -> Path:
-    """A model file path from a path or the name of a shipped model."""
+    """A model file path from a path or the name of a shipped model (``hyq`` included)."""
     p = Path(name_or_path)
     if p.is_file():
         return p
+    if str(name_or_path) == "hyq":
+        return hyq_urdf()
     shipped = shipped_models()
     if str(name_or_path) in shipped:
         return shipped[str(name_or_path)]
@@ -75,7 +92,7 @@ def resolve_model(name_or_path: str | Path) -> Path:
         raise ModelError(f"{p}: is not a file")
     if p.suffix or "/" in str(name_or_path):
         raise ModelError(f"{p}: no such model file")
-    raise UnknownName("model", str(name_or_path), list(shipped), where="MODEL")
+    raise UnknownName("model", str(name_or_path), [*shipped, "hyq"], where="MODEL")
 
 
 def _first_line_mujoco(e: Exception) -> str:

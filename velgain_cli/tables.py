@@ -1,0 +1,183 @@
+"""Output: JSON records, CSV rows, HDF5 tables (design document §3, §5). Writes are atomic:
+a temporary file beside the target, renamed into place only when complete."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from . import gains as gm
+from .errors import InputError
+from .evaluate import Evaluation
+from .model import joint_kind, joint_qpos
+from .problem import Problem
+
+GAIN_FIELDS = ("G_v", "G_omega", "G_m", "G_o")
+
+
+def _num(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _vec(a) -> list | None:
+    a = np.asarray(a, float)
+    return None if not np.all(np.isfinite(a)) else [float(v) for v in a]
+
+
+def joint_values(problem: Problem, qpos: np.ndarray) -> dict[str, float | list[float]]:
+    """name → value of each input joint (hinge/slide: number; ball/free: MuJoCo qpos list)."""
+    m = problem.model
+    out: dict[str, float | list[float]] = {}
+    for j in range(m.njnt):
+        name = m.joint(j).name
+        if not name:
+            continue
+        v = qpos[joint_qpos(m, j)]
+        out[name] = float(v[0]) if joint_kind(m, j) in ("hinge", "slide") else [float(x) for x in v]
+    return out
+
+
+def record(problem: Problem, ev: Evaluation, i: int = 0) -> dict:
+    """The ``gains --format json`` object for point ``i`` (keys: design document §3)."""
+    r = ev.result
+    scalar = problem.frame.scalar
+    status = int(r.status[i])
+    out: dict = {
+        "model": str(problem.loaded.path),
+        "q": joint_values(problem, ev.qpos[i]),
+        "total_mass": problem.mass,
+        "com": _vec(ev.com[i]),
+        "c": _vec(r.c[i]),
+        "analysis": problem.frame.kind,
+        "contact": {"type": (problem.spec.contact.type if problem.spec.contact else "point"),
+                    "joints": list(problem.contact_joints)},
+        "metric": {"norm": problem.spec.metric.norm,
+                   "weights": dict(zip(problem.actuated_names, map(float, problem.weights)))},
+    }
+    if scalar:
+        out["T_c"] = _num(ev.T_c[i])
+    gains = {}
+    for k, name in enumerate(ev.names):
+        g: dict = {}
+        for f in GAIN_FIELDS:
+            v = getattr(r, f)[i, k]
+            g[f] = _num(v) if scalar else _vec(v)
+        if scalar:
+            g["Y1"] = _num(ev.Y1[i, k])
+            g["Y2"] = _num(ev.Y2[i, k])
+        gains[name] = g
+    out["gains"] = gains
+    if ev.best is not None:
+        out["best"] = {"G_omega": _num(ev.best[i]), "G_v": _num(ev.best_G_v[i]),
+                       "combination": dict(zip(problem.actuated_names,
+                                               map(float, ev.best_s[i])))}
+    if ev.G_min is not None:
+        out["G_min"] = {k: _num(v[i]) for k, v in ev.G_min.items()}
+        out["G_min_omega"] = {k: _num(v[i]) for k, v in ev.G_min_omega.items()}
+    out["status"] = status
+    out["undefined"] = gm.reasons(status)
+    return out
+
+
+def csv_columns(problem: Problem, ev: Evaluation) -> list[str]:
+    """Gain column names ``<direction>.<gain>`` (vector gains get ``[i]`` suffixes)."""
+    cols = []
+    scalar = problem.frame.scalar
+    for name in ev.names:
+        for f in GAIN_FIELDS:
+            if scalar:
+                cols.append(f"{name}.{f}")
+            else:
+                n = 2 if f in ("G_v", "G_m") else 3
+                cols += [f"{name}.{f}[{j}]" for j in range(n)]
+        if scalar:
+            cols += [f"{name}.Y1", f"{name}.Y2"]
+    if ev.best is not None:
+        cols += ["best.G_omega", "best.G_v"]
+    if ev.G_min is not None:
+        cols += ["G_min.inf", "G_min.2"]
+    if scalar:
+        cols.append("T_c")
+    cols.append("status")
+    return cols
+
+
+def csv_matrix(problem: Problem, ev: Evaluation) -> np.ndarray:
+    """(N, len(csv_columns)) values in the order of :func:`csv_columns`."""
+    r = ev.result
+    N = len(ev)
+    parts = []
+    scalar = problem.frame.scalar
+    for k in range(len(ev.names)):
+        for f in GAIN_FIELDS:
+            v = getattr(r, f)[:, k]
+            parts.append(v.reshape(N, -1))
+        if scalar:
+            parts += [ev.Y1[:, k:k + 1], ev.Y2[:, k:k + 1]]
+    if ev.best is not None:
+        parts += [ev.best[:, None], ev.best_G_v[:, None]]
+    if ev.G_min is not None:
+        parts += [ev.G_min["inf"][:, None], ev.G_min["2"][:, None]]
+    if scalar:
+        parts.append(ev.T_c[:, None])
+    parts.append(r.status[:, None].astype(float))
+    return np.hstack(parts)
+
+
+def format_rows(M: np.ndarray, int_last: bool = True) -> Iterator[str]:
+    """CSV text rows, ``repr`` precision (round-trips exactly), ``nan`` for undefined."""
+    for row in M:
+        vals = [repr(float(x)) if math.isfinite(x) else "nan" for x in row]
+        if int_last:
+            vals[-1] = str(int(row[-1]))
+        yield ",".join(vals)
+
+
+@contextlib.contextmanager
+def atomic_path(target: str | Path, where: str = "-o"):
+    """Yield a temporary path beside ``target``; rename it into place if the block succeeds."""
+    target = Path(target)
+    parent = target.parent if str(target.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"{where} {target}: directory {parent} does not exist")
+    if target.is_dir():
+        raise InputError(f"{where} {target}: is a directory")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=parent)
+    except OSError as e:
+        raise InputError(f"{where} {target}: cannot write there: {e.strerror}") from None
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def check_writable(target: str | Path, where: str = "-o") -> None:
+    """Fail early (before long work) if ``target`` cannot be written."""
+    with atomic_path(target, where) as tmp:
+        tmp.write_bytes(b"")
+        raise _Probe()
+
+
+class _Probe(Exception):
+    pass
+
+
+def probe_writable(target: str | Path | None, where: str) -> None:
+    if target is None:
+        return
+    try:
+        check_writable(target, where)
+    except _Probe:
+        pass
