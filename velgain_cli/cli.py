@@ -198,14 +198,20 @@ def models() -> None:
 
     from .model import shipped_models
 
-    t = Table(title="shipped models (use the name as MODEL)")
-    t.add_column("name")
-    t.add_column("spec")
-    t.add_column("what")
+    rows = []
     for name, path in shipped_models().items():
         spec = path.with_suffix(".yaml")
-        t.add_row(name, spec.name if spec.is_file() else "-", _describe(path))
-    t.add_row("hyq", "-", "HyQ quadruped URDF from example-robot-data (floating base)")
+        rows.append((name, spec.name if spec.is_file() else "-", _describe(path)))
+    rows.append(("hyq", "-", "HyQ quadruped URDF from example-robot-data (floating base)"))
+    if not sys.stdout.isatty():  # plain tab-separated lines for pipelines
+        for r in rows:
+            typer.echo("\t".join(r))
+        return
+    t = Table(title="shipped models (use the name as MODEL)")
+    for c in ("name", "spec", "what"):
+        t.add_column(c)
+    for r in rows:
+        t.add_row(*r)
     Console(highlight=False).print(t)
 
 

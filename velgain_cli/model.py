@@ -160,8 +160,16 @@ def _add_free_joint(spec: mujoco.MjSpec, path: Path) -> None:
 
 
 def _urdf_spec(path: Path, notes: list[str]) -> tuple[mujoco.MjSpec, float]:
+    import logging
+    import xml.etree.ElementTree as ET
+
     import yourdfpy
 
+    try:
+        ET.fromstring(path.read_bytes())
+    except ET.ParseError as e:
+        raise ModelError(f"{path}: not a valid URDF file: XML error: {e}") from None
+    logging.getLogger("yourdfpy").setLevel(logging.CRITICAL)
     try:
         urdf = yourdfpy.URDF.load(
             str(path),
