@@ -190,6 +190,355 @@ def _table(problem, ev) -> None:
         con.print(f"[yellow]undefined:[/] {reason}")
 
 
+class StreamFormat(str, enum.Enum):
+    csv = "csv"
+    json = "json"
+
+
+ALL_GAINS = ("G_omega", "G_v", "G_m", "G_o", "Y1", "Y2")
+OutOpt = Annotated[Optional[Path], typer.Option("-o", "--output", help="HDF5 file to write "
+                   "(design document §5 layout; written atomically).")]
+PlotOpt = Annotated[Optional[Path], typer.Option("--plot", help="Figure to write: .png, .svg "
+                    "or .pdf.")]
+StreamOpt = Annotated[Optional[StreamFormat], typer.Option("--format", "-f", help="Stream every "
+                      "point to stdout as CSV rows or JSON lines.")]
+
+
+def _gain_list(text: str, where: str = "--gains") -> tuple[str, ...]:
+    if text.strip() == "all":
+        return ALL_GAINS
+    out = tuple(g.strip() for g in text.split(",") if g.strip())
+    from .errors import UnknownName
+
+    for g in out:
+        if g not in ALL_GAINS:
+            raise UnknownName("gain", g, list(ALL_GAINS), where)
+    if not out:
+        raise InputError(f"{where}: name at least one gain ({', '.join(ALL_GAINS)} or all)")
+    return out
+
+
+def _axis(problem, text: str, where: str):
+    from .grid import make_axis
+    from .values import parse_range, split_assignment
+
+    name, rng = split_assignment(text, where)
+    return make_axis(problem, name, parse_range(rng, f"{where} {name}").values(), where)
+
+
+def _check_outputs(out, plot) -> None:
+    from .plotting import FORMATS
+    from .tables import probe_writable
+
+    if plot is not None and plot.suffix.lower() not in FORMATS:
+        raise InputError(f"--plot {plot}: unknown figure format '{plot.suffix}' "
+                         f"(valid: {', '.join(FORMATS)})")
+    if out is not None and plot is not None and out.resolve() == plot.resolve():
+        raise InputError("-o and --plot name the same file")
+    probe_writable(out, "-o")
+    probe_writable(plot, "--plot")
+
+
+def _command_line() -> str:
+    import shlex
+
+    return "velgain " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+def _stream_grid(problem, grid, fmt: StreamFormat) -> None:
+    import numpy as np
+
+    from .tables import format_rows
+
+    axes = [a.name for a in grid.axes]
+    keys = [k for k in grid.fields if k[0] != "status" and grid.fields[k].ndim == 1]
+    cols = [f"{g}.{n}" if n else g for g, n in keys]
+    idx = np.indices(grid.shape).reshape(len(axes), -1).T
+    ax = np.column_stack([a.values[idx[:, i]] for i, a in enumerate(grid.axes)])
+    M = np.column_stack([ax] + [grid.fields[k] for k in keys] +
+                        [grid.fields[("status", "")].astype(float)])
+    out = sys.stdout
+    if fmt is StreamFormat.csv:
+        out.write(",".join(axes + cols + ["status"]) + "\n")
+        for line in format_rows(M):
+            out.write(line + "\n")
+    else:
+        names = axes + cols + ["status"]
+        for row in M:
+            rec = {n: (float(v) if np.isfinite(v) else None) for n, v in zip(names, row)}
+            rec["status"] = int(row[-1])
+            out.write(json.dumps(rec) + "\n")
+
+
+def _zero_crossings(grid, gains) -> dict:
+    from .grid import zero_crossings_1d, zero_crossings_2d
+
+    out = {}
+    groups = sorted({g for g, _ in grid.fields if g not in ("status", "T_c", "G_min",
+                                                            "G_min_omega")})
+    for g in groups:
+        for gain in gains:
+            if (g, gain) not in grid.fields or grid.fields[(g, gain)].ndim != 1:
+                continue
+            Z = grid.get(g, gain)
+            xs = [a.values for a in grid.axes]
+            if Z.ndim == 2:
+                pts = zero_crossings_2d(xs[0], xs[1], Z)
+            else:
+                pts = zero_crossings_1d(xs[0], Z)[:, None]
+            out[(g, gain)] = pts
+    return out
+
+
+@app.command("map")
+def map_cmd(
+    model: ModelArg = None,
+    spec: SpecOpt = None,
+    x: Annotated[str, typer.Option("--x", help="First axis NAME=START:STOP:N (joint or spec "
+                                   "parameter; 'deg' allowed).")] = ...,
+    y: Annotated[str, typer.Option("--y", help="Second axis NAME=START:STOP:N.")] = ...,
+    q: QOpt = None,
+    output: OutOpt = None,
+    plot: PlotOpt = None,
+    fmt: StreamOpt = None,
+    gains_: Annotated[str, typer.Option("--gains", help="Gains to compute and write: a comma "
+                      "list of G_omega, G_v, G_m, G_o, Y1, Y2, or all.")] = "G_omega,G_v",
+    plot_gain: Annotated[str, typer.Option("--plot-gain", help="Gain drawn in the figure.")] =
+    "G_omega",
+    mark: Annotated[Optional[list[str]], typer.Option("--mark", help="Mark a configuration "
+                    "LABEL=X:Y on the figure, with a stick drawing (repeatable).")] = None,
+    method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
+) -> None:
+    """2-D maps (IJRR Fig. 8): gains over two joints or parameters, one per balancing joint,
+    virtual joint and the best combination."""
+    from .grid import run_grid
+    from .problem import build_problem
+    from .progress import progress_bar
+    from .values import parse_number
+
+    wanted = _gain_list(gains_)
+    if plot is not None and plot_gain not in wanted:
+        raise InputError(f"--plot-gain {plot_gain}: not among --gains {','.join(wanted)}")
+    _check_outputs(output, plot)
+    problem = build_problem(model, spec)
+    ax_x, ax_y = _axis(problem, x, "--x"), _axis(problem, y, "--y")
+    if ax_x.name == ax_y.name:
+        raise InputError(f"--x and --y both vary '{ax_x.name}'")
+    fixed = _assignments(q)
+    for a in (ax_x, ax_y):
+        if a.name in fixed:
+            raise InputError(f"-q {a.name}: this joint is an axis of the map")
+    base = problem.configuration(fixed)
+    marks = []
+    for item in mark or []:
+        from .values import split_assignment
+
+        lab, val = split_assignment(item, "--mark")
+        parts = val.split(":")
+        if len(parts) != 2:
+            raise InputError(f"--mark {item}: expected LABEL=X:Y (values of {ax_x.name} and "
+                             f"{ax_y.name})")
+        mx, my = (parse_number(v, f"--mark {lab}") for v in parts)
+        qm = None
+        if ax_x.kind == ax_y.kind == "joint":
+            qm = base.copy()
+            qm[problem.model.jnt_qposadr[problem.model.joint(ax_x.name).id]] = mx
+            qm[problem.model.jnt_qposadr[problem.model.joint(ax_y.name).id]] = my
+        marks.append((lab, mx, my, qm))
+    N = len(ax_x.values) * len(ax_y.values)
+    with progress_bar(N, f"map {ax_x.name} x {ax_y.name}") as tick:
+        grid = run_grid(problem, [ax_x, ax_y], base, wanted, method.value, tick)
+    zero = _zero_crossings(grid, wanted)
+    if output is not None:
+        from .tables import write_h5
+
+        write_h5(output, problem, grid, _command_line(), zero=zero)
+    if plot is not None:
+        from .plotting import map_figure
+
+        map_figure(problem, grid, plot_gain, plot, marks)
+    if fmt is not None:
+        _stream_grid(problem, grid, fmt)
+    else:
+        _grid_summary(problem, grid, wanted, zero, output, plot)
+
+
+def _grid_summary(problem, grid, wanted, zero, output, plot) -> None:
+    import numpy as np
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console(highlight=False)
+    t = Table(title=f"{problem.loaded.path.name}: {' x '.join(a.name for a in grid.axes)} "
+              f"({int(np.prod(grid.shape))} points)")
+    for c in ("direction", "gain", "min", "max", "share <= -0.1", "share > 0",
+              "zero-crossing points"):
+        t.add_column(c, justify="right" if c not in ("direction", "gain") else "left")
+    for (g, gain), arr in grid.fields.items():
+        if gain not in wanted or arr.ndim != 1:
+            continue
+        ok = np.isfinite(arr)
+        if not ok.any():
+            t.add_row(g, gain, "undefined", "", "", "", "")
+            continue
+        a = arr[ok]
+        t.add_row(g, gain, f"{a.min():.4g}", f"{a.max():.4g}", f"{np.mean(a <= -0.1):.1%}",
+                  f"{np.mean(a > 1e-10):.1%}", str(len(zero.get((g, gain), []))))
+    con.print(t)
+    bad = int(np.count_nonzero(grid.fields[("status", "")]))
+    if bad:
+        con.print(f"[yellow]{bad} point(s) with undefined gains (NaN; reason codes in /status)[/]")
+    for label, p in (("HDF5", output), ("figure", plot)):
+        if p is not None:
+            con.print(f"wrote {label}: {p}")
+
+
+@app.command()
+def sweep(
+    model: ModelArg = None,
+    spec: SpecOpt = None,
+    param: Annotated[Optional[str], typer.Option("--param", help="Swept joint or spec parameter "
+                     "NAME=START:STOP:N.")] = None,
+    series: Annotated[Optional[str], typer.Option("--series", help="A second joint or parameter "
+                      "NAME=V1,V2,...: one curve per value.")] = None,
+    path: Annotated[Optional[Path], typer.Option("--path", help="CSV file of configurations "
+                    "(header of joint names) to evaluate in order, with the position gain "
+                    "along it.")] = None,
+    q: QOpt = None,
+    output: OutOpt = None,
+    plot: PlotOpt = None,
+    fmt: StreamOpt = None,
+    gains_: Annotated[str, typer.Option("--gains", help="Gains: comma list or all.")] = "all",
+    method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
+) -> None:
+    """Gains along one joint or model parameter (IJRR Fig. 11 style), or along a path; the
+    position gain (integral of the velocity gain) along joint sweeps and paths."""
+    import numpy as np
+
+    from .grid import make_axis, run_grid
+    from .problem import build_problem
+    from .progress import progress_bar
+    from .values import parse_number, split_assignment
+
+    wanted = _gain_list(gains_)
+    if (param is None) == (path is None):
+        raise InputError("--param: give exactly one of --param NAME=START:STOP:N or --path FILE")
+    _check_outputs(output, plot)
+    problem = build_problem(model, spec)
+    fixed = _assignments(q)
+    if path is not None:
+        return _sweep_path(problem, path, fixed, wanted, output, plot, fmt, method)
+    ax = _axis(problem, param, "--param")
+    axes = [ax]
+    if series is not None:
+        name, vals = split_assignment(series, "--series")
+        values = np.array([parse_number(v, f"--series {name}") for v in vals.split(",")])
+        axes.append(make_axis(problem, name, values, "--series"))
+        if axes[1].name == ax.name:
+            raise InputError(f"--series {name}: the same name as --param")
+    for a in axes:
+        if a.name in fixed:
+            raise InputError(f"-q {a.name}: this joint is swept")
+    base = problem.configuration(fixed)
+    N = int(np.prod([len(a.values) for a in axes]))
+    with progress_bar(N, f"sweep {ax.name}") as tick:
+        grid = run_grid(problem, axes, base, wanted, method.value, tick)
+    zero = _zero_crossings_sweep(grid, wanted)
+    position = {}
+    if ax.kind == "joint" and ax.name in problem.actuated_names and series is None:
+        from .grid import position_gain
+
+        for gain in ("G_omega", "G_v"):
+            if (ax.name, gain) in grid.fields:
+                position[(ax.name, gain)] = position_gain(ax.values[:, None],
+                                                          grid.get(ax.name, gain)[:, None])
+    zero_h5 = {(g, gain): np.array([[v, grid.axes[1].values[j]] if len(axes) > 1 else [v]
+                                    for j in range(grid.shape[1] if len(axes) > 1 else 1)
+                                    for v in zero.get((g, gain, j), [])]).reshape(-1, len(axes))
+               for (g, gain) in {(k[0], k[1]) for k in zero}}
+    if output is not None:
+        from .tables import write_h5
+
+        write_h5(output, problem, grid, _command_line(), zero=zero_h5, position=position)
+    if plot is not None:
+        from .plotting import sweep_figure
+
+        shown = [g for g in ("G_omega", "G_v") if g in wanted] or list(wanted[:1])
+        sweep_figure(problem, grid, shown, plot, position=position, zero=zero)
+    if fmt is not None:
+        _stream_grid(problem, grid, fmt)
+    else:
+        _grid_summary(problem, grid, wanted, zero_h5, output, plot)
+        for (g, gain), P in position.items():
+            typer.echo(f"position gain of {g} ({gain}) over {ax.name} = "
+                       f"{ax.values[0]:.4g}..{ax.values[-1]:.4g}: {P[-1]:.6g}")
+
+
+def _zero_crossings_sweep(grid, gains) -> dict:
+    from .grid import zero_crossings_1d
+
+    out = {}
+    x = grid.axes[0].values
+    for (g, gain), arr in grid.fields.items():
+        if gain not in gains or arr.ndim != 1:
+            continue
+        Z = grid.get(g, gain)
+        cols = [Z] if Z.ndim == 1 else [Z[:, j] for j in range(Z.shape[1])]
+        for j, z in enumerate(cols):
+            zc = zero_crossings_1d(x, z)
+            if len(zc):
+                out[(g, gain, j)] = zc
+    return out
+
+
+def _sweep_path(problem, path: Path, fixed, wanted, output, plot, fmt, method) -> None:
+    import numpy as np
+
+    from .evaluate import evaluate, fields
+    from .grid import Axis, GridResult, position_gain
+    from .stream import read_configurations
+
+    try:
+        with open(path) as fh:
+            names, qpos = read_configurations(problem, fh, str(path))
+    except OSError as e:
+        raise InputError(f"--path {path}: cannot read: {e.strerror}") from None
+    for n, v in fixed.items():
+        from .model import joint_id, joint_qpos
+        from .problem import joint_value
+
+        jid = joint_id(problem.model, n, "-q")
+        qpos[:, joint_qpos(problem.model, jid)] = joint_value(problem.model, jid, v, f"-q {n}")
+    ev = evaluate(problem, qpos, method=method.value if len(qpos) > 16 else "jacobian")
+    f = fields(problem, ev, wanted)
+    s = np.arange(len(qpos), dtype=float)
+    grid = GridResult((Axis("index", s, "path", "-"),), f, problem.direction_names)
+    adr = [int(problem.model.jnt_qposadr[problem.model.joint(a).id])
+           for a in problem.actuated_names]
+    qa = qpos[:, adr]
+    na = len(adr)
+    position = {}
+    for gain in ("G_omega", "G_v"):
+        if gain in wanted:
+            G = getattr(ev.result, gain)[:, :na]
+            position[("path", gain)] = position_gain(qa, G)
+    if output is not None:
+        from .tables import write_h5
+
+        write_h5(output, problem, grid, _command_line(), position=position)
+    if plot is not None:
+        from .plotting import sweep_figure
+
+        sweep_figure(problem, grid, [g for g in ("G_omega", "G_v") if g in wanted] or
+                     list(wanted[:1]), plot, position=position)
+    if fmt is not None:
+        _stream_grid(problem, grid, fmt)
+    else:
+        for (g, gain), P in position.items():
+            tot = np.array2string(np.asarray(P[-1]), precision=6)
+            typer.echo(f"position gain along {path.name} ({len(qpos)} points, {gain}): {tot}")
+
+
 @app.command()
 def models() -> None:
     """The shipped models and specs."""

@@ -135,7 +135,7 @@ class BatchDynamics:
         self.off = 0 if self.free_root else 3
         self.nq_c = len(self.qidx) + self.off
         self.nv_c = len(self.dofs) + self.off
-        self.K = copies or int(np.clip(2048 // self.nv_c, 1, 256))
+        self.K = copies or int(np.clip(512 // self.nv_c, 1, 64))
         self.batch_model = mujoco.MjModel.from_xml_string(self._xml())
         bm = self.batch_model
         self.threads = threads or min(2, os.cpu_count() or 1)

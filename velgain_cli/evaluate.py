@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +19,8 @@ from . import gains as gm
 from .problem import Problem
 
 METHODS = ("augmented", "jacobian", "direct")
-CHUNK = 65536
+CHUNK = 16384
+PER_DIRECTION = ("G_v", "G_omega", "G_m", "G_o", "Y1", "Y2")
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,7 @@ def evaluate(
     qpos: np.ndarray,
     method: str = "auto",
     progress: Callable[[int], None] | None = None,
+    steps: bool = True,
 ) -> Evaluation:
     """Gains at each row of ``qpos`` (N, nq).
 
@@ -73,6 +76,7 @@ def evaluate(
         method: one of :data:`METHODS`, or ``"auto"`` (per-point Jacobian for up to 16 points,
             batched augmented otherwise).
         progress: called with the number of points finished after each chunk.
+        steps: keep the velocity steps Δθ̇ and Δċ (N, ·, k) in the result; maps drop them.
     """
     qpos = np.atleast_2d(np.asarray(qpos, float))
     N = qpos.shape[0]
@@ -80,64 +84,142 @@ def evaluate(
         method = "jacobian" if N <= 16 else "augmented"
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}")
-    parts = []
+    out = None
     for s in range(0, N, CHUNK):
-        parts.append(_chunk(problem, qpos[s:s + CHUNK], method))
+        ev = _chunk(problem, qpos[s:s + CHUNK], method)
+        if not steps:
+            ev = _drop_steps(ev)
+        if out is None:
+            if N <= CHUNK:
+                return _report(progress, N, ev)
+            out = _Collector(ev, N)
+        out.put(s, ev)
         if progress is not None:
             progress(min(N, s + CHUNK))
-    return _concat(parts) if len(parts) != 1 else parts[0]
+    return out.result()
+
+
+def _report(progress, n, ev):
+    if progress is not None:
+        progress(n)
+    return ev
+
+
+class _Collector:
+    """Preallocated full-size arrays filled chunk by chunk (no concatenation at the end)."""
+
+    def __init__(self, first: Evaluation, N: int) -> None:
+        self.N = N
+        self.first = first
+        self.arrays: dict[str, np.ndarray] = {}
+        for key, a in _flat(first).items():
+            if a is not None and a.shape[:1] == (len(first),):
+                self.arrays[key] = np.empty((N,) + a.shape[1:], a.dtype)
+
+    def put(self, s: int, ev: Evaluation) -> None:
+        n = len(ev)
+        for key, a in _flat(ev).items():
+            if key in self.arrays:
+                self.arrays[key][s:s + n] = a
+
+    def result(self) -> Evaluation:
+        f, A = self.first, self.arrays
+        fields = {k: A.get("result." + k, getattr(f.result, k))
+                  for k in gm.GainResult.__dataclass_fields__}
+        res = gm.GainResult(**fields)
+
+        def d(name):
+            v = getattr(f, name)
+            return None if v is None else {k: A[f"{name}.{k}"] for k in v}
+
+        def a(name):
+            return None if getattr(f, name) is None else A[name]
+
+        return Evaluation(f.names, A["qpos"], A["com"], res, A["H_pp"], a("T_c"), a("Y1"),
+                          a("Y2"), a("best"), a("best_s"), a("best_G_v"), d("G_min"),
+                          d("G_min_omega"))
+
+
+def _flat(ev: Evaluation) -> dict[str, np.ndarray | None]:
+    out: dict[str, np.ndarray | None] = {}
+    for k in ("qpos", "com", "H_pp", "T_c", "Y1", "Y2", "best", "best_s", "best_G_v"):
+        out[k] = getattr(ev, k)
+    for k in ("G_min", "G_min_omega"):
+        v = getattr(ev, k)
+        if v is not None:
+            out.update({f"{k}.{n}": x for n, x in v.items()})
+    for k in gm.GainResult.__dataclass_fields__:
+        out["result." + k] = getattr(ev.result, k)
+    return out
 
 
 def _theta(problem: Problem, mr, H, J):
     """H_θ = GᵀHG, J_θ = JG (selection or matrix)."""
     if mr.G is None:
         sel = problem.mapping.dofs
+        if len(sel) == H.shape[-1] and np.array_equal(sel, np.arange(len(sel))):
+            return H, J
         return H[:, sel[:, None], sel[None, :]], J[:, :, sel]
     G = mr.G
     return np.swapaxes(G, 1, 2) @ H @ G, J @ G
 
 
 def _chunk(problem: Problem, qpos: np.ndarray, method: str) -> Evaluation:
-    mp, frame, mass = problem.mapping, problem.frame, problem.mass
-    mr = mp.apply(qpos)
-    q = mr.qpos
-    N = q.shape[0]
+    return _math(problem, method, *_dynamics(problem, qpos, method))
+
+
+def _dynamics(problem: Problem, qpos: np.ndarray, method: str):
+    """The MuJoCo part of a chunk: mapping, then H, CoM and H0 (augmented) or J (per point)."""
+    mr = problem.mapping.apply(qpos)
     if method == "augmented":
-        H, com, H0 = problem.batch_dynamics.compute(q)
-        Hth, H0th = _theta(problem, mr, H, H0)
-        dth, inertia, bad = gm.passive_response(Hth, mp.passive, mp.actuated, problem.S)
-        dc = gm.augmented_com_step(H0th, dth, mass)
+        return (mr, *problem.batch_dynamics.compute(mr.qpos))
+    pd = problem.point_dynamics
+    N, nr = mr.qpos.shape[0], len(pd.dofs)
+    H = np.empty((N, nr, nr))
+    com = np.empty((N, 3))
+    J = np.empty((N, 3, nr))
+    for i in range(N):
+        H[i], com[i], J[i] = pd.compute(mr.qpos[i])
+    return mr, H, com, J
+
+
+def _math(problem: Problem, method: str, mr, H, com, J) -> Evaluation:
+    """The pure part of a chunk: Eq. 19, the CoM step by the chosen method, the gains."""
+    mp, frame, mass = problem.mapping, problem.frame, problem.mass
+    q = mr.qpos
+    Hth, Jth = _theta(problem, mr, H, J)
+    dth, inertia, bad = gm.passive_response(Hth, mp.passive, mp.actuated, problem.S)
+    if method == "augmented":
+        dc = gm.augmented_com_step(Jth, dth, mass)  # J holds the slides' rows H0 = m J
+    elif method == "jacobian":
+        dc = Jth @ dth
     else:
-        pd = problem.point_dynamics
-        nr = len(pd.dofs)
-        H = np.empty((N, nr, nr))
-        com = np.empty((N, 3))
-        J = np.empty((N, 3, nr))
-        for i in range(N):
-            H[i], com[i], J[i] = pd.compute(q[i])
-        Hth, Jth = _theta(problem, mr, H, J)
-        dth, inertia, bad = gm.passive_response(Hth, mp.passive, mp.actuated, problem.S)
-        if method == "jacobian":
-            dc = Jth @ dth
-        else:
-            dc = np.empty((N, 3, dth.shape[2]))
-            full = np.zeros(problem.model.nv)
-            for i in range(N):
-                Gi = None if mr.G is None else mr.G[i]
-                for k in range(dth.shape[2]):
-                    full[:] = 0
-                    if Gi is None:
-                        full[pd.dofs[mp.dofs]] = np.nan_to_num(dth[i, :, k])
-                    else:
-                        full[pd.dofs] = Gi @ np.nan_to_num(dth[i, :, k])
-                    dc[i, :, k] = pd.com_velocity(q[i], full)
-            dc[bad] = np.nan
+        dc = _direct_com_step(problem, mr, dth)
+        dc[bad] = np.nan
     if mr.contact_rate is not None:
         dc = dc - mr.contact_rate @ dth
     c = com - mr.contact
     res = gm.finish(dth, dc, c, inertia, bad, frame, mass)
     Hpp = Hth[:, mp.passive[:, None], mp.passive[None, :]]
     return _extras(problem, q, com, res, Hpp)
+
+
+def _direct_com_step(problem: Problem, mr, dth: np.ndarray) -> np.ndarray:
+    """Δċ from MuJoCo's CoM velocity of the joint-velocity step (``cmpv``, Eq. 20)."""
+    pd, mp = problem.point_dynamics, problem.mapping
+    N, k = dth.shape[0], dth.shape[2]
+    dc = np.empty((N, 3, k))
+    full = np.zeros(problem.model.nv)
+    for i in range(N):
+        for j in range(k):
+            full[:] = 0
+            step = np.nan_to_num(dth[i, :, j])
+            if mr.G is None:
+                full[pd.dofs[mp.dofs]] = step
+            else:
+                full[pd.dofs] = mr.G[i] @ step
+            dc[i, :, j] = pd.com_velocity(mr.qpos[i], full)
+    return dc
 
 
 def _extras(problem: Problem, q, com, res: gm.GainResult, Hpp) -> Evaluation:
@@ -169,6 +251,13 @@ def _extras(problem: Problem, q, com, res: gm.GainResult, Hpp) -> Evaluation:
                       best_gv, gmin, gmin_w)
 
 
+def _drop_steps(ev: Evaluation) -> Evaluation:
+    import dataclasses
+
+    res = dataclasses.replace(ev.result, dtheta=np.empty((0,)), dc=np.empty((0,)))
+    return dataclasses.replace(ev, result=res)
+
+
 def _concat(parts: list[Evaluation]) -> Evaluation:
     def cat(get):
         vals = [get(p) for p in parts]
@@ -187,3 +276,69 @@ def _concat(parts: list[Evaluation]) -> Evaluation:
                       cat(lambda p: p.Y2), cat(lambda p: p.best), cat(lambda p: p.best_s),
                       cat(lambda p: p.best_G_v), catd(lambda p: p.G_min),
                       catd(lambda p: p.G_min_omega))
+
+
+def fields(problem: Problem, ev: Evaluation, gains_wanted=PER_DIRECTION) -> dict:
+    """Named result arrays: ``(direction, gain)`` per balancing direction, plus ``("best", ·)``,
+    ``("G_min", norm)``, ``("G_min_omega", norm)``, ``("T_c", "")`` and ``("status", "")``."""
+    r = ev.result
+    out: dict[tuple[str, str], np.ndarray] = {}
+    for k, name in enumerate(ev.names):
+        for g in gains_wanted:
+            if g in ("Y1", "Y2"):
+                a = getattr(ev, g)
+                if a is None:
+                    continue
+                out[(name, g)] = a[:, k]
+            else:
+                out[(name, g)] = getattr(r, g)[:, k]
+    if ev.best is not None:
+        out[("best", "G_omega")] = ev.best
+        out[("best", "G_v")] = ev.best_G_v
+        out[("best", "combination")] = ev.best_s
+    for grp in ("G_min", "G_min_omega"):
+        d = getattr(ev, grp)
+        if d is not None:
+            for k, v in d.items():
+                out[(grp, k)] = v
+    if ev.T_c is not None:
+        out[("T_c", "")] = ev.T_c
+    out[("status", "")] = r.status
+    return out
+
+
+def evaluate_fields(
+    problem: Problem,
+    qpos_of: Callable[[int, int], np.ndarray],
+    N: int,
+    gains_wanted=PER_DIRECTION,
+    method: str = "auto",
+    progress: Callable[[int], None] | None = None,
+) -> dict:
+    """Like :func:`fields` of :func:`evaluate`, streaming: only the wanted arrays are kept.
+
+    Args:
+        qpos_of: ``qpos_of(start, stop)`` → (stop - start, nq) configurations of those points.
+        N: number of points.
+    """
+    out: dict | None = None
+    if method == "auto":
+        method = "jacobian" if N <= 16 else "augmented"
+    starts = list(range(0, N, CHUNK))
+    # pipeline: MuJoCo (which releases the GIL) works on the next chunk while numpy does this one
+    with ThreadPoolExecutor(1) as ex:
+        nxt = ex.submit(_dynamics, problem, qpos_of(0, min(N, CHUNK)), method)
+        for s in starts:
+            e = min(N, s + CHUNK)
+            dyn = nxt.result()
+            if e < N:
+                nxt = ex.submit(_dynamics, problem, qpos_of(e, min(N, e + CHUNK)), method)
+            ev = _drop_steps(_math(problem, method, *dyn))
+            f = fields(problem, ev, gains_wanted)
+            if out is None:
+                out = {k: np.empty((N,) + v.shape[1:], v.dtype) for k, v in f.items()}
+            for k, v in f.items():
+                out[k][s:e] = v
+            if progress is not None:
+                progress(e)
+    return out or {}

@@ -78,8 +78,16 @@ class Frame:
     def relative(self, c: np.ndarray) -> np.ndarray:
         """c with its component along the edge removed (planar/line); unchanged for spatial."""
         if self.scalar:
-            return c - np.einsum("...i,i->...", c, self.n)[..., None] * self.n
+            return c - (c @ self.n)[..., None] * self.n
         return c
+
+
+def _along(e: np.ndarray, dc: np.ndarray) -> np.ndarray:
+    """e·dc for dc (N, 3, k); a world axis is a plain slice."""
+    i = np.flatnonzero(e)
+    if len(i) == 1:
+        return dc[:, i[0], :] * e[i[0]]
+    return e[0] * dc[:, 0, :] + e[1] * dc[:, 1, :] + e[2] * dc[:, 2, :]
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -115,12 +123,6 @@ class GainResult:
     status: np.ndarray
 
 
-def passive_singular(H_pp: np.ndarray) -> np.ndarray:
-    """(N,) True where H_pp (N, np, np) is singular."""
-    ev = np.linalg.eigvalsh(H_pp)
-    return ~(ev[..., 0] > HPP_RCOND * np.maximum(ev[..., -1], 1e-300))
-
-
 def passive_response(
     H: np.ndarray, passive: np.ndarray, actuated: np.ndarray, S: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -136,17 +138,23 @@ def passive_response(
     """
     N, nth = H.shape[0], H.shape[-1]
     k = S.shape[1]
-    Hpp = H[:, passive[:, None], passive[None, :]]
+    scale = np.max(np.abs(np.diagonal(H, axis1=1, axis2=2)), axis=1)
     Hpa = H[:, passive[:, None], actuated[None, :]]
     Haa = H[:, actuated[:, None], actuated[None, :]]
-    bad = passive_singular(Hpp)
-    Hpp_safe = np.where(bad[:, None, None], np.eye(len(passive)), Hpp)
-    X = np.linalg.solve(Hpp_safe, Hpa)  # H_pp⁻¹ H_pa  (N, np, na)
-    dth = np.zeros((N, nth, k))
+    if len(passive) == 1:  # planar and line contact: scalar H_pp, no solver
+        hpp = H[:, passive[0], passive[0]]
+        bad = ~(hpp > HPP_RCOND * scale)
+        X = Hpa / np.where(bad, 1.0, hpp)[:, None, None]
+    else:
+        Hpp = H[:, passive[:, None], passive[None, :]]
+        ev = np.linalg.eigvalsh(Hpp)
+        bad = ~(ev[:, 0] > HPP_RCOND * np.maximum(ev[:, -1], scale))
+        X = np.linalg.solve(np.where(bad[:, None, None], np.eye(len(passive)), Hpp), Hpa)
+    dth = np.empty((N, nth, k))
     dth[:, passive, :] = -X @ S  # Eq. 19
     dth[:, actuated, :] = S
     schur = Haa - np.swapaxes(Hpa, 1, 2) @ X
-    inertia = np.einsum("ik,nij,jk->nk", S, schur, S)
+    inertia = np.sum((schur @ S) * S, axis=1)
     dth[bad] = np.nan
     inertia[bad] = np.nan
     return dth, inertia, bad
@@ -164,16 +172,21 @@ def velocity_gains(
     Returns:
         G_v, G_omega, zero-|c| mask (N,).
     """
+    if frame.scalar:  # in-plane coordinates: (x̂, up, n) is right-handed
+        cx, cy = c @ frame.xhat, c @ frame.up
+        c2 = cx * cx + cy * cy
+        zero = np.sqrt(c2) < C_EPS
+        inv = np.where(zero, np.nan, 1.0 / np.where(zero, 1.0, c2))
+        G_v = _along(frame.xhat, dc)
+        dy = _along(frame.up, dc)
+        G_w = (cx[:, None] * dy - cy[:, None] * G_v) * inv[:, None]
+        return G_v, G_w, zero
     c2 = np.einsum("ni,ni->n", c, c)
     zero = np.sqrt(c2) < C_EPS
     inv = np.where(zero, np.nan, 1.0 / np.where(zero, 1.0, c2))
     cross = np.cross(c[:, :, None], dc, axis=1)  # (N, 3, k)
-    if frame.scalar:
-        G_v = np.einsum("i,nik->nk", frame.xhat, dc)
-        G_w = np.einsum("i,nik->nk", frame.n, cross) * inv[:, None]
-    else:
-        G_v = np.stack([np.einsum("i,nik->nk", e, dc) for e in (frame.xhat, frame.e2)], axis=-1)
-        G_w = np.swapaxes(cross, 1, 2) * inv[:, None, None]
+    G_v = np.stack([np.einsum("i,nik->nk", e, dc) for e in (frame.xhat, frame.e2)], axis=-1)
+    G_w = np.swapaxes(cross, 1, 2) * inv[:, None, None]
     return G_v, G_w, zero
 
 

@@ -181,3 +181,67 @@ def probe_writable(target: str | Path | None, where: str) -> None:
         check_writable(target, where)
     except _Probe:
         pass
+
+
+UNITS = {"G_omega": "1 (per rad)", "G_v": "m (per rad)", "G_m": "1/(kg m)·kg", "G_o": "m",
+         "Y1": "1/(N m s^2)", "Y2": "1/(N m)", "combination": "1", "inf": "m", "2": "m"}
+
+
+def write_h5(target: str | Path, problem: Problem, grid, command: str,
+             zero: dict | None = None, position: dict | None = None) -> None:
+    """Write a map or sweep in the HDF5 layout of design document §5 (atomically).
+
+    Args:
+        grid: a :class:`~velgain_cli.grid.GridResult`.
+        zero: ``{(group, gain): (K, n_axes) points}`` where the gain changes sign.
+        position: ``{(group, gain): cumulative position gain}`` (sweeps).
+    """
+    import datetime
+    import json
+
+    import h5py
+
+    from . import __version__
+
+    axes = [a.name for a in grid.axes]
+    with atomic_path(target) as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.attrs["velgain_version"] = __version__
+            f.attrs["model"] = f"{problem.loaded.path} sha256:{problem.loaded.sha256}"
+            f.attrs["model_sha256"] = problem.loaded.sha256
+            f.attrs["spec"] = problem.spec.text or "# default spec (no file)"
+            f.attrs["command"] = command
+            f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
+            f.attrs["analysis"] = problem.frame.kind
+            f.attrs["total_mass"] = problem.mass
+            for a in grid.axes:
+                ds = f.create_dataset(f"axes/{a.name}", data=a.values)
+                ds.attrs["units"] = a.units
+                ds.attrs["kind"] = a.kind
+            for (group, gain), arr in grid.fields.items():
+                data = arr.reshape(grid.shape + arr.shape[1:])
+                if group == "status":
+                    ds = f.create_dataset("status", data=data)
+                    ds.attrs["reasons"] = json.dumps({str(b): t for b, t in gm.REASONS.items()})
+                    ds.attrs["meaning"] = "bitmask per point; 0 = all gains defined"
+                elif group == "T_c":
+                    ds = f.create_dataset("T_c", data=data)
+                    ds.attrs["units"] = "s"
+                elif group in ("G_min", "G_min_omega"):
+                    ds = f.create_dataset(f"{group}/{gain}", data=data)
+                    ds.attrs["units"] = "m" if group == "G_min" else "1"
+                else:
+                    ds = f.create_dataset(f"gains/{group}/{gain}", data=data)
+                    ds.attrs["units"] = UNITS.get(gain, "")
+                    if gain == "combination":
+                        ds.attrs["joints"] = list(problem.actuated_names)
+                ds.attrs["axes"] = axes
+            for (group, gain), pts in (zero or {}).items():
+                ds = f.create_dataset(f"zero_crossings/{group}/{gain}", data=pts)
+                ds.attrs["axes"] = axes
+                ds.attrs["meaning"] = "points where the gain changes sign (balancing impossible)"
+            for (group, gain), arr in (position or {}).items():
+                ds = f.create_dataset(f"position_gain/{group}/{gain}", data=arr)
+                ds.attrs["axes"] = axes
+                ds.attrs["total"] = arr[-1] if arr.ndim == 1 else arr[-1].tolist()
+                ds.attrs["meaning"] = "cumulative integral of the velocity gain along the axis"

@@ -1,0 +1,79 @@
+"""Model parameters a sweep or optimisation varies (the spec's ``parameters:``).
+
+Each value rebuilds the model through :class:`mujoco.MjSpec` — a copy of the loaded spec with
+one field changed, compiled again — and binds the spec to it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .errors import InputError, SpecError, UnknownName
+from .model import LoadedModel
+from .problem import Problem, bind
+from .spec import Parameter
+
+UNITS = {"pos": "m", "ipos": "m", "length": "m", "mass": "kg", "inertia": "kg m^2", "quat": "-"}
+
+
+def _element(spec, p: Parameter, where: str):
+    get = {"body": spec.body, "joint": spec.joint, "geom": spec.geom}[p.element]
+    el = get(p.target)
+    if el is None:
+        names = [e.name for e in getattr(spec, {"body": "bodies", "joint": "joints",
+                                                "geom": "geoms"}[p.element]) if e.name]
+        raise UnknownName(p.element, p.target, names, where)
+    return el
+
+
+def current_value(loaded: LoadedModel, p: Parameter, where: str) -> float:
+    el = _element(loaded.spec, p, where)
+    if p.field == "length":
+        return float(np.linalg.norm(el.pos))
+    v = np.atleast_1d(np.asarray(getattr(el, p.field), float))
+    return float(v[p.index or 0])
+
+
+def with_values(problem: Problem, values: dict[str, float], where: str = "--param") -> Problem:
+    """A new problem whose model has the given parameter values (others as loaded)."""
+    loaded = problem.loaded
+    spec = loaded.spec.copy()
+    for name, value in values.items():
+        p = problem.spec.parameters.get(name)
+        if p is None:
+            raise UnknownName("parameter", name, list(problem.spec.parameters), where)
+        _set(spec, p, value, f"{where} {name}")
+    try:
+        model = spec.compile()
+    except Exception as e:
+        msg = "; ".join(s.strip() for s in str(e).splitlines() if s.strip())
+        raise InputError(f"{where}: the model does not compile with {values}: {msg}") from e
+    new = dataclasses.replace(loaded, spec=spec, model=model)
+    return bind(new, problem.spec)
+
+
+def _set(spec, p: Parameter, value: float, where: str) -> None:
+    el = _element(spec, p, where)
+    if p.field == "length":
+        pos = np.asarray(el.pos, float)
+        n = np.linalg.norm(pos)
+        if n == 0:
+            raise SpecError(f"{where}: length of a body at its parent's origin has no direction")
+        el.pos = pos * (value / n)
+        return
+    if p.field == "mass":
+        if value <= 0:
+            raise InputError(f"{where}: mass {value:g} kg must be > 0")
+        el.mass = value
+        return
+    cur = np.array(getattr(el, p.field), float)
+    if cur.ndim == 0:
+        setattr(el, p.field, value)
+        return
+    if p.index is None or p.index >= cur.size:
+        raise SpecError(f"{where}: field {p.field} has {cur.size} components: give index: "
+                        f"0..{cur.size - 1}")
+    cur[p.index] = value
+    setattr(el, p.field, cur)

@@ -1,0 +1,205 @@
+"""Figures: Fig. 8-style contour maps, Fig. 11-style sweeps, stick drawings (matplotlib, lazy)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from .problem import Problem
+from .tables import atomic_path
+
+#: Contour bands of IJRR Fig. 8: white > 0, red 0..-0.06, orange -0.06..-0.1, then better.
+BANDS = [
+    (0.0, math.inf, "white", "> 0 (wrong sign: cannot balance)"),
+    (-0.06, 0.0, "#e0301e", "0 to -0.06 (bad)"),
+    (-0.1, -0.06, "#ff8c1a", "-0.06 to -0.1 (poor)"),
+    (-0.15, -0.1, "#ffe14d", "-0.1 to -0.15 (OK)"),
+    (-0.2, -0.15, "#7ccd52", "-0.15 to -0.2 (good)"),
+    (-0.3, -0.2, "#2ca25f", "-0.2 to -0.3"),
+    (-0.5, -0.3, "#41b6c4", "-0.3 to -0.5"),
+    (-1.0, -0.5, "#2c7fb8", "-0.5 to -1"),
+    (-math.inf, -1.0, "#253494", "< -1"),
+]
+FORMATS = (".png", ".svg", ".pdf")
+
+
+def _plt():
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "pdf", "svg"):
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, target: str | Path) -> None:
+    target = Path(target)
+    with atomic_path(target, "--plot") as tmp:
+        fig.savefig(tmp, format=target.suffix.lstrip(".").lower(), dpi=130, bbox_inches="tight")
+
+
+def band_plot(ax, x, y, Z, title: str, xlabel: str, ylabel: str):
+    """Filled contour bands of ``Z`` (len(x), len(y)) with the Fig. 8 colours."""
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    bounds = [b[0] for b in reversed(BANDS)][1:]  # -1, -0.5, ..., -0.06, 0
+    lo = float(np.nanmin(Z)) if np.isfinite(Z).any() else -1.0
+    hi = float(np.nanmax(Z)) if np.isfinite(Z).any() else 0.0
+    edges = [min(lo, -1.0) - 1.0] + bounds + [max(hi, 0.0) + 1.0]
+    colors = [b[2] for b in reversed(BANDS)]
+    cmap = ListedColormap(colors)
+    norm = BoundaryNorm(edges, cmap.N)
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    Zm = np.ma.masked_invalid(Z)
+    ax.contourf(X, Y, Zm, levels=edges, cmap=cmap, norm=norm)
+    if np.nanmin(Z) < 0 < np.nanmax(Z):
+        ax.contour(X, Y, Zm, levels=[0.0], colors="k", linewidths=1.2)
+    if np.ma.is_masked(Zm):
+        ax.contourf(X, Y, np.isnan(Z).astype(float), levels=[0.5, 1.5], colors="none",
+                    hatches=["xxx"])
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+
+
+def _legend(fig):
+    from matplotlib.patches import Patch
+
+    handles = [Patch(facecolor=c, edgecolor="0.4", label=lab) for _, _, c, lab in BANDS]
+    handles.append(Patch(facecolor="white", edgecolor="k", hatch="xxx", label="undefined"))
+    from matplotlib.lines import Line2D
+
+    handles.append(Line2D([], [], color="k", lw=1.2, label="zero crossing"))
+    fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False,
+               title="G_omega bands (IJRR Fig. 8)", title_fontsize=8)
+
+
+def map_figure(problem: Problem, grid, gain: str, target, marks=None, title: str = "") -> None:
+    """One panel per balancing direction (and the best combination) of ``gain`` over the grid.
+
+    Args:
+        marks: ``[(label, x, y, qpos)]`` configurations to mark, each with a stick drawing.
+    """
+    plt = _plt()
+    ax_x, ax_y = grid.axes
+    groups = [g for g in problem.direction_names if (g, gain) in grid.fields]
+    if ("best", gain) in grid.fields:
+        groups.append("best")
+    n = len(groups)
+    ncol = min(n, 2)
+    nrow = math.ceil(n / ncol)
+    fig, axs = plt.subplots(nrow, ncol, figsize=(5.2 * ncol, 4.4 * nrow + 1.0), squeeze=False)
+    units = {"rad": "rad", "m": "m"}
+    for a, g in zip(axs.flat, groups):
+        Z = grid.get(g, gain)
+        label = "best combination" if g == "best" else g
+        band_plot(a, ax_x.values, ax_y.values, Z, f"{gain} of {label}",
+                  f"{ax_x.name} [{units.get(ax_x.units, ax_x.units)}]",
+                  f"{ax_y.name} [{units.get(ax_y.units, ax_y.units)}]")
+        for lab, mx, my, q in marks or []:
+            a.plot([mx], [my], "ko", ms=4)
+            a.annotate(lab, (mx, my), textcoords="offset points", xytext=(5, 5), fontsize=9,
+                       fontweight="bold")
+            if q is not None:
+                _inset_stick(a, problem, q, mx, my, ax_x.values, ax_y.values)
+    for a in axs.flat[n:]:
+        a.axis("off")
+    fig.suptitle(title or f"{problem.loaded.path.name}: {gain}", fontsize=11)
+    _legend(fig)
+    fig.tight_layout(rect=(0, 0.12 if nrow == 1 else 0.07, 1, 0.97))
+    _save(fig, target)
+    plt.close(fig)
+
+
+def _inset_stick(ax, problem, q, mx, my, xs, ys) -> None:
+    w = 0.22
+    fx = (mx - xs.min()) / (np.ptp(xs) or 1)
+    fy = (my - ys.min()) / (np.ptp(ys) or 1)
+    x0 = min(max(fx + 0.03, 0.0), 1 - w)
+    y0 = min(max(fy + 0.03, 0.0), 1 - w)
+    ins = ax.inset_axes([x0, y0, w, w])
+    stick(ins, problem, q)
+    ins.patch.set_alpha(0.75)
+
+
+def stick(ax, problem: Problem, q: np.ndarray) -> None:
+    """A stick drawing of the robot at ``q`` projected on the analysis plane (x̂, up)."""
+    m = problem.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    ex = problem.frame.xhat
+    ey = problem.frame.up
+
+    def P(p):
+        return float(p @ ex), float(p @ ey)
+
+    from .dynamics import subtree_bodies
+
+    bodies = subtree_bodies(m, problem.root)
+    for b in bodies:
+        kids = [c for c in bodies if m.body_parentid[c] == b]
+        pts = [d.xpos[c] for c in kids] or [d.xipos[b]]
+        for p in pts:
+            (x0, y0), (x1, y1) = P(d.xpos[b]), P(p)
+            ax.plot([x0, x1], [y0, y1], "-", color="0.15", lw=1.5)
+        if m.body_mass[b] > 1e-6:
+            ax.plot(*P(d.xipos[b]), "o", color="0.3", ms=3)
+    c = d.subtree_com[problem.root]
+    ax.plot(*P(c), "o", mfc="white", mec="k", ms=5)
+    ax.axhline(P(problem.mapping.apply(q[None, :]).contact[0])[1], color="0.5", lw=0.8)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def sweep_figure(problem: Problem, grid, gains: list[str], target, position=None,
+                 zero=None, title: str = "") -> None:
+    """Gain versus the first axis; one line per direction (and per value of a second axis)."""
+    plt = _plt()
+    ax0 = grid.axes[0]
+    series = grid.axes[1] if len(grid.axes) > 1 else None
+    panels = list(gains) + (["position"] if position else [])
+    fig, axs = plt.subplots(len(panels), 1, figsize=(7.5, 3.2 * len(panels) + 0.4), squeeze=False,
+                            sharex=True)
+    groups = [g for g in problem.direction_names if (g, gains[0]) in grid.fields]
+    if ("best", gains[0]) in grid.fields:
+        groups.append("best")
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for a, gain in zip(axs[:, 0], gains):
+        k = 0
+        for g in groups:
+            if (g, gain) not in grid.fields:
+                continue
+            Z = grid.get(g, gain)
+            if Z.ndim > len(grid.axes):
+                continue  # vector gains are not drawn as lines
+            cols = [Z] if series is None else [Z[:, j] for j in range(Z.shape[1])]
+            for j, z in enumerate(cols):
+                lab = g if series is None else f"{g}, {series.name} = {series.values[j]:.4g}"
+                a.plot(ax0.values, z, "-", color=colors[k % len(colors)], label=lab,
+                       ls=["-", "--", ":", "-."][j % 4] if series is not None else "-")
+                for zx in (zero or {}).get((g, gain, j), []):
+                    a.plot([zx], [0.0], "x", color="k", ms=8, mew=2)
+            k += 1
+        a.axhline(0, color="0.5", lw=0.8)
+        a.set_ylabel(gain)
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7, ncol=2)
+    if position:
+        a = axs[-1, 0]
+        for (g, gain), P in position.items():
+            a.plot(ax0.values, P, label=f"position gain of {g} ({gain})")
+        a.set_ylabel("position gain")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    axs[-1, 0].set_xlabel(f"{ax0.name} [{ax0.units}]")
+    fig.suptitle(title or f"{problem.loaded.path.name}: sweep of {ax0.name}", fontsize=11)
+    fig.tight_layout()
+    _save(fig, target)
+    plt.close(fig)
