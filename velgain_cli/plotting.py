@@ -182,7 +182,7 @@ def sweep_figure(problem: Problem, grid, gains: list[str], target, position=None
             cols = [Z] if series is None else [Z[:, j] for j in range(Z.shape[1])]
             for j, z in enumerate(cols):
                 lab = g if series is None else f"{g}, {series.name} = {series.values[j]:.4g}"
-                a.plot(ax0.values, z, "-", color=colors[k % len(colors)], label=lab,
+                a.plot(ax0.values, z, color=colors[k % len(colors)], label=lab,
                        ls=["-", "--", ":", "-."][j % 4] if series is not None else "-")
                 for zx in (zero or {}).get((g, gain, j), []):
                     a.plot([zx], [0.0], "x", color="k", ms=8, mew=2)

@@ -1,0 +1,85 @@
+"""``make run``: the main job on the shipped models — the IJRR Fig. 8 maps of both triple-pendulum
+designs, sweeps, and single-point gains — written to an output folder.
+
+Usage: ``python -m velgain_cli.demo [OUT]`` (default ``out``).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .cli import main as cli
+
+N = 301  # grid points per axis of the Fig. 8 maps
+#: Marked configurations on the improved design's maps (q2, q3) [rad], as in IJRR Fig. 9.
+MARKS = {"A": (0.6, 0.8), "B": (1.6, -1.2), "C": (2.6, 2.4)}
+
+
+def fig8(out: Path) -> Path:
+    """The 2 x 2 figure of IJRR Fig. 8 from the two designs' HDF5 maps."""
+    import h5py
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .plotting import _legend, _save, band_plot
+
+    fig, axs = plt.subplots(2, 2, figsize=(10.5, 9.4))
+    for row, design in enumerate(("initial", "improved")):
+        with h5py.File(out / f"triple_{design}_map.h5") as f:
+            q2, q3 = f["axes/q2"][()], f["axes/q3"][()]
+            for col, joint in enumerate(("q2", "q3")):
+                Z = f[f"gains/{joint}/G_omega"][()]
+                band_plot(axs[row, col], q2, q3, Z, f"{design} design: G_omega of joint "
+                          f"{joint[1]}", "q2 [rad]", "q3 [rad]")
+                if design == "improved":
+                    for lab, (x, y) in MARKS.items():
+                        axs[row, col].plot([x], [y], "ko", ms=4)
+                        axs[row, col].annotate(lab, (x, y), xytext=(4, 4),
+                                               textcoords="offset points", fontweight="bold")
+    fig.suptitle("Triple pendulum (IJRR 2016 Fig. 8): initial (top) and improved (bottom)")
+    _legend(fig)
+    fig.tight_layout(rect=(0, 0.09, 1, 0.97))
+    target = out / "fig8_triple_pendulum.png"
+    _save(fig, target)
+    plt.close(fig)
+    return target
+
+
+def run(out: Path) -> int:
+    out.mkdir(parents=True, exist_ok=True)
+    steps = []
+    for design in ("initial", "improved"):
+        args = ["map", f"triple_pendulum_{design}", "--x", f"q2=0:3.141592653589793:{N}",
+                "--y", f"q3=-3.141592653589793:3.141592653589793:{N}",
+                "-o", str(out / f"triple_{design}_map.h5"),
+                "--plot", str(out / f"triple_{design}_map.png")]
+        if design == "improved":
+            args += [f"--mark={k}={x}:{y}" for k, (x, y) in MARKS.items()]
+        steps.append(args)
+    steps.append(["sweep", "triple_pendulum_improved", "--param", "q2=0:3.0:121",
+                  "-o", str(out / "triple_improved_sweep_q2.h5"),
+                  "--plot", str(out / "triple_improved_sweep_q2.png")])
+    steps.append(["sweep", "triple_pendulum_improved", "--param", "link1_length=0.1:0.4:31",
+                  "--series", "q2=0,1,2", "--gains", "G_omega,G_v",
+                  "-o", str(out / "triple_improved_sweep_link1.h5"),
+                  "--plot", str(out / "triple_improved_sweep_link1.png")])
+    steps.append(["gains", "triple_pendulum_initial"])
+    steps.append(["gains", "spatial_double_pendulum", "-q", "hx=0.3", "-q", "hy=-0.2"])
+    for args in steps:
+        print(f"\n$ velgain {' '.join(args)}", flush=True)
+        code = cli(args)
+        if code != 0:
+            return code
+    f8 = fig8(out)
+    print(f"\nFig. 8 (both designs, joints 2 and 3): {f8}")
+    print("outputs:")
+    for p in sorted(out.iterdir()):
+        print(f"  {p}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run(Path(sys.argv[1] if len(sys.argv) > 1 else "out")))
