@@ -9,8 +9,8 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import MODELS
+
 from velgain_cli.cli import main
 
 

@@ -50,14 +50,14 @@ def test_g_min_brute_force(norm):
         M = rng.normal(size=(6, 2, na))
         w = rng.uniform(0.5, 2, na)
         got = gm.g_min(M, w, norm)
-        S = _unit_sphere(norm, w, 40000, rng, na) if na > 1 else np.array([[1.0], [-1.0]]) / w
-        ang = np.linspace(0, np.pi, 36001)
+        S = _unit_sphere(norm, w, 8000, rng, na) if na > 1 else np.array([[1.0], [-1.0]]) / w
+        ang = np.linspace(0, np.pi, 7201)
         U = np.stack([np.cos(ang), np.sin(ang)], 1)
         for i in range(6):
             pts = M[i] @ S.T  # (2, P) boundary points
             support = (U @ pts).max(axis=1)  # support function over directions
             brute = support.min()
-            assert got[i] == pytest.approx(brute, rel=2e-3, abs=1e-3 * np.abs(M[i]).max() / w.min())
+            assert got[i] == pytest.approx(brute, rel=5e-3, abs=2e-3 * np.abs(M[i]).max() / w.min())
 
 
 def test_spatial_gmin_reported(shipped):

@@ -8,8 +8,8 @@ import warnings
 import mujoco
 import numpy as np
 import pytest
-
 from conftest import MODELS
+
 from velgain_cli.errors import ModelError
 from velgain_cli.evaluate import evaluate
 from velgain_cli.model import ModelWarning, hyq_urdf, limit_warnings, load_model

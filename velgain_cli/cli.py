@@ -239,10 +239,13 @@ def _check_outputs(out, plot) -> None:
     probe_writable(plot, "--plot")
 
 
+_ARGV: list[str] = []
+
+
 def _command_line() -> str:
     import shlex
 
-    return "velgain " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    return "velgain " + " ".join(shlex.quote(a) for a in _ARGV)
 
 
 def _stream_grid(problem, grid, fmt: StreamFormat) -> None:
@@ -534,7 +537,7 @@ def _sweep_path(problem, path: Path, fixed, wanted, output, plot, fmt, method) -
     if fmt is not None:
         _stream_grid(problem, grid, fmt)
     else:
-        for (g, gain), P in position.items():
+        for (_, gain), P in position.items():
             tot = np.array2string(np.asarray(P[-1]), precision=6)
             typer.echo(f"position gain along {path.name} ({len(qpos)} points, {gain}): {tot}")
 
@@ -590,6 +593,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"velgain: warning: {_one_line(message)}\n")
 
     warnings.showwarning = _warn
+    _ARGV[:] = list(sys.argv[1:] if argv is None else argv)
     cmd = typer.main.get_command(app)
     try:
         rv = cmd.main(args=argv, prog_name="velgain", standalone_mode=False)

@@ -1,0 +1,297 @@
+"""Maps and sweeps: agreement with single points, the paper's Sec. 7.1 findings, the HDF5
+contract, pipelines, and bad input."""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import sys
+
+import h5py
+import numpy as np
+import pytest
+from conftest import MODELS
+
+from velgain_cli.cli import main
+from velgain_cli.grid import make_axis, position_gain, run_grid, zero_crossings_1d
+from velgain_cli.problem import build_problem
+
+PI = math.pi
+
+
+def run(argv, capsys):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def fig8_maps():
+    """G_omega of joints 2 and 3 over q2 in [0, pi], q3 in [-pi, pi], both designs."""
+    out = {}
+    for design in ("initial", "improved"):
+        p = build_problem(f"triple_pendulum_{design}", None)
+        axes = [make_axis(p, "q2", np.linspace(0, PI, 121), "x"),
+                make_axis(p, "q3", np.linspace(-PI, PI, 121), "y")]
+        out[design] = (p, run_grid(p, axes, p.model.qpos0, ("G_omega", "G_v")))
+    return out
+
+
+def test_map_equals_single_points(tmp_path, capsys):
+    h5 = tmp_path / "m.h5"
+    code, _, err = run(["map", "triple_pendulum_improved", "--x", "q2=0:3:31", "--y",
+                        "q3=-3:3:41", "-q", "q1=0.3", "-o", str(h5), "--gains", "all"], capsys)
+    assert code == 0, err
+    with h5py.File(h5) as f:
+        q2, q3 = f["axes/q2"][()], f["axes/q3"][()]
+        rng = np.random.default_rng(0)
+        for _ in range(12):
+            i, j = rng.integers(len(q2)), rng.integers(len(q3))
+            code, out, _ = run(["gains", "triple_pendulum_improved", "-q", "q1=0.3", "-q",
+                                f"q2={float(q2[i])!r}", "-q", f"q3={float(q3[j])!r}", "-f", "json"], capsys)
+            rec = json.loads(out)
+            for d in ("q2", "q3", "both", "opposed"):
+                for g in ("G_omega", "G_v", "G_m", "G_o", "Y1", "Y2"):
+                    assert f[f"gains/{d}/{g}"][i, j] == pytest.approx(rec["gains"][d][g],
+                                                                      abs=1e-12, rel=1e-12)
+            assert f["gains/best/G_omega"][i, j] == pytest.approx(rec["best"]["G_omega"],
+                                                                  abs=1e-12)
+
+
+def test_sec71_improved_design_better(fig8_maps):
+    for joint in ("q2", "q3"):
+        share = {d: np.mean(g.get(joint, "G_omega") <= -0.1) for d, (_, g) in fig8_maps.items()}
+        assert share["improved"] > share["initial"], (joint, share)
+
+
+def test_sec71_joint2_better_than_joint3(fig8_maps):
+    for design, (_, g) in fig8_maps.items():
+        g2, g3 = g.get("q2", "G_omega"), g.get("q3", "G_omega")
+        ok = np.isfinite(g2) & np.isfinite(g3)
+        better = np.mean(np.abs(g2[ok]) >= np.abs(g3[ok]))
+        assert better > 0.75, (design, better)
+
+
+def test_sec71_improved_sign_change_near_pi_0(fig8_maps):
+    _, g = fig8_maps["improved"]
+    q2 = g.axes[0].values
+    q3 = g.axes[1].values
+    from velgain_cli.grid import zero_crossings_2d
+
+    for joint in ("q2", "q3"):
+        pts = zero_crossings_2d(q2, q3, g.get(joint, "G_omega"))
+        assert len(pts) > 0
+        d = np.hypot(pts[:, 0] - PI, pts[:, 1])
+        assert np.all(d < 1.3), (joint, pts[d >= 1.3][:5])
+    _, g0 = fig8_maps["initial"]
+    assert len(zero_crossings_2d(q2, q3, g0.get("q2", "G_omega"))) == 0
+
+
+def test_h5_contract(tmp_path, capsys):
+    h5 = tmp_path / "imp.h5"
+    code, _, err = run(["map", "impossible_balancer", "--x", "q1=-1:1:5", "--y",
+                        "q2=0:180deg:7", "-o", str(h5)], capsys)
+    assert code == 0, err
+    spec = (MODELS / "impossible_balancer.yaml").read_text()
+    sha = hashlib.sha256((MODELS / "impossible_balancer.xml").read_bytes()).hexdigest()
+    with h5py.File(h5) as f:
+        for key in ("velgain_version", "model", "spec", "command", "created"):
+            assert key in f.attrs
+        assert sha in f.attrs["model"]
+        assert f.attrs["spec"] == spec
+        assert "velgain map impossible_balancer" in f.attrs["command"] or \
+            "map" in f.attrs["command"]
+        assert f["axes/q2"].attrs["units"] == "rad"
+        np.testing.assert_allclose(f["axes/q2"][-1], PI)
+        G = f["gains/q2/G_omega"]
+        assert G.shape == (5, 7) and list(G.attrs["axes"]) == ["q1", "q2"]
+        status = f["status"][()]
+        reasons = json.loads(f["status"].attrs["reasons"])
+        assert np.all(np.isnan(G[:, -1])) and np.all(status[:, -1] == 1)
+        assert "|c| = 0" in reasons["1"]
+        assert np.all(status[:, :-1] == 0) and np.all(np.abs(G[:, :-1]) < 1e-12)
+        assert np.all(np.isfinite(f["gains/q2/G_v"][()]))
+
+
+def test_csv_stream_and_json_lines(capsys):
+    code, out, _ = run(["map", "double_pendulum", "--x", "q1=0:1:3", "--y", "q2=0:1:4",
+                        "-f", "csv"], capsys)
+    assert code == 0
+    lines = out.strip().splitlines()
+    assert lines[0].startswith("q1,q2,q2.G_omega,q2.G_v")
+    assert len(lines) == 1 + 12
+    code, out, _ = run(["map", "double_pendulum", "--x", "q1=0:1:3", "--y", "q2=0:1:4",
+                        "-f", "json"], capsys)
+    recs = [json.loads(x) for x in out.strip().splitlines()]
+    assert len(recs) == 12 and recs[5]["q1"] == 0.5 and "q2.G_omega" in recs[5]
+
+
+def test_stdin_pipeline_equals_single_points(capsys, monkeypatch):
+    rows = "q2,q3\n0.1,0.2\n30deg,-1\n2.5,2.5\n"
+    monkeypatch.setattr(sys, "stdin", io.StringIO(rows))
+    code, out, err = run(["gains", "triple_pendulum_improved", "-q", "-", "-f", "csv"], capsys)
+    assert code == 0, err
+    lines = out.strip().splitlines()
+    head = lines[0].split(",")
+    assert head[:2] == ["q2", "q3"] and len(lines) == 4
+    col = head.index("q3.G_omega")
+    code, single, _ = run(["gains", "triple_pendulum_improved", "-q", "q2=30deg", "-q", "q3=-1",
+                           "-f", "json"], capsys)
+    assert float(lines[2].split(",")[col]) == pytest.approx(
+        json.loads(single)["gains"]["q3"]["G_omega"], abs=1e-12)
+
+
+def test_parameter_sweep_equals_rebuilt_model(tmp_path, capsys):
+    """A link-length sweep through MjSpec equals editing the model file by hand."""
+    h5 = tmp_path / "s.h5"
+    code, _, err = run(["sweep", "triple_pendulum_improved", "--param",
+                        "link1_length=0.1:0.4:4", "-q", "q2=0.7", "-q", "q3=-0.4", "-o", str(h5)],
+                       capsys)
+    assert code == 0, err
+    xml = (MODELS / "triple_pendulum_improved.xml").read_text()
+    with h5py.File(h5) as f:
+        L = f["axes/link1_length"][()]
+        G = f["gains/q3/G_omega"][()]
+    for k, length in enumerate(L):
+        edited = xml.replace('<body name="link2" pos="0 0 0.2">',
+                             f'<body name="link2" pos="0 0 {float(length)!r}">')
+        assert xml.count('<body name="link2" pos="0 0 0.2">') == 1
+        p = tmp_path / f"edit{k}.xml"
+        p.write_text(edited)
+        code, out, _ = run(["gains", str(p), "-s", str(MODELS / "triple_pendulum_improved.yaml"),
+                            "-q", "q2=0.7", "-q", "q3=-0.4", "-f", "json"], capsys)
+        assert json.loads(out)["gains"]["q3"]["G_omega"] == pytest.approx(G[k], abs=1e-12)
+
+
+def test_position_gain():
+    """Trapezoid integral: exact for a constant gain, and against scipy's quad for a sweep."""
+    from scipy.integrate import quad
+
+    q = np.linspace(0, 2, 11)[:, None]
+    np.testing.assert_allclose(position_gain(q, np.full((11, 1), -0.3)), -0.3 * q[:, 0])
+    p = build_problem("triple_pendulum_improved", None)
+    from velgain_cli.evaluate import evaluate
+
+    def g(x):
+        qq = p.model.qpos0.copy()
+        qq[1] = x
+        return evaluate(p, qq[None, :]).result.G_omega[0, 0]
+
+    xs = np.linspace(0, 2.0, 801)
+    axes = [make_axis(p, "q2", xs, "x")]
+    grid = run_grid(p, axes, p.model.qpos0, ("G_omega",))
+    P = position_gain(xs[:, None], grid.get("q2", "G_omega")[:, None])
+    assert P[-1] == pytest.approx(quad(g, 0, 2.0, epsabs=1e-12)[0], rel=1e-5)
+
+
+def test_zero_crossings_1d():
+    x = np.linspace(-1, 1, 21)
+    np.testing.assert_allclose(zero_crossings_1d(x, x - 0.33), [0.33])
+    assert len(zero_crossings_1d(x, np.full(21, 1e-13) * np.sign(x))) == 0  # round-off
+    z = x.copy()
+    z[5] = np.nan
+    assert len(zero_crossings_1d(x, z)) == 1
+
+
+def test_sweep_figure_and_map_figure(tmp_path, capsys):
+    png = tmp_path / "m.png"
+    code, _, err = run(["map", "triple_pendulum_improved", "--x", "q2=0:3.14159:41", "--y",
+                        "q3=-3.14159:3.14159:41", "--plot", str(png), "--mark", "A=1:1"], capsys)
+    assert code == 0, err
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    svg = tmp_path / "s.svg"
+    code, _, err = run(["sweep", "triple_pendulum_improved", "--param", "q2=0:3:31", "--plot",
+                        str(svg)], capsys)
+    assert code == 0, err
+    text = svg.read_text()
+    assert "G_omega" in text and "position gain" in text
+
+
+def test_band_plot_bands():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import to_hex
+
+    from velgain_cli.plotting import BANDS, band_plot
+
+    fig, ax = plt.subplots()
+    x = np.linspace(0, 1, 5)
+    y = np.linspace(0, 1, 6)
+    Z = np.linspace(-0.5, 0.2, 30).reshape(5, 6)
+    band_plot(ax, x, y, Z, "t", "x", "y")
+    cs = ax.collections[0] if ax.collections else None
+    assert ax.get_xlabel() == "x" and ax.get_title() == "t"
+    levels = list(ax.containers) or []
+    cont = [c for c in ax.get_children() if hasattr(c, "levels")]
+    assert cont, "a contour set is drawn"
+    lv = list(cont[0].levels)
+    for b in (-0.06, -0.1, 0.0):
+        assert b in lv
+    cmap = cont[0].cmap
+    assert to_hex(cmap(cmap.N - 1)) == "#ffffff"  # > 0 is white
+    assert to_hex(cmap(cmap.N - 2)) == BANDS[1][2]  # 0..-0.06 red
+    assert to_hex(cmap(cmap.N - 3)) == BANDS[2][2]  # -0.06..-0.1 orange
+    plt.close(fig)
+    del cs, levels
+
+
+BAD_MAP = [
+    ("degenerate range", ["map", "double_pendulum", "--x", "q1=0:0:5", "--y", "q2=0:1:5"],
+     "START = STOP"),
+    ("single-point range", ["map", "double_pendulum", "--x", "q1=0:1:1", "--y", "q2=0:1:5"],
+     "at least 2"),
+    ("malformed range", ["map", "double_pendulum", "--x", "q1=0:1", "--y", "q2=0:1:5"],
+     "START:STOP:N"),
+    ("unknown axis", ["map", "double_pendulum", "--x", "q7=0:1:5", "--y", "q2=0:1:5"],
+     "unknown joint or parameter"),
+    ("same axis twice", ["map", "double_pendulum", "--x", "q2=0:1:5", "--y", "q2=0:1:5"],
+     "both vary"),
+    ("unwritable output", ["map", "double_pendulum", "--x", "q1=0:1:5", "--y", "q2=0:1:5",
+                           "-o", "{tmp}/no/such/dir/x.h5"], "does not exist"),
+    ("bad plot format", ["map", "double_pendulum", "--x", "q1=0:1:5", "--y", "q2=0:1:5",
+                         "--plot", "{tmp}/x.gif"], "figure format"),
+    ("unknown gain", ["map", "double_pendulum", "--x", "q1=0:1:5", "--y", "q2=0:1:5",
+                      "--gains", "G_x"], "unknown gain"),
+    ("axis fixed too", ["map", "double_pendulum", "--x", "q1=0:1:5", "--y", "q2=0:1:5", "-q",
+                        "q1=0"], "axis"),
+    ("sweep without param", ["sweep", "double_pendulum"], "--param"),
+    ("unknown parameter", ["sweep", "triple_pendulum_improved", "--param", "lenght=0:1:3"],
+     "unknown joint or parameter"),
+    ("nonphysical parameter", ["sweep", "triple_pendulum_improved", "--param",
+                               "mass1=-1:1:3"], "mass"),
+    ("stdin bad header", ["gains", "double_pendulum", "-q", "-"], "unknown joint"),
+]
+
+
+@pytest.mark.parametrize("label,argv,needle", BAD_MAP, ids=[b[0] for b in BAD_MAP])
+def test_bad_map_input(tmp_path, capsys, monkeypatch, label, argv, needle):
+    monkeypatch.setattr(sys, "stdin", io.StringIO("qq\n1\n"))
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    code, out, err = run(argv, capsys)
+    assert code == 2, (label, err)
+    assert len(err.strip().splitlines()) == 1 and needle in err, err
+    assert "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_interrupt_leaves_no_file(tmp_path, capsys, monkeypatch):
+    import velgain_cli.tables as tables
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(tables, "write_h5", boom)
+    code, _, err = run(["map", "double_pendulum", "--x", "q1=0:1:5", "--y", "q2=0:1:5", "-o",
+                        str(tmp_path / "x.h5")], capsys)
+    assert code == 130
+    assert list(tmp_path.iterdir()) == []
+    # and atomic_path removes its temporary file when the write fails midway
+    with pytest.raises(KeyboardInterrupt):
+        with tables.atomic_path(tmp_path / "y.h5") as tmp:
+            tmp.write_bytes(b"partial")
+            raise KeyboardInterrupt
+    assert list(tmp_path.iterdir()) == []
