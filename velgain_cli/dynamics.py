@@ -71,15 +71,31 @@ class PointDynamics:
         Args:
             qpos: (nq,) full model configuration.
         """
-        m, d = self.model, self.data
-        d.qpos[:] = qpos
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        mujoco.mj_crb(m, d)
-        mujoco.mj_fullM(m, d, self._H)
-        mujoco.mj_jacSubtreeCom(m, d, self._J, self.root)
+        nr = len(self.dofs)
+        H, com, J = np.empty((1, nr, nr)), np.empty((1, 3)), np.empty((1, 3, nr))
+        self.compute_many(qpos[None, :], H, com, J)
+        return H[0], com[0], J[0]
+
+    def compute_many(self, qpos: np.ndarray, H: np.ndarray, com: np.ndarray,
+                     J: np.ndarray) -> None:
+        """Fill H (N, nr, nr), com (N, 3), J (N, 3, nr) point by point (the plain loop)."""
+        m, d, root = self.model, self.data, self.root
+        whole = len(self.dofs) == m.nv  # the robot is the whole model: write in place
         r = self.dofs
-        return self._H[np.ix_(r, r)].copy(), d.subtree_com[self.root].copy(), self._J[:, r].copy()
+        for i in range(qpos.shape[0]):
+            d.qpos[:] = qpos[i]
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_crb(m, d)
+            if whole:
+                mujoco.mj_fullM(m, d, H[i])
+                mujoco.mj_jacSubtreeCom(m, d, J[i], root)
+            else:
+                mujoco.mj_fullM(m, d, self._H)
+                mujoco.mj_jacSubtreeCom(m, d, self._J, root)
+                H[i] = self._H[np.ix_(r, r)]
+                J[i] = self._J[:, r]
+            com[i] = d.subtree_com[root]
 
     def com_velocity(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         """CoM velocity (3,) of the robot for joint velocities ``qvel`` (nv,) — ``cmpv``."""
@@ -135,19 +151,34 @@ class BatchDynamics:
         self.off = 0 if self.free_root else 3
         self.nq_c = len(self.qidx) + self.off
         self.nv_c = len(self.dofs) + self.off
-        self.K = copies or int(np.clip(512 // self.nv_c, 1, 64))
+        self.K = copies or int(np.clip(768 // self.nv_c, 1, 128))
         self.batch_model = mujoco.MjModel.from_xml_string(self._xml())
         bm = self.batch_model
-        self.threads = threads or min(2, os.cpu_count() or 1)
+        self.threads = threads or 1
         self._datas = [mujoco.MjData(bm) for _ in range(self.threads)]
-        # gather map: dense H of copy k from the sparse d.M, found by mj_fullM on markers
-        d = self._datas[0]
-        d.M[:] = np.arange(1, bm.nC + 1)
-        F = np.zeros((bm.nv, bm.nv))
-        mujoco.mj_fullM(bm, d, F)
+        # gather map: dense H of copy k from the sparse d.M (CSR rows of the lower triangle),
+        # checked against mj_fullM on markers for the first two copies
         n = self.nv_c
-        self._idx = np.stack([F[k * n:(k + 1) * n, k * n:(k + 1) * n] for k in range(self.K)])
-        self._idx = self._idx.astype(np.intp)
+        adr, nnz, col = bm.M_rowadr, bm.M_rownnz, bm.M_colind
+        idx = np.zeros((bm.nv, n), np.intp)  # row i, column (j - copy start) → 1 + index in M
+        for i in range(bm.nv):
+            base = (i // n) * n
+            for e in range(adr[i], adr[i] + nnz[i]):
+                idx[i, col[e] - base] = e + 1
+                idx[col[e], i - base] = e + 1
+        self._idx = idx.reshape(self.K, n, n)
+        # guard against a different sparse layout: H v from the gathered blocks = mj_mulM
+        d = self._datas[0]
+        mujoco.mj_kinematics(bm, d)
+        mujoco.mj_comPos(bm, d)
+        mujoco.mj_crb(bm, d)
+        v = np.random.default_rng(0).normal(size=bm.nv)
+        ref = np.zeros(bm.nv)
+        mujoco.mj_mulM(bm, d, ref, v)
+        Mext = np.concatenate([[0.0], d.M])
+        got = np.einsum("kij,kj->ki", Mext[self._idx], v.reshape(self.K, n)).ravel()
+        if not np.allclose(got, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max()):
+            raise RuntimeError("MuJoCo's sparse inertia layout is not the one velgain assumes")
         self._roots = np.array([mujoco.mj_name2id(bm, mujoco.mjtObj.mjOBJ_BODY, f"c{k}_0")
                                 for k in range(self.K)])
 

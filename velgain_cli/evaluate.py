@@ -178,30 +178,33 @@ def _dynamics(problem: Problem, qpos: np.ndarray, method: str):
     H = np.empty((N, nr, nr))
     com = np.empty((N, 3))
     J = np.empty((N, 3, nr))
-    for i in range(N):
-        H[i], com[i], J[i] = pd.compute(mr.qpos[i])
+    pd.compute_many(mr.qpos, H, com, J)
     return mr, H, com, J
 
 
-def _math(problem: Problem, method: str, mr, H, com, J) -> Evaluation:
-    """The pure part of a chunk: Eq. 19, the CoM step by the chosen method, the gains."""
+def _math(problem: Problem, method: str, mr, H, com, J, need=PER_DIRECTION) -> Evaluation:
+    """The pure part of a chunk: Eq. 19, the CoM step by the chosen method, the gains.
+
+    ``need`` names the per-direction gains wanted; G_m/G_o and T_c/Y1/Y2 are skipped otherwise.
+    """
     mp, frame, mass = problem.mapping, problem.frame, problem.mass
     q = mr.qpos
     Hth, Jth = _theta(problem, mr, H, J)
     dth, inertia, bad = gm.passive_response(Hth, mp.passive, mp.actuated, problem.S)
-    if method == "augmented":
-        dc = gm.augmented_com_step(Jth, dth, mass)  # J holds the slides' rows H0 = m J
+    if method == "augmented":  # J holds the slides' rows H0 = m J (Eq. 24)
+        dc = gm.augmented_com_step_fast(Jth, dth, mp.passive, mp.actuated, problem.S, mass)
     elif method == "jacobian":
-        dc = Jth @ dth
+        dc = gm.com_step(Jth, dth, mp.passive, mp.actuated, problem.S)
     else:
         dc = _direct_com_step(problem, mr, dth)
         dc[bad] = np.nan
     if mr.contact_rate is not None:
         dc = dc - mr.contact_rate @ dth
     c = com - mr.contact
-    res = gm.finish(dth, dc, c, inertia, bad, frame, mass)
+    res = gm.finish(dth, dc, c, inertia, bad, frame, mass,
+                    momentum="G_m" in need or "G_o" in need)
     Hpp = Hth[:, mp.passive[:, None], mp.passive[None, :]]
-    return _extras(problem, q, com, res, Hpp)
+    return _extras(problem, q, com, res, Hpp, params="Y1" in need or "Y2" in need)
 
 
 def _direct_com_step(problem: Problem, mr, dth: np.ndarray) -> np.ndarray:
@@ -222,15 +225,16 @@ def _direct_com_step(problem: Problem, mr, dth: np.ndarray) -> np.ndarray:
     return dc
 
 
-def _extras(problem: Problem, q, com, res: gm.GainResult, Hpp) -> Evaluation:
+def _extras(problem: Problem, q, com, res: gm.GainResult, Hpp, params: bool = True) -> Evaluation:
     frame = problem.frame
     na = len(problem.actuated_names)
     norm, w = problem.spec.metric.norm, problem.weights
     T_c = Y1 = Y2 = best = best_s = best_gv = gmin = gmin_w = None
     if frame.scalar:
-        cn = np.linalg.norm(res.c, axis=1)
-        T_c = gm.toppling_time(Hpp[:, 0, 0], problem.mass, problem.g, cn)
-        Y1, Y2 = gm.balance_parameters(res.G_v, T_c, problem.mass, problem.g)
+        if params:
+            cn = np.linalg.norm(res.c, axis=1)
+            T_c = gm.toppling_time(Hpp[:, 0, 0], problem.mass, problem.g, cn)
+            Y1, Y2 = gm.balance_parameters(res.G_v, T_c, problem.mass, problem.g)
         if na >= 2:
             best, best_s = gm.best_combination(res.G_omega[:, :na], w, norm)
             best_gv = np.einsum("ni,ni->n", res.G_v[:, :na], best_s)
@@ -333,7 +337,7 @@ def evaluate_fields(
             dyn = nxt.result()
             if e < N:
                 nxt = ex.submit(_dynamics, problem, qpos_of(e, min(N, e + CHUNK)), method)
-            ev = _drop_steps(_math(problem, method, *dyn))
+            ev = _drop_steps(_math(problem, method, *dyn, need=gains_wanted))
             f = fields(problem, ev, gains_wanted)
             if out is None:
                 out = {k: np.empty((N,) + v.shape[1:], v.dtype) for k, v in f.items()}

@@ -138,26 +138,80 @@ def passive_response(
     """
     N, nth = H.shape[0], H.shape[-1]
     k = S.shape[1]
-    scale = np.max(np.abs(np.diagonal(H, axis1=1, axis2=2)), axis=1)
-    Hpa = H[:, passive[:, None], actuated[None, :]]
-    Haa = H[:, actuated[:, None], actuated[None, :]]
+    p, a = _as_index(passive), _as_index(actuated)
+    diag = np.diagonal(H, axis1=1, axis2=2)
+    scale = diag.max(axis=1)  # H is positive semi-definite: its diagonal is >= 0
+    Hpa = H[:, p, a] if isinstance(p, slice) and isinstance(a, slice) else \
+        H[:, passive[:, None], actuated[None, :]]
+    Haa = H[:, a, a] if isinstance(a, slice) else H[:, actuated[:, None], actuated[None, :]]
     if len(passive) == 1:  # planar and line contact: scalar H_pp, no solver
-        hpp = H[:, passive[0], passive[0]]
+        hpp = diag[:, passive[0]]
         bad = ~(hpp > HPP_RCOND * scale)
         X = Hpa / np.where(bad, 1.0, hpp)[:, None, None]
     else:
-        Hpp = H[:, passive[:, None], passive[None, :]]
-        ev = np.linalg.eigvalsh(Hpp)
-        bad = ~(ev[:, 0] > HPP_RCOND * np.maximum(ev[:, -1], scale))
+        Hpp = H[:, p, p] if isinstance(p, slice) else H[:, passive[:, None], passive[None, :]]
+        bad = _singular_spd(Hpp, scale)
         X = np.linalg.solve(np.where(bad[:, None, None], np.eye(len(passive)), Hpp), Hpa)
     dth = np.empty((N, nth, k))
-    dth[:, passive, :] = -X @ S  # Eq. 19
-    dth[:, actuated, :] = S
-    schur = Haa - np.swapaxes(Hpa, 1, 2) @ X
-    inertia = np.sum((schur @ S) * S, axis=1)
-    dth[bad] = np.nan
-    inertia[bad] = np.nan
+    dth[:, p, :] = -_rmul(X, S)  # Eq. 19
+    dth[:, a, :] = S
+    if len(passive) == 1:
+        schur = Haa - Hpa[:, 0, :, None] * X[:, 0, None, :]
+    else:
+        schur = Haa - np.swapaxes(Hpa, 1, 2) @ X
+    inertia = np.einsum("nik,ik->nk", _rmul(schur, S), S)
+    if bad.any():
+        dth[bad] = np.nan
+        inertia[bad] = np.nan
     return dth, inertia, bad
+
+
+def _rmul(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """(N, i, j) @ (j, k) as one 2-D product (BLAS) instead of N tiny ones."""
+    N, i, j = A.shape
+    return (np.ascontiguousarray(A).reshape(N * i, j) @ B).reshape(N, i, B.shape[1])
+
+
+def com_step(J: np.ndarray, dtheta: np.ndarray, passive: np.ndarray, actuated: np.ndarray,
+             S: np.ndarray) -> np.ndarray:
+    """Δċ = J Δθ̇ (Eq. 22) for (N, 3, nθ) J, using Δθ̇_a = S: ``J_p Δθ̇_p + J_a S``."""
+    p, a = _as_index(passive), _as_index(actuated)
+    Jp, Ja = J[:, :, p], J[:, :, a]
+    dp = dtheta[:, p, :]
+    if Jp.shape[2] == 1:
+        out = Jp * dp  # (N, 3, 1) * (N, 1, k)
+    else:
+        out = Jp @ dp
+    return out + _rmul(Ja, S)
+
+
+def _as_index(idx: np.ndarray):
+    """A slice when the indices are contiguous (views instead of copies), else the array."""
+    idx = np.asarray(idx)
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
+
+
+def _singular_spd(A: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """(N,) True where the symmetric (N, n, n) A is not safely positive definite.
+
+    For n = 2, 3 the test is ``det(A) > rcond · s^n`` with ``s = max(tr A, scale)``, cheap
+    closed forms (det ≤ λ_min λ_max^(n-1), so this bounds λ_min/λ_max from below); otherwise the
+    eigenvalues.
+    """
+    n = A.shape[-1]
+    if n == 2:
+        det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+    elif n == 3:
+        det = (A[:, 0, 0] * (A[:, 1, 1] * A[:, 2, 2] - A[:, 1, 2] * A[:, 2, 1])
+               - A[:, 0, 1] * (A[:, 1, 0] * A[:, 2, 2] - A[:, 1, 2] * A[:, 2, 0])
+               + A[:, 0, 2] * (A[:, 1, 0] * A[:, 2, 1] - A[:, 1, 1] * A[:, 2, 0]))
+    else:
+        ev = np.linalg.eigvalsh(A)
+        return ~(ev[:, 0] > HPP_RCOND * np.maximum(ev[:, -1], scale))
+    s = np.maximum(np.trace(A, axis1=1, axis2=2), scale)
+    return ~((det > HPP_RCOND * s ** n) & (np.diagonal(A, axis1=1, axis2=2).min(axis=1) > 0))
 
 
 def velocity_gains(
@@ -217,12 +271,18 @@ def gains(
     return finish(dth, dc, c, inertia, bad, frame, mass)
 
 
-def finish(dth, dc, c, inertia, bad, frame: Frame, mass: float) -> GainResult:
-    """Gains from already computed velocity steps (shared by the three calculation methods)."""
+def finish(dth, dc, c, inertia, bad, frame: Frame, mass: float,
+           momentum: bool = True) -> GainResult:
+    """Gains from already computed velocity steps (shared by the three calculation methods).
+
+    ``momentum=False`` skips G_m and G_o (left as empty arrays) when nobody asked for them.
+    """
     c = frame.relative(c)
     G_v, G_w, zero = velocity_gains(c, dc, frame)
     c2 = np.einsum("ni,ni->n", c, c)
-    if frame.scalar:
+    if not momentum:
+        G_m = G_o = np.empty((0,))
+    elif frame.scalar:
         G_m = mass * G_v / inertia
         G_o = mass * c2[:, None] * G_w / inertia
     else:
@@ -243,6 +303,11 @@ def augmented_com_step(H0: np.ndarray, dtheta: np.ndarray, mass: float) -> np.nd
         (N, 3, k) absolute CoM velocity steps [m/rad].
     """
     return H0 @ dtheta / mass
+
+
+def augmented_com_step_fast(H0, dtheta, passive, actuated, S, mass: float) -> np.ndarray:
+    """:func:`augmented_com_step` with Δθ̇_a = S exploited (same numbers, fewer operations)."""
+    return com_step(H0, dtheta, passive, actuated, S) / mass
 
 
 def dual_norm(v: np.ndarray, norm: str, axis: int = -1) -> np.ndarray:
@@ -306,7 +371,12 @@ def g_min(M: np.ndarray, weights: np.ndarray, norm: str) -> np.ndarray:
     if norm == "2":
         if na < 2:
             return np.zeros(N)
-        return np.linalg.svd(Mw, compute_uv=False)[:, -1]
+        A = Mw @ np.swapaxes(Mw, 1, 2)  # (N, 2, 2): σ_min² is its smaller eigenvalue
+        tr = A[:, 0, 0] + A[:, 1, 1]
+        det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+        disc = np.sqrt(np.maximum(tr * tr / 4 - det, 0.0))
+        lo = det / np.maximum(tr / 2 + disc, 1e-300)  # stable form of tr/2 - disc
+        return np.sqrt(np.maximum(lo, 0.0))
     cands = [np.stack([-Mw[:, 1, i], Mw[:, 0, i]], axis=-1) for i in range(na)]
     if norm == "1":  # polygon conv{±m_i}: normals of every pair's chords
         for i in range(na):

@@ -115,43 +115,57 @@ def run_grid(
     return GridResult(tuple(axes), out, problem.direction_names)
 
 
-def zero_crossings_1d(x: np.ndarray, z: np.ndarray, tol: float = 1e-10) -> np.ndarray:
-    """Positions where ``z(x)`` changes sign, linearly interpolated.
+def _crossings(x: np.ndarray, Z: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sign changes of each row of ``Z`` (R, n) along ``x`` (n,): (row indices, positions).
 
-    Values within ``tol`` of zero count as zero (round-off is not a sign change); NaN points
-    are skipped. A run of zeros between opposite signs is reported once, at its middle.
+    Values within ``tol`` of zero count as zero (round-off is not a sign change); NaN breaks a
+    row. A run of zeros between opposite signs gives one crossing at the run's middle.
     """
-    z = np.asarray(z, float)
-    s = np.where(np.isfinite(z), np.sign(np.where(np.abs(z) <= tol, 0.0, z)), np.nan)
-    out = []
-    last_i, last_s = None, 0.0
-    for i in range(len(z)):
-        si = s[i]
-        if np.isnan(si):
-            last_i, last_s = None, 0.0
-            continue
-        if si == 0:
-            continue
-        if last_i is not None and last_s * si < 0:
-            if i == last_i + 1:
-                a, b = z[last_i], z[i]
-                out.append(x[last_i] + (x[i] - x[last_i]) * a / (a - b))
-            else:
-                out.append(0.5 * (x[last_i + 1] + x[i - 1]))
-        last_i, last_s = i, si
-    return np.array(out)
+    Z = np.atleast_2d(np.asarray(Z, float))
+    fin = np.isfinite(Z)
+    small = fin & (np.abs(Z) <= tol)
+    s = np.sign(np.where(fin & ~small, Z, 0.0)).astype(np.int8)
+    # rows without near-zero values: a crossing is a pair of neighbours of opposite sign
+    has_zero = small.any(axis=1)
+    r, i = np.nonzero((s[:, :-1] * s[:, 1:] < 0) & ~has_zero[:, None])
+    a, b = Z[r, i], Z[r, i + 1]
+    rows, pos = [r], [x[i] + (x[i + 1] - x[i]) * a / (a - b)]
+    zr = np.nonzero(has_zero)[0]
+    if len(zr):  # the few rows with (near-)zeros: skip over runs of zeros
+        n = Z.shape[1]
+        sz, fz, Zz = s[zr], fin[zr], Z[zr]
+        cols = np.broadcast_to(np.arange(n), sz.shape)
+        last_nz = np.maximum.accumulate(np.where(sz != 0, cols, -1), axis=1)
+        last_nan = np.maximum.accumulate(np.where(~fz, cols, -1), axis=1)
+        prev = np.full(sz.shape, -1)
+        prev[:, 1:] = last_nz[:, :-1]
+        rr, ii = np.nonzero((sz != 0) & (prev >= 0))
+        p = prev[rr, ii]
+        ok = (last_nan[rr, ii] < p) & (sz[rr, p].astype(int) * sz[rr, ii] < 0)
+        rr, ii, p = rr[ok], ii[ok], p[ok]
+        a, b = Zz[rr, p], Zz[rr, ii]
+        adjacent = ii == p + 1
+        pz = np.where(adjacent, x[p] + (x[ii] - x[p]) * a / np.where(adjacent, a - b, 1.0),
+                      0.5 * (x[np.minimum(p + 1, n - 1)] + x[np.maximum(ii - 1, 0)]))
+        rows.append(zr[rr])
+        pos.append(pz)
+    rows_a, pos_a = np.concatenate(rows), np.concatenate(pos)
+    order = np.lexsort((pos_a, rows_a))
+    return rows_a[order], pos_a[order]
 
 
-def zero_crossings_2d(x: np.ndarray, y: np.ndarray, Z: np.ndarray) -> np.ndarray:
+def zero_crossings_1d(x: np.ndarray, z: np.ndarray, tol: float = 1e-10) -> np.ndarray:
+    """Positions where ``z(x)`` changes sign, linearly interpolated (see :func:`_crossings`)."""
+    return _crossings(np.asarray(x, float), z, tol)[1]
+
+
+def zero_crossings_2d(x: np.ndarray, y: np.ndarray, Z: np.ndarray,
+                      tol: float = 1e-10) -> np.ndarray:
     """(K, 2) points (x, y) on grid edges where ``Z[ix, iy]`` changes sign."""
-    pts = []
-    for ix in range(len(x)):
-        for v in zero_crossings_1d(y, Z[ix, :]):
-            pts.append((x[ix], v))
-    for iy in range(len(y)):
-        for v in zero_crossings_1d(x, Z[:, iy]):
-            pts.append((v, y[iy]))
-    return np.array(pts, float).reshape(-1, 2)
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    r, py = _crossings(y, Z, tol)
+    c, px = _crossings(x, np.asarray(Z, float).T, tol)
+    return np.concatenate([np.column_stack([x[r], py]), np.column_stack([px, y[c]])])
 
 
 def position_gain(q: np.ndarray, G: np.ndarray) -> np.ndarray:
