@@ -130,18 +130,25 @@ def main() -> None:
     qq[:, 1], qq[:, 2] = g2.ravel(), g3.ravel()
     bare = bare_loop(p.model, qq, p.root)
     del qq
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "map.h5"
-        t, peak = proc(["map", "triple_pendulum_initial", "--x", f"q2=0:3.141592653589793:{N}",
-                        "--y", f"q3=-3.141592653589793:3.141592653589793:{N}", "-o", str(out)],
-                       a.repeat)
-        size = out.stat().st_size / 1e6
-    t_in = best_of(lambda: run_grid(p, axes, p.model.qpos0, ("G_omega", "G_v")), 1)
     rows.append((f"bare MuJoCo loop over the {N}x{N} grid", f"{bare:.2f} s"))
-    rows.append((f"velgain map {N}x{N} (4 directions + best, G_omega and G_v, HDF5 {size:.0f} MB)"
-                 ", whole process", f"{t:.2f} s  ({t / bare:.2f} x bare), peak RSS {peak:.0f} MB"))
-    rows.append((f"  of which the in-process grid evaluation", f"{t_in:.2f} s "
-                 f"({t_in / (N * N) * 1e6:.2f} us per point)"))
+    grid = [f"q2=0:3.141592653589793:{N}", f"q3=-3.141592653589793:3.141592653589793:{N}"]
+    two = str(ROOT / "benchmarks" / "triple_two_joints.yaml")
+    for label, extra in (
+        ("joints 2 and 3, G_omega (Fig. 8)", ["-s", two, "--gains", "G_omega"]),
+        ("joints 2 and 3, G_omega and G_v", ["-s", two]),
+        ("shipped spec: 2 joints + 2 virtual + best, G_omega and G_v",
+         ["triple_pendulum_initial"]),
+    ):
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "map.h5"
+            t, peak = proc(["map", *extra[:1], *extra[1:], "--x", grid[0], "--y", grid[1],
+                            "-o", str(out)], a.repeat)
+            size = out.stat().st_size / 1e6
+        rows.append((f"velgain map {N}x{N}, {label}, HDF5 {size:.0f} MB, whole process",
+                     f"{t:.2f} s  ({t / bare:.2f} x bare), peak RSS {peak:.0f} MB"))
+    t_in = best_of(lambda: run_grid(p, axes, p.model.qpos0, ("G_omega",)), a.repeat)
+    rows.append(("  in-process grid evaluation only (shipped spec, G_omega)",
+                 f"{t_in:.2f} s ({t_in / (N * N) * 1e6:.2f} us per point)"))
     w = max(len(r[0]) for r in rows)
     for k, v in rows:
         print(f"{k:<{w}}  {v}")

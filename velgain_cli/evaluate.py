@@ -190,7 +190,8 @@ def _math(problem: Problem, method: str, mr, H, com, J, need=PER_DIRECTION) -> E
     mp, frame, mass = problem.mapping, problem.frame, problem.mass
     q = mr.qpos
     Hth, Jth = _theta(problem, mr, H, J)
-    dth, inertia, bad = gm.passive_response(Hth, mp.passive, mp.actuated, problem.S)
+    momentum = "G_m" in need or "G_o" in need
+    dth, inertia, bad = gm.passive_response(Hth, mp.passive, mp.actuated, problem.S, momentum)
     if method == "augmented":  # J holds the slides' rows H0 = m J (Eq. 24)
         dc = gm.augmented_com_step_fast(Jth, dth, mp.passive, mp.actuated, problem.S, mass)
     elif method == "jacobian":
@@ -201,8 +202,7 @@ def _math(problem: Problem, method: str, mr, H, com, J, need=PER_DIRECTION) -> E
     if mr.contact_rate is not None:
         dc = dc - mr.contact_rate @ dth
     c = com - mr.contact
-    res = gm.finish(dth, dc, c, inertia, bad, frame, mass,
-                    momentum="G_m" in need or "G_o" in need)
+    res = gm.finish(dth, dc, c, inertia, bad, frame, mass, momentum=momentum)
     Hpp = Hth[:, mp.passive[:, None], mp.passive[None, :]]
     return _extras(problem, q, com, res, Hpp, params="Y1" in need or "Y2" in need)
 

@@ -124,7 +124,8 @@ class GainResult:
 
 
 def passive_response(
-    H: np.ndarray, passive: np.ndarray, actuated: np.ndarray, S: np.ndarray
+    H: np.ndarray, passive: np.ndarray, actuated: np.ndarray, S: np.ndarray,
+    with_inertia: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Velocity steps of all independent coordinates for unit steps along ``S`` (Eqs. 18–19).
 
@@ -155,11 +156,14 @@ def passive_response(
     dth = np.empty((N, nth, k))
     dth[:, p, :] = -_rmul(X, S)  # Eq. 19
     dth[:, a, :] = S
-    if len(passive) == 1:
+    if not with_inertia:
+        inertia = np.full((N, k), np.nan)
+    elif len(passive) == 1:
         schur = Haa - Hpa[:, 0, :, None] * X[:, 0, None, :]
+        inertia = np.einsum("nik,ik->nk", _rmul(schur, S), S)
     else:
         schur = Haa - np.swapaxes(Hpa, 1, 2) @ X
-    inertia = np.einsum("nik,ik->nk", _rmul(schur, S), S)
+        inertia = np.einsum("nik,ik->nk", _rmul(schur, S), S)
     if bad.any():
         dth[bad] = np.nan
         inertia[bad] = np.nan
