@@ -89,9 +89,10 @@ def main() -> None:
             if p.model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
                 q[:, p.model.jnt_qposadr[j]] = rng.uniform(-1, 1, n)
         bare = min(bare_loop(p.model, q, p.root) for _ in range(a.repeat))
-        p.batch_dynamics  # build once (start-up cost reported separately)
-        batched = best_of(lambda: evaluate(p, q, method="augmented", steps=False), a.repeat)
-        point = best_of(lambda: evaluate(p, q[:2000], method="jacobian"), 1) * n / 2000
+        _ = p.batch_dynamics  # build once (start-up cost reported separately)
+        batched = best_of(lambda p=p, q=q: evaluate(p, q, method="augmented", steps=False),
+                          a.repeat)
+        point = best_of(lambda p=p, q=q: evaluate(p, q[:2000], method="jacobian"), 1) * n / 2000
         rows.append((f"{name}: bare MuJoCo loop, per point", f"{bare / n * 1e6:.2f} us"))
         rows.append((f"{name}: all gains, batched (augmented), per point",
                      f"{batched / n * 1e6:.2f} us  ({batched / bare:.2f} x bare)"))
@@ -128,7 +129,7 @@ def main() -> None:
     qq = np.tile(p.model.qpos0, (N * N, 1))
     g2, g3 = np.meshgrid(axes[0].values, axes[1].values, indexing="ij")
     qq[:, 1], qq[:, 2] = g2.ravel(), g3.ravel()
-    bare = bare_loop(p.model, qq, p.root)
+    bare = min(bare_loop(p.model, qq, p.root) for _ in range(a.repeat))
     del qq
     rows.append((f"bare MuJoCo loop over the {N}x{N} grid", f"{bare:.2f} s"))
     grid = [f"q2=0:3.141592653589793:{N}", f"q3=-3.141592653589793:3.141592653589793:{N}"]

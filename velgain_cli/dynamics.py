@@ -15,7 +15,6 @@ Two routes to the same quantities, kept apart so that each checks the other:
 
 from __future__ import annotations
 
-import os
 from concurrent.futures import ThreadPoolExecutor
 
 import mujoco

@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -318,31 +319,93 @@ def evaluate_fields(
     gains_wanted=PER_DIRECTION,
     method: str = "auto",
     progress: Callable[[int], None] | None = None,
+    workers: int | None = None,
 ) -> dict:
     """Like :func:`fields` of :func:`evaluate`, streaming: only the wanted arrays are kept.
+
+    Large runs are split between ``workers`` processes (default: the number of cores, at most
+    2; fork-based, so only where ``os.fork`` exists) writing into shared memory; a single
+    process pipelines instead (MuJoCo, which releases the GIL, works on the next chunk while
+    numpy does the current one).
 
     Args:
         qpos_of: ``qpos_of(start, stop)`` → (stop - start, nq) configurations of those points.
         N: number of points.
     """
-    out: dict | None = None
     if method == "auto":
         method = "jacobian" if N <= 16 else "augmented"
-    starts = list(range(0, N, CHUNK))
-    # pipeline: MuJoCo (which releases the GIL) works on the next chunk while numpy does this one
+    if N == 0:
+        return {}
+    e0 = min(N, CHUNK)  # the first chunk tells the shapes of the outputs
+    first = fields(problem, _drop_steps(_math(problem, method, *_dynamics(
+        problem, qpos_of(0, e0), method), need=gains_wanted)), gains_wanted)
+    workers = workers or min(2, os.cpu_count() or 1)
+    split = N - e0 >= 4 * CHUNK and workers > 1 and hasattr(os, "fork")
+    make = _shared if split else np.empty
+    out = {k: make((N,) + v.shape[1:], v.dtype) for k, v in first.items()}
+    for k, v in first.items():
+        out[k][:e0] = v
+    if progress is not None:
+        progress(e0)
+    if not split:
+        _fill(problem, qpos_of, e0, N, gains_wanted, method, out, progress, pipeline=True)
+        return out
+    mid = e0 + ((N - e0) // CHUNK // 2) * CHUNK
+    pid = os.fork()
+    if pid == 0:  # the worker: the second half, straight into the shared arrays
+        code = 0
+        try:
+            _fill(problem, qpos_of, mid, N, gains_wanted, method, out, None, pipeline=False)
+        except BaseException:
+            code = 1
+        os._exit(code)
+    try:
+        tick = None if progress is None else (lambda e: progress(min(N, e0 + 2 * (e - e0))))
+        _fill(problem, qpos_of, e0, mid, gains_wanted, method, out, tick, pipeline=False)
+        _, status = os.waitpid(pid, 0)
+    except BaseException:
+        os.kill(pid, 9)
+        os.waitpid(pid, 0)
+        raise
+    if status != 0:
+        raise RuntimeError("the worker process failed while evaluating the grid")
+    if progress is not None:
+        progress(N)
+    return out
+
+
+def _shared(shape, dtype) -> np.ndarray:
+    """An array in anonymous shared memory (written by a forked worker)."""
+    import mmap
+
+    count = int(np.prod(shape))
+    buf = mmap.mmap(-1, max(count * np.dtype(dtype).itemsize, 1))
+    return np.frombuffer(buf, dtype=dtype, count=count).reshape(shape)
+
+
+def _fill(problem, qpos_of, start, stop, gains_wanted, method, out, progress,
+          pipeline: bool) -> None:
+    """Evaluate points [start, stop) chunk by chunk into ``out``."""
+    if start >= stop:
+        return
+
+    def put(s, e, dyn):
+        ev = _drop_steps(_math(problem, method, *dyn, need=gains_wanted))
+        for k, v in fields(problem, ev, gains_wanted).items():
+            out[k][s:e] = v
+        if progress is not None:
+            progress(e)
+
+    if not pipeline:
+        for s in range(start, stop, CHUNK):
+            e = min(stop, s + CHUNK)
+            put(s, e, _dynamics(problem, qpos_of(s, e), method))
+        return
     with ThreadPoolExecutor(1) as ex:
-        nxt = ex.submit(_dynamics, problem, qpos_of(0, min(N, CHUNK)), method)
-        for s in starts:
-            e = min(N, s + CHUNK)
+        nxt = ex.submit(_dynamics, problem, qpos_of(start, min(stop, start + CHUNK)), method)
+        for s in range(start, stop, CHUNK):
+            e = min(stop, s + CHUNK)
             dyn = nxt.result()
-            if e < N:
-                nxt = ex.submit(_dynamics, problem, qpos_of(e, min(N, e + CHUNK)), method)
-            ev = _drop_steps(_math(problem, method, *dyn, need=gains_wanted))
-            f = fields(problem, ev, gains_wanted)
-            if out is None:
-                out = {k: np.empty((N,) + v.shape[1:], v.dtype) for k, v in f.items()}
-            for k, v in f.items():
-                out[k][s:e] = v
-            if progress is not None:
-                progress(e)
-    return out or {}
+            if e < stop:
+                nxt = ex.submit(_dynamics, problem, qpos_of(e, min(stop, e + CHUNK)), method)
+            put(s, e, dyn)
