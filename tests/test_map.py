@@ -295,3 +295,26 @@ def test_interrupt_leaves_no_file(tmp_path, capsys, monkeypatch):
             tmp.write_bytes(b"partial")
             raise KeyboardInterrupt
     assert list(tmp_path.iterdir()) == []
+
+
+def test_forked_workers_equal_single_process():
+    """The two-process split of a large grid gives the same numbers as one process."""
+    from velgain_cli.evaluate import CHUNK, evaluate_fields
+
+    p = build_problem("triple_pendulum_improved", None)
+    n = 300
+    assert n * n >= 5 * CHUNK
+    q2 = np.linspace(0, PI, n)
+    q3 = np.linspace(-PI, PI, n)
+
+    def qpos_of(s, e):
+        i = np.arange(s, e)
+        q = np.tile(p.model.qpos0, (e - s, 1))
+        q[:, 1], q[:, 2] = q2[i // n], q3[i % n]
+        return q
+
+    one = evaluate_fields(p, qpos_of, n * n, ("G_omega", "G_v"), workers=1)
+    two = evaluate_fields(p, qpos_of, n * n, ("G_omega", "G_v"), workers=2)
+    assert one.keys() == two.keys()
+    for k in one:
+        np.testing.assert_array_equal(one[k], two[k])
