@@ -14,3 +14,11 @@ parameters:
   mass1: {body: link1, field: mass}
   mass2: {body: link2, field: mass}
   mass3: {body: link3, field: mass}
+check:
+  # joint 2 balances with |G_omega| >= 0.1 over a region of upright, reachable configurations
+  - {name: "joint 2 gain in the working region", joint: q2, gain: G_omega,
+     over: {q2: "0:1.5:31", q3: "-1:1:41"}, max: -0.1}
+  - {name: "joint 3 never changes sign near straight", joint: q3, gain: G_omega,
+     over: {q2: "0:1:21", q3: "-0.5:0.5:21"}, no_sign_change: true}
+  - {name: "best combination", joint: best, gain: G_omega,
+     over: {q2: "0:1.5:31", q3: "-1:1:41"}, max: -0.2}

@@ -83,6 +83,8 @@ def gains(
     fmt: Annotated[Format, typer.Option("--format", "-f", help="Output format.")] = Format.table,
     method: Annotated[Method, typer.Option(help="Calculation method: CoM Jacobian (Eq. 22), "
                       "direct (Eq. 20) or augmented inertia (Eqs. 23-24).")] = Method.jacobian,
+    v: Annotated[Optional[list[str]], typer.Option("-v", "--v", help="Joint velocity before the "
+                 "impulse NAME=VALUE [rad/s] (gyroscopic gains; default 0).")] = None,
 ) -> None:
     """All gains at one configuration (or one per stdin row with '-q -')."""
     from .evaluate import evaluate
@@ -95,12 +97,48 @@ def gains(
     qpos = problem.configuration(_assignments(q))
     _limit_warnings(problem, qpos)
     ev = evaluate(problem, qpos[None, :], method=method.value)
+    rec = record(problem, ev, 0)
+    if problem.spec.spinning or v:
+        _add_gyroscopic(problem, qpos, rec, v)
     if fmt is Format.json:
-        typer.echo(json.dumps(record(problem, ev, 0), indent=2))
+        typer.echo(json.dumps(rec, indent=2))
     elif fmt is Format.csv:
         _csv_out(problem, ev)
     else:
-        _table(problem, ev)
+        _table(problem, ev, rec)
+
+
+def _add_gyroscopic(problem, qpos, rec, v) -> None:
+    """G_gv, G_gomega per direction (Sec. 8) into a gains record."""
+    from .evaluate import gyroscopic
+    from .model import joint_id
+    from .values import parse_number
+
+    qvel = {}
+    for name, text in _assignments(v).items():
+        joint_id(problem.model, name, "-v")
+        qvel[name] = parse_number(text, f"-v {name}")
+    gv, gw = gyroscopic(problem, qpos, qvel)
+    scalar = problem.frame.scalar
+    for k, name in enumerate(problem.direction_names):
+        g = rec["gains"][name]
+        g["G_gv"] = _num_or_list(gv[k], scalar)
+        g["G_gomega"] = _num_or_list(gw[k], scalar)
+    rec["spinning"] = dict(problem.spec.spinning)
+    if qvel:
+        rec["qvel"] = qvel
+
+
+def _num_or_list(x, scalar):
+    import math
+
+    import numpy as np
+
+    if scalar:
+        x = float(x)
+        return x if math.isfinite(x) else None
+    a = np.asarray(x, float)
+    return [float(t) for t in a] if np.all(np.isfinite(a)) else None
 
 
 def _gains_stream(model, spec, fmt: Format, method: Method) -> None:
@@ -157,13 +195,10 @@ def _fmt(x, digits: int = 6) -> str:
     return "NaN" if not math.isfinite(x) else f"{x:.{digits}g}"
 
 
-def _table(problem, ev) -> None:
+def _table(problem, ev, rec) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from .tables import record
-
-    rec = record(problem, ev, 0)
     con = Console(highlight=False)
     con.print(f"[bold]{problem.loaded.path.name}[/]  analysis: {rec['analysis']}  "
               f"contact: {', '.join(problem.contact_joints)}  total mass: {rec['total_mass']:.6g} kg")
@@ -172,7 +207,10 @@ def _table(problem, ev) -> None:
     t = Table(title="balance velocity gains (per unit step of each joint velocity)")
     t.add_column("joint")
     cols = ["G_omega", "G_v", "G_m", "G_o"] + (["Y1", "Y2"] if problem.frame.scalar else [])
-    units = {"G_omega": "[-]", "G_v": "[m]", "G_m": "", "G_o": "", "Y1": "", "Y2": ""}
+    if "spinning" in rec:
+        cols += ["G_gomega", "G_gv"]
+    units = {"G_omega": "[-]", "G_v": "[m]", "G_m": "", "G_o": "", "Y1": "", "Y2": "",
+             "G_gomega": "[1/s]", "G_gv": "[m/s]"}
     for c in cols:
         t.add_column(f"{c} {units[c]}".strip(), justify="right")
     for name, g in rec["gains"].items():
@@ -540,6 +578,112 @@ def _sweep_path(problem, path: Path, fixed, wanted, output, plot, fmt, method) -
         for (_, gain), P in position.items():
             tot = np.array2string(np.asarray(P[-1]), precision=6)
             typer.echo(f"position gain along {path.name} ({len(qpos)} points, {gain}): {tot}")
+
+
+@app.command()
+def check(
+    model: ModelArg = None,
+    spec: SpecOpt = None,
+    q: QOpt = None,
+    fmt: Annotated[Format, typer.Option("--format", "-f", help="table or json (csv: one row "
+                   "per rule).")] = Format.table,
+    junit: Annotated[Optional[Path], typer.Option("--junit", help="Also write a JUnit XML "
+                     "report (one test case per rule).")] = None,
+) -> None:
+    """CI gate: evaluate the spec's check: rules. Exit 0 if all pass, 1 if any fails."""
+    from .check import junit_xml, run_checks
+    from .problem import build_problem
+    from .tables import atomic_path, probe_writable
+
+    probe_writable(junit, "--junit")
+    problem = build_problem(model, spec)
+    base = problem.configuration(_assignments(q))
+    results = run_checks(problem, base)
+    suite = f"velgain check {problem.loaded.path.name}"
+    if junit is not None:
+        with atomic_path(junit, "--junit") as tmp:
+            tmp.write_text(junit_xml(results, suite))
+    failed = [r for r in results if not r.passed]
+    if fmt is Format.json:
+        typer.echo(json.dumps({"model": str(problem.loaded.path), "passed": not failed,
+                               "rules": [r.__dict__ for r in results]}, indent=2))
+    elif fmt is Format.csv:
+        typer.echo("rule,passed,limit,worst_value,points,message")
+        import csv as _csv
+
+        w = _csv.writer(sys.stdout)
+        for r in results:
+            w.writerow([r.name, int(r.passed), r.limit, r.worst_value, r.points, r.message])
+    else:
+        from rich.console import Console
+        from rich.table import Table
+
+        t = Table(title=suite)
+        for c in ("rule", "result", "limit", "points", "worst point"):
+            t.add_column(c)
+        for r in results:
+            t.add_row(r.name, "[green]pass[/]" if r.passed else "[red]FAIL[/]", r.limit,
+                      str(r.points), r.message)
+        con = Console(highlight=False)
+        con.print(t)
+        con.print(f"{len(results) - len(failed)} passed, {len(failed)} failed")
+    if failed:
+        raise typer.Exit(code=1)
+
+
+@app.command()
+def optimize(
+    model: ModelArg = None,
+    spec: SpecOpt = None,
+    output_model: Annotated[Optional[Path], typer.Option("--output-model", help="Write the "
+                            "optimised model (MJCF).")] = None,
+    plot: PlotOpt = None,
+    fmt: Annotated[Format, typer.Option("--format", "-f", help="table or json.")] = Format.table,
+) -> None:
+    """Design optimisation over the spec's parameters: (see optimize: in the README)."""
+    from .optimize import optimize as run_opt
+    from .parameters import with_values
+    from .problem import build_problem
+    from .progress import progress_bar
+    from .tables import atomic_path, probe_writable
+
+    _check_outputs(None, plot)
+    probe_writable(output_model, "--output-model")
+    problem = build_problem(model, spec)
+    if problem.spec.optimize is None:
+        raise InputError(f"{problem.spec.path or 'spec'}: optimize: the spec has no optimize: "
+                         "section")
+    total = problem.spec.optimize.maxiter
+    with progress_bar(total, "optimize") as tick:
+        res = run_opt(problem, None if tick is None else (lambda n, s: tick(min(n, total))))
+    best = with_values(problem, res.values, "optimize")
+    if output_model is not None:
+        with atomic_path(output_model, "--output-model") as tmp:
+            tmp.write_text(best.loaded.spec.to_xml())
+    if plot is not None:
+        from .plotting import before_after_figure
+
+        before_after_figure(problem, best, plot)
+    if fmt is Format.json:
+        typer.echo(json.dumps({"score": res.score, "start_score": res.start_score,
+                               "values": res.values, "start_values": res.start_values,
+                               "evaluations": res.evaluations}, indent=2))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=f"optimize {problem.loaded.path.name}: score {res.start_score:.6g} -> "
+              f"{res.score:.6g} ({res.evaluations} designs evaluated)")
+    for c in ("parameter", "start", "best", "bounds"):
+        t.add_column(c)
+    for n, v in res.values.items():
+        b = problem.spec.parameters[n].bounds
+        t.add_row(n, f"{res.start_values[n]:.6g}", f"{v:.6g}", f"[{b[0]:g}, {b[1]:g}]")
+    con = Console(highlight=False)
+    con.print(t)
+    for label, p in (("model", output_model), ("figure", plot)):
+        if p is not None:
+            con.print(f"wrote {label}: {p}")
 
 
 @app.command()

@@ -409,3 +409,62 @@ def _fill(problem, qpos_of, start, stop, gains_wanted, method, out, progress,
             if e < stop:
                 nxt = ex.submit(_dynamics, problem, qpos_of(e, min(stop, e + CHUNK)), method)
             put(s, e, dyn)
+
+
+def gyroscopic(problem: Problem, qpos: np.ndarray, qvel: dict[str, float] | None = None,
+               speeds: dict[str, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Gyroscopic acceleration gains G_gv, G_gω (Sec. 8) at one configuration, per direction.
+
+    The 4-step procedure of the paper: (1) Δq̇ from an impulse with a unit step of the balancing
+    direction, spinning joints getting no step; (2) the velocity-dependent forces C before and
+    after the step (gravity off); (3) H Δq̈ = C(q̇) − C(q̇ + Δq̇); (4) Δc̈ = J Δq̈. The result
+    with the spinning speeds set to zero is subtracted, leaving the purely gyroscopic part.
+
+    Args:
+        qpos: (nq,) configuration.
+        qvel: joint velocities before the impulse [rad/s] (default 0).
+        speeds: spinning joint speeds [rad/s] (default: the spec's ``spinning:``).
+    Returns:
+        G_gv (k,) or (k, 2), G_gω (k,) or (k, 3) [1/s].
+    """
+    from .model import joint_dofs, joint_id
+
+    m = problem.model
+    pd = problem.point_dynamics
+    mp = problem.mapping
+    speeds = dict(problem.spec.spinning if speeds is None else speeds)
+    dof_pos = {int(v): i for i, v in enumerate(pd.dofs)}
+    spin = [dof_pos[int(joint_dofs(m, joint_id(m, j))[0])] for j in speeds]
+    theta = [int(x) for x in mp.dofs]  # robot-dof positions of θ (passive, then actuated)
+    free = theta + [s for s in spin if s not in theta]
+    n_th = len(theta)
+    H, com, J = pd.compute(qpos)
+    Hg = H[np.ix_(free, free)][None]
+    Jg = J[:, free][None]
+    passive = mp.passive
+    actuated = np.arange(len(passive), len(free))
+    S = np.zeros((len(actuated), problem.S.shape[1]))
+    S[: n_th - len(passive)] = problem.S  # spinning joints: no velocity step
+    dth, _, bad = gm.passive_response(Hg, passive, actuated, S)
+    c = com - mp.apply(qpos[None, :]).contact[0]
+
+    def run(spd: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+        v0 = np.zeros(m.nv)
+        for name, w in (qvel or {}).items():
+            v0[joint_dofs(m, joint_id(m, name, "-v"))] = w
+        for name, w in spd.items():
+            v0[joint_dofs(m, joint_id(m, name))] = w
+        C0 = pd.bias(qpos, v0)[pd.dofs][free]
+        dC = np.empty((len(free), S.shape[1]))
+        for k in range(S.shape[1]):
+            v1 = v0.copy()
+            v1[pd.dofs[free]] += np.nan_to_num(dth[0, :, k])
+            dC[:, k] = C0 - pd.bias(qpos, v1)[pd.dofs][free]
+        _, gv, gw = gm.acceleration_gains(Hg, dC[None], Jg, c[None], problem.frame)
+        return gv[0], gw[0]
+
+    gv1, gw1 = run(speeds)
+    gv0, gw0 = run({k: 0.0 for k in speeds})
+    if bad[0]:
+        return np.full_like(gv1, np.nan), np.full_like(gw1, np.nan)
+    return gv1 - gv0, gw1 - gw0

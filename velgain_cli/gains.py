@@ -422,3 +422,24 @@ def balance_parameters(
         Y1 = 1.0 / (mass * g * T_c[:, None] ** 2 * G_v)
         Y2 = -1.0 / (mass * g * G_v)
     return Y1, Y2
+
+
+def acceleration_gains(
+    H: np.ndarray, dC: np.ndarray, J: np.ndarray, c: np.ndarray, frame: Frame
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Gyroscopic acceleration gains (Sec. 8, Eq. 47, steps 3–4).
+
+    Args:
+        H: (N, n, n) inertia over the free coordinates.
+        dC: (N, n, k) ``C(q̇) − C(q̇ + Δq̇)`` for each balancing direction's velocity step:
+            the change of the velocity-dependent forces with every joint torque unchanged.
+        J: (N, 3, n) CoM Jacobian (relative to the contact point).
+        c: (N, 3) CoM relative to the contact point.
+
+    Returns:
+        Δq̈ (N, n, k), G_gv, G_gω (shaped like :func:`velocity_gains`' outputs) [1/s].
+    """
+    ddq = np.linalg.solve(H, dC)  # step 3: H Δq̈ = C(q̇) − C(q̇ + Δq̇)
+    ddc = J @ ddq  # step 4: Δc̈ = J Δq̈
+    G_gv, G_gw, _ = velocity_gains(frame.relative(c), ddc, frame)
+    return ddq, G_gv, G_gw

@@ -45,6 +45,8 @@ def with_values(problem: Problem, values: dict[str, float], where: str = "--para
         if p is None:
             raise UnknownName("parameter", name, list(problem.spec.parameters), where)
         _set(spec, p, value, f"{where} {name}")
+        for el, target, fld, index in p.also:
+            _set(spec, Parameter(name, el, target, fld, index), value, f"{where} {name}")
     try:
         model = spec.compile()
     except Exception as e:

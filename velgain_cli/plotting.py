@@ -203,3 +203,32 @@ def sweep_figure(problem: Problem, grid, gains: list[str], target, position=None
     fig.tight_layout()
     _save(fig, target)
     plt.close(fig)
+
+
+def before_after_figure(before: Problem, after: Problem, target, n: int = 121) -> None:
+    """G_omega maps of the balancing joints over (q2-like, q3-like) axes: start vs optimised.
+
+    The axes are the first optimisation region's two joints.
+    """
+    from .grid import make_axis, run_grid
+
+    plt = _plt()
+    reg = before.spec.optimize.regions[0]
+    names = [nm for nm, _ in reg.over][:2]
+    from .values import parse_range
+
+    rngs = [parse_range(t, "optimize") for _, t in reg.over][:2]
+    joints = list(before.spec.optimize.joints)
+    fig, axs = plt.subplots(2, len(joints), figsize=(5.2 * len(joints), 9.0), squeeze=False)
+    for row, (label, p) in enumerate((("start", before), ("optimised", after))):
+        axes = [make_axis(p, nm, np.linspace(r.start, r.stop, n), "optimize")
+                for nm, r in zip(names, rngs)]
+        grid = run_grid(p, axes, p.model.qpos0, ("G_omega",))
+        for col, j in enumerate(joints):
+            band_plot(axs[row, col], axes[0].values, axes[1].values, grid.get(j, "G_omega"),
+                      f"{label}: G_omega of {j}", f"{names[0]} [rad]", f"{names[1]} [rad]")
+    fig.suptitle(f"{before.loaded.path.name}: before and after optimisation")
+    _legend(fig)
+    fig.tight_layout(rect=(0, 0.09, 1, 0.97))
+    _save(fig, target)
+    plt.close(fig)

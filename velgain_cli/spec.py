@@ -69,6 +69,30 @@ class Parameter:
     field: str
     index: int | None = None
     bounds: tuple[float, float] | None = None
+    also: tuple[tuple[str, str, str, int | None], ...] = ()  # (element, target, field, index)
+
+
+@dataclass(frozen=True)
+class Region:
+    """A region of configurations for the optimiser: axes and a weight."""
+
+    over: tuple[tuple[str, str], ...]
+    weight: float = 1.0
+
+
+@dataclass(frozen=True)
+class Optimize:
+    """``optimize:`` — automated design over the spec's parameters."""
+
+    joints: tuple[str, ...]
+    regions: tuple[Region, ...]
+    objective: str = "mean"  # mean | worst
+    cap: float = 0.5
+    sign_penalty: float = 1.0
+    sums: tuple[tuple[tuple[str, ...], float], ...] = ()
+    method: str = "nelder-mead"
+    seed: int = 0
+    maxiter: int = 200
 
 
 @dataclass(frozen=True)
@@ -83,6 +107,7 @@ class CheckRule:
     min_abs: float | None = None
     no_sign_change: bool = False
     name: str | None = None
+    norm: str = "inf"
 
 
 @dataclass(frozen=True)
@@ -103,6 +128,7 @@ class Spec:
     spinning: dict[str, float] = field(default_factory=dict)
     parameters: dict[str, Parameter] = field(default_factory=dict)
     check: tuple[CheckRule, ...] = ()
+    optimize: Optimize | None = None
 
     def model_path(self) -> Path | None:
         """The spec's ``model:`` resolved relative to the spec file."""
@@ -195,7 +221,7 @@ def _t(v: Any) -> str:
 
 TOP_KEYS = (
     "schema", "model", "up", "floating_base", "g", "contact", "actuated", "virtual_joints",
-    "metric", "spinning", "parameters", "check",
+    "metric", "spinning", "parameters", "check", "optimize",
 )
 
 
@@ -266,8 +292,58 @@ def parse_spec(text: str, path: Path | None = None) -> Spec:
     if not isinstance(rules, list):
         raise ctx.err("check", f"expected a list of rules, got {_t(rules)}")
     check = tuple(_rule(ctx, i, r) for i, r in enumerate(rules))
+    opt = _optimize(ctx, raw["optimize"], params) if "optimize" in raw else None
     return Spec(path, text, schema, model, up, fb, g, contact, actuated, vj, metric, spinning,
-                params, check)
+                params, check, opt)
+
+
+def _optimize(ctx: _Ctx, raw: Any, params: dict) -> Optimize:
+    keys = ("joints", "regions", "objective", "cap", "sign_penalty", "sums", "method", "seed",
+            "maxiter")
+    raw = ctx.mapping(raw, "optimize", keys)
+    joints = ctx.names(raw.get("joints"), "optimize.joints")
+    regs = raw.get("regions")
+    if not isinstance(regs, list) or not regs:
+        raise ctx.err("optimize.regions", "expected a list of {over: {NAME: 'START:STOP:N'}, "
+                      "weight: w}")
+    regions = []
+    for i, r in enumerate(regs):
+        w = f"optimize.regions[{i}]"
+        r = ctx.mapping(r, w, ("over", "weight"))
+        over = r.get("over")
+        if not isinstance(over, dict) or not over:
+            raise ctx.err(f"{w}.over", "expected a mapping NAME: 'START:STOP:N'")
+        regions.append(Region(tuple((ctx.name(k, f"{w}.over"), str(v)) for k, v in over.items()),
+                              ctx.number(r.get("weight", 1.0), f"{w}.weight", positive=True)))
+    objective = raw.get("objective", "mean")
+    if objective not in ("mean", "worst"):
+        raise ctx.err("optimize.objective", f"{objective!r} is not an objective (valid: mean, "
+                      "worst)")
+    sums = []
+    for i, sm in enumerate(raw.get("sums", []) or []):
+        w = f"optimize.sums[{i}]"
+        sm = ctx.mapping(sm, w, ("of", "equals"))
+        of = ctx.names(sm.get("of"), f"{w}.of")
+        for n in of:
+            if n not in params:
+                raise ctx.err(f"{w}.of", f"'{n}' is not a parameter{suggest(n, params)}")
+        sums.append((of, ctx.number(sm.get("equals"), f"{w}.equals")))
+    for n, p in params.items():
+        if p.bounds is None:
+            raise ctx.err(f"parameters.{n}.bounds", "optimize: needs bounds: [lo, hi] on every "
+                          "parameter")
+    method = raw.get("method", "nelder-mead")
+    if method not in ("nelder-mead", "differential-evolution"):
+        raise ctx.err("optimize.method", f"{method!r} (valid: nelder-mead, differential-evolution)")
+    seed = raw.get("seed", 0)
+    maxiter = raw.get("maxiter", 200)
+    for k, v in (("seed", seed), ("maxiter", maxiter)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ctx.err(f"optimize.{k}", f"expected a whole number >= 0, got {_t(v)}")
+    return Optimize(joints, tuple(regions), objective,
+                    ctx.number(raw.get("cap", 0.5), "optimize.cap", positive=True),
+                    ctx.number(raw.get("sign_penalty", 1.0), "optimize.sign_penalty", nonneg=True),
+                    tuple(sums), method, seed, maxiter)
 
 
 def _contact(ctx: _Ctx, raw: Any) -> Contact:
@@ -360,7 +436,7 @@ def _metric(ctx: _Ctx, raw: Any) -> Metric:
 
 def _parameter(ctx: _Ctx, name: str, raw: Any) -> Parameter:
     where = f"parameters.{name}"
-    raw = ctx.mapping(raw, where, ("body", "joint", "geom", "field", "index", "bounds"))
+    raw = ctx.mapping(raw, where, ("body", "joint", "geom", "field", "index", "bounds", "also"))
     elems = [k for k in ("body", "joint", "geom") if k in raw]
     if len(elems) != 1:
         raise ctx.err(where, "name exactly one of body:, joint:, geom:")
@@ -377,15 +453,27 @@ def _parameter(ctx: _Ctx, name: str, raw: Any) -> Parameter:
         bounds = ctx.vector(raw["bounds"], f"{where}.bounds", 2)
         if bounds[0] >= bounds[1]:
             raise ctx.err(f"{where}.bounds", f"lower {bounds[0]:g} must be below upper {bounds[1]:g}")
-    return Parameter(name, el, ctx.name(raw[el], f"{where}.{el}"), fld, index, bounds)
+    also = []
+    for i, a in enumerate(raw.get("also", []) or []):
+        w = f"{where}.also[{i}]"
+        a = ctx.mapping(a, w, ("body", "joint", "geom", "field", "index"))
+        els = [k for k in ("body", "joint", "geom") if k in a]
+        if len(els) != 1 or a.get("field") not in PARAM_FIELDS:
+            raise ctx.err(w, "name one of body:, joint:, geom: and a field: "
+                          f"({', '.join(PARAM_FIELDS)})")
+        also.append((els[0], ctx.name(a[els[0]], w), a["field"], a.get("index")))
+    return Parameter(name, el, ctx.name(raw[el], f"{where}.{el}"), fld, index, bounds, tuple(also))
 
 
 def _rule(ctx: _Ctx, i: int, raw: Any) -> CheckRule:
     where = f"check[{i}]"
     raw = ctx.mapping(raw, where, ("joint", "gain", "over", "max", "min", "min_abs",
-                                   "no_sign_change", "name"))
-    joint = ctx.name(raw.get("joint"), f"{where}.joint")
+                                   "no_sign_change", "name", "norm"))
     gain = ctx.name(raw.get("gain", "G_omega"), f"{where}.gain")
+    joint = ctx.name(raw.get("joint", "-" if gain == "G_min" else None), f"{where}.joint")
+    norm = str(raw.get("norm", "inf"))
+    if norm not in NORMS:
+        raise ctx.err(f"{where}.norm", f"{norm!r} is not a norm (valid: 1, 2, inf)")
     over = raw.get("over", {}) or {}
     if not isinstance(over, dict):
         raise ctx.err(f"{where}.over", f"expected a mapping NAME: 'START:STOP:N', got {_t(over)}")
@@ -397,4 +485,5 @@ def _rule(ctx: _Ctx, i: int, raw: Any) -> CheckRule:
     if not lim and not nsc:
         raise ctx.err(where, "a rule needs max:, min:, min_abs: or no_sign_change: true")
     name = str(raw["name"]) if "name" in raw else None
-    return CheckRule(joint, gain, over_t, lim.get("max"), lim.get("min"), lim.get("min_abs"), nsc, name)
+    return CheckRule(joint, gain, over_t, lim.get("max"), lim.get("min"), lim.get("min_abs"), nsc,
+                     name, norm)

@@ -1,0 +1,152 @@
+"""``velgain check``: the spec's ``check:`` rules as a CI gate.
+
+A rule evaluates one gain of one balancing direction (a joint, a virtual joint, ``best``, or
+``G_min`` for spatial robots) over a region of configurations — a grid over the rule's ``over:``
+axes, other joints at their reference values — and compares the worst point with a limit:
+
+* ``max: v``      every value ≤ v (worst = largest value)
+* ``min: v``      every value ≥ v (worst = smallest value)
+* ``min_abs: v``  every |value| ≥ v (worst = smallest magnitude)
+* ``no_sign_change: true``  the gain keeps one sign over the region (no zero crossing)
+
+A point where the gain is undefined fails the rule (balance cannot be guaranteed there).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import SpecError, UnknownName
+from .grid import make_axis, run_grid, zero_crossings_1d
+from .problem import Problem
+from .spec import CheckRule
+from .values import parse_range
+
+GAINS = ("G_omega", "G_v", "G_m", "G_o", "Y1", "Y2", "G_min")
+
+
+@dataclass(frozen=True)
+class RuleResult:
+    """The outcome of one rule."""
+
+    name: str
+    passed: bool
+    limit: str
+    worst_value: float | None
+    worst_point: dict[str, float]
+    points: int
+    message: str
+
+
+def rule_name(i: int, rule: CheckRule) -> str:
+    if rule.name:
+        return rule.name
+    what = f"G_min[{rule.norm}]" if rule.gain == "G_min" else f"{rule.joint}.{rule.gain}"
+    return f"rule {i}: {what}"
+
+
+def run_rule(problem: Problem, i: int, rule: CheckRule, base_qpos: np.ndarray) -> RuleResult:
+    where = f"{problem.spec.path}: check[{i}]"
+    if rule.gain not in GAINS:
+        raise UnknownName("gain", rule.gain, list(GAINS), f"{where}.gain")
+    groups = list(problem.direction_names) + (["best"] if len(problem.actuated_names) > 1 else [])
+    if rule.gain == "G_min":
+        if problem.frame.scalar:
+            raise SpecError(f"{where}.gain: G_min is defined for spatial robots only")
+    elif rule.joint not in groups:
+        raise UnknownName("balancing joint", rule.joint, groups, f"{where}.joint")
+    if problem.frame.kind == "spatial" and rule.gain != "G_min":
+        raise SpecError(f"{where}.gain: a spatial robot's {rule.gain} is a vector; check G_min")
+    axes = [make_axis(problem, name, parse_range(text, f"{where}.over.{name}").values(),
+                      f"{where}.over") for name, text in rule.over]
+    gains = ("G_omega", "G_v") if rule.gain == "G_min" else (rule.gain,)
+    if not axes:
+        from .grid import Axis
+
+        axes = [Axis("(reference)", np.array([0.0]), "parameter", "-")]
+        qs = base_qpos[None, :]
+        from .evaluate import evaluate, fields
+
+        f = fields(problem, evaluate(problem, qs), gains)
+        vals = f[("G_min", rule.norm) if rule.gain == "G_min" else (rule.joint, rule.gain)]
+        coords = [{}]
+    else:
+        grid = run_grid(problem, axes, base_qpos, gains)
+        key = ("G_min", rule.norm) if rule.gain == "G_min" else (rule.joint, rule.gain)
+        vals = grid.fields[key]
+        idx = np.indices(grid.shape).reshape(len(axes), -1).T
+        coords = [{a.name: float(a.values[j]) for a, j in zip(axes, row)} for row in idx]
+    N = len(vals)
+    undefined = ~np.isfinite(vals)
+    good = vals[~undefined]
+    checks, conds, worst = [], [], []
+    if good.size:
+        if rule.max is not None:
+            checks.append(f"<= {rule.max:g}")
+            conds.append(good.max() <= rule.max)
+            worst.append(int(np.nanargmax(vals)))
+        if rule.min is not None:
+            checks.append(f">= {rule.min:g}")
+            conds.append(good.min() >= rule.min)
+            worst.append(int(np.nanargmin(vals)))
+        if rule.min_abs is not None:
+            checks.append(f"|.| >= {rule.min_abs:g}")
+            conds.append(np.abs(good).min() >= rule.min_abs)
+            worst.append(int(np.nanargmin(np.abs(vals))))
+        if rule.no_sign_change:
+            checks.append("no sign change")
+            conds.append(not (np.any(good > 1e-10) and np.any(good < -1e-10)))
+            worst.append(int(np.nanargmin(np.abs(vals))))
+    ok = bool(conds) and all(conds) and not undefined.any()
+    failing = [w for w, c in zip(worst, conds) if not c]
+    worst_i = failing[0] if failing else (worst[0] if worst else 0)
+    if undefined.any():
+        worst_i = int(np.argmax(undefined))
+    v = float(vals[worst_i]) if np.isfinite(vals[worst_i]) else None
+    pt = coords[worst_i]
+    at = ", ".join(f"{k}={x:.6g}" for k, x in pt.items()) or "the reference configuration"
+    if undefined.any():
+        msg = f"undefined at {int(undefined.sum())} of {N} points (first at {at})"
+    elif ok:
+        msg = f"worst {v:.6g} at {at}"
+    else:
+        msg = f"violated: worst {v:.6g} at {at}"
+        if rule.no_sign_change and len(axes) == 1:
+            zc = zero_crossings_1d(axes[0].values, vals)
+            if len(zc):
+                msg += f"; sign changes at {axes[0].name} = " + ", ".join(f"{z:.4g}" for z in zc)
+    return RuleResult(rule_name(i, rule), bool(ok), " and ".join(checks), v, pt, N, msg)
+
+
+def run_checks(problem: Problem, base_qpos: np.ndarray) -> list[RuleResult]:
+    if not problem.spec.check:
+        raise SpecError(f"{problem.spec.path or 'spec'}: check: the spec has no rules to check")
+    return [run_rule(problem, i, r, base_qpos) for i, r in enumerate(problem.spec.check)]
+
+
+def junit_xml(results: list[RuleResult], suite: str) -> str:
+    """A JUnit XML report: one test case per rule."""
+    from xml.sax.saxutils import quoteattr
+
+    fails = sum(not r.passed for r in results)
+    out = [f'<?xml version="1.0" encoding="UTF-8"?>',
+           f'<testsuites><testsuite name={quoteattr(suite)} tests="{len(results)}" '
+           f'failures="{fails}" errors="0">']
+    for r in results:
+        out.append(f'<testcase classname={quoteattr(suite)} name={quoteattr(r.name)}>')
+        if not r.passed:
+            out.append(f'<failure message={quoteattr(r.message)} type="velgain.check">'
+                       f'{_esc(r.limit)}: {_esc(r.message)}</failure>')
+        else:
+            out.append(f"<system-out>{_esc(r.message)}</system-out>")
+        out.append("</testcase>")
+    out.append("</testsuite></testsuites>")
+    return "\n".join(out) + "\n"
+
+
+def _esc(s: str) -> str:
+    from xml.sax.saxutils import escape
+
+    return escape(s)

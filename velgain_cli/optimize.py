@@ -1,0 +1,140 @@
+"""``velgain optimize``: automated design over the spec's ``parameters:`` (scipy).
+
+The objective rewards balance velocity gains of the right sign over weighted regions of
+configurations: for each region, the mean (or the worst) over its grid and over the balancing
+joints of ``clip(-G_omega, 0, cap)``, minus ``sign_penalty`` times the share of points where
+G_omega > 0 (balancing impossible there); regions are combined by their weights. ``cap`` keeps
+the near-singular configurations (|c| → 0, where |G_omega| → ∞) from dominating. Sums of
+parameters (total mass, total length) are held fixed by solving for the last parameter of each
+sum; a design outside the bounds scores -inf.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import SpecError, UnknownName
+from .evaluate import evaluate
+from .grid import make_axis
+from .parameters import current_value, with_values
+from .problem import Problem
+from .values import parse_range
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    values: dict[str, float]
+    score: float
+    start_values: dict[str, float]
+    start_score: float
+    evaluations: int
+    history: tuple[float, ...]
+
+
+class Design:
+    """The optimisation problem: free parameters → full parameter set → score."""
+
+    def __init__(self, problem: Problem) -> None:
+        opt = problem.spec.optimize
+        where = f"{problem.spec.path}: optimize"
+        if opt is None:
+            raise SpecError(f"{problem.spec.path or 'spec'}: optimize: the spec has no optimize: "
+                            "section")
+        if not problem.frame.scalar:
+            raise SpecError(f"{where}: the objective uses scalar G_omega (planar or line contact)")
+        self.problem, self.opt = problem, opt
+        for j in opt.joints:
+            if j not in problem.direction_names:
+                raise UnknownName("balancing joint", j, list(problem.direction_names),
+                                  f"{where}.joints")
+        self.cols = [problem.direction_names.index(j) for j in opt.joints]
+        self.params = dict(problem.spec.parameters)
+        dependent = {of[-1]: (of, total) for of, total in opt.sums}
+        self.dependent = dependent
+        self.free = [n for n in self.params if n not in dependent]
+        self.bounds = np.array([self.params[n].bounds for n in self.free])
+        self.regions = []
+        for i, r in enumerate(opt.regions):
+            axes = [make_axis(problem, n, parse_range(t, f"{where}.regions[{i}].over.{n}")
+                              .values(), f"{where}.regions[{i}].over") for n, t in r.over]
+            for a in axes:
+                if a.kind != "joint":
+                    raise SpecError(f"{where}.regions[{i}].over.{a.name}: regions span joints")
+            grids = np.meshgrid(*[a.values for a in axes], indexing="ij")
+            self.regions.append(([a.name for a in axes], [g.ravel() for g in grids], r.weight))
+        self.evaluations = 0
+
+    def full(self, x: np.ndarray) -> dict[str, float]:
+        vals = dict(zip(self.free, map(float, x)))
+        for name, (of, total) in self.dependent.items():
+            vals[name] = total - sum(vals[n] for n in of if n != name)
+        return vals
+
+    def start(self) -> np.ndarray:
+        return np.array([current_value(self.problem.loaded, self.params[n], "optimize")
+                         for n in self.free])
+
+    def score_of(self, vals: dict[str, float]) -> float:
+        for n, v in vals.items():
+            lo, hi = self.params[n].bounds
+            if not lo <= v <= hi:
+                return -np.inf
+        self.evaluations += 1
+        p = with_values(self.problem, vals, "optimize")
+        total_w = sum(w for *_, w in self.regions)
+        s = 0.0
+        for names, values, w in self.regions:
+            q = np.tile(p.model.qpos0, (len(values[0]), 1))
+            for n, v in zip(names, values):
+                q[:, p.model.jnt_qposadr[p.model.joint(n).id]] = v
+            g = evaluate(p, q, method="jacobian").result.G_omega[:, self.cols]
+            g = np.where(np.isfinite(g), g, 0.0)
+            good = np.clip(-g, 0.0, self.opt.cap)
+            reward = good.mean() if self.opt.objective == "mean" else good.min(axis=0).mean()
+            s += w * (reward - self.opt.sign_penalty * np.mean(g > 1e-10))
+        return s / total_w
+
+    def score(self, x: np.ndarray) -> float:
+        return self.score_of(self.full(x))
+
+
+def optimize(problem: Problem, progress: Callable[[int, float], None] | None = None
+             ) -> DesignResult:
+    """Maximise the design score from the model's current parameter values."""
+    from scipy import optimize as so
+
+    d = Design(problem)
+    x0 = d.start()
+    s0 = d.score(x0)
+    if not np.isfinite(s0):
+        raise SpecError(f"{problem.spec.path}: optimize: the model's own parameter values are "
+                        "outside the bounds (or the sums)")
+    history = [s0]
+    best = [s0, x0]
+
+    def f(x):
+        s = d.score(x)
+        if s > best[0]:
+            best[0], best[1] = s, np.array(x)
+        history.append(best[0])
+        if progress is not None:
+            progress(len(history), best[0])
+        return 1e6 if not np.isfinite(s) else -s
+
+    opt = d.opt
+    if opt.method == "differential-evolution":
+        so.differential_evolution(f, d.bounds, seed=opt.seed, maxiter=opt.maxiter, polish=False,
+                                  tol=1e-8, init="sobol", x0=x0, updating="immediate")
+    else:
+        span = d.bounds[:, 1] - d.bounds[:, 0]
+        simplex = np.vstack([x0] + [x0 + 0.15 * span * np.eye(len(x0))[i]
+                                    for i in range(len(x0))])
+        simplex = np.clip(simplex, d.bounds[:, 0], d.bounds[:, 1])
+        so.minimize(f, x0, method="Nelder-Mead",
+                    options={"maxfev": opt.maxiter, "initial_simplex": simplex,
+                             "xatol": 1e-5, "fatol": 1e-9})
+    return DesignResult(d.full(best[1]), float(best[0]), d.full(x0), float(s0), d.evaluations,
+                        tuple(history))
