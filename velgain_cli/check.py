@@ -131,7 +131,7 @@ def junit_xml(results: list[RuleResult], suite: str) -> str:
     from xml.sax.saxutils import quoteattr
 
     fails = sum(not r.passed for r in results)
-    out = [f'<?xml version="1.0" encoding="UTF-8"?>',
+    out = ['<?xml version="1.0" encoding="UTF-8"?>',
            f'<testsuites><testsuite name={quoteattr(suite)} tests="{len(results)}" '
            f'failures="{fails}" errors="0">']
     for r in results:

@@ -659,7 +659,9 @@ def optimize(
     best = with_values(problem, res.values, "optimize")
     if output_model is not None:
         with atomic_path(output_model, "--output-model") as tmp:
-            tmp.write_text(best.loaded.spec.to_xml())
+            from .parameters import model_xml
+
+            tmp.write_text(model_xml(best.loaded.spec))
     if plot is not None:
         from .plotting import before_after_figure
 

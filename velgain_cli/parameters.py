@@ -79,3 +79,35 @@ def _set(spec, p: Parameter, value: float, where: str) -> None:
                         f"0..{cur.size - 1}")
     cur[p.index] = value
     setattr(el, p.field, cur)
+
+
+def model_xml(spec) -> str:
+    """MJCF text of an (edited) MjSpec with body and joint numbers at full precision.
+
+    ``MjSpec.to_xml`` prints 6 significant digits; the fields parameters can change are
+    rewritten here from the spec's own doubles (``repr``, which round-trips exactly).
+    """
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(spec.to_xml())
+
+    def v(a) -> str:
+        return " ".join(repr(float(x)) for x in np.atleast_1d(a))
+
+    for el in root.iter("body"):
+        b = spec.body(el.get("name")) if el.get("name") else None
+        if b is None:
+            continue
+        if "pos" in el.attrib or np.any(b.pos):
+            el.set("pos", v(b.pos))
+        inertial = el.find("inertial")
+        if inertial is not None:
+            inertial.set("pos", v(b.ipos))
+            inertial.set("mass", v(b.mass))
+            if "diaginertia" in inertial.attrib:
+                inertial.set("diaginertia", v(b.inertia))
+    for el in root.iter("joint"):
+        j = spec.joint(el.get("name")) if el.get("name") else None
+        if j is not None and "pos" in el.attrib:
+            el.set("pos", v(j.pos))
+    return ET.tostring(root, encoding="unicode")
