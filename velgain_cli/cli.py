@@ -689,6 +689,170 @@ def optimize(
 
 
 @app.command()
+def hyq(
+    config: Annotated[str, typer.Option("--config", help="Raised-leg configurations of IJRR "
+                      "Table 1 (A, B, C), comma separated.")] = "A,B,C",
+    height: Annotated[Optional[str], typer.Option("--height", help="Torso heights "
+                      "START:STOP:N [m]: the height of the trunk frame's origin above the "
+                      "supporting foot points. Default: the supporting legs' reachable range.")]
+    = None,
+    support: Annotated[str, typer.Option("--support", help="Supporting diagonal: rf,lh or "
+                       "lf,rh.")] = "rf,lh",
+    raised: Annotated[Optional[str], typer.Option("--raised", help="Custom raised legs "
+                      "'lf=HAA,HFE,KFE;rh=HAA,HFE,KFE' [deg] (configuration 'custom').")] = None,
+    output: OutOpt = None,
+    plot: PlotOpt = None,
+    render: Annotated[Optional[Path], typer.Option("--render", help="Stick drawing (3D) of "
+                      "each configuration at the middle height, with foot and hip lines.")]
+    = None,
+    fmt: Annotated[Format, typer.Option("--format", "-f", help="Output format.")] = Format.table,
+    imu_noise: Annotated[Optional[str], typer.Option("--imu-noise", help="IMU noise (e.g. "
+                         "0.5deg): the minimum correction noise/|G_omega| at the worst point, "
+                         "and the 2-3x wobble of IJRR Sec. 7.2 against the 30 deg torso "
+                         "limit.")] = None,
+) -> None:
+    """HyQ balancing on two diagonal feet (IJRR Sec. 7.2, Table 1, Fig. 11): G_omega and G_v
+    of the virtual double pendulum versus torso height."""
+    import math
+
+    import numpy as np
+
+    from . import hyq as H
+    from .values import parse_number, parse_range
+
+    _check_outputs(output, plot)
+    if render is not None:
+        _check_outputs(None, render)
+    sup = H.parse_support(support)
+    raised_legs = H.legs_of(sup)
+    if raised is not None:
+        configs = {"custom": H.parse_raised(raised, raised_legs)}
+    else:
+        configs = {c.strip().upper(): H.table1(c.strip().upper(), raised_legs)
+                   for c in config.split(",") if c.strip()}
+        if not configs:
+            raise InputError("--config: name at least one of A, B, C")
+    noise = None
+    if imu_noise is not None:
+        text = imu_noise.strip()
+        noise = parse_number(text if text.endswith("deg") else text + "deg", "--imu-noise")
+        if noise <= 0:
+            raise InputError(f"--imu-noise {imu_noise}: must be > 0")
+    problems = {c: H.hyq_problem(sup, r) for c, r in configs.items()}
+    if height is None:
+        hs = H.reachable_heights(next(iter(problems.values())))
+        if not hs:
+            raise InputError("--height: no torso height is reachable by the supporting legs")
+        heights = np.linspace(hs[0], hs[-1], 31)
+    else:
+        heights = parse_range(height, "--height", allow_single=True).values()
+        if np.any(heights <= 0):
+            raise InputError(f"--height {height}: heights must be > 0 m")
+    rows = []
+    for c, p in problems.items():
+        rows += H.sweep(p, c, heights)
+        q0 = rows[-1].qpos
+        from .model import limit_warnings
+
+        for w in _unique(limit_warnings(p.model, q0)):
+            _stderr().print(f"velgain: warning: config {c}: {w}")
+        for r in rows[-len(heights):]:
+            below = p.mapping.raised_feet_below_ground(r.qpos)
+            if below:
+                _stderr().print(f"velgain: warning: config {c} at height {r.height:.3g} m: "
+                                f"raised foot {', '.join(below)} below the ground")
+                break
+    by = {c: np.array([r.G_omega for r in rows if r.config == c]) for c in configs}
+    best = max(by, key=lambda c: float(np.mean(np.abs(by[c]))))
+    worst_abs = min(float(np.min(np.abs(v))) for v in by.values())
+    summary = {"best_config": best, "worst_abs_G_omega": worst_abs,
+               "height_definition": "trunk frame origin above the supporting foot points [m]"}
+    if noise is not None:
+        corr = noise / worst_abs
+        summary["imu_noise_deg"] = math.degrees(noise)
+        summary["min_correction_deg"] = math.degrees(corr)
+        summary["wobble_deg"] = [2 * math.degrees(corr), 3 * math.degrees(corr)]
+        summary["torso_limit_deg"] = 30.0
+    if output is not None:
+        _hyq_h5(output, problems, configs, heights, by, rows)
+    if plot is not None:
+        from .plotting import hyq_figure
+
+        hyq_figure(heights, by, plot)
+    if render is not None:
+        from .plotting import hyq_render
+
+        mid = float(heights[len(heights) // 2])
+        hyq_render({c: (p, p.mapping.configuration(mid)) for c, p in problems.items()}, mid,
+                   render)
+    if fmt is Format.json:
+        typer.echo(json.dumps({"rows": [{"config": r.config, "height": r.height,
+                                         "G_omega": r.G_omega, "G_v": r.G_v, "T_c": r.T_c}
+                                        for r in rows], **summary}, indent=2))
+        return
+    if fmt is Format.csv:
+        typer.echo("config,height,G_omega,G_v,abs_G_omega,T_c")
+        for r in rows:
+            typer.echo(f"{r.config},{r.height!r},{r.G_omega!r},{r.G_v!r},{abs(r.G_omega)!r},"
+                       f"{r.T_c!r}")
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    from .mappings.hyq import DESCRIBE
+
+    con = Console(highlight=False)
+    t = Table(title=f"HyQ on {sup[0].upper()}+{sup[1].upper()} (torso height = trunk origin "
+              "above the foot points)")
+    t.add_column("height [m]", justify="right")
+    for c in configs:
+        t.add_column(f"{c}: G_omega", justify="right")
+        t.add_column(f"{c}: G_v [m]", justify="right")
+    for k, h in enumerate(heights):
+        cells = []
+        for c in configs:
+            r = [x for x in rows if x.config == c][k]
+            cells += [f"{r.G_omega:.4f}", f"{r.G_v:.4f}"]
+        t.add_row(f"{h:.3f}", *cells)
+    con.print(t)
+    con.print(f"best configuration: {best} ({DESCRIBE.get(best, 'custom')}); "
+              f"worst |G_omega| {worst_abs:.4f}")
+    if noise is not None:
+        con.print(f"IMU noise {summary['imu_noise_deg']:.3g} deg at |G_omega| {worst_abs:.4f}: "
+                  f"minimum correction {summary['min_correction_deg']:.3g} deg; typical wobble "
+                  f"{summary['wobble_deg'][0]:.3g}-{summary['wobble_deg'][1]:.3g} deg against "
+                  "the 30 deg torso limit")
+    for label, p in (("HDF5", output), ("figure", plot), ("drawing", render)):
+        if p is not None:
+            con.print(f"wrote {label}: {p}")
+
+
+def _unique(items):
+    seen = []
+    for x in items:
+        if x not in seen:
+            seen.append(x)
+    return seen
+
+
+def _hyq_h5(output, problems, configs, heights, by, rows) -> None:
+    import numpy as np
+
+    from .grid import Axis, GridResult
+    from .tables import write_h5
+
+    names = list(configs)
+    axes = (Axis("config", np.arange(len(names), dtype=float), "config", "-"),
+            Axis("height", np.asarray(heights, float), "parameter", "m"))
+    f = {("theta2", "G_omega"): np.concatenate([by[c] for c in names]),
+         ("theta2", "G_v"): np.array([r.G_v for c in names for r in rows if r.config == c]),
+         ("T_c", ""): np.array([r.T_c for c in names for r in rows if r.config == c]),
+         ("status", ""): np.zeros(len(names) * len(heights), np.uint8)}
+    write_h5(output, next(iter(problems.values())), GridResult(axes, f, ("theta2",)),
+             _command_line(), axis_labels={"config": names})
+
+
+@app.command()
 def models() -> None:
     """The shipped models and specs."""
     from rich.console import Console

@@ -286,7 +286,7 @@ def limit_warnings(model: mujoco.MjModel, qpos: np.ndarray) -> list[str]:
             continue
         lo, hi = model.jnt_range[j]
         v = float(qpos[model.jnt_qposadr[j]])
-        if v < lo - 1e-12 or v > hi + 1e-12:
+        if v < lo - 1e-9 or v > hi + 1e-9:
             unit = "rad" if joint_kind(model, j) == "hinge" else "m"
             out.append(
                 f"joint '{model.joint(j).name}' = {v:.4g} {unit} is outside its range "

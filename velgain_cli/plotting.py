@@ -232,3 +232,60 @@ def before_after_figure(before: Problem, after: Problem, target, n: int = 121) -
     fig.tight_layout(rect=(0, 0.09, 1, 0.97))
     _save(fig, target)
     plt.close(fig)
+
+
+def hyq_figure(heights, by: dict, target) -> None:
+    """|G_omega| versus torso height, one curve per configuration (IJRR Fig. 11)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    from .mappings.hyq import DESCRIBE
+
+    for c, g in by.items():
+        ax.plot(heights, np.abs(g), marker="o", ms=3, label=f"{c}: {DESCRIBE.get(c, 'custom')}")
+    ax.set_xlabel("torso height [m] (trunk origin above the foot points)")
+    ax.set_ylabel("|G_omega|")
+    ax.set_title("HyQ on two diagonal feet: angular velocity gain vs torso height")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    _save(fig, target)
+    plt.close(fig)
+
+
+def hyq_render(items: dict, height: float, target) -> None:
+    """3-D stick drawings of HyQ per configuration with the foot line and the hip line."""
+    plt = _plt()
+    from .dynamics import subtree_bodies
+
+    fig = plt.figure(figsize=(5.0 * len(items), 5.0))
+    for k, (c, (p, q)) in enumerate(items.items()):
+        ax = fig.add_subplot(1, len(items), k + 1, projection="3d")
+        m = p.model
+        d = mujoco.MjData(m)
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        for b in subtree_bodies(m, p.root)[1:]:
+            par = m.body_parentid[b]
+            if par > 0 and np.linalg.norm(d.xpos[b] - d.xpos[par]) > 1e-9:
+                xs = np.array([d.xpos[par], d.xpos[b]])
+                ax.plot(xs[:, 0], xs[:, 1], xs[:, 2], "-", color="0.2", lw=2)
+        mp = p.mapping
+        hips = np.array([d.xanchor[mp.haa[leg]] for leg in mp.support])
+        feet = np.array([d.xpos[mp.foot[leg]] for leg in mp.support])
+        corners = np.array([d.xanchor[mp.haa[leg]] for leg in ("lf", "rf", "rh", "lh", "lf")])
+        ax.plot(corners[:, 0], corners[:, 1], corners[:, 2], "-", color="0.5")
+        ax.plot(feet[:, 0], feet[:, 1], feet[:, 2], "r-", lw=2, label="foot line (theta1)")
+        ax.plot(hips[:, 0], hips[:, 1], hips[:, 2], "b--", lw=2, label="hip line (theta2)")
+        com = d.subtree_com[p.root]
+        ax.scatter([com[0]], [com[1]], [com[2]], color="k", s=20, label="CoM")
+        ax.set_title(f"config {c}, torso height {height:.2f} m")
+        ax.set_box_aspect((1, 1, 1))
+        lim = 0.7
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        ax.set_zlim(-0.1, 2 * lim - 0.1)
+        ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    _save(fig, target)
+    plt.close(fig)

@@ -193,7 +193,8 @@ UNITS = {"G_omega": "1 (per rad)", "G_v": "m (per rad)", "G_m": "1/(kg m)·kg", 
 
 
 def write_h5(target: str | Path, problem: Problem, grid, command: str,
-             zero: dict | None = None, position: dict | None = None) -> None:
+             zero: dict | None = None, position: dict | None = None,
+             axis_labels: dict | None = None) -> None:
     """Write a map or sweep in the HDF5 layout of design document §5 (atomically).
 
     Args:
@@ -223,6 +224,8 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
                 ds = f.create_dataset(f"axes/{a.name}", data=a.values)
                 ds.attrs["units"] = a.units
                 ds.attrs["kind"] = a.kind
+                if axis_labels and a.name in axis_labels:
+                    ds.attrs["labels"] = list(axis_labels[a.name])
             for (group, gain), arr in grid.fields.items():
                 data = arr.reshape(grid.shape + arr.shape[1:])
                 if group == "status":
