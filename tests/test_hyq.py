@@ -116,7 +116,7 @@ def test_paper_findings(fig11):
     a = {c: np.abs(g) for c, g in fig11.items()}
     best, worst = max(v.max() for v in a.values()), min(v.min() for v in a.values())
     assert 2.5 < best / worst < 3.5  # "a factor of 3 between the best and the worst"
-    for c, v in a.items():
+    for v in a.values():
         assert v[0] / v[-1] > 2.0  # torso height: "more than a factor of two"
         assert np.all(np.diff(v) < 0)  # crouching helps
     for c in "BC":

@@ -17,7 +17,7 @@ import math
 import mujoco
 import numpy as np
 
-from ..errors import InputError
+from velgain_cli.errors import InputError
 from .base import Mapping, MapResult
 
 LEGS = ("lf", "rf", "lh", "rh")
@@ -116,7 +116,7 @@ class HyQ(Mapping):
 
     def _ik(self, q: np.ndarray, feet: dict, height: float) -> np.ndarray:
         m, d = self.model, self.data
-        for leg, sign in zip(self.support, (1, 1)):
+        for leg in self.support:
             front = leg[1] == "f"
             q[self._leg_q(leg)] = [0.0, 0.5 if front else -0.5, -1.0 if front else 1.0]
         jac = np.zeros((3, m.nv))
