@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from velgain_cli.errors import InputError
+
 from .base import Mapping, MapResult
 
 LEGS = ("lf", "rf", "lh", "rh")
