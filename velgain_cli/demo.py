@@ -66,6 +66,15 @@ def run(out: Path) -> int:
                   "--series", "q2=0,1,2", "--gains", "G_omega,G_v",
                   "-o", str(out / "triple_improved_sweep_link1.h5"),
                   "--plot", str(out / "triple_improved_sweep_link1.png")])
+    steps.append(["hyq", "--height", "0.40:0.70:13", "--imu-noise", "0.5deg",
+                  "-o", str(out / "hyq_fig11.h5"), "--plot", str(out / "hyq_fig11.png"),
+                  "--render", str(out / "hyq_configs.png")])
+    steps.append(["check", "triple_pendulum_improved", "--junit", str(out / "check.xml")])
+    steps.append(["optimize", "-s", str(Path(__file__).resolve().parent.parent / "models" /
+                                         "triple_pendulum_design.yaml"),
+                  "--plot", str(out / "optimize_before_after.png"),
+                  "--output-model", str(out / "triple_pendulum_optimised.xml")])
+    steps.append(["gains", "gyro_balancer"])
     steps.append(["gains", "triple_pendulum_initial"])
     steps.append(["gains", "spatial_double_pendulum", "-q", "hx=0.3", "-q", "hy=-0.2"])
     for args in steps:
