@@ -204,6 +204,16 @@ def _math(problem: Problem, method: str, mr, H, com, J, need=PER_DIRECTION) -> E
         dc = dc - mr.contact_rate @ dth
     c = com - mr.contact
     res = gm.finish(dth, dc, c, inertia, bad, frame, mass, momentum=momentum)
+    if mr.status is not None and mr.status.any():  # e.g. a curvature step at the contact
+        st = res.status | mr.status
+        undefined = mr.status != 0
+        for f in ("G_v", "G_omega", "G_m", "G_o"):
+            a = getattr(res, f)
+            if a.size:
+                a[undefined] = np.nan
+        import dataclasses
+
+        res = dataclasses.replace(res, status=st.astype(np.uint8))
     Hpp = Hth[:, mp.passive[:, None], mp.passive[None, :]]
     return _extras(problem, q, com, res, Hpp, params="Y1" in need or "Y2" in need)
 

@@ -182,10 +182,11 @@ def bind(loaded: mdl.LoadedModel, spec: Spec) -> Problem:
     contact = spec.contact
     if contact is None:
         contact = _default_contact(m)
-    if contact.type in ("rolling", "area") or not contact.joints:
-        raise SpecError(f"{_where(spec, 'contact.type')}: '{contact.type}' contact"
-                        f"{' on a floating base' if not contact.joints else ''} is not "
-                        "supported by this version of velgain (supported: point, line)")
+    if contact.type in ("rolling", "area") and contact.joints:
+        return _bind_rolling(loaded, spec, contact, d)
+    if not contact.joints:
+        raise SpecError(f"{_where(spec, 'contact.body')}: a contact on a floating base (body: "
+                        "and point:) is not supported by this version of velgain")
     key = "contact.joint"
     jids = [mdl.joint_id(m, j, _where(spec, key)) for j in contact.joints]
     kinds = [mdl.joint_kind(m, j) for j in jids]
@@ -223,39 +224,9 @@ def bind(loaded: mdl.LoadedModel, spec: Spec) -> Problem:
     robot_jids, _, robot_dofs = _robot(m, root)
     dof_pos = {int(v): i for i, v in enumerate(robot_dofs)}
     contact_names = tuple(m.joint(j).name for j in jids)
-    for j in spec.spinning:
-        mdl.joint_id(m, j, _where(spec, "spinning"))
-    if spec.actuated is not None:
-        act = list(spec.actuated)
-        for j in act:
-            jid = mdl.joint_id(m, j, _where(spec, "actuated"))
-            if j in contact_names:
-                raise SpecError(f"{_where(spec, 'actuated')}: '{j}' is the passive contact joint")
-            if jid not in robot_jids:
-                raise SpecError(f"{_where(spec, 'actuated')}: '{j}' is not part of the robot "
-                                f"standing on '{contact_names[0]}'")
-    else:
-        act = [m.joint(j).name for j in robot_jids
-               if m.joint(j).name not in contact_names and m.joint(j).name not in spec.spinning]
-    if not act:
-        raise SpecError(f"{_where(spec, 'actuated')}: the robot has no actuated joint to balance with")
-    for j in act:
-        jid = mdl.joint_id(m, j)
-        kind = mdl.joint_kind(m, jid)
-        if kind not in ("hinge", "slide"):
-            raise SpecError(f"{_where(spec, 'actuated')}: '{j}' is a {kind} joint; balancing joints "
-                            "must be hinges or slides (split a ball joint into hinges)")
-    notes = []
+    act = _actuated(m, spec, robot_jids, contact_names)
     if frame.kind == "planar":
-        for j in act:
-            jid = mdl.joint_id(m, j)
-            ax = d.xaxis[jid]
-            kind = mdl.joint_kind(m, jid)
-            off = np.linalg.norm(np.cross(ax, frame.n)) if kind == "hinge" else abs(ax @ frame.n)
-            if off > 1e-6:
-                raise SpecError(
-                    f"{_where(spec, 'contact.type')}: joint '{j}' moves out of the plane of the "
-                    f"contact hinge: the robot is not planar; use type: line for a 3D knife edge")
+        _planar_check(m, d, spec, act, frame.n)
     passive_dofs = [int(v) for j in jids for v in mdl.joint_dofs(m, j)]
     act_dofs = [int(mdl.joint_dofs(m, mdl.joint_id(m, j))[0]) for j in act]
     theta_dofs = passive_dofs + act_dofs
@@ -263,7 +234,13 @@ def bind(loaded: mdl.LoadedModel, spec: Spec) -> Problem:
     npass = len(passive_dofs)
     mapping = PointContact(names, np.arange(npass), np.arange(npass, len(theta_dofs)),
                            [dof_pos[v] for v in theta_dofs], anchor)
-    # balancing directions: every actuated joint, then every virtual joint (Eq. 21)
+    return _problem(loaded, spec, mapping, frame, root, act, contact_names)
+
+
+def _problem(loaded, spec: Spec, mapping, frame, root: int, act: list[str],
+             contact_names) -> Problem:
+    """The balancing directions (actuated joints, then virtual joints, Eq. 21) and metric."""
+    m = loaded.model
     cols = [np.eye(len(act))[:, i] for i in range(len(act))]
     dnames = list(act)
     for vname, coeffs in spec.virtual_joints.items():
@@ -286,7 +263,105 @@ def bind(loaded: mdl.LoadedModel, spec: Spec) -> Problem:
     if mass <= 0:
         raise ModelError(f"{loaded.path}: the robot has no mass")
     return Problem(loaded, spec, mapping, frame, root, mass, tuple(act), tuple(dnames),
-                   np.array(cols).T, w, contact_names, tuple(notes))
+                   np.array(cols).T, w, tuple(contact_names))
+
+
+def _actuated(m, spec: Spec, robot_jids, contact_names) -> list[str]:
+    """The balancing joints: the spec's actuated:, else every robot joint but the contact's and
+    the spinning ones; each a hinge or slide of the robot."""
+    for j in spec.spinning:
+        mdl.joint_id(m, j, _where(spec, "spinning"))
+    if spec.actuated is not None:
+        act = list(spec.actuated)
+        for j in act:
+            jid = mdl.joint_id(m, j, _where(spec, "actuated"))
+            if j in contact_names:
+                raise SpecError(f"{_where(spec, 'actuated')}: '{j}' is the passive contact joint")
+            if jid not in robot_jids:
+                raise SpecError(f"{_where(spec, 'actuated')}: '{j}' is not part of the robot "
+                                f"standing on '{contact_names[0]}'")
+    else:
+        act = [m.joint(j).name for j in robot_jids
+               if m.joint(j).name not in contact_names and m.joint(j).name not in spec.spinning]
+    if not act:
+        raise SpecError(f"{_where(spec, 'actuated')}: the robot has no actuated joint to balance with")
+    for j in act:
+        kind = mdl.joint_kind(m, mdl.joint_id(m, j))
+        if kind not in ("hinge", "slide"):
+            raise SpecError(f"{_where(spec, 'actuated')}: '{j}' is a {kind} joint; balancing joints "
+                            "must be hinges or slides (split a ball joint into hinges)")
+    return act
+
+
+def _planar_check(m, d, spec: Spec, act, n) -> None:
+    for j in act:
+        jid = mdl.joint_id(m, j)
+        ax = d.xaxis[jid]
+        kind = mdl.joint_kind(m, jid)
+        off = np.linalg.norm(np.cross(ax, n)) if kind == "hinge" else abs(ax @ n)
+        if off > 1e-6:
+            raise SpecError(
+                f"{_where(spec, 'contact.type')}: joint '{j}' moves out of the plane of the "
+                f"contact hinge: the robot is not planar; use type: line for a 3D knife edge")
+
+
+def _bind_rolling(loaded: mdl.LoadedModel, spec: Spec, contact, d) -> Problem:
+    """Rolling (Sec. 6) and compliant area contact (Sec. 3, an equivalent rolling foot)."""
+    from .mappings.rolling import Rolling2D
+    from .mappings.shapes import Circle, make_shape
+
+    m = loaded.model
+    key = "contact.joints"
+    jids = [mdl.joint_id(m, j, _where(spec, key)) for j in contact.joints]
+    kinds = [mdl.joint_kind(m, j) for j in jids]
+    if kinds != ["slide", "slide", "hinge"]:
+        if kinds in (["slide", "slide", "slide", "ball"], ["free"]):
+            raise SpecError(f"{_where(spec, key)}: spatial rolling (sphere/ellipsoid feet) is not "
+                            "supported by this version of velgain (planar: [x, z, roll])")
+        raise SpecError(f"{_where(spec, key)}: a planar {contact.type} contact needs [x, z, roll]: "
+                        "two slides and a hinge; got " + ", ".join(
+                            f"'{m.joint(j).name}' ({k})" for j, k in zip(jids, kinds)))
+    body = int(m.jnt_bodyid[jids[0]])
+    first = int(m.body_jntadr[body])
+    if m.body_parentid[body] != 0 or any(int(m.jnt_bodyid[j]) != body for j in jids) or \
+            [int(j) for j in jids] != list(range(first, first + 3)):
+        raise SpecError(f"{_where(spec, key)}: the slides and the roll hinge must be the first "
+                        "joints of the robot's root body, in that order")
+    up = np.asarray(spec.up)
+    n = d.xaxis[jids[2]].copy()
+    if abs(float(n @ up)) > 1e-9:
+        raise SpecError(f"{_where(spec, key)}: the roll hinge axis {np.round(n, 6).tolist()} is "
+                        "not horizontal")
+    xhat = np.cross(up, n)
+    for j, ax, label in ((jids[0], xhat, "up x n"), (jids[1], up, "up")):
+        if np.linalg.norm(np.cross(d.xaxis[j], ax)) > 1e-9:
+            raise SpecError(f"{_where(spec, key)}: slide '{m.joint(j).name}' must move along "
+                            f"{label} = {np.round(ax, 6).tolist()}")
+    foot = contact.foot
+    fb = mdl.body_id(m, foot.body, _where(spec, "contact.foot.body"))
+    b = fb
+    while b != body:
+        if m.body_jntnum[b] > 0 or b == 0:
+            raise SpecError(f"{_where(spec, 'contact.foot.body')}: '{foot.body}' must be the roll "
+                            f"joint's body '{m.body(body).name}' or welded to it")
+        b = int(m.body_parentid[b])
+    root = body
+    robot_jids, _, robot_dofs = _robot(m, root)
+    contact_names = tuple(m.joint(j).name for j in jids)
+    act = _actuated(m, spec, robot_jids, contact_names)
+    _planar_check(m, d, spec, act, n)
+    if contact.type == "area":
+        mass = float(m.body_subtreemass[root])
+        lx = foot.size[0]
+        rho = contact.stiffness * lx * lx / (mass * spec.g)  # Sec. 3: K l_x^2 / (m g)
+        cx, cz = foot.center[0], foot.center[2]
+        shape = Circle(rho, (cx, cz + rho))  # lowest point at the sole centre
+    else:
+        shape = make_shape(foot, _where(spec, "contact.foot"))
+    act_ids = [mdl.joint_id(m, j) for j in act]
+    mapping = Rolling2D(m, (jids[0], jids[1]), jids[2], act_ids, fb, shape, n, up, robot_dofs,
+                        [m.joint(jids[2]).name] + act)
+    return _problem(loaded, spec, mapping, Frame.planar(up, n), root, act, contact_names)
 
 
 def _robot(m, root):

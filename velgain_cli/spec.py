@@ -35,6 +35,7 @@ class Foot:
     points: tuple[tuple[float, float], ...] | None = None
     center: tuple[float, float, float] = (0.0, 0.0, 0.0)
     size: tuple[float, float] | None = None
+    rounding: float | None = None
 
 
 @dataclass(frozen=True)
@@ -391,7 +392,7 @@ def _contact(ctx: _Ctx, raw: Any) -> Contact:
 
 
 def _foot(ctx: _Ctx, raw: Any) -> Foot:
-    keys = ("body", "shape", "radius", "semi_axes", "points", "center", "size")
+    keys = ("body", "shape", "radius", "semi_axes", "points", "center", "size", "rounding")
     raw = ctx.mapping(raw, "contact.foot", keys)
     body = ctx.name(raw.get("body"), "contact.foot.body")
     shapes = SHAPES_2D + SHAPES_3D + ("flat",)
@@ -418,7 +419,9 @@ def _foot(ctx: _Ctx, raw: Any) -> Foot:
             "ellipsoid": "semi_axes", "profile": "points", "flat": "size"}[shape]
     if need not in raw:
         raise ctx.err(f"contact.foot.{need}", f"a {shape} foot needs {need}")
-    return Foot(body, shape, radius, semi, points, center, size)
+    rounding = ctx.number(raw["rounding"], "contact.foot.rounding", positive=True) \
+        if "rounding" in raw else None
+    return Foot(body, shape, radius, semi, points, center, size, rounding)
 
 
 def _metric(ctx: _Ctx, raw: Any) -> Metric:

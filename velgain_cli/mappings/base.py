@@ -23,6 +23,7 @@ class MapResult:
     G: np.ndarray | None
     contact: np.ndarray
     contact_rate: np.ndarray | None
+    status: np.ndarray | None = None  # (N,) reason bits the mapping adds (curvature steps)
 
 
 class Mapping:

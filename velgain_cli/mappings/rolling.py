@@ -1,0 +1,109 @@
+"""Rolling contact in the plane (IJRR Sec. 6, Eqs. 35–40, ``roll2``).
+
+The leg is modelled as two slides (along x̂ = up × n and along up) and a hinge (the roll angle,
+about n), the first joints of the robot's root body; the foot is a convex shape in the foot
+body's x-z plane. For a roll angle q1 the contact point is the shape's support point in the
+direction of the ground (down); the height slide q_y puts it on the ground (height 0) and the
+rolling constraint (the contact material point does not move) gives X = dq_x/dq1 and
+Y = dq_y/dq1. The contact point moves along the ground at (X + Ξ) per radian (Eq. 40), which
+is the shape's local radius of curvature. q_x is cyclic (the gains do not depend on it) and is
+held at 0.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from .base import Mapping, MapResult
+
+STEP = 4  # gains.CURVATURE_STEP
+
+
+class Rolling2D(Mapping):
+    """Planar rolling on flat ground.
+
+    Args:
+        model: the MuJoCo model.
+        slides: (x, z) slide joint ids; roll: the roll hinge id.
+        actuated: actuated joint ids (hinges/slides).
+        foot_body: the body the shape is fixed in; shape: a 2-D shape (:mod:`.shapes`).
+        n, up: plane normal and world up.
+        dofs: the robot's dof list (rows of G).
+    """
+
+    def __init__(self, model, slides, roll, actuated, foot_body, shape, n, up, robot_dofs,
+                 names) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.jx, self.jz = slides
+        self.roll = roll
+        self.foot = foot_body
+        self.shape = shape
+        self.n, self.up = np.asarray(n, float), np.asarray(up, float)
+        self.xhat = np.cross(self.up, self.n)
+        pos = {int(v): i for i, v in enumerate(robot_dofs)}
+        self.row_x = pos[int(model.jnt_dofadr[self.jx])]
+        self.row_z = pos[int(model.jnt_dofadr[self.jz])]
+        self.row_r = pos[int(model.jnt_dofadr[roll])]
+        self.rows_a = [pos[int(model.jnt_dofadr[j])] for j in actuated]
+        self.qx = int(model.jnt_qposadr[self.jx])
+        self.qz = int(model.jnt_qposadr[self.jz])
+        self.nr = len(robot_dofs)
+        self.names = tuple(names)
+        self.passive = np.array([0])
+        self.actuated = np.arange(1, 1 + len(actuated))
+        self.dofs = None
+        self.dependent = (model.joint(self.jx).name, model.joint(self.jz).name)
+        self.side = "left"
+
+    def contact_kinematics(self, q: np.ndarray):
+        """(qpos with the slides set, contact point, X, Y, X + Ξ, step) at one configuration."""
+        m, d = self.model, self.data
+        q = q.copy()
+        q[self.qx] = 0.0
+        q[self.qz] = 0.0
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        R = d.xmat[self.foot].reshape(3, 3)
+        bx, bz = R[:, 0], R[:, 2]
+        down = -self.up
+        psi = math.atan2(float(down @ bz), float(down @ bx))
+        sup = self.shape.support(psi)
+        p = sup.p_right if (sup.step and self.side == "right") else sup.p
+        cw = d.xpos[self.foot] + p[0] * bx + p[1] * bz
+        height = float(cw @ self.up)
+        q[self.qz] = -height
+        cw = cw - height * self.up
+        a = d.xanchor[self.roll] - height * self.up
+        w = np.cross(self.n, cw - a)  # material velocity of the contact point per roll rate
+        X, Y = -float(w @ self.xhat), -float(w @ self.up)
+        # body plane orientation relative to n: the down direction turns the other way in it
+        s = float(np.cross(bx, bz) @ self.n)
+        dpsi = -s
+        rate = float((sup.dp[0] * bx + sup.dp[1] * bz) @ self.xhat) * dpsi
+        return q, cw, X, Y, rate, sup.step
+
+    def apply(self, qpos: np.ndarray) -> MapResult:
+        N = qpos.shape[0]
+        k = 1 + len(self.rows_a)
+        G = np.zeros((N, self.nr, k))
+        P = np.zeros((N, 3, k))
+        contact = np.zeros((N, 3))
+        status = np.zeros(N, np.uint8)
+        out = qpos.copy()
+        for i in range(N):
+            q, cw, X, Y, rate, step = self.contact_kinematics(qpos[i])
+            out[i] = q
+            contact[i] = cw
+            G[i, self.row_x, 0] = X
+            G[i, self.row_z, 0] = Y
+            G[i, self.row_r, 0] = 1.0
+            for c, r in enumerate(self.rows_a, start=1):
+                G[i, r, c] = 1.0
+            P[i, :, 0] = rate * self.xhat
+            if step:
+                status[i] = STEP
+        return MapResult(out, G, contact, P, status)

@@ -1,0 +1,161 @@
+"""Foot shapes: support points and how they move as the foot turns (IJRR Sec. 6).
+
+A 2-D shape lies in its foot body's x-z plane. ``support(psi)`` gives, for the in-plane unit
+direction ``u = (cos psi, sin psi)`` (body x, body z), the point of the shape farthest along u
+(the contact point when u points down) and its derivative with respect to psi — the contact
+point's speed along the foot surface per radian of relative rotation, i.e. the local radius of
+curvature times the tangent. Where the curvature steps at the contact the derivative has two
+one-sided values; ``support`` then returns both (``dp_left``, ``dp_right``) and ``step=True``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SpecError
+
+
+@dataclass(frozen=True)
+class Support:
+    p: np.ndarray  # (2,) support point, body (x, z) [m] (the left one where the curvature steps)
+    dp: np.ndarray  # (2,) dp/dpsi [m/rad]
+    step: bool  # the curvature steps at the contact (a flat side faces the ground)
+    radius: float  # local radius of curvature [m]
+    p_right: np.ndarray | None = None  # the right-hand support point where step
+
+
+def _u(psi):
+    return np.array([math.cos(psi), math.sin(psi)])
+
+
+def _du(psi):
+    return np.array([-math.sin(psi), math.cos(psi)])
+
+
+class Circle:
+    def __init__(self, radius: float, center=(0.0, 0.0)) -> None:
+        self.r, self.c = float(radius), np.asarray(center, float)
+
+    def support(self, psi: float) -> Support:
+        return Support(self.c + self.r * _u(psi), self.r * _du(psi), False, self.r)
+
+
+class Ellipse:
+    """Semi-axes a (body x) and b (body z)."""
+
+    def __init__(self, a: float, b: float, center=(0.0, 0.0)) -> None:
+        self.a, self.b, self.c = float(a), float(b), np.asarray(center, float)
+
+    def support(self, psi: float) -> Support:
+        a2, b2 = self.a**2, self.b**2
+        c, s = math.cos(psi), math.sin(psi)
+        w = math.sqrt(a2 * c * c + b2 * s * s)
+        p = np.array([a2 * c, b2 * s]) / w
+        dw = (b2 - a2) * s * c / w
+        dp = np.array([-a2 * s, b2 * c]) / w - p * dw / w
+        rho = (a2 * b2) / w**3  # radius of curvature at the support point
+        return Support(self.c + p, dp, False, rho)
+
+
+class RoundedPolygon:
+    """A convex polygon grown by a disc of radius ``rounding`` (corners become arcs; the
+    curvature steps from 1/rounding to 0 where an arc meets a flat side)."""
+
+    def __init__(self, points, rounding: float, center=(0.0, 0.0), where="contact.foot") -> None:
+        P = np.asarray(points, float) + np.asarray(center, float)
+        self.v = _convex_ccw(P, where)
+        self.r = float(rounding)
+
+    def support(self, psi: float) -> Support:
+        u = _u(psi)
+        h = self.v @ u
+        k = int(np.argmax(h))
+        ties = np.nonzero(h >= h[k] - 1e-12 * max(1.0, abs(h[k])))[0]
+        dp = self.r * _du(psi)
+        if len(ties) > 1:  # a flat side faces u: the contact curvature steps (area contact)
+            # left (psi decreasing side) and right support points: the two ends of the side
+            ends = sorted(ties, key=lambda i: float(self.v[i] @ _du(psi)))
+            return Support(self.v[ends[0]] + self.r * u, dp, True, self.r,
+                           self.v[ends[-1]] + self.r * u)
+        return Support(self.v[k] + self.r * u, dp, False, self.r)
+
+
+class Spline:
+    """A periodic cubic spline through the points (chord-length parameter): smooth and, when
+    convex, with continuous curvature."""
+
+    def __init__(self, points, center=(0.0, 0.0), where="contact.foot") -> None:
+        from scipy.interpolate import CubicSpline
+
+        P = np.asarray(points, float) + np.asarray(center, float)
+        P = _convex_ccw(P, where)
+        Q = np.vstack([P, P[:1]])
+        t = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(Q, axis=0), axis=1))])
+        self.T = t[-1]
+        self.s = CubicSpline(t, Q, bc_type="periodic")
+        tt = np.linspace(0, self.T, 4000, endpoint=False)
+        d1, d2 = self.s(tt, 1), self.s(tt, 2)
+        cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+        if np.any(cross <= 0):
+            raise SpecError(f"{where}.points: the closed spline through the points is not "
+                            "strictly convex (its curvature changes sign); add points or use "
+                            "rounding:")
+        self._tt, self._pp = tt, self.s(tt)
+
+    def support(self, psi: float) -> Support:
+        u, du = _u(psi), _du(psi)
+        t = float(self._tt[int(np.argmax(self._pp @ u))])
+        for _ in range(50):  # Newton on p'(t)·u = 0
+            f = float(self.s(t, 1) @ u)
+            g = float(self.s(t, 2) @ u)
+            step = f / g
+            t = (t - step) % self.T
+            if abs(step) < 1e-15 * self.T:
+                break
+        d1, d2 = self.s(t, 1), self.s(t, 2)
+        dt = -float(d1 @ du) / float(d2 @ u)
+        dp = d1 * dt
+        k = abs(d1[0] * d2[1] - d1[1] * d2[0]) / np.linalg.norm(d1) ** 3
+        return Support(self.s(t), dp, False, 1.0 / k)
+
+
+def _convex_ccw(P: np.ndarray, where: str) -> np.ndarray:
+    """The points as a strictly convex counter-clockwise polygon, or a SpecError."""
+    n = len(P)
+    if n < 3:
+        raise SpecError(f"{where}.points: at least three points")
+    area = 0.5 * np.sum(P[:, 0] * np.roll(P[:, 1], -1) - np.roll(P[:, 0], -1) * P[:, 1])
+    if abs(area) < 1e-15:
+        raise SpecError(f"{where}.points: the points enclose no area")
+    if area < 0:
+        P = P[::-1]
+    e = np.roll(P, -1, axis=0) - P
+    cross = e[:, 0] * np.roll(e, -1, axis=0)[:, 1] - e[:, 1] * np.roll(e, -1, axis=0)[:, 0]
+    if np.any(cross <= 0):
+        raise SpecError(f"{where}.points: the profile is not convex (or its points are not in "
+                        "order around it: a self-intersecting outline); give the points of a "
+                        "convex outline in order")
+    turning = np.sum(np.arctan2(cross, np.einsum("ij,ij->i", e, np.roll(e, -1, axis=0))))
+    if abs(turning - 2 * math.pi) > 1e-6:
+        raise SpecError(f"{where}.points: the outline winds {turning / (2 * math.pi):.0f} times: "
+                        "it intersects itself")
+    return P
+
+
+def make_shape(foot, where: str = "contact.foot"):
+    """The shape object of a spec Foot (2-D shapes)."""
+    c = (foot.center[0], foot.center[2])
+    if foot.shape == "circle":
+        return Circle(foot.radius, c)
+    if foot.shape == "ellipse":
+        if len(foot.semi_axes) != 2:
+            raise SpecError(f"{where}.semi_axes: an ellipse has two semi-axes [a, b]")
+        return Ellipse(*foot.semi_axes, center=c)
+    if foot.shape == "profile":
+        if foot.rounding is not None:
+            return RoundedPolygon(foot.points, foot.rounding, c, where)
+        return Spline(foot.points, c, where)
+    raise SpecError(f"{where}.shape: '{foot.shape}' is not a 2-D shape (circle, ellipse, profile)")
