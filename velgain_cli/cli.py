@@ -100,12 +100,40 @@ def gains(
     rec = record(problem, ev, 0)
     if problem.spec.spinning or v:
         _add_gyroscopic(problem, qpos, rec, v)
+    _add_contact_info(problem, qpos, ev, rec)
     if fmt is Format.json:
         typer.echo(json.dumps(rec, indent=2))
     elif fmt is Format.csv:
         _csv_out(problem, ev)
     else:
         _table(problem, ev, rec)
+
+
+def _add_contact_info(problem, qpos, ev, rec) -> None:
+    """Rolling contacts: the foot's radius of curvature at the contact and what it means for
+    an equilibrium here (stable if it exceeds |c|, Sec. 3); at a curvature step, the gains
+    from either side (Fig. 2)."""
+    import math
+
+    import numpy as np
+
+    from .evaluate import one_sided
+    from .gains import CURVATURE_STEP
+
+    mp = problem.mapping
+    if not hasattr(mp, "contact_radius"):
+        return
+    rho = mp.contact_radius(qpos)
+    cn = float(np.linalg.norm(ev.result.c[0]))
+    rec["contact_radius"] = rho if math.isfinite(rho) else None
+    rec["equilibrium"] = ("stable" if rho > cn else "unstable") + \
+        " (if balanced here: foot radius of curvature vs |c|, IJRR Sec. 3)"
+    if int(ev.status[0]) & CURVATURE_STEP:
+        left, right = one_sided(problem, qpos[None, :])
+        rec["one_sided"] = {
+            side: {name: {"G_v": float(e.result.G_v[0, k]), "G_omega": float(e.result.G_omega[0, k])}
+                   for k, name in enumerate(e.names)}
+            for side, e in (("left", left), ("right", right))}
 
 
 def _add_gyroscopic(problem, qpos, rec, v) -> None:
@@ -226,6 +254,12 @@ def _table(problem, ev, rec) -> None:
                   f"{_fmt(rec['G_min']['inf'])} m, 2-norm {_fmt(rec['G_min']['2'])} m")
     for reason in rec["undefined"]:
         con.print(f"[yellow]undefined:[/] {reason}")
+    if "equilibrium" in rec:
+        con.print(f"contact radius of curvature {_fmt(rec['contact_radius'])} m, |c| "
+                  f"{_fmt(float(sum(x * x for x in rec['c'])) ** 0.5)} m: {rec['equilibrium']}")
+    for side, vals in rec.get("one_sided", {}).items():
+        con.print(f"{side}-hand limit: " + ", ".join(
+            f"{n}: G_omega {_fmt(g['G_omega'])}, G_v {_fmt(g['G_v'])}" for n, g in vals.items()))
 
 
 class StreamFormat(str, enum.Enum):
@@ -850,6 +884,52 @@ def _hyq_h5(output, problems, configs, heights, by, rows) -> None:
          ("status", ""): np.zeros(len(names) * len(heights), np.uint8)}
     write_h5(output, next(iter(problems.values())), GridResult(axes, f, ("theta2",)),
              _command_line(), axis_labels={"config": names})
+
+
+@app.command()
+def verify(
+    model: ModelArg = None,
+    spec: SpecOpt = None,
+    q: QOpt = None,
+    tol: Annotated[float, typer.Option("--tol", help="Largest relative difference allowed.")]
+    = 1e-3,
+    fmt: Annotated[Format, typer.Option("--format", "-f", help="table or json.")] = Format.table,
+) -> None:
+    """Simulated impulse in MuJoCo vs computed gains, for every actuated joint; exit 1 past
+    the tolerance."""
+    from .problem import build_problem
+    from .verify import verify as run_verify
+
+    if not tol > 0:
+        raise InputError(f"--tol {tol}: must be > 0")
+    problem = build_problem(model, spec)
+    qpos = problem.configuration(_assignments(q))
+    checks = run_verify(problem, qpos)
+    worst = max(c.rel for c in checks)
+    if fmt is Format.json:
+        typer.echo(json.dumps({"model": str(problem.loaded.path), "tolerance": tol,
+                               "passed": worst <= tol, "checks": [
+                                   {"joint": c.joint, "gain": c.gain,
+                                    "computed": c.computed.tolist(),
+                                    "simulated": c.simulated.tolist(), "relative": c.rel}
+                                   for c in checks]}, indent=2))
+    else:
+        from rich.console import Console
+        from rich.table import Table
+
+        t = Table(title=f"velgain verify {problem.loaded.path.name}: simulated impulse vs "
+                  "computed")
+        for c in ("joint", "gain", "computed", "simulated", "relative difference"):
+            t.add_column(c, justify="left" if c in ("joint", "gain") else "right")
+        for c in checks:
+            t.add_row(c.joint, c.gain, _fmt([float(x) for x in c.computed]),
+                      _fmt([float(x) for x in c.simulated]), f"{c.rel:.2e}")
+        con = Console(highlight=False)
+        con.print(t)
+        con.print(f"worst relative difference {worst:.2e} ({'within' if worst <= tol else 'PAST'}"
+                  f" the tolerance {tol:g})")
+    if worst > tol:
+        raise typer.Exit(code=1)
 
 
 @app.command()

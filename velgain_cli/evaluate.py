@@ -266,6 +266,30 @@ def _extras(problem: Problem, q, com, res: gm.GainResult, Hpp, params: bool = Tr
                       best_gv, gmin, gmin_w)
 
 
+def one_sided(problem: Problem, qpos: np.ndarray) -> tuple[Evaluation, Evaluation]:
+    """Gains from either side of a curvature step at the contact (Fig. 2): the contact at the
+    left and at the right end of the step, each with its own curvature."""
+    mp = problem.mapping
+    old = getattr(mp, "side", "left")
+    out = []
+    try:
+        for side in ("left", "right"):
+            mp.side = side
+            out.append(_unstep(problem, np.atleast_2d(qpos)))
+    finally:
+        mp.side = old
+    return out[0], out[1]
+
+
+def _unstep(problem: Problem, qpos: np.ndarray) -> Evaluation:
+    """Evaluate ignoring the mapping's curvature-step flag (for the one-sided values)."""
+    import dataclasses
+
+    mr, H, com, J = _dynamics(problem, qpos, "jacobian")
+    mr = dataclasses.replace(mr, status=None)
+    return _math(problem, "jacobian", mr, H, com, J)
+
+
 def _drop_steps(ev: Evaluation) -> Evaluation:
     import dataclasses
 

@@ -72,7 +72,14 @@ class Rolling2D(Mapping):
         down = -self.up
         psi = math.atan2(float(down @ bz), float(down @ bx))
         sup = self.shape.support(psi)
-        p = sup.p_right if (sup.step and self.side == "right") else sup.p
+        # body plane orientation relative to n: the down direction turns the other way in it
+        dpsi = -float(np.cross(bx, bz) @ self.n)
+        p = sup.p
+        if sup.step:  # left: the limit as the roll angle decreases to here; right: increases
+            sgn = -1.0 if self.side == "left" else 1.0
+            near = self.shape.support(psi + sgn * dpsi * 1e-7).p
+            ends = (sup.p, sup.p_right)
+            p = min(ends, key=lambda e: float(np.linalg.norm(e - near)))
         cw = d.xpos[self.foot] + p[0] * bx + p[1] * bz
         height = float(cw @ self.up)
         q[self.qz] = -height
@@ -80,11 +87,18 @@ class Rolling2D(Mapping):
         a = d.xanchor[self.roll] - height * self.up
         w = np.cross(self.n, cw - a)  # material velocity of the contact point per roll rate
         X, Y = -float(w @ self.xhat), -float(w @ self.up)
-        # body plane orientation relative to n: the down direction turns the other way in it
-        s = float(np.cross(bx, bz) @ self.n)
-        dpsi = -s
         rate = float((sup.dp[0] * bx + sup.dp[1] * bz) @ self.xhat) * dpsi
         return q, cw, X, Y, rate, sup.step
+
+    def contact_radius(self, q: np.ndarray) -> float:
+        """The foot's radius of curvature at the contact [m] (inf on a flat side)."""
+        d = self.data
+        d.qpos[:] = q
+        mujoco.mj_kinematics(self.model, d)
+        R = d.xmat[self.foot].reshape(3, 3)
+        down = -self.up
+        sup = self.shape.support(math.atan2(float(down @ R[:, 2]), float(down @ R[:, 0])))
+        return math.inf if sup.step else float(sup.radius)
 
     def apply(self, qpos: np.ndarray) -> MapResult:
         N = qpos.shape[0]

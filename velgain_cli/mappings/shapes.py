@@ -129,7 +129,8 @@ def _convex_ccw(P: np.ndarray, where: str) -> np.ndarray:
         raise SpecError(f"{where}.points: at least three points")
     area = 0.5 * np.sum(P[:, 0] * np.roll(P[:, 1], -1) - np.roll(P[:, 0], -1) * P[:, 1])
     if abs(area) < 1e-15:
-        raise SpecError(f"{where}.points: the points enclose no area")
+        raise SpecError(f"{where}.points: the points enclose no area (collinear, or a "
+                        "self-intersecting outline)")
     if area < 0:
         P = P[::-1]
     e = np.roll(P, -1, axis=0) - P
