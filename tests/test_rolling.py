@@ -185,7 +185,7 @@ def test_curvature_step_undefined_with_one_sided_values(tmp_path):
     assert np.isfinite(left.result.G_omega[0, 0]) and np.isfinite(right.result.G_omega[0, 0])
     assert abs(left.result.G_omega[0, 0] - right.result.G_omega[0, 0]) > 1e-3
     # the one-sided values are the limits from either side
-    for side, ev_s, sgn in (("left", left, -1), ("right", right, 1)):
+    for ev_s, sgn in ((left, -1), (right, 1)):
         qq = p.configuration({"roll": repr(sgn * 1e-9), "hip": "0.3"})
         near = gains_at(p, qq)
         assert near.status[0] == 0

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SpecError
+from velgain_cli.errors import SpecError
 
 
 @dataclass(frozen=True)
