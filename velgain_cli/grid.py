@@ -32,6 +32,11 @@ class Axis:
 
 def make_axis(problem: Problem, name: str, values: np.ndarray, where: str) -> Axis:
     m = problem.model
+    from .parameters import SPEC_AXES
+
+    if name in SPEC_AXES and problem.spec.contact is not None and \
+            problem.spec.contact.type == "area":
+        return Axis(name, values, "parameter", SPEC_AXES[name][0])
     if name in problem.spec.parameters:
         p = problem.spec.parameters[name]
         return Axis(name, values, "parameter", UNITS.get(p.field, "-"))

@@ -36,8 +36,18 @@ def current_value(loaded: LoadedModel, p: Parameter, where: str) -> float:
     return float(v[p.index or 0])
 
 
+#: Spec values a sweep may vary besides model fields: name → (units, what).
+SPEC_AXES = {"stiffness": ("N/m", "contact.stiffness of an area contact")}
+
+
 def with_values(problem: Problem, values: dict[str, float], where: str = "--param") -> Problem:
     """A new problem whose model has the given parameter values (others as loaded)."""
+    values = dict(values)
+    spec_values = {k: values.pop(k) for k in list(values) if k in SPEC_AXES}
+    if spec_values:
+        problem = _with_spec_values(problem, spec_values, where)
+        if not values:
+            return problem
     loaded = problem.loaded
     spec = loaded.spec.copy()
     for name, value in values.items():
@@ -111,3 +121,14 @@ def model_xml(spec) -> str:
         if j is not None and "pos" in el.attrib:
             el.set("pos", v(j.pos))
     return ET.tostring(root, encoding="unicode")
+
+
+def _with_spec_values(problem: Problem, values: dict[str, float], where: str) -> Problem:
+    c = problem.spec.contact
+    K = values["stiffness"]
+    if c is None or c.type != "area":
+        raise InputError(f"{where} stiffness: only an area contact has a stiffness")
+    if not K > 0:
+        raise InputError(f"{where} stiffness: {K:g} N/m must be > 0")
+    spec = dataclasses.replace(problem.spec, contact=dataclasses.replace(c, stiffness=K))
+    return bind(problem.loaded, spec)

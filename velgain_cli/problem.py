@@ -185,8 +185,7 @@ def bind(loaded: mdl.LoadedModel, spec: Spec) -> Problem:
     if contact.type in ("rolling", "area") and contact.joints:
         return _bind_rolling(loaded, spec, contact, d)
     if not contact.joints:
-        raise SpecError(f"{_where(spec, 'contact.body')}: a contact on a floating base (body: "
-                        "and point:) is not supported by this version of velgain")
+        return _bind_floating(loaded, spec, contact, d)
     key = "contact.joint"
     jids = [mdl.joint_id(m, j, _where(spec, key)) for j in contact.joints]
     kinds = [mdl.joint_kind(m, j) for j in jids]
@@ -305,6 +304,109 @@ def _planar_check(m, d, spec: Spec, act, n) -> None:
                 f"contact hinge: the robot is not planar; use type: line for a 3D knife edge")
 
 
+def _bind_floating(loaded: mdl.LoadedModel, spec: Spec, contact, d) -> Problem:
+    """A floating-base robot standing on a body point (point) or two points of a body (line)."""
+    from .mappings.floating import FloatingContact
+
+    m = loaded.model
+    if contact.type not in ("point", "line"):
+        raise SpecError(f"{_where(spec, 'contact.type')}: a floating base stands on a point "
+                        "(body:, point:) or a line (points:)")
+    if contact.points is not None:
+        bodies = {b for b, _ in contact.points}
+        if len(bodies) != 1 or len(contact.points) != 2:
+            raise SpecError(f"{_where(spec, 'contact.points')}: a line contact takes two points "
+                            "of one body: [[body, [x, y, z]], [body, [x, y, z]]]")
+        bname = contact.points[0][0]
+        p1, p2 = (np.asarray(x, float) for _, x in contact.points)
+        if np.linalg.norm(p2 - p1) < 1e-9:
+            raise SpecError(f"{_where(spec, 'contact.points')}: the two points coincide")
+    else:
+        if contact.body is None or contact.point is None:
+            raise SpecError(f"{_where(spec, 'contact')}: a floating base needs body: and point: "
+                            "(or points: for a line contact)")
+        bname, p1, p2 = contact.body, np.asarray(contact.point, float), None
+    body = mdl.body_id(m, bname, _where(spec, "contact.body"))
+    root = robot_root(m, body)
+    first = int(m.body_jntadr[root])
+    if m.body_jntnum[root] < 1 or mdl.joint_kind(m, first) != "free":
+        raise SpecError(f"{_where(spec, 'floating_base')}: the robot's root '{m.body(root).name}' "
+                        "has no free joint; set floating_base: true (or give contact.joint)")
+    if contact.type == "line" and p2 is None:
+        raise SpecError(f"{_where(spec, 'contact.points')}: a line contact needs points: "
+                        "[[body, p1], [body, p2]]")
+    if contact.type == "point" and p2 is not None:
+        raise SpecError(f"{_where(spec, 'contact.type')}: two points make a line contact "
+                        "(type: line)")
+    robot_jids, _, robot_dofs = _robot(m, root)
+    free = m.joint(first).name
+    act = _actuated(m, spec, robot_jids, (free,))
+    act_dofs = [int(mdl.joint_dofs(m, mdl.joint_id(m, j))[0]) for j in act]
+    up = np.asarray(spec.up)
+    if p2 is None:
+        names = ["omega_x", "omega_y", "omega_z"] + act
+        mapping = FloatingContact(m, body, p1, None, act_dofs, robot_dofs, names)
+        frame = Frame.spatial(up)
+    else:
+        names = ["omega_line"] + act
+        mapping = FloatingContact(m, body, p1, p2, act_dofs, robot_dofs, names)
+        n = mapping.axis(m.qpos0)
+        if abs(float(n @ up)) > 1e-6:
+            raise SpecError(f"{_where(spec, 'contact.points')}: the contact line "
+                            f"{np.round(n, 6).tolist()} is not horizontal at the reference pose")
+        frame = Frame.planar(up, n, kind="line")
+    mapping.dependent = ()
+    return _problem(loaded, spec, mapping, frame, root, act, (bname,))
+
+
+def _bind_rolling3d(loaded, spec: Spec, contact, d, jids, kinds) -> Problem:
+    """Spatial rolling (roll3): [x, y, z, ball] or [root] (a free joint), sphere/ellipsoid."""
+    from .mappings.rolling import Rolling3D
+
+    m = loaded.model
+    key = "contact.joints"
+    foot = contact.foot
+    if contact.type != "rolling" or foot.shape not in ("sphere", "ellipsoid"):
+        raise SpecError(f"{_where(spec, 'contact.foot.shape')}: spatial rolling needs a sphere or "
+                        "ellipsoid foot")
+    semi = (foot.radius,) * 3 if foot.shape == "sphere" else foot.semi_axes
+    if len(semi) != 3:
+        raise SpecError(f"{_where(spec, 'contact.foot.semi_axes')}: an ellipsoid has three "
+                        "semi-axes [a, b, c]")
+    body = int(m.jnt_bodyid[jids[0]])
+    if m.body_parentid[body] != 0 or any(int(m.jnt_bodyid[j]) != body for j in jids):
+        raise SpecError(f"{_where(spec, key)}: the contact joints must be the root body's")
+    up = np.asarray(spec.up)
+    if kinds == ["free"]:
+        raise SpecError(f"{_where(spec, key)}: rolling on a free joint: give [x, y, z, ball] "
+                        "(three world slides and a ball joint)")
+    for j, e in zip(jids[:3], np.eye(3)):
+        if np.linalg.norm(np.cross(d.xaxis[j], e)) > 1e-9:
+            raise SpecError(f"{_where(spec, key)}: slide '{m.joint(j).name}' must move along "
+                            f"world {e.tolist()}")
+    if np.linalg.norm(np.cross(up, [0, 0, 1])) > 1e-9:
+        raise SpecError(f"{_where(spec, 'up')}: spatial rolling takes up = [0, 0, 1]")
+    fb = mdl.body_id(m, foot.body, _where(spec, "contact.foot.body"))
+    b = fb
+    while b != body:
+        if m.body_jntnum[b] > 0 or b == 0:
+            raise SpecError(f"{_where(spec, 'contact.foot.body')}: '{foot.body}' must be the "
+                            f"ball joint's body '{m.body(body).name}' or welded to it")
+        b = int(m.body_parentid[b])
+    robot_jids, _, robot_dofs = _robot(m, body)
+    contact_names = tuple(m.joint(j).name for j in jids)
+    act = _actuated(m, spec, robot_jids, contact_names)
+    act_dofs = [int(mdl.joint_dofs(m, mdl.joint_id(m, j))[0]) for j in act]
+    lin_q = [int(m.jnt_qposadr[j]) for j in jids[:3]]
+    lin_d = [int(m.jnt_dofadr[j]) for j in jids[:3]]
+    ball = jids[3]
+    names = [f"{m.joint(ball).name}[{k}]" for k in range(3)] + act
+    mapping = Rolling3D(m, lin_q, lin_d, ball, fb, semi, foot.center, up, robot_dofs, act_dofs,
+                        names)
+    mapping.dependent = tuple(m.joint(j).name for j in jids[:3])
+    return _problem(loaded, spec, mapping, Frame.spatial(up), body, act, contact_names)
+
+
 def _bind_rolling(loaded: mdl.LoadedModel, spec: Spec, contact, d) -> Problem:
     """Rolling (Sec. 6) and compliant area contact (Sec. 3, an equivalent rolling foot)."""
     from .mappings.rolling import Rolling2D
@@ -314,10 +416,9 @@ def _bind_rolling(loaded: mdl.LoadedModel, spec: Spec, contact, d) -> Problem:
     key = "contact.joints"
     jids = [mdl.joint_id(m, j, _where(spec, key)) for j in contact.joints]
     kinds = [mdl.joint_kind(m, j) for j in jids]
+    if kinds in (["slide", "slide", "slide", "ball"], ["free"]):
+        return _bind_rolling3d(loaded, spec, contact, d, jids, kinds)
     if kinds != ["slide", "slide", "hinge"]:
-        if kinds in (["slide", "slide", "slide", "ball"], ["free"]):
-            raise SpecError(f"{_where(spec, key)}: spatial rolling (sphere/ellipsoid feet) is not "
-                            "supported by this version of velgain (planar: [x, z, roll])")
         raise SpecError(f"{_where(spec, key)}: a planar {contact.type} contact needs [x, z, roll]: "
                         "two slides and a hinge; got " + ", ".join(
                             f"'{m.joint(j).name}' ({k})" for j, k in zip(jids, kinds)))

@@ -381,7 +381,7 @@ def _contact(ctx: _Ctx, raw: Any) -> Contact:
         if "stiffness" in raw else None
     gr = ctx.number(raw["ground_radius"], "contact.ground_radius", positive=True) \
         if "ground_radius" in raw else None
-    if not joints and body is None:
+    if not joints and body is None and points is None:
         raise ctx.err("contact", "name the passive contact joint(s) with joint: (or, for a "
                       "floating base, the standing body with body: and point:)")
     if typ in ("rolling", "area") and foot is None:

@@ -77,6 +77,16 @@ def _sim_model(problem: Problem, q: np.ndarray, hold: list[str], dt: float):
 
 def verify(problem: Problem, qpos: np.ndarray, dt: float = DT) -> list[Check]:
     """Compare simulated and computed G_v, G_omega for every actuated joint at ``qpos``."""
+    from .errors import InputError
+    from .mappings import PointContact
+    from .mappings.rolling import Rolling2D
+
+    if not isinstance(problem.mapping, (PointContact, Rolling2D)):
+        raise InputError(
+            f"verify: {type(problem.mapping).__name__} contacts cannot be simulated exactly: "
+            "MuJoCo has no joint equality tying slides to a ball joint's rotation (3-D rolling) "
+            "and enforces a floating-base contact only through soft contacts; verify supports "
+            "sharp point, knife-edge and planar rolling contacts")
     ev = evaluate(problem, qpos[None, :], method="jacobian")
     q = ev.qpos[0]
     m0 = problem.model

@@ -121,3 +121,78 @@ class Rolling2D(Mapping):
             if step:
                 status[i] = STEP
         return MapResult(out, G, contact, P, status)
+
+
+class Rolling3D(Mapping):
+    """Rolling in 3-D (IJRR Sec. 6, Eqs. 41–45, ``roll3``): a sphere or ellipsoid foot.
+
+    The leg is three slides (world x, y, z) and a ball joint (the passive rotations, spin
+    included); or a free joint. q_x, q_y need not be integrated (the gains do not depend on
+    them) and stay 0; q_z puts the foot's lowest point on the ground. The contact material point
+    does not move: the base velocity is -ω × (contact - anchor); the contact point itself moves
+    by J_s (dd/dt) on the ground, J_s the derivative of the support point with respect to the
+    body-frame down direction d, which turns as dd/dt = -ω_b × d.
+    """
+
+    def __init__(self, model, lin_qadr, lin_dofs, ball, foot_body, semi_axes, center, up,
+                 robot_dofs, actuated_dofs, names) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.lin_qadr = list(lin_qadr)  # qpos addresses of x, y, z
+        pos = {int(v): i for i, v in enumerate(robot_dofs)}
+        self.rows_lin = [pos[int(v)] for v in lin_dofs]
+        self.ball = ball
+        bd = int(model.jnt_dofadr[ball])
+        self.rows_rot = [pos[bd + k] for k in range(3)]
+        self.rows_a = [pos[int(v)] for v in actuated_dofs]
+        self.foot = foot_body
+        self.A2 = np.asarray(semi_axes, float) ** 2
+        self.center = np.asarray(center, float)
+        self.up = np.asarray(up, float)
+        self.nr = len(robot_dofs)
+        self.names = tuple(names)
+        self.passive = np.arange(3)
+        self.actuated = np.arange(3, 3 + len(actuated_dofs))
+        self.dofs = None
+        self.dependent = ()
+        self.side = "left"
+
+    def _support(self, d_b: np.ndarray):
+        s = math.sqrt(float(d_b @ (self.A2 * d_b)))
+        p = self.center + self.A2 * d_b / s
+        Js = np.diag(self.A2) / s - np.outer(self.A2 * d_b, self.A2 * d_b) / s**3
+        return p, Js
+
+    def apply(self, qpos: np.ndarray) -> MapResult:
+        m, d = self.model, self.data
+        N = qpos.shape[0]
+        k = 3 + len(self.rows_a)
+        G = np.zeros((N, self.nr, k))
+        P = np.zeros((N, 3, k))
+        contact = np.zeros((N, 3))
+        out = qpos.copy()
+        for i in range(N):
+            q = qpos[i].copy()
+            q[self.lin_qadr] = 0.0
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            R = d.xmat[self.foot].reshape(3, 3)
+            d_b = R.T @ (-self.up)
+            p_b, Js = self._support(d_b)
+            cw = d.xpos[self.foot] + R @ p_b
+            h = float(cw @ self.up)
+            q[self.lin_qadr[2]] = -h  # the z slide (or the free joint's z) moves along up
+            out[i] = q
+            cw = cw - h * self.up
+            a = d.xanchor[self.ball] - h * self.up
+            Rb = d.xmat[int(m.jnt_bodyid[self.ball])].reshape(3, 3)
+            contact[i] = cw
+            for j in range(3):
+                w = Rb[:, j]  # world angular velocity per unit body-frame component j
+                G[i, self.rows_lin, j] = -np.cross(w, cw - a)
+                G[i, self.rows_rot[j], j] = 1.0
+                wf = R.T @ w  # the same rotation in the foot body's frame
+                P[i, :, j] = R @ (Js @ (-np.cross(wf, d_b)))
+            for c, r in enumerate(self.rows_a, start=3):
+                G[i, r, c] = 1.0
+        return MapResult(out, G, contact, P)
