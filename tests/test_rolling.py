@@ -253,3 +253,23 @@ def test_verify_fails_past_tolerance(capsys):
     code = main(["verify", "triple_pendulum_improved", "--tol", "1e-14", "-q", "q2=0.5"])
     out = capsys.readouterr().out
     assert code == 1 and "PAST" in out
+
+
+def test_curved_ground_adds_curvatures(tmp_path):
+    """A wheel of radius r on a convex ground of radius R: the contact travels r R/(r + R) per
+    radian (arc lengths equal, the ground normal turns by ds/R); R → ∞ is flat ground."""
+    text = (MODELS / "wheel_pendulum.yaml").read_text()
+    rates = {}
+    for Rg in (0.5, 3.0, 1e12):
+        spec = tmp_path / f"g{Rg:g}.yaml"
+        spec.write_text(text.replace("  type: rolling\n", f"  type: rolling\n  ground_radius: {Rg!r}\n"))
+        p = build_problem(str(MODELS / "wheel_pendulum.xml"), spec)
+        q = p.configuration({"tilt": "0.3"})
+        rates[Rg] = p.mapping.contact_kinematics(q)[4]
+        if Rg < 1e6:
+            assert rates[Rg] == pytest.approx(-0.2 * Rg / (0.2 + Rg), rel=1e-14)
+    assert rates[1e12] == pytest.approx(-0.2, rel=1e-11)
+    p_flat = build_problem("wheel_pendulum", None)
+    q = p_flat.configuration({"tilt": "0.3"})
+    assert gains_at(p_flat, q).result.G_omega[0, 0] == pytest.approx(
+        gains_at(p, q).result.G_omega[0, 0], rel=1e-9)

@@ -461,7 +461,7 @@ def _bind_rolling(loaded: mdl.LoadedModel, spec: Spec, contact, d) -> Problem:
         shape = make_shape(foot, _where(spec, "contact.foot"))
     act_ids = [mdl.joint_id(m, j) for j in act]
     mapping = Rolling2D(m, (jids[0], jids[1]), jids[2], act_ids, fb, shape, n, up, robot_dofs,
-                        [m.joint(jids[2]).name] + act)
+                        [m.joint(jids[2]).name] + act, contact.ground_radius)
     return _problem(loaded, spec, mapping, Frame.planar(up, n), root, act, contact_names)
 
 

@@ -35,8 +35,9 @@ class Rolling2D(Mapping):
     """
 
     def __init__(self, model, slides, roll, actuated, foot_body, shape, n, up, robot_dofs,
-                 names) -> None:
+                 names, ground_radius: float | None = None) -> None:
         self.model = model
+        self.ground_radius = ground_radius
         self.data = mujoco.MjData(model)
         self.jx, self.jz = slides
         self.roll = roll
@@ -88,6 +89,10 @@ class Rolling2D(Mapping):
         w = np.cross(self.n, cw - a)  # material velocity of the contact point per roll rate
         X, Y = -float(w @ self.xhat), -float(w @ self.up)
         rate = float((sup.dp[0] * bx + sup.dp[1] * bz) @ self.xhat) * dpsi
+        if self.ground_radius is not None:
+            # a convex ground of radius R_g under the contact: the contact travels by the
+            # effective radius 1/(1/rho + 1/R_g) per radian (the curvatures add, Sec. 3)
+            rate *= self.ground_radius / (self.ground_radius + sup.radius)
         return q, cw, X, Y, rate, sup.step
 
     def contact_radius(self, q: np.ndarray) -> float:
