@@ -143,7 +143,7 @@ def test_floating_base_line_equals_hinge(tmp_path):
     assert free != xml
     (tmp_path / "free.xml").write_text(free)
     pf = bind(load_model(tmp_path / "free.xml"), parse_spec(
-        "contact: {type: line, points: [[link1, [0, 0.1, 0]], [link1, [0, -0.1, 0]]]}\n"
+        "contact: {type: line, points: [[link1, [0, 0.01, 0]], [link1, [0, -0.01, 0]]]}\n"
         "actuated: [q2]\n"))
     ph = build_problem("double_pendulum", None)
     for q1, q2 in ((0.2, 0.7), (-0.4, 1.5)):
@@ -180,6 +180,7 @@ def test_bad_floating_contacts(tmp_path, capsys):
         ("contact: {type: point, body: nobody, point: [0, 0, 0]}\n", "unknown body"),
         ("contact: {type: line, points: [[link1, [0, 0, 0]], [link1, [0, 0, 0]]]}\n", "coincide"),
         ("contact: {type: point, body: link1, point: [0, 0, 0]}\n", "free joint"),
+        ("contact: {type: point, body: link1, point: [0, 0, 5]}\n", "off the body"),
     ]
     for i, (text, needle) in enumerate(cases):
         f = tmp_path / f"s{i}.yaml"
@@ -187,6 +188,17 @@ def test_bad_floating_contacts(tmp_path, capsys):
         code = main(["gains", "double_pendulum", "-s", str(f)])
         err = capsys.readouterr().err
         assert code == 2 and needle in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_sole_centre_off_the_foot(tmp_path, capsys):
+    from velgain_cli.cli import main
+
+    f = tmp_path / "off.yaml"
+    f.write_text((MODELS / "flat_foot.yaml").read_text().replace("center: [0.02, 0, -0.01]",
+                                                                 "center: [0.5, 0, -0.3]"))
+    code = main(["gains", "ellipse_foot", "-s", str(f)])
+    err = capsys.readouterr().err
+    assert code == 2 and "off the body" in err and len(err.strip().splitlines()) == 1
 
 
 def test_stiffness_sweep_zero_crossing(capsys):

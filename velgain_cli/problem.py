@@ -304,6 +304,21 @@ def _planar_check(m, d, spec: Spec, act, n) -> None:
                 f"contact hinge: the robot is not planar; use type: line for a 3D knife edge")
 
 
+def _on_body(m, body: int, point, where: str, what: str) -> None:
+    """A contact point must lie on its body: within a geom's bounding sphere (+1 mm). Bodies
+    without geometry (URDF links, whose geometry velgain strips) are not checked."""
+    n = int(m.body_geomnum[body])
+    if n == 0:
+        return
+    p = np.asarray(point, float)
+    a = int(m.body_geomadr[body])
+    for g in range(a, a + n):
+        if np.linalg.norm(p - m.geom_pos[g]) <= m.geom_rbound[g] + 1e-3:
+            return
+    raise SpecError(f"{where}: {what} {p.tolist()} is off the body '{m.body(body).name}' (no "
+                    "geom of the body reaches it); give a point on the foot")
+
+
 def _bind_floating(loaded: mdl.LoadedModel, spec: Spec, contact, d) -> Problem:
     """A floating-base robot standing on a body point (point) or two points of a body (line)."""
     from .mappings.floating import FloatingContact
@@ -327,6 +342,9 @@ def _bind_floating(loaded: mdl.LoadedModel, spec: Spec, contact, d) -> Problem:
                             "(or points: for a line contact)")
         bname, p1, p2 = contact.body, np.asarray(contact.point, float), None
     body = mdl.body_id(m, bname, _where(spec, "contact.body"))
+    for pt in (p1, p2):
+        if pt is not None:
+            _on_body(m, body, pt, _where(spec, "contact.point"), "the contact point")
     root = robot_root(m, body)
     first = int(m.body_jntadr[root])
     if m.body_jntnum[root] < 1 or mdl.joint_kind(m, first) != "free":
@@ -452,6 +470,7 @@ def _bind_rolling(loaded: mdl.LoadedModel, spec: Spec, contact, d) -> Problem:
     act = _actuated(m, spec, robot_jids, contact_names)
     _planar_check(m, d, spec, act, n)
     if contact.type == "area":
+        _on_body(m, fb, foot.center, _where(spec, "contact.foot.center"), "the sole centre")
         mass = float(m.body_subtreemass[root])
         lx = foot.size[0]
         rho = contact.stiffness * lx * lx / (mass * spec.g)  # Sec. 3: K l_x^2 / (m g)
