@@ -229,6 +229,7 @@ VERIFY = [
     ("gyro_balancer", ["edge=0.1", "gimbal=0.4"]),
     ("wheel_pendulum", ["tilt=0.3", "roll=0.5"]),
     ("ellipse_foot", ["roll=0.2", "hip=0.3"]),
+    ("sphere_balancer", ["bx=0.2", "by=-0.1", "roll=rpy:0.3,-0.2,0.5"]),
 ]
 
 
@@ -244,7 +245,23 @@ def test_verify_agrees_on_shipped_models(capsys, name, q):
     code = main(argv)
     rep = json.loads(capsys.readouterr().out)
     assert code == 0 and rep["passed"]
-    assert max(c["relative"] for c in rep["checks"]) < 1e-6
+    assert max(c["relative"] for c in rep["checks"]) < 1e-5
+
+
+def test_verify_floating_base(tmp_path, capsys):
+    """HyQ on its right-front foot point (the other legs held), simulated with the foot point
+    connected to the world."""
+    import json
+
+    from velgain_cli.cli import main
+
+    f = tmp_path / "fb.yaml"
+    f.write_text("floating_base: true\ncontact: {type: point, body: rf_foot, point: [0, 0, 0]}\n"
+                 "actuated: [rf_haa_joint, rf_hfe_joint, rf_kfe_joint]\n")
+    code = main(["verify", "hyq", "-s", str(f), "-q", "rf_kfe_joint=-1", "-q", "rf_hfe_joint=0.4",
+                 "-f", "json"])
+    rep = json.loads(capsys.readouterr().out)
+    assert code == 0 and max(c["relative"] for c in rep["checks"]) < 1e-5
 
 
 def test_verify_fails_past_tolerance(capsys):

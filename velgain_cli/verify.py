@@ -6,6 +6,10 @@ other actuated and spinning joints held by joint equality constraints, and — f
 (q̇_x = X q̇_roll, q̇_z = Y q̇_roll: exact for the velocity step). One Euler step of length dt
 with a torque 1/dt on the joint is an impulse of 1 N m s; the velocity step of the joint and of
 the CoM (relative to the contact point) give measured G_v and G_omega.
+A rolling ball or ellipsoid, which no joint equality can tie to its slides, rolls on a plane
+through a real MuJoCo contact (elliptic cone, friction 1e4, no-slip solver) preloaded by
+gravity; a small impulse keeps it loaded, and a step without torque is subtracted. A floating
+base is held at its contact point(s) by connect equalities.
 MuJoCo's constraints are soft; with the regularisation shrunk (see :func:`_sim_model`) the
 held joints and the rolling constraint yield by ~1e-9 of the step.
 """
@@ -18,6 +22,8 @@ import mujoco
 import numpy as np
 
 from .evaluate import evaluate
+from .mappings.floating import FloatingContact
+from .mappings.rolling import Rolling3D
 from .model import joint_dofs, joint_id, joint_qpos
 from .problem import Problem
 
@@ -59,6 +65,36 @@ def _sim_model(problem: Problem, q: np.ndarray, hold: list[str], dt: float):
     for name in hold:
         tie(name, None, float(q[joint_qpos(m0, joint_id(m0, name))[0]]), 0.0)
     mp = problem.mapping
+    if isinstance(mp, FloatingContact):  # the contact point(s) held to the world
+        for pt in [mp.point] + ([mp.point2] if mp.line else []):
+            e = spec.add_equality()
+            e.type = mujoco.mjtEq.mjEQ_CONNECT
+            e.name1 = m0.body(mp.body).name
+            e.objtype = mujoco.mjtObj.mjOBJ_BODY
+            e.data[:3] = pt
+            e.solref = solref
+            e.solimp = solimp
+    if isinstance(mp, Rolling3D):  # no joint equality ties slides to a ball: a real contact
+        spec.option.gravity = [0.0, 0.0, -9.81]  # preload; subtracted by a run without torque
+        spec.option.disableflags &= ~int(B.mjDSBL_CONTACT) & ~int(B.mjDSBL_GRAVITY)
+        spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        spec.option.noslip_iterations = 100
+        for g in spec.geoms:
+            g.contype, g.conaffinity = 0, 0
+        foot = spec.body(m0.body(mp.foot).name)
+        g = foot.add_geom()
+        g.type = mujoco.mjtGeom.mjGEOM_ELLIPSOID
+        g.size = np.sqrt(mp.A2)
+        g.pos = mp.center
+        g.mass, g.density = 0.0, 0.0
+        plane = spec.worldbody.add_geom()
+        plane.type = mujoco.mjtGeom.mjGEOM_PLANE
+        plane.size = [10.0, 10.0, 0.1]
+        for gg in (g, plane):
+            gg.contype, gg.conaffinity, gg.condim = 1, 1, 3
+            gg.friction = [1e4, 0.0, 0.0]
+            gg.margin = 1e-3
+            gg.solref, gg.solimp = solref, solimp
     if hasattr(mp, "contact_kinematics"):  # rolling foot: the slides follow the roll angle
         qq, _, X, Y, _, _ = mp.contact_kinematics(q)
         roll = m0.joint(mp.roll).name
@@ -67,6 +103,9 @@ def _sim_model(problem: Problem, q: np.ndarray, hold: list[str], dt: float):
             q0 = float(qq[m0.jnt_qposadr[jid]])
             tie(m0.joint(jid).name, roll, q0 - rate * r0, rate)
     m = spec.compile()
+    for i in range(m.neq):  # connect: the world anchor where the point is now (the origin)
+        if m.eq_type[i] == mujoco.mjtEq.mjEQ_CONNECT:
+            m.eq_data[i, 3:6] = 0.0
     # MuJoCo regularises each constraint by R = (1-d)/d times an approximation of its inverse
     # inertia built from these weights, with d capped at 0.9999; shrinking the weights makes the
     # held joints and the rolling constraint rigid to ~1e-9 instead of ~1e-3.
@@ -75,33 +114,52 @@ def _sim_model(problem: Problem, q: np.ndarray, hold: list[str], dt: float):
     return m
 
 
+def _step(m, q, dof, torque) -> np.ndarray:
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_forward(m, d)
+    d.qfrc_applied[dof] = torque
+    mujoco.mj_step(m, d)
+    return d.qvel.copy()
+
+
+def mr_passive_dofs(problem: Problem) -> list[int]:
+    """Model dof indices of the passive coordinates θ_p (the columns the contact rate uses)."""
+    mp = problem.mapping
+    m = problem.model
+    if hasattr(mp, "roll"):
+        return [int(m.jnt_dofadr[mp.roll])]
+    if hasattr(mp, "ball"):
+        a = int(m.jnt_dofadr[mp.ball])
+        return [a, a + 1, a + 2]
+    return []
+
+
 def verify(problem: Problem, qpos: np.ndarray, dt: float = DT) -> list[Check]:
     """Compare simulated and computed G_v, G_omega for every actuated joint at ``qpos``."""
-    from .errors import InputError
-    from .mappings import PointContact
-    from .mappings.rolling import Rolling2D
-
-    if not isinstance(problem.mapping, (PointContact, Rolling2D)):
-        raise InputError(
-            f"verify: {type(problem.mapping).__name__} contacts cannot be simulated exactly: "
-            "MuJoCo has no joint equality tying slides to a ball joint's rotation (3-D rolling) "
-            "and enforces a floating-base contact only through soft contacts; verify supports "
-            "sharp point, knife-edge and planar rolling contacts")
     ev = evaluate(problem, qpos[None, :], method="jacobian")
     q = ev.qpos[0]
     m0 = problem.model
     mr = problem.mapping.apply(q[None, :])
     out = []
+    from .dynamics import subtree_joints
+    from .model import joint_kind
+
+    jids, _, _ = subtree_joints(m0, problem.root)
+    free = set(problem.contact_joints) | set(problem.mapping.dependent) | \
+        set(problem.actuated_names)
+    locked = [m0.joint(j).name for j in jids if joint_kind(m0, j) in ("hinge", "slide")
+              and m0.joint(j).name not in free]  # held rigid by the analysis too
     for k, name in enumerate(problem.actuated_names):
-        hold = [j for j in problem.actuated_names if j != name] + list(problem.spec.spinning)
+        hold = [j for j in problem.actuated_names if j != name] + locked
         m = _sim_model(problem, q, hold, dt)
-        d = mujoco.MjData(m)
-        d.qpos[:] = q
-        mujoco.mj_forward(m, d)
         dof = int(joint_dofs(m, joint_id(m, name))[0])
-        d.qfrc_applied[dof] = 1.0 / dt
-        mujoco.mj_step(m, d)
-        v = d.qvel.copy()
+        # a rolling ball's contact must stay loaded and within friction: a small impulse, and
+        # the gravity-only step subtracted
+        impulse = 1e-4 if isinstance(problem.mapping, Rolling3D) else 1.0
+        v = _step(m, q, dof, impulse / dt)
+        if isinstance(problem.mapping, Rolling3D):
+            v = v - _step(m, q, dof, 0.0)
         s = mujoco.MjData(m)
         s.qpos[:] = q
         s.qvel[:] = v
@@ -110,9 +168,9 @@ def verify(problem: Problem, qpos: np.ndarray, dt: float = DT) -> list[Check]:
         mujoco.mj_comVel(m, s)
         mujoco.mj_subtreeVel(m, s)
         dc = s.subtree_linvel[problem.root].copy()
-        if mr.contact_rate is not None:  # the contact point's own motion (Eq. 40)
-            roll_dof = int(m0.jnt_dofadr[problem.mapping.roll])
-            dc -= mr.contact_rate[0, :, 0] * v[roll_dof]
+        if mr.contact_rate is not None:  # the contact point's own motion (Eqs. 40, 44)
+            dc -= mr.contact_rate[0, :, :len(mr_passive_dofs(problem))] @ \
+                v[mr_passive_dofs(problem)]
         dc /= v[dof]
         from .gains import velocity_gains
 
