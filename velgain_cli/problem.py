@@ -377,6 +377,19 @@ def _bind_floating(loaded: mdl.LoadedModel, spec: Spec, contact, d) -> Problem:
     return _problem(loaded, spec, mapping, frame, root, act, (bname,))
 
 
+def _foot_body(m, spec: Spec, name: str, body: int) -> int:
+    """The foot body: the rolling joint's body or a body welded to it."""
+    where = _where(spec, "contact.foot.body")
+    fb = mdl.body_id(m, name, where)
+    b = fb
+    while b != body:
+        if m.body_jntnum[b] > 0 or b == 0:
+            raise SpecError(f"{where}: '{name}' must be the rolling joint's body "
+                            f"'{m.body(body).name}' or welded to it")
+        b = int(m.body_parentid[b])
+    return fb
+
+
 def _bind_rolling3d(loaded, spec: Spec, contact, d, jids, kinds) -> Problem:
     """Spatial rolling (roll3): [x, y, z, ball] or [root] (a free joint), sphere/ellipsoid."""
     from .mappings.rolling import Rolling3D
@@ -404,13 +417,7 @@ def _bind_rolling3d(loaded, spec: Spec, contact, d, jids, kinds) -> Problem:
                             f"world {e.tolist()}")
     if np.linalg.norm(np.cross(up, [0, 0, 1])) > 1e-9:
         raise SpecError(f"{_where(spec, 'up')}: spatial rolling takes up = [0, 0, 1]")
-    fb = mdl.body_id(m, foot.body, _where(spec, "contact.foot.body"))
-    b = fb
-    while b != body:
-        if m.body_jntnum[b] > 0 or b == 0:
-            raise SpecError(f"{_where(spec, 'contact.foot.body')}: '{foot.body}' must be the "
-                            f"ball joint's body '{m.body(body).name}' or welded to it")
-        b = int(m.body_parentid[b])
+    fb = _foot_body(m, spec, foot.body, body)
     robot_jids, _, robot_dofs = _robot(m, body)
     contact_names = tuple(m.joint(j).name for j in jids)
     act = _actuated(m, spec, robot_jids, contact_names)
@@ -457,13 +464,7 @@ def _bind_rolling(loaded: mdl.LoadedModel, spec: Spec, contact, d) -> Problem:
             raise SpecError(f"{_where(spec, key)}: slide '{m.joint(j).name}' must move along "
                             f"{label} = {np.round(ax, 6).tolist()}")
     foot = contact.foot
-    fb = mdl.body_id(m, foot.body, _where(spec, "contact.foot.body"))
-    b = fb
-    while b != body:
-        if m.body_jntnum[b] > 0 or b == 0:
-            raise SpecError(f"{_where(spec, 'contact.foot.body')}: '{foot.body}' must be the roll "
-                            f"joint's body '{m.body(body).name}' or welded to it")
-        b = int(m.body_parentid[b])
+    fb = _foot_body(m, spec, foot.body, body)
     root = body
     robot_jids, _, robot_dofs = _robot(m, root)
     contact_names = tuple(m.joint(j).name for j in jids)

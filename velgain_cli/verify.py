@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from .dynamics import PointDynamics
 from .evaluate import evaluate
 from .mappings.floating import FloatingContact
 from .mappings.rolling import Rolling3D
@@ -160,14 +161,7 @@ def verify(problem: Problem, qpos: np.ndarray, dt: float = DT) -> list[Check]:
         v = _step(m, q, dof, impulse / dt)
         if isinstance(problem.mapping, Rolling3D):
             v = v - _step(m, q, dof, 0.0)
-        s = mujoco.MjData(m)
-        s.qpos[:] = q
-        s.qvel[:] = v
-        mujoco.mj_kinematics(m, s)
-        mujoco.mj_comPos(m, s)
-        mujoco.mj_comVel(m, s)
-        mujoco.mj_subtreeVel(m, s)
-        dc = s.subtree_linvel[problem.root].copy()
+        dc = PointDynamics(m, problem.root).com_velocity(q, v)
         if mr.contact_rate is not None:  # the contact point's own motion (Eqs. 40, 44)
             dc -= mr.contact_rate[0, :, :len(mr_passive_dofs(problem))] @ \
                 v[mr_passive_dofs(problem)]
