@@ -6,4 +6,10 @@ model (:mod:`velgain_cli.model`) → spec (:mod:`velgain_cli.spec`) → mapping
 → pure gain math (:mod:`velgain_cli.gains`) → evaluation (:mod:`velgain_cli.evaluate`).
 """
 
+import os as _os
+
+# velgain never renders with MuJoCo: skip loading its OpenGL bindings (~30 ms at start-up).
+# An application that sets MUJOCO_GL itself, or imported mujoco first, keeps its choice.
+_os.environ.setdefault("MUJOCO_GL", "disable")
+
 __version__ = "0.1.0"

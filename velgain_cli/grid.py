@@ -120,25 +120,36 @@ def run_grid(
     return GridResult(tuple(axes), out, problem.direction_names)
 
 
-def _crossings(x: np.ndarray, Z: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """Sign changes of each row of ``Z`` (R, n) along ``x`` (n,): (row indices, positions).
+def _crossings(x: np.ndarray, Z: np.ndarray, tol: float, axis: int = 1,
+               masks=None) -> tuple[np.ndarray, np.ndarray]:
+    """Sign changes of ``Z`` (R, n) along ``axis`` (x are that axis' values): (indices along
+    the other axis, positions).
 
     Values within ``tol`` of zero count as zero (round-off is not a sign change); NaN breaks a
-    row. A run of zeros between opposite signs gives one crossing at the run's middle.
+    line. A run of zeros between opposite signs gives one crossing at the run's middle.
+    ``masks`` = (big, negative), as from :func:`_masks`, may be shared between both axes.
     """
     Z = np.atleast_2d(np.asarray(Z, float))
-    fin = np.isfinite(Z)
-    small = fin & (np.abs(Z) <= tol)
-    s = np.sign(np.where(fin & ~small, Z, 0.0)).astype(np.int8)
-    # rows without near-zero values: a crossing is a pair of neighbours of opposite sign
-    has_zero = small.any(axis=1)
-    r, i = np.nonzero((s[:, :-1] * s[:, 1:] < 0) & ~has_zero[:, None])
+    big, neg = masks if masks is not None else _masks(Z, tol)
+    # lines without near-zero values: a crossing is a pair of neighbours of opposite sign
+    if axis == 1:
+        pair = big[:, :-1] & big[:, 1:] & (neg[:, :-1] != neg[:, 1:])
+    else:  # along the first axis, on contiguous slices (no transposed copies)
+        pair = (big[:-1] & big[1:] & (neg[:-1] != neg[1:])).T
+    has_zero = (~big & ~np.isnan(Z)).any(axis=axis)
+    if axis == 0:
+        Z, big, neg = Z.T, big.T, neg.T
+    if has_zero.any():
+        pair &= ~has_zero[:, None]
+    r, i = np.nonzero(pair)
     a, b = Z[r, i], Z[r, i + 1]
     rows, pos = [r], [x[i] + (x[i + 1] - x[i]) * a / (a - b)]
     zr = np.nonzero(has_zero)[0]
-    if len(zr):  # the few rows with (near-)zeros: skip over runs of zeros
+    if len(zr):  # the few lines with (near-)zeros: skip over runs of zeros
         n = Z.shape[1]
-        sz, fz, Zz = s[zr], fin[zr], Z[zr]
+        Zz = Z[zr]
+        fz = np.isfinite(Zz)
+        sz = np.where(big[zr], np.where(neg[zr], -1, 1), 0).astype(np.int8)
         cols = np.broadcast_to(np.arange(n), sz.shape)
         last_nz = np.maximum.accumulate(np.where(sz != 0, cols, -1), axis=1)
         last_nan = np.maximum.accumulate(np.where(~fz, cols, -1), axis=1)
@@ -159,6 +170,12 @@ def _crossings(x: np.ndarray, Z: np.ndarray, tol: float) -> tuple[np.ndarray, np
     return rows_a[order], pos_a[order]
 
 
+def _masks(Z: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """(|Z| > tol, Z < 0): NaN is in neither."""
+    with np.errstate(invalid="ignore"):
+        return np.abs(Z) > tol, Z < 0
+
+
 def zero_crossings_1d(x: np.ndarray, z: np.ndarray, tol: float = 1e-10) -> np.ndarray:
     """Positions where ``z(x)`` changes sign, linearly interpolated (see :func:`_crossings`)."""
     return _crossings(np.asarray(x, float), z, tol)[1]
@@ -168,8 +185,10 @@ def zero_crossings_2d(x: np.ndarray, y: np.ndarray, Z: np.ndarray,
                       tol: float = 1e-10) -> np.ndarray:
     """(K, 2) points (x, y) on grid edges where ``Z[ix, iy]`` changes sign."""
     x, y = np.asarray(x, float), np.asarray(y, float)
-    r, py = _crossings(y, Z, tol)
-    c, px = _crossings(x, np.asarray(Z, float).T, tol)
+    Z = np.asarray(Z, float)
+    masks = _masks(Z, tol)
+    r, py = _crossings(y, Z, tol, axis=1, masks=masks)
+    c, px = _crossings(x, Z, tol, axis=0, masks=masks)
     return np.concatenate([np.column_stack([x[r], py]), np.column_stack([px, y[c]])])
 
 
