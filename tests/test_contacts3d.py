@@ -218,3 +218,22 @@ def test_stiffness_sweep_zero_crossing(capsys):
 
     zc = zero_crossings_1d(K, g)
     assert len(zc) == 1 and 50 < zc[0] < 200
+
+
+def test_sphere_on_a_free_joint_equals_slides_and_ball(tmp_path):
+    """contact.joints: [root] (a free joint) is the same mechanism as [x, y, z, ball]."""
+    xml = (MODELS / "sphere_balancer.xml").read_text()
+    joints = "".join(f'      <joint name="{n}" type="slide" axis="{a}"/>\n'
+                     for n, a in (("x", "1 0 0"), ("y", "0 1 0"), ("z", "0 0 1")))
+    joints += '      <joint name="roll" type="ball"/>\n'
+    assert joints in xml
+    (tmp_path / "free.xml").write_text(xml.replace(joints, '      <freejoint name="root"/>\n'))
+    spec = (MODELS / "sphere_balancer.yaml").read_text().replace("joints: [x, y, z, roll]",
+                                                                   "joints: [root]")
+    pf = bind(load_model(tmp_path / "free.xml"), parse_spec(spec))
+    ps = build_problem("sphere_balancer", None)
+    qs = ps.configuration({"roll": "rpy:0.3,-0.2,0.5", "bx": "0.1", "by": "0.2"})
+    qf = pf.configuration({"root": "0,0,0.15,rpy:0.3,-0.2,0.5", "bx": "0.1", "by": "0.2"})
+    a, b = gains_at(ps, qs).result, gains_at(pf, qf).result
+    np.testing.assert_allclose(b.G_v, a.G_v, atol=1e-13)
+    np.testing.assert_allclose(b.G_omega, a.G_omega, atol=1e-13)

@@ -408,10 +408,15 @@ def _bind_rolling3d(loaded, spec: Spec, contact, d, jids, kinds) -> Problem:
     if m.body_parentid[body] != 0 or any(int(m.jnt_bodyid[j]) != body for j in jids):
         raise SpecError(f"{_where(spec, key)}: the contact joints must be the root body's")
     up = np.asarray(spec.up)
-    if kinds == ["free"]:
-        raise SpecError(f"{_where(spec, key)}: rolling on a free joint: give [x, y, z, ball] "
-                        "(three world slides and a ball joint)")
-    for j, e in zip(jids[:3], np.eye(3)):
+    if kinds == ["free"]:  # the free joint's translations and rotations
+        free = jids[0]
+        qa, da = int(m.jnt_qposadr[free]), int(m.jnt_dofadr[free])
+        lin_q, lin_d, ball = [qa, qa + 1, qa + 2], [da, da + 1, da + 2], free
+    else:
+        lin_q = [int(m.jnt_qposadr[j]) for j in jids[:3]]
+        lin_d = [int(m.jnt_dofadr[j]) for j in jids[:3]]
+        ball = jids[3]
+    for j, e in zip(jids[:3] if kinds != ["free"] else [], np.eye(3)):
         if np.linalg.norm(np.cross(d.xaxis[j], e)) > 1e-9:
             raise SpecError(f"{_where(spec, key)}: slide '{m.joint(j).name}' must move along "
                             f"world {e.tolist()}")
@@ -422,13 +427,10 @@ def _bind_rolling3d(loaded, spec: Spec, contact, d, jids, kinds) -> Problem:
     contact_names = tuple(m.joint(j).name for j in jids)
     act = _actuated(m, spec, robot_jids, contact_names)
     act_dofs = [int(mdl.joint_dofs(m, mdl.joint_id(m, j))[0]) for j in act]
-    lin_q = [int(m.jnt_qposadr[j]) for j in jids[:3]]
-    lin_d = [int(m.jnt_dofadr[j]) for j in jids[:3]]
-    ball = jids[3]
     names = [f"{m.joint(ball).name}[{k}]" for k in range(3)] + act
     mapping = Rolling3D(m, lin_q, lin_d, ball, fb, semi, foot.center, up, robot_dofs, act_dofs,
                         names)
-    mapping.dependent = tuple(m.joint(j).name for j in jids[:3])
+    mapping.dependent = tuple(m.joint(j).name for j in jids[:3]) if kinds != ["free"] else ()
     return _problem(loaded, spec, mapping, Frame.spatial(up), body, act, contact_names)
 
 

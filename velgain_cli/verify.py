@@ -130,9 +130,8 @@ def mr_passive_dofs(problem: Problem) -> list[int]:
     m = problem.model
     if hasattr(mp, "roll"):
         return [int(m.jnt_dofadr[mp.roll])]
-    if hasattr(mp, "ball"):
-        a = int(m.jnt_dofadr[mp.ball])
-        return [a, a + 1, a + 2]
+    if hasattr(mp, "rot_dofs"):
+        return list(mp.rot_dofs)
     return []
 
 

@@ -146,8 +146,11 @@ class Rolling3D(Mapping):
         self.lin_qadr = list(lin_qadr)  # qpos addresses of x, y, z
         pos = {int(v): i for i, v in enumerate(robot_dofs)}
         self.rows_lin = [pos[int(v)] for v in lin_dofs]
-        self.ball = ball
+        self.ball = ball  # a ball joint, or a free joint (rotation dofs 3..5)
         bd = int(model.jnt_dofadr[ball])
+        if model.jnt_type[ball] == mujoco.mjtJoint.mjJNT_FREE:
+            bd += 3
+        self.rot_dofs = [bd + k for k in range(3)]
         self.rows_rot = [pos[bd + k] for k in range(3)]
         self.rows_a = [pos[int(v)] for v in actuated_dofs]
         self.foot = foot_body
