@@ -290,3 +290,16 @@ def test_curved_ground_adds_curvatures(tmp_path):
     q = p_flat.configuration({"tilt": "0.3"})
     assert gains_at(p_flat, q).result.G_omega[0, 0] == pytest.approx(
         gains_at(p, q).result.G_omega[0, 0], rel=1e-9)
+
+
+def test_area_contact_gravity(tmp_path):
+    """contact.g sets the g of the equivalent radius K l^2/(m g): doubling g and K together
+    leaves the foot, and so the gains, unchanged."""
+    base = (MODELS / "flat_foot.yaml").read_text()
+    spec = tmp_path / "g.yaml"
+    spec.write_text(base.replace("stiffness: 2000.0", "stiffness: 4000.0\n  g: 19.62"))
+    a = build_problem(str(MODELS / "ellipse_foot.xml"), MODELS / "flat_foot.yaml")
+    b = build_problem(str(MODELS / "ellipse_foot.xml"), spec)
+    q = a.configuration({"hip": "0.4"})
+    assert gains_at(b, q).result.G_omega[0, 0] == pytest.approx(
+        gains_at(a, q).result.G_omega[0, 0], rel=1e-13)

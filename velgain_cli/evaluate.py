@@ -194,7 +194,7 @@ def _math(problem: Problem, method: str, mr, H, com, J, need=PER_DIRECTION) -> E
     momentum = "G_m" in need or "G_o" in need
     dth, inertia, bad = gm.passive_response(Hth, mp.passive, mp.actuated, problem.S, momentum)
     if method == "augmented":  # J holds the slides' rows H0 = m J (Eq. 24)
-        dc = gm.augmented_com_step_fast(Jth, dth, mp.passive, mp.actuated, problem.S, mass)
+        dc = gm.augmented_com_step(Jth, dth, mp.passive, mp.actuated, problem.S, mass)
     elif method == "jacobian":
         dc = gm.com_step(Jth, dth, mp.passive, mp.actuated, problem.S)
     else:

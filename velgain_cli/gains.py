@@ -296,7 +296,7 @@ def finish(dth, dc, c, inertia, bad, frame: Frame, mass: float,
     return GainResult(dth, dc, c, G_v, G_w, inertia, G_m, G_o, status.astype(np.uint8))
 
 
-def augmented_com_step(H0: np.ndarray, dtheta: np.ndarray, mass: float) -> np.ndarray:
+def augmented_com_step(H0, dtheta, passive, actuated, S, mass: float) -> np.ndarray:
     """Δċ of the CoM from the augmented inertia matrix (Eqs. 9–10, 23–24).
 
     With fictitious slides along the three world axes between the ground and the robot, their
@@ -306,11 +306,6 @@ def augmented_com_step(H0: np.ndarray, dtheta: np.ndarray, mass: float) -> np.nd
     Returns:
         (N, 3, k) absolute CoM velocity steps [m/rad].
     """
-    return H0 @ dtheta / mass
-
-
-def augmented_com_step_fast(H0, dtheta, passive, actuated, S, mass: float) -> np.ndarray:
-    """:func:`augmented_com_step` with Δθ̇_a = S exploited (same numbers, fewer operations)."""
     return com_step(H0, dtheta, passive, actuated, S) / mass
 
 

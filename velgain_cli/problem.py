@@ -39,7 +39,6 @@ class Problem:
     S: np.ndarray
     weights: np.ndarray
     contact_joints: tuple[str, ...]
-    notes: tuple[str, ...] = ()
     _point: PointDynamics | None = field(default=None, repr=False)
     _batch: BatchDynamics | None = field(default=None, repr=False)
 
@@ -476,7 +475,8 @@ def _bind_rolling(loaded: mdl.LoadedModel, spec: Spec, contact, d) -> Problem:
         _on_body(m, fb, foot.center, _where(spec, "contact.foot.center"), "the sole centre")
         mass = float(m.body_subtreemass[root])
         lx = foot.size[0]
-        rho = contact.stiffness * lx * lx / (mass * spec.g)  # Sec. 3: K l_x^2 / (m g)
+        g = contact.g if contact.g is not None else spec.g
+        rho = contact.stiffness * lx * lx / (mass * g)  # Sec. 3: K l_x^2 / (m g)
         cx, cz = foot.center[0], foot.center[2]
         shape = Circle(rho, (cx, cz + rho))  # lowest point at the sole centre
     else:

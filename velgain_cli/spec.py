@@ -50,6 +50,7 @@ class Contact:
     points: tuple[tuple[str, tuple[float, float, float]], ...] | None = None
     stiffness: float | None = None
     ground_radius: float | None = None
+    g: float | None = None  # gravity for an area contact's equivalent radius (default: spec g)
 
 
 @dataclass(frozen=True)
@@ -388,7 +389,8 @@ def _contact(ctx: _Ctx, raw: Any) -> Contact:
         raise ctx.err("contact.foot", f"a {typ} contact needs foot: {{body: ..., shape: ...}}")
     if typ == "area" and stiffness is None:
         raise ctx.err("contact.stiffness", "an area contact needs the ground stiffness K [N/m]")
-    return Contact(typ, joints, foot, body, point, points, stiffness, gr)
+    g = ctx.number(raw["g"], "contact.g", positive=True) if "g" in raw else None
+    return Contact(typ, joints, foot, body, point, points, stiffness, gr, g)
 
 
 def _foot(ctx: _Ctx, raw: Any) -> Foot:
