@@ -267,7 +267,7 @@ class StreamFormat(str, enum.Enum):
     json = "json"
 
 
-ALL_GAINS = ("G_omega", "G_v", "G_m", "G_o", "Y1", "Y2")
+ALL_GAINS = ("G_omega", "G_v", "G_m", "G_o", "Y1", "Y2", "combination")
 OutOpt = Annotated[Optional[Path], typer.Option("-o", "--output", help="HDF5 file to write "
                    "(design document §5 layout; written atomically).")]
 PlotOpt = Annotated[Optional[Path], typer.Option("--plot", help="Figure to write: .png, .svg "
@@ -377,7 +377,8 @@ def map_cmd(
     plot: PlotOpt = None,
     fmt: StreamOpt = None,
     gains_: Annotated[str, typer.Option("--gains", help="Gains to compute and write: a comma "
-                      "list of G_omega, G_v, G_m, G_o, Y1, Y2, or all.")] = "G_omega,G_v",
+                      "list of G_omega, G_v, G_m, G_o, Y1, Y2, combination (the best "
+                      "combination's joint mix), or all.")] = "G_omega,G_v",
     plot_gain: Annotated[str, typer.Option("--plot-gain", help="Gain drawn in the figure.")] =
     "G_omega",
     mark: Annotated[Optional[list[str]], typer.Option("--mark", help="Mark a configuration "

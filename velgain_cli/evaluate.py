@@ -318,12 +318,14 @@ def _concat(parts: list[Evaluation]) -> Evaluation:
 
 
 def fields(problem: Problem, ev: Evaluation, gains_wanted=PER_DIRECTION) -> dict:
-    """Named result arrays: ``(direction, gain)`` per balancing direction, plus ``("best", ·)``,
+    """Named result arrays: ``(direction, gain)`` per balancing direction (the gains of
+    ``gains_wanted`` in :data:`PER_DIRECTION`), plus ``("best", G_omega)`` (with G_v and the
+    ``combination`` when wanted),
     ``("G_min", norm)``, ``("G_min_omega", norm)``, ``("T_c", "")`` and ``("status", "")``."""
     r = ev.result
     out: dict[tuple[str, str], np.ndarray] = {}
     for k, name in enumerate(ev.names):
-        for g in gains_wanted:
+        for g in (g for g in gains_wanted if g in PER_DIRECTION):
             if g in ("Y1", "Y2"):
                 a = getattr(ev, g)
                 if a is None:
@@ -331,10 +333,12 @@ def fields(problem: Problem, ev: Evaluation, gains_wanted=PER_DIRECTION) -> dict
                 out[(name, g)] = a[:, k]
             else:
                 out[(name, g)] = getattr(r, g)[:, k]
-    if ev.best is not None:
+    if ev.best is not None:  # the best combination: its G_omega, and on request its G_v and s
         out[("best", "G_omega")] = ev.best
-        out[("best", "G_v")] = ev.best_G_v
-        out[("best", "combination")] = ev.best_s
+        if "G_v" in gains_wanted:
+            out[("best", "G_v")] = ev.best_G_v
+        if "combination" in gains_wanted:
+            out[("best", "combination")] = ev.best_s
     for grp in ("G_min", "G_min_omega"):
         d = getattr(ev, grp)
         if d is not None:
