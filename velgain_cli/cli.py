@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import enum
 import json
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -424,11 +425,20 @@ def map_cmd(
     N = len(ax_x.values) * len(ax_y.values)
     with progress_bar(N, f"map {ax_x.name} x {ax_y.name}") as tick:
         grid = run_grid(problem, [ax_x, ax_y], base, wanted, method.value, tick)
-    zero = _zero_crossings(grid, wanted)
-    if output is not None:
-        from .tables import write_h5
+    stats = []
 
-        write_h5(output, problem, grid, _command_line(), zero=zero)
+    def post():  # zero crossings and the summary's statistics, while the HDF5 file is written
+        z = _zero_crossings(grid, wanted)
+        if fmt is None:
+            stats.append(_grid_stats(grid, wanted, z))
+        return z
+
+    if output is not None:
+        from . import tables
+
+        zero = tables.write_h5_overlapped(output, problem, grid, _command_line(), post)
+    else:
+        zero = post()
     if plot is not None:
         from .plotting import map_figure
 
@@ -436,32 +446,42 @@ def map_cmd(
     if fmt is not None:
         _stream_grid(problem, grid, fmt)
     else:
-        _grid_summary(problem, grid, wanted, zero, output, plot)
+        _grid_summary(problem, grid, wanted, zero, output, plot, stats[0] if stats else None)
 
 
-def _grid_summary(problem, grid, wanted, zero, output, plot) -> None:
+def _grid_stats(grid, wanted, zero) -> tuple[list[tuple[str, ...]], int]:
+    """The summary table's rows (per direction and gain) and the number of undefined points."""
+    import numpy as np
+
+    rows = []
+    for (g, gain), arr in grid.fields.items():
+        if gain not in wanted or arr.ndim != 1:
+            continue
+        ok = np.isfinite(arr)
+        if not ok.any():
+            rows.append((g, gain, "undefined", "", "", "", ""))
+            continue
+        a = arr[ok]
+        rows.append((g, gain, f"{a.min():.4g}", f"{a.max():.4g}", f"{np.mean(a <= -0.1):.1%}",
+                     f"{np.mean(a > 1e-10):.1%}", str(len(zero.get((g, gain), [])))))
+    return rows, int(np.count_nonzero(grid.fields[("status", "")]))
+
+
+def _grid_summary(problem, grid, wanted, zero, output, plot, stats=None) -> None:
     import numpy as np
     from rich.console import Console
     from rich.table import Table
 
+    rows, bad = stats if stats is not None else _grid_stats(grid, wanted, zero)
     con = Console(highlight=False)
     t = Table(title=f"{problem.loaded.path.name}: {' x '.join(a.name for a in grid.axes)} "
               f"({int(np.prod(grid.shape))} points)")
     for c in ("direction", "gain", "min", "max", "share <= -0.1", "share > 0",
               "zero-crossing points"):
         t.add_column(c, justify="right" if c not in ("direction", "gain") else "left")
-    for (g, gain), arr in grid.fields.items():
-        if gain not in wanted or arr.ndim != 1:
-            continue
-        ok = np.isfinite(arr)
-        if not ok.any():
-            t.add_row(g, gain, "undefined", "", "", "", "")
-            continue
-        a = arr[ok]
-        t.add_row(g, gain, f"{a.min():.4g}", f"{a.max():.4g}", f"{np.mean(a <= -0.1):.1%}",
-                  f"{np.mean(a > 1e-10):.1%}", str(len(zero.get((g, gain), []))))
+    for r in rows:
+        t.add_row(*r)
     con.print(t)
-    bad = int(np.count_nonzero(grid.fields[("status", "")]))
     if bad:
         con.print(f"[yellow]{bad} point(s) with undefined gains (NaN; reason codes in /status)[/]")
     for label, p in (("HDF5", output), ("figure", plot)):
@@ -1013,7 +1033,15 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run() -> None:
-    sys.exit(main())
+    """Console entry point. Exits without the interpreter's teardown (freeing every array and
+    module of a large map takes a noticeable part of a second); output is flushed first."""
+    code = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except BrokenPipeError:
+        pass
+    os._exit(code)
 
 
 if __name__ == "__main__":
