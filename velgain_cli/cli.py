@@ -425,20 +425,11 @@ def map_cmd(
     N = len(ax_x.values) * len(ax_y.values)
     with progress_bar(N, f"map {ax_x.name} x {ax_y.name}") as tick:
         grid = run_grid(problem, [ax_x, ax_y], base, wanted, method.value, tick)
-    stats = []
-
-    def post():  # zero crossings and the summary's statistics, while the HDF5 file is written
-        z = _zero_crossings(grid, wanted)
-        if fmt is None:
-            stats.append(_grid_stats(grid, wanted, z))
-        return z
-
+    zero = _zero_crossings(grid, wanted)
     if output is not None:
-        from . import tables
+        from .tables import write_h5
 
-        zero = tables.write_h5_overlapped(output, problem, grid, _command_line(), post)
-    else:
-        zero = post()
+        write_h5(output, problem, grid, _command_line(), zero=zero)
     if plot is not None:
         from .plotting import map_figure
 
@@ -446,7 +437,7 @@ def map_cmd(
     if fmt is not None:
         _stream_grid(problem, grid, fmt)
     else:
-        _grid_summary(problem, grid, wanted, zero, output, plot, stats[0] if stats else None)
+        _grid_summary(problem, grid, wanted, zero, output, plot)
 
 
 def _grid_stats(grid, wanted, zero) -> tuple[list[tuple[str, ...]], int]:

@@ -144,16 +144,19 @@ def _crossings(x: np.ndarray, Z: np.ndarray, tol: float, axis: int = 1,
     r, i = np.nonzero(pair)
     a, b = Z[r, i], Z[r, i + 1]
     rows, pos = [r], [x[i] + (x[i + 1] - x[i]) * a / (a - b)]
-    zr = np.nonzero(has_zero)[0]
-    if len(zr):  # the few lines with (near-)zeros: skip over runs of zeros
+    # lines with (near-)zeros need the slower pass, and only if they hold both signs
+    pos_any = (big & ~neg).any(axis=1)
+    neg_any = (big & neg).any(axis=1)
+    zr = np.nonzero(has_zero & pos_any & neg_any)[0]
+    if len(zr):  # skip over runs of zeros
         n = Z.shape[1]
         Zz = Z[zr]
         fz = np.isfinite(Zz)
         sz = np.where(big[zr], np.where(neg[zr], -1, 1), 0).astype(np.int8)
-        cols = np.broadcast_to(np.arange(n), sz.shape)
+        cols = np.broadcast_to(np.arange(n, dtype=np.int32), sz.shape)
         last_nz = np.maximum.accumulate(np.where(sz != 0, cols, -1), axis=1)
         last_nan = np.maximum.accumulate(np.where(~fz, cols, -1), axis=1)
-        prev = np.full(sz.shape, -1)
+        prev = np.full(sz.shape, -1, dtype=np.int32)
         prev[:, 1:] = last_nz[:, :-1]
         rr, ii = np.nonzero((sz != 0) & (prev >= 0))
         p = prev[rr, ii]

@@ -202,63 +202,6 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
         zero: ``{(group, gain): (K, n_axes) points}`` where the gain changes sign.
         position: ``{(group, gain): cumulative position gain}`` (sweeps).
     """
-    with atomic_path(target) as tmp:
-        write_h5_file(tmp, problem, grid, command, position, axis_labels)
-        if zero:
-            append_zero_crossings(tmp, grid, zero)
-
-
-def write_h5_overlapped(target: str | Path, problem: Problem, grid, command: str,
-                        zero_of, big: int = 100_000) -> dict:
-    """:func:`write_h5` with the zero crossings computed (``zero_of()``) while a forked process
-    writes the datasets; sequential for small grids or where ``os.fork`` is missing.
-
-    Returns:
-        the zero crossings.
-    """
-    if int(np.prod(grid.shape)) < big or not hasattr(os, "fork"):
-        zero = zero_of()
-        write_h5(target, problem, grid, command, zero=zero)
-        return zero
-    from .errors import VelgainError
-
-    with atomic_path(target) as tmp:
-        pid = os.fork()
-        if pid == 0:  # the writer
-            code = 0
-            try:
-                write_h5_file(tmp, problem, grid, command)
-            except BaseException:
-                code = 1
-            os._exit(code)
-        try:
-            zero = zero_of()
-        except BaseException:
-            os.kill(pid, 9)
-            os.waitpid(pid, 0)
-            raise
-        _, status = os.waitpid(pid, 0)
-        if status != 0:
-            raise VelgainError(f"-o {target}: writing the HDF5 file failed (disk full?)")
-        append_zero_crossings(tmp, grid, zero)
-    return zero
-
-
-def append_zero_crossings(path: str | Path, grid, zero: dict) -> None:
-    """Add ``/zero_crossings/<dir>/<gain>`` to an HDF5 file written by :func:`write_h5_file`."""
-    import h5py
-
-    axes = [a.name for a in grid.axes]
-    with h5py.File(path, "a") as f:
-        for (group, gain), pts in zero.items():
-            ds = f.create_dataset(f"zero_crossings/{group}/{gain}", data=pts)
-            ds.attrs["axes"] = axes
-            ds.attrs["meaning"] = "points where the gain changes sign (balancing impossible)"
-
-
-def write_h5_file(path: str | Path, problem: Problem, grid, command: str,
-                  position: dict | None = None, axis_labels: dict | None = None) -> None:
-    """The HDF5 file itself (no zero crossings, not atomic: see :func:`write_h5`)."""
     import datetime
     import json
 
@@ -267,41 +210,46 @@ def write_h5_file(path: str | Path, problem: Problem, grid, command: str,
     from . import __version__
 
     axes = [a.name for a in grid.axes]
-    with h5py.File(path, "w") as f:
-        f.attrs["velgain_version"] = __version__
-        f.attrs["model"] = f"{problem.loaded.path} sha256:{problem.loaded.sha256}"
-        f.attrs["model_sha256"] = problem.loaded.sha256
-        f.attrs["spec"] = problem.spec.text or "# default spec (no file)"
-        f.attrs["command"] = command
-        f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
-        f.attrs["analysis"] = problem.frame.kind
-        f.attrs["total_mass"] = problem.mass
-        for a in grid.axes:
-            ds = f.create_dataset(f"axes/{a.name}", data=a.values)
-            ds.attrs["units"] = a.units
-            ds.attrs["kind"] = a.kind
-            if axis_labels and a.name in axis_labels:
-                ds.attrs["labels"] = list(axis_labels[a.name])
-        for (group, gain), arr in grid.fields.items():
-            data = arr.reshape(grid.shape + arr.shape[1:])
-            if group == "status":
-                ds = f.create_dataset("status", data=data)
-                ds.attrs["reasons"] = json.dumps({str(b): t for b, t in gm.REASONS.items()})
-                ds.attrs["meaning"] = "bitmask per point; 0 = all gains defined"
-            elif group == "T_c":
-                ds = f.create_dataset("T_c", data=data)
-                ds.attrs["units"] = "s"
-            elif group in ("G_min", "G_min_omega"):
-                ds = f.create_dataset(f"{group}/{gain}", data=data)
-                ds.attrs["units"] = "m" if group == "G_min" else "1"
-            else:
-                ds = f.create_dataset(f"gains/{group}/{gain}", data=data)
-                ds.attrs["units"] = UNITS.get(gain, "")
-                if gain == "combination":
-                    ds.attrs["joints"] = list(problem.actuated_names)
-            ds.attrs["axes"] = axes
-        for (group, gain), arr in (position or {}).items():
-            ds = f.create_dataset(f"position_gain/{group}/{gain}", data=arr)
-            ds.attrs["axes"] = axes
-            ds.attrs["total"] = arr[-1] if arr.ndim == 1 else arr[-1].tolist()
-            ds.attrs["meaning"] = "cumulative integral of the velocity gain along the axis"
+    with atomic_path(target) as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.attrs["velgain_version"] = __version__
+            f.attrs["model"] = f"{problem.loaded.path} sha256:{problem.loaded.sha256}"
+            f.attrs["model_sha256"] = problem.loaded.sha256
+            f.attrs["spec"] = problem.spec.text or "# default spec (no file)"
+            f.attrs["command"] = command
+            f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
+            f.attrs["analysis"] = problem.frame.kind
+            f.attrs["total_mass"] = problem.mass
+            for a in grid.axes:
+                ds = f.create_dataset(f"axes/{a.name}", data=a.values)
+                ds.attrs["units"] = a.units
+                ds.attrs["kind"] = a.kind
+                if axis_labels and a.name in axis_labels:
+                    ds.attrs["labels"] = list(axis_labels[a.name])
+            for (group, gain), arr in grid.fields.items():
+                data = arr.reshape(grid.shape + arr.shape[1:])
+                if group == "status":
+                    ds = f.create_dataset("status", data=data)
+                    ds.attrs["reasons"] = json.dumps({str(b): t for b, t in gm.REASONS.items()})
+                    ds.attrs["meaning"] = "bitmask per point; 0 = all gains defined"
+                elif group == "T_c":
+                    ds = f.create_dataset("T_c", data=data)
+                    ds.attrs["units"] = "s"
+                elif group in ("G_min", "G_min_omega"):
+                    ds = f.create_dataset(f"{group}/{gain}", data=data)
+                    ds.attrs["units"] = "m" if group == "G_min" else "1"
+                else:
+                    ds = f.create_dataset(f"gains/{group}/{gain}", data=data)
+                    ds.attrs["units"] = UNITS.get(gain, "")
+                    if gain == "combination":
+                        ds.attrs["joints"] = list(problem.actuated_names)
+                ds.attrs["axes"] = axes
+            for (group, gain), pts in (zero or {}).items():
+                ds = f.create_dataset(f"zero_crossings/{group}/{gain}", data=pts)
+                ds.attrs["axes"] = axes
+                ds.attrs["meaning"] = "points where the gain changes sign (balancing impossible)"
+            for (group, gain), arr in (position or {}).items():
+                ds = f.create_dataset(f"position_gain/{group}/{gain}", data=arr)
+                ds.attrs["axes"] = axes
+                ds.attrs["total"] = arr[-1] if arr.ndim == 1 else arr[-1].tolist()
+                ds.attrs["meaning"] = "cumulative integral of the velocity gain along the axis"
