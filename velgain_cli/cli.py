@@ -87,7 +87,7 @@ def gains(
     v: Annotated[Optional[list[str]], typer.Option("-v", "--v", help="Joint velocity before the "
                  "impulse NAME=VALUE [rad/s] (gyroscopic gains; default 0).")] = None,
 ) -> None:
-    """All gains at one configuration (or one per stdin row with '-q -')."""
+    """All gains at one configuration, or one row per stdin row with '-q -'."""
     from .evaluate import evaluate
     from .problem import build_problem
     from .tables import record
@@ -386,8 +386,8 @@ def map_cmd(
                     "LABEL=X:Y on the figure, with a stick drawing (repeatable).")] = None,
     method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
 ) -> None:
-    """2-D maps (IJRR Fig. 8): gains over two joints or parameters, one per balancing joint,
-    virtual joint and the best combination."""
+    """2-D maps of the gains over two joints or parameters (IJRR Figure 8), one per balancing
+    joint, virtual joint and the best combination."""
     from .grid import run_grid
     from .problem import build_problem
     from .progress import progress_bar
@@ -498,8 +498,8 @@ def sweep(
     gains_: Annotated[str, typer.Option("--gains", help="Gains: comma list or all.")] = "all",
     method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
 ) -> None:
-    """Gains along one joint or model parameter (IJRR Fig. 11 style), or along a path; the
-    position gain (integral of the velocity gain) along joint sweeps and paths."""
+    """Gains along one joint or model parameter, or along a path (IJRR Figure 11 style), with
+    the position gain (integral of the velocity gain) along joint sweeps and paths."""
     import numpy as np
 
     from .grid import make_axis, run_grid
@@ -686,7 +686,7 @@ def optimize(
     plot: PlotOpt = None,
     fmt: Annotated[Format, typer.Option("--format", "-f", help="table or json.")] = Format.table,
 ) -> None:
-    """Design optimisation over the spec's parameters: (see optimize: in the README)."""
+    """Design optimisation over the spec's parameters (the spec's optimize: section)."""
     from .optimize import optimize as run_opt
     from .parameters import with_values
     from .problem import build_problem
@@ -757,8 +757,8 @@ def hyq(
                          "and the 2-3x wobble of IJRR Sec. 7.2 against the 30 deg torso "
                          "limit.")] = None,
 ) -> None:
-    """HyQ balancing on two diagonal feet (IJRR Sec. 7.2, Table 1, Fig. 11): G_omega and G_v
-    of the virtual double pendulum versus torso height."""
+    """HyQ balancing on two diagonal feet: G_omega and G_v of the virtual double pendulum
+    versus torso height (IJRR Section 7.2, Table 1, Figure 11)."""
     import math
 
     import numpy as np
@@ -907,8 +907,7 @@ def verify(
     = 1e-3,
     fmt: Annotated[Format, typer.Option("--format", "-f", help="table or json.")] = Format.table,
 ) -> None:
-    """Simulated impulse in MuJoCo vs computed gains, for every actuated joint; exit 1 past
-    the tolerance."""
+    """Simulated impulse in MuJoCo against the computed gains; exit 1 past the tolerance."""
     from .problem import build_problem
     from .verify import verify as run_verify
 
