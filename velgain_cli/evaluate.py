@@ -211,8 +211,6 @@ def _math(problem: Problem, method: str, mr, H, com, J, need=PER_DIRECTION) -> E
             a = getattr(res, f)
             if a.size:
                 a[undefined] = np.nan
-        import dataclasses
-
         res = dataclasses.replace(res, status=st.astype(np.uint8))
     Hpp = Hth[:, mp.passive[:, None], mp.passive[None, :]]
     return _extras(problem, q, com, res, Hpp, params="Y1" in need or "Y2" in need)
@@ -283,38 +281,14 @@ def one_sided(problem: Problem, qpos: np.ndarray) -> tuple[Evaluation, Evaluatio
 
 def _unstep(problem: Problem, qpos: np.ndarray) -> Evaluation:
     """Evaluate ignoring the mapping's curvature-step flag (for the one-sided values)."""
-    import dataclasses
-
     mr, H, com, J = _dynamics(problem, qpos, "jacobian")
     mr = dataclasses.replace(mr, status=None)
     return _math(problem, "jacobian", mr, H, com, J)
 
 
 def _drop_steps(ev: Evaluation) -> Evaluation:
-    import dataclasses
-
     res = dataclasses.replace(ev.result, dtheta=np.empty((0,)), dc=np.empty((0,)))
     return dataclasses.replace(ev, result=res)
-
-
-def _concat(parts: list[Evaluation]) -> Evaluation:
-    def cat(get):
-        vals = [get(p) for p in parts]
-        return None if vals[0] is None else np.concatenate(vals)
-
-    def catd(get):
-        vals = [get(p) for p in parts]
-        return None if vals[0] is None else {k: np.concatenate([v[k] for v in vals])
-                                             for k in vals[0]}
-
-    r = [p.result for p in parts]
-    res = gm.GainResult(*(np.concatenate([getattr(x, f) for x in r])
-                          for f in gm.GainResult.__dataclass_fields__))
-    return Evaluation(parts[0].names, cat(lambda p: p.qpos), cat(lambda p: p.com), res,
-                      cat(lambda p: p.H_pp), cat(lambda p: p.T_c), cat(lambda p: p.Y1),
-                      cat(lambda p: p.Y2), cat(lambda p: p.best), cat(lambda p: p.best_s),
-                      cat(lambda p: p.best_G_v), catd(lambda p: p.G_min),
-                      catd(lambda p: p.G_min_omega))
 
 
 def fields(problem: Problem, ev: Evaluation, gains_wanted=PER_DIRECTION) -> dict:

@@ -17,7 +17,6 @@ from .evaluate import PER_DIRECTION, evaluate_fields
 from .model import joint_id, joint_kind
 from .parameters import UNITS, with_values
 from .problem import Problem
-from .values import Range
 
 
 @dataclass(frozen=True)
@@ -47,10 +46,6 @@ def make_axis(problem: Problem, name: str, values: np.ndarray, where: str) -> Ax
     if kind not in ("hinge", "slide"):
         raise InputError(f"{where} {name}: a {kind} joint cannot be an axis (hinge or slide only)")
     return Axis(name, values, "joint", "rad" if kind == "hinge" else "m")
-
-
-def axis_from_range(problem: Problem, name: str, rng: Range, where: str) -> Axis:
-    return make_axis(problem, name, rng.values(), where)
 
 
 @dataclass(frozen=True)

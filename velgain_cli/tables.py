@@ -168,24 +168,19 @@ def atomic_path(target: str | Path, where: str = "-o"):
         raise
 
 
-def check_writable(target: str | Path, where: str = "-o") -> None:
-    """Fail early (before long work) if ``target`` cannot be written."""
-    with atomic_path(target, where) as tmp:
-        tmp.write_bytes(b"")
-        raise _Probe()
-
-
-class _Probe(Exception):
-    pass
-
-
 def probe_writable(target: str | Path | None, where: str) -> None:
+    """Fail early (before long work) if ``target`` cannot be written; writes nothing there."""
     if target is None:
         return
     try:
-        check_writable(target, where)
-    except _Probe:
+        with atomic_path(target, where):
+            raise _NothingWritten  # atomic_path removes its temporary file, renames nothing
+    except _NothingWritten:
         pass
+
+
+class _NothingWritten(Exception):
+    pass
 
 
 UNITS = {"G_omega": "1 (per rad)", "G_v": "m (per rad)", "G_m": "1/(kg m)·kg", "G_o": "m",

@@ -23,6 +23,7 @@ import numpy as np
 
 from .dynamics import PointDynamics
 from .evaluate import evaluate
+from .gains import velocity_gains
 from .mappings.floating import FloatingContact
 from .mappings.rolling import Rolling3D
 from .model import joint_dofs, joint_id, joint_qpos
@@ -165,8 +166,6 @@ def verify(problem: Problem, qpos: np.ndarray, dt: float = DT) -> list[Check]:
             dc -= mr.contact_rate[0, :, :len(mr_passive_dofs(problem))] @ \
                 v[mr_passive_dofs(problem)]
         dc /= v[dof]
-        from .gains import velocity_gains
-
         c = ev.result.c[0]
         gv, gw, _ = velocity_gains(problem.frame.relative(c)[None], dc[None, :, None],
                                    problem.frame)
