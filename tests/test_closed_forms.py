@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import SPEC_2R, gains_at, problem_from, rot2, two_r_xml
 
-from velgain_cli import gains as gm
+from velgain_cli import gainmath as gm
 
 
 def closed_form_2r(m1, r1, c1x, c1y, m2, r2, c2, l, q1, q2):

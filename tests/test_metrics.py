@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from velgain_cli import gains as gm
+from velgain_cli import gainmath as gm
 from velgain_cli.evaluate import evaluate
 
 

@@ -9,7 +9,7 @@ import pytest
 from conftest import MODELS, gains_at
 from scipy.optimize import brentq
 
-from velgain_cli import gains as gm
+from velgain_cli import gainmath as gm
 from velgain_cli.errors import SpecError
 from velgain_cli.problem import build_problem
 

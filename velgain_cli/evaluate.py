@@ -17,12 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import gains as gm
+from . import gainmath as gm
+from .names import PER_DIRECTION, POINT_THRESHOLD
 from .problem import Problem
 
 METHODS = ("augmented", "jacobian", "direct")
 CHUNK = 16384
-PER_DIRECTION = ("G_v", "G_omega", "G_m", "G_o", "Y1", "Y2")
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,7 @@ class Evaluation:
         names: balancing directions (actuated joints, then virtual joints).
         qpos: (N, nq) configurations.
         com: (N, 3) world CoM [m].
-        result: the :class:`~velgain_cli.gains.GainResult`.
+        result: the :class:`~velgain_cli.gainmath.GainResult`.
         H_pp: (N, np, np) inertia of the passive freedoms (the locked robot about the contact).
         T_c: (N,) toppling time constant (planar/line) [s], else None.
         Y1, Y2: (N, k) Eq. 46 parameters (planar/line), else None.
@@ -83,7 +83,7 @@ def evaluate(
     qpos = np.atleast_2d(np.asarray(qpos, float))
     N = qpos.shape[0]
     if method == "auto":
-        method = "jacobian" if N <= 16 else "augmented"
+        method = "jacobian" if N <= POINT_THRESHOLD else "augmented"
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}")
     out = None
@@ -155,17 +155,6 @@ def _flat(ev: Evaluation) -> dict[str, np.ndarray | None]:
     return out
 
 
-def _theta(problem: Problem, mr, H, J):
-    """H_θ = GᵀHG, J_θ = JG (selection or matrix)."""
-    if mr.G is None:
-        sel = problem.mapping.dofs
-        if len(sel) == H.shape[-1] and np.array_equal(sel, np.arange(len(sel))):
-            return H, J
-        return H[:, sel[:, None], sel[None, :]], J[:, :, sel]
-    G = mr.G
-    return np.swapaxes(G, 1, 2) @ H @ G, J @ G
-
-
 def _chunk(problem: Problem, qpos: np.ndarray, method: str) -> Evaluation:
     return _math(problem, method, *_dynamics(problem, qpos, method))
 
@@ -191,7 +180,7 @@ def _math(problem: Problem, method: str, mr, H, com, J, need=PER_DIRECTION) -> E
     """
     mp, frame, mass = problem.mapping, problem.frame, problem.mass
     q = mr.qpos
-    Hth, Jth = _theta(problem, mr, H, J)
+    Hth, Jth = mp.theta(mr, H, J)
     momentum = "G_m" in need or "G_o" in need
     dth, inertia, bad = gm.passive_response(Hth, mp.passive, mp.actuated, problem.S, momentum)
     if method == "augmented":  # J holds the slides' rows H0 = m J (Eq. 24)
@@ -226,11 +215,7 @@ def _direct_com_step(problem: Problem, mr, dth: np.ndarray) -> np.ndarray:
     for i in range(N):
         for j in range(k):
             full[:] = 0
-            step = np.nan_to_num(dth[i, :, j])
-            if mr.G is None:
-                full[pd.dofs[mp.dofs]] = step
-            else:
-                full[pd.dofs] = mr.G[i] @ step
+            full[pd.dofs] = mp.lift(mr, i, np.nan_to_num(dth[i, :, j]), len(pd.dofs))
             dc[i, :, j] = pd.com_velocity(mr.qpos[i], full)
     return dc
 
@@ -268,16 +253,9 @@ def _extras(problem: Problem, q, com, res: gm.GainResult, Hpp, params: bool = Tr
 def one_sided(problem: Problem, qpos: np.ndarray) -> tuple[Evaluation, Evaluation]:
     """Gains from either side of a curvature step at the contact (Fig. 2): the contact at the
     left and at the right end of the step, each with its own curvature."""
-    mp = problem.mapping
-    old = getattr(mp, "side", "left")
-    out = []
-    try:
-        for side in ("left", "right"):
-            mp.side = side
-            out.append(_unstep(problem, np.atleast_2d(qpos)))
-    finally:
-        mp.side = old
-    return out[0], out[1]
+    left, right = (_unstep(dataclasses.replace(problem, mapping=problem.mapping.with_side(s)),
+                           np.atleast_2d(qpos)) for s in ("left", "right"))
+    return left, right
 
 
 def _unstep(problem: Problem, qpos: np.ndarray) -> Evaluation:
@@ -346,7 +324,7 @@ def evaluate_fields(
         N: number of points.
     """
     if method == "auto":
-        method = "jacobian" if N <= 16 else "augmented"
+        method = "jacobian" if N <= POINT_THRESHOLD else "augmented"
     if N == 0:
         return {}
     e0 = min(N, CHUNK)  # the first chunk tells the shapes of the outputs
@@ -428,9 +406,11 @@ def gyroscopic(problem: Problem, qpos: np.ndarray, qvel: dict[str, float] | None
                speeds: dict[str, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Gyroscopic acceleration gains G_gv, G_gω (Sec. 8) at one configuration, per direction.
 
-    The 4-step procedure of the paper: (1) Δq̇ from an impulse with a unit step of the balancing
-    direction, spinning joints getting no step; (2) the velocity-dependent forces C before and
-    after the step (gravity off); (3) H Δq̈ = C(q̇) − C(q̇ + Δq̇); (4) Δc̈ = J Δq̈. The result
+    Works through the mapping's projection G (any contact kind): the free coordinates are θ
+    and the spinning joints, H_θ = GᵀHG, forces GᵀC (exact for the spin-dependent part while G
+    does not depend on the spinning joints' angles). The 4-step procedure of the paper: (1) Δq̇
+    from an impulse with a unit step of the balancing direction, spinning joints getting no
+    step; (2) the velocity-dependent forces C before and after the step (gravity off); (3) H Δq̈ = C(q̇) − C(q̇ + Δq̇); (4) Δc̈ = J Δq̈. The result
     with the spinning speeds set to zero is subtracted, leaving the purely gyroscopic part.
 
     Args:
@@ -446,20 +426,29 @@ def gyroscopic(problem: Problem, qpos: np.ndarray, qvel: dict[str, float] | None
     pd = problem.point_dynamics
     mp = problem.mapping
     speeds = dict(problem.spec.spinning if speeds is None else speeds)
+    nr = len(pd.dofs)
     dof_pos = {int(v): i for i, v in enumerate(pd.dofs)}
-    spin = [dof_pos[int(joint_dofs(m, joint_id(m, j))[0])] for j in speeds]
-    theta = [int(x) for x in mp.dofs]  # robot-dof positions of θ (passive, then actuated)
-    free = theta + [s for s in spin if s not in theta]
-    n_th = len(theta)
-    H, com, J = pd.compute(qpos)
-    Hg = H[np.ix_(free, free)][None]
-    Jg = J[:, free][None]
+    mr = mp.apply(np.atleast_2d(qpos))
+    q = mr.qpos[0]
+    G = mp.velocity_map(mr, 0, nr)  # (nr, nθ): the mapping's projection
+    n_th = G.shape[1]
+    # spinning joints outside θ become free coordinates of their own, with no velocity step
+    spin_rows = [dof_pos[int(joint_dofs(m, joint_id(m, j))[0])] for j in speeds]
+    extra = [r for r in spin_rows if not np.any(G[r])]
+    E = np.zeros((nr, len(extra)))
+    E[extra, np.arange(len(extra))] = 1.0
+    Gf = np.hstack([G, E])
+    H, com, J = pd.compute(q)
+    Hg = (Gf.T @ H @ Gf)[None]
+    Jg = J @ Gf
+    if mr.contact_rate is not None:  # the contact point's own motion (rolling feet)
+        Jg = Jg - np.hstack([mr.contact_rate[0], np.zeros((3, len(extra)))])
     passive = mp.passive
-    actuated = np.arange(len(passive), len(free))
+    actuated = np.concatenate([mp.actuated, np.arange(n_th, n_th + len(extra))])
     S = np.zeros((len(actuated), problem.S.shape[1]))
-    S[: n_th - len(passive)] = problem.S  # spinning joints: no velocity step
+    S[: len(mp.actuated)] = problem.S  # spinning joints: no velocity step
     dth, _, bad = gm.passive_response(Hg, passive, actuated, S)
-    c = com - mp.apply(qpos[None, :]).contact[0]
+    c = com - mr.contact[0]
 
     def run(spd: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
         v0 = np.zeros(m.nv)
@@ -467,13 +456,13 @@ def gyroscopic(problem: Problem, qpos: np.ndarray, qvel: dict[str, float] | None
             v0[joint_dofs(m, joint_id(m, name, "-v"))] = w
         for name, w in spd.items():
             v0[joint_dofs(m, joint_id(m, name))] = w
-        C0 = pd.bias(qpos, v0)[pd.dofs][free]
-        dC = np.empty((len(free), S.shape[1]))
+        C0 = pd.bias(q, v0)[pd.dofs]
+        dC = np.empty((Gf.shape[1], S.shape[1]))
         for k in range(S.shape[1]):
             v1 = v0.copy()
-            v1[pd.dofs[free]] += np.nan_to_num(dth[0, :, k])
-            dC[:, k] = C0 - pd.bias(qpos, v1)[pd.dofs][free]
-        _, gv, gw = gm.acceleration_gains(Hg, dC[None], Jg, c[None], problem.frame)
+            v1[pd.dofs] += Gf @ np.nan_to_num(dth[0, :, k])
+            dC[:, k] = Gf.T @ (C0 - pd.bias(q, v1)[pd.dofs])
+        _, gv, gw = gm.acceleration_gains(Hg, dC[None], Jg[None], c[None], problem.frame)
         return gv[0], gw[0]
 
     gv1, gw1 = run(speeds)

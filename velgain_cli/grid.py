@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError, UnknownName
-from .evaluate import PER_DIRECTION, evaluate_fields
+from .evaluate import evaluate_fields
 from .model import joint_id, joint_kind
+from .names import PER_DIRECTION, POINT_THRESHOLD, ZERO_TOL
 from .parameters import UNITS, with_values
 from .problem import Problem
 
@@ -73,8 +74,14 @@ def run_grid(
     gains_wanted=PER_DIRECTION,
     method: str = "auto",
     progress: Callable[[int], None] | None = None,
+    workers: int | None = 1,
 ) -> GridResult:
-    """Gains at every point of the grid spanned by ``axes`` (C order: last axis fastest)."""
+    """Gains at every point of the grid spanned by ``axes`` (C order: last axis fastest).
+
+    Args:
+        workers: processes to split a large joint grid between (None: up to 2 on a machine with
+            ``os.fork``; 1: this process only).
+    """
     shape = tuple(len(a.values) for a in axes)
     N = int(np.prod(shape))
     joint_axes = [i for i, a in enumerate(axes) if a.kind == "joint"]
@@ -94,7 +101,7 @@ def run_grid(
 
     if not par_axes:
         f = evaluate_fields(problem, filler(problem, np.arange(N)), N, gains_wanted, method,
-                            progress)
+                            progress, workers=workers)
         return GridResult(tuple(axes), f, problem.direction_names)
     idx = np.indices(shape).reshape(len(axes), -1).T
     out: dict | None = None
@@ -104,7 +111,7 @@ def run_grid(
         values = {axes[i].name: float(axes[i].values[c]) for i, c in zip(par_axes, combo)}
         sub = with_values(problem, values)
         f = evaluate_fields(sub, filler(sub, pts), len(pts), gains_wanted,
-                            method if len(pts) > 16 else "jacobian")
+                            method if len(pts) > POINT_THRESHOLD else "jacobian", workers=workers)
         if out is None:
             out = {k: np.empty((N,) + v.shape[1:], v.dtype) for k, v in f.items()}
         for k, v in f.items():
@@ -174,13 +181,13 @@ def _masks(Z: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
         return np.abs(Z) > tol, Z < 0
 
 
-def zero_crossings_1d(x: np.ndarray, z: np.ndarray, tol: float = 1e-10) -> np.ndarray:
+def zero_crossings_1d(x: np.ndarray, z: np.ndarray, tol: float = ZERO_TOL) -> np.ndarray:
     """Positions where ``z(x)`` changes sign, linearly interpolated (see :func:`_crossings`)."""
     return _crossings(np.asarray(x, float), z, tol)[1]
 
 
 def zero_crossings_2d(x: np.ndarray, y: np.ndarray, Z: np.ndarray,
-                      tol: float = 1e-10) -> np.ndarray:
+                      tol: float = ZERO_TOL) -> np.ndarray:
     """(K, 2) points (x, y) on grid edges where ``Z[ix, iy]`` changes sign."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     Z = np.asarray(Z, float)
@@ -206,3 +213,33 @@ def position_gain(q: np.ndarray, G: np.ndarray) -> np.ndarray:
     mid = 0.5 * (G[1:] + G[:-1])
     inc = np.einsum("nj,nj...->n...", dq, mid)
     return np.concatenate([np.zeros((1,) + inc.shape[1:]), np.cumsum(inc, axis=0)])
+
+
+def summary_rows(grid: GridResult, wanted, zero: dict) -> tuple[list[tuple[str, ...]], int]:
+    """The summary table of a map or sweep: per direction and gain (vector gains as their norm
+    ``|G_v|``; ``G_min`` per norm where spatial) the minimum, maximum, the share of points at or
+    below -0.1, the share with the reversed sign (> 0), and the zero-crossing count; plus the
+    number of points with any undefined gain."""
+    rows = []
+    for (g, gain), arr in grid.fields.items():
+        if g in ("status", "T_c"):
+            continue
+        if g in ("G_min", "G_min_omega"):
+            label, a = f"{g} ({gain}-norm)", arr
+        elif gain not in wanted or gain == "combination":
+            continue
+        elif arr.ndim == 1:
+            label, a = gain, arr
+        else:
+            label, a = f"|{gain}|", np.linalg.norm(arr, axis=1)
+        ok = np.isfinite(a)
+        if not ok.any():
+            rows.append((g, label, "undefined", "", "", "", ""))
+            continue
+        v = a[ok]
+        signed = arr.ndim == 1 and g not in ("G_min", "G_min_omega")
+        rows.append((g, label, f"{v.min():.4g}", f"{v.max():.4g}",
+                     f"{np.mean(v <= -0.1):.1%}" if signed else "",
+                     f"{np.mean(v > ZERO_TOL):.1%}" if signed else "",
+                     str(len(zero.get((g, gain), []))) if signed else ""))
+    return rows, int(np.count_nonzero(grid.fields[("status", "")]))

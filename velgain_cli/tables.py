@@ -9,16 +9,16 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
-from . import gains as gm
+from . import gainmath as gm
 from .errors import InputError
 from .evaluate import Evaluation
 from .model import joint_kind, joint_qpos
+from .names import GAIN_FIELDS, POINT_THRESHOLD, UNITS
 from .problem import Problem
-
-GAIN_FIELDS = ("G_v", "G_omega", "G_m", "G_o")
 
 
 def _num(x) -> float | None:
@@ -145,6 +145,83 @@ def format_rows(M: np.ndarray, int_last: bool = True) -> Iterator[str]:
         yield ",".join(vals)
 
 
+def write_csv(out: TextIO, problem: Problem, ev: Evaluation,
+              axes: tuple[list[str], np.ndarray] | None = None, header: bool = True) -> None:
+    """CSV rows of an evaluation: the input joints' values (or ``axes`` = (names, qpos)), then
+    :func:`csv_columns`."""
+    m = problem.model
+    if axes is None:
+        names = [n for n, v in joint_values(problem, ev.qpos[0]).items() if not isinstance(v, list)]
+    else:
+        names = list(axes[0])
+    cols = [int(m.jnt_qposadr[m.joint(n).id]) for n in names]
+    if header:
+        out.write(",".join(csv_quote(c) for c in [*names, *csv_columns(problem, ev)]) + "\n")
+    for line in format_rows(np.hstack([ev.qpos[:, cols], csv_matrix(problem, ev)])):
+        out.write(line + "\n")
+
+
+def csv_quote(text: str) -> str:
+    """One CSV cell, quoted per RFC 4180 where it holds a comma, quote or line break."""
+    if any(ch in text for ch in ',"\r\n'):
+        return '"' + text.replace('"', '""') + '"'
+    return text
+
+
+def stream_gains(problem: Problem, inp: TextIO, out: TextIO, fmt: str, method: str) -> None:
+    """``velgain gains -q -``: CSV configurations on ``inp`` → one output row each (``csv`` or
+    ``json`` lines) on ``out``."""
+    import json
+
+    from .evaluate import evaluate
+    from .stream import read_configurations
+
+    names, qpos = read_configurations(problem, inp)
+    m = "augmented" if method == "jacobian" and len(qpos) > POINT_THRESHOLD else method
+    ev = evaluate(problem, qpos, method=m)
+    if fmt == "json":
+        for i in range(len(ev)):
+            out.write(json.dumps(record(problem, ev, i)) + "\n")
+    else:
+        write_csv(out, problem, ev, axes=(names, qpos))
+
+
+def stream_grid(out: TextIO, grid, fmt: str) -> None:
+    """Every point of a map or sweep as CSV rows (``csv``) or JSON lines (``json``): the axis
+    values, one column per scalar gain (``<direction>.<gain>``; vector gains one column per
+    component ``<direction>.<gain>[i]``), then the status bits."""
+    import json
+
+    axes = [a.name for a in grid.axes]
+    keys = [k for k in grid.fields if k[0] != "status"]
+    cols: list[str] = []
+    parts = []
+    idx = np.indices(grid.shape).reshape(len(axes), -1).T
+    parts.append(np.column_stack([a.values[idx[:, i]] for i, a in enumerate(grid.axes)]))
+    for g, n in keys:
+        arr = grid.fields[(g, n)]
+        name = f"{g}.{n}" if n else g
+        if arr.ndim == 1:
+            cols.append(name)
+            parts.append(arr[:, None])
+        else:
+            flat = arr.reshape(arr.shape[0], -1)
+            cols += [f"{name}[{j}]" for j in range(flat.shape[1])]
+            parts.append(flat)
+    parts.append(grid.fields[("status", "")].astype(float)[:, None])
+    M = np.hstack(parts)
+    names = axes + cols + ["status"]
+    if fmt == "csv":
+        out.write(",".join(csv_quote(c) for c in names) + "\n")
+        for line in format_rows(M):
+            out.write(line + "\n")
+    else:
+        for row in M:
+            rec: dict = {n: (float(v) if np.isfinite(v) else None) for n, v in zip(names, row)}
+            rec["status"] = int(row[-1])
+            out.write(json.dumps(rec) + "\n")
+
+
 @contextlib.contextmanager
 def atomic_path(target: str | Path, where: str = "-o"):
     """Yield a temporary path beside ``target``; rename it into place if the block succeeds."""
@@ -181,10 +258,6 @@ def probe_writable(target: str | Path | None, where: str) -> None:
 
 class _NothingWritten(Exception):
     pass
-
-
-UNITS = {"G_omega": "1 (per rad)", "G_v": "m (per rad)", "G_m": "1/(kg m)·kg", "G_o": "m",
-         "Y1": "1/(N m s^2)", "Y2": "1/(N m)", "combination": "1", "inf": "m", "2": "m"}
 
 
 def write_h5(target: str | Path, problem: Problem, grid, command: str,
@@ -229,10 +302,10 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
                     ds.attrs["meaning"] = "bitmask per point; 0 = all gains defined"
                 elif group == "T_c":
                     ds = f.create_dataset("T_c", data=data)
-                    ds.attrs["units"] = "s"
+                    ds.attrs["units"] = UNITS["T_c"]
                 elif group in ("G_min", "G_min_omega"):
                     ds = f.create_dataset(f"{group}/{gain}", data=data)
-                    ds.attrs["units"] = "m" if group == "G_min" else "1"
+                    ds.attrs["units"] = UNITS[group]
                 else:
                     ds = f.create_dataset(f"gains/{group}/{gain}", data=data)
                     ds.attrs["units"] = UNITS.get(gain, "")

@@ -23,9 +23,7 @@ import numpy as np
 
 from .dynamics import PointDynamics
 from .evaluate import evaluate
-from .gains import velocity_gains
-from .mappings.floating import FloatingContact
-from .mappings.rolling import Rolling3D
+from .gainmath import velocity_gains
 from .model import joint_dofs, joint_id, joint_qpos
 from .problem import Problem
 
@@ -66,28 +64,29 @@ def _sim_model(problem: Problem, q: np.ndarray, hold: list[str], dt: float):
 
     for name in hold:
         tie(name, None, float(q[joint_qpos(m0, joint_id(m0, name))[0]]), 0.0)
-    mp = problem.mapping
-    if isinstance(mp, FloatingContact):  # the contact point(s) held to the world
-        for pt in [mp.point] + ([mp.point2] if mp.line else []):
-            e = spec.add_equality()
-            e.type = mujoco.mjtEq.mjEQ_CONNECT
-            e.name1 = m0.body(mp.body).name
-            e.objtype = mujoco.mjtObj.mjOBJ_BODY
-            e.data[:3] = pt
-            e.solref = solref
-            e.solimp = solimp
-    if isinstance(mp, Rolling3D):  # no joint equality ties slides to a ball: a real contact
+    sc = problem.mapping.sim_constraints(m0, q)
+    for j1, j2, a0, a1 in sc.joint_ties:  # e.g. a rolling foot's slides following the roll
+        tie(j1, j2, a0, a1)
+    for body, pt in sc.points:  # e.g. a floating base's contact point(s) held to the world
+        e = spec.add_equality()
+        e.type = mujoco.mjtEq.mjEQ_CONNECT
+        e.name1 = body
+        e.objtype = mujoco.mjtObj.mjOBJ_BODY
+        e.data[:3] = pt
+        e.solref = solref
+        e.solimp = solimp
+    if sc.rolling_ellipsoid is not None:  # a real plane contact under a rolling ball
+        foot_name, size, center = sc.rolling_ellipsoid
         spec.option.gravity = [0.0, 0.0, -9.81]  # preload; subtracted by a run without torque
         spec.option.disableflags &= ~int(B.mjDSBL_CONTACT) & ~int(B.mjDSBL_GRAVITY)
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         spec.option.noslip_iterations = 100
         for g in spec.geoms:
             g.contype, g.conaffinity = 0, 0
-        foot = spec.body(m0.body(mp.foot).name)
-        g = foot.add_geom()
+        g = spec.body(foot_name).add_geom()
         g.type = mujoco.mjtGeom.mjGEOM_ELLIPSOID
-        g.size = np.sqrt(mp.A2)
-        g.pos = mp.center
+        g.size = size
+        g.pos = center
         g.mass, g.density = 0.0, 0.0
         plane = spec.worldbody.add_geom()
         plane.type = mujoco.mjtGeom.mjGEOM_PLANE
@@ -97,13 +96,6 @@ def _sim_model(problem: Problem, q: np.ndarray, hold: list[str], dt: float):
             gg.friction = [1e4, 0.0, 0.0]
             gg.margin = 1e-3
             gg.solref, gg.solimp = solref, solimp
-    if hasattr(mp, "contact_kinematics"):  # rolling foot: the slides follow the roll angle
-        qq, _, X, Y, _, _ = mp.contact_kinematics(q)
-        roll = m0.joint(mp.roll).name
-        r0 = float(qq[m0.jnt_qposadr[mp.roll]])
-        for jid, rate in ((mp.jx, X), (mp.jz, Y)):
-            q0 = float(qq[m0.jnt_qposadr[jid]])
-            tie(m0.joint(jid).name, roll, q0 - rate * r0, rate)
     m = spec.compile()
     for i in range(m.neq):  # connect: the world anchor where the point is now (the origin)
         if m.eq_type[i] == mujoco.mjtEq.mjEQ_CONNECT:
@@ -123,17 +115,6 @@ def _step(m, q, dof, torque) -> np.ndarray:
     d.qfrc_applied[dof] = torque
     mujoco.mj_step(m, d)
     return d.qvel.copy()
-
-
-def mr_passive_dofs(problem: Problem) -> list[int]:
-    """Model dof indices of the passive coordinates θ_p (the columns the contact rate uses)."""
-    mp = problem.mapping
-    m = problem.model
-    if hasattr(mp, "roll"):
-        return [int(m.jnt_dofadr[mp.roll])]
-    if hasattr(mp, "rot_dofs"):
-        return list(mp.rot_dofs)
-    return []
 
 
 def verify(problem: Problem, qpos: np.ndarray, dt: float = DT) -> list[Check]:
@@ -157,14 +138,14 @@ def verify(problem: Problem, qpos: np.ndarray, dt: float = DT) -> list[Check]:
         dof = int(joint_dofs(m, joint_id(m, name))[0])
         # a rolling ball's contact must stay loaded and within friction: a small impulse, and
         # the gravity-only step subtracted
-        impulse = 1e-4 if isinstance(problem.mapping, Rolling3D) else 1.0
-        v = _step(m, q, dof, impulse / dt)
-        if isinstance(problem.mapping, Rolling3D):
+        sc = problem.mapping.sim_constraints(m0, q)
+        v = _step(m, q, dof, sc.impulse / dt)
+        if sc.subtract_unforced:
             v = v - _step(m, q, dof, 0.0)
         dc = PointDynamics(m, problem.root).com_velocity(q, v)
         if mr.contact_rate is not None:  # the contact point's own motion (Eqs. 40, 44)
-            dc -= mr.contact_rate[0, :, :len(mr_passive_dofs(problem))] @ \
-                v[mr_passive_dofs(problem)]
+            pdofs = problem.mapping.passive_dofs(m0)
+            dc -= mr.contact_rate[0, :, :len(pdofs)] @ v[pdofs]
         dc /= v[dof]
         c = ev.result.c[0]
         gv, gw, _ = velocity_gains(problem.frame.relative(c)[None], dc[None, :, None],

@@ -1,8 +1,14 @@
 """Mappings: independent coordinates θ → the model's q, the velocity map G = ∂q̇/∂θ̇ and the
-contact point's motion. Every contact kind is one of these; the gain code stays one.
+contact point's motion. Every contact kind is one module here, holding its mapping and its
+binder (spec → problem), registered in :mod:`.registry`; the gain code stays one.
+
+Adding a contact kind: one module, one import line below, and its spec keys (spec.py).
 """
 
-from .base import Mapping, MapResult
+from . import area, floating, point, rolling, rolling3d  # noqa: F401  (each registers itself)
+from .base import Mapping, MapResult, SimConstraints
 from .point import PointContact
+from .registry import REGISTRY, binder_for, contact_types
 
-__all__ = ["Mapping", "MapResult", "PointContact"]
+__all__ = ["Mapping", "MapResult", "SimConstraints", "PointContact", "REGISTRY", "binder_for",
+           "contact_types"]

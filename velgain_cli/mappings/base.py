@@ -1,9 +1,19 @@
-"""The mapping interface (design document §1)."""
+"""The mapping interface (design document §1).
+
+A mapping turns independent coordinates θ = [θ_p; θ_a] into the model's configuration and the
+velocity map G = ∂q̇_robot/∂θ̇, and says how the contact point moves. Every contact kind is one
+mapping; the gain code never asks which one it has. What callers used to probe for (a dof
+selection, a rolling foot's curvature, the constraints of a simulated impulse) are hooks here,
+with defaults that fit a sharp contact.
+"""
 
 from __future__ import annotations
 
+import abc
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 
@@ -14,34 +24,123 @@ class MapResult:
     Attributes:
         qpos: (N, nq) full model configurations (dependent joints filled in).
         G: (N, nr, nθ) velocity map from θ̇ to the robot's dofs, or None when the mapping is a
-            plain selection of dofs (:attr:`Mapping.dofs`), which the evaluator then indexes.
+            plain selection of dofs (:attr:`Mapping.dofs`); use :meth:`Mapping.theta` and
+            :meth:`Mapping.lift` rather than reading it.
         contact: (N, 3) contact point in the world [m].
         contact_rate: (N, 3, nθ) the contact point's velocity per unit θ̇ [m], or None (fixed).
+        status: (N,) reason bits the mapping adds (curvature steps), or None.
     """
 
     qpos: np.ndarray
     G: np.ndarray | None
     contact: np.ndarray
     contact_rate: np.ndarray | None
-    status: np.ndarray | None = None  # (N,) reason bits the mapping adds (curvature steps)
+    status: np.ndarray | None = None
 
 
-class Mapping:
-    """Base class. Subclasses set the attributes below and implement :meth:`apply`.
+@dataclass(frozen=True)
+class SimConstraints:
+    """What a simulated impulse (``velgain verify``) must add to the model to reproduce the
+    mapping's constraints.
 
     Attributes:
+        joint_ties: ``(joint, other joint or None, a0, a1)``: joint = a0 + a1 · other.
+        points: ``(body name, point in the body frame)`` held to where they are now.
+        rolling_ellipsoid: ``(foot body name, semi-axes, centre)`` for a foot that rolls on a
+            real plane contact (no joint equality can tie its slides to a ball).
+        impulse: the impulse [N m s] to apply (small where a real contact must stay loaded).
+        subtract_unforced: subtract a step without the impulse (a preloaded real contact).
+    """
+
+    joint_ties: tuple[tuple[str, str | None, float, float], ...] = ()
+    points: tuple[tuple[str, np.ndarray], ...] = ()
+    rolling_ellipsoid: tuple[str, np.ndarray, np.ndarray] | None = None
+    impulse: float = 1.0
+    subtract_unforced: bool = False
+
+
+class Mapping(abc.ABC):
+    """Base class of every contact kind.
+
+    Args:
         names: (nθ,) names of the independent velocity coordinates.
         passive: indices into θ of the passive contact freedoms.
         actuated: indices into θ of the actuated coordinates.
         dofs: robot-dof index (into the robot's dofs) of each θ when G is a selection, else None.
         dependent: model joint names whose values the mapping computes (not user inputs).
+
+    Raises:
+        ValueError: inconsistent names or indices (a programming error, not a user's).
     """
 
-    names: tuple[str, ...]
-    passive: np.ndarray
-    actuated: np.ndarray
-    dofs: np.ndarray | None = None
-    dependent: tuple[str, ...] = ()
+    def __init__(self, names: Sequence[str], passive: Sequence[int] | np.ndarray,
+                 actuated: Sequence[int] | np.ndarray, dofs: Sequence[int] | np.ndarray | None = None,
+                 dependent: Sequence[str] = ()) -> None:
+        self.names: tuple[str, ...] = tuple(names)
+        self.passive: np.ndarray = np.asarray(passive, int).reshape(-1)
+        self.actuated: np.ndarray = np.asarray(actuated, int).reshape(-1)
+        self.dofs: np.ndarray | None = None if dofs is None else np.asarray(dofs, int).reshape(-1)
+        self.dependent: tuple[str, ...] = tuple(dependent)
+        n = len(self.names)
+        both = np.concatenate([self.passive, self.actuated])
+        if len(set(self.names)) != n:
+            raise ValueError(f"mapping coordinate names repeat: {self.names}")
+        if len(self.passive) == 0:
+            raise ValueError("a mapping needs at least one passive coordinate")
+        if len(both) != n or sorted(both.tolist()) != list(range(n)):
+            raise ValueError(f"passive {self.passive.tolist()} and actuated "
+                             f"{self.actuated.tolist()} must split the {n} coordinates")
+        if self.dofs is not None and len(self.dofs) != n:
+            raise ValueError("a selection mapping needs one robot dof per coordinate")
 
-    def apply(self, qpos: np.ndarray) -> MapResult:  # pragma: no cover - interface
-        raise NotImplementedError
+    # ---- the mapping itself -------------------------------------------------------------------
+
+    @abc.abstractmethod
+    def apply(self, qpos: np.ndarray) -> MapResult:
+        """Evaluate at (N, nq) configurations (dependent joints are recomputed)."""
+
+    def theta(self, mr: MapResult, H: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """H_θ = GᵀHG (N, nθ, nθ) and J_θ = JG (N, r, nθ) from robot-dof H (N, nr, nr) and
+        J (N, r, nr) (footnote 1 of the paper)."""
+        if mr.G is None:
+            sel = self.dofs
+            assert sel is not None
+            if len(sel) == H.shape[-1] and np.array_equal(sel, np.arange(len(sel))):
+                return H, J
+            return H[:, sel[:, None], sel[None, :]], J[:, :, sel]
+        G = mr.G
+        return np.swapaxes(G, 1, 2) @ H @ G, J @ G
+
+    def lift(self, mr: MapResult, i: int, dtheta: np.ndarray, nr: int) -> np.ndarray:
+        """Robot-dof velocities (nr,) or (nr, k) of θ̇ (nθ,) or (nθ, k) at point ``i``."""
+        if mr.G is None:
+            assert self.dofs is not None
+            out = np.zeros((nr,) + dtheta.shape[1:])
+            out[self.dofs] = dtheta
+            return out
+        return mr.G[i] @ dtheta
+
+    def velocity_map(self, mr: MapResult, i: int, nr: int) -> np.ndarray:
+        """G (nr, nθ) at point ``i``, materialised."""
+        return self.lift(mr, i, np.eye(len(self.names)), nr)
+
+    # ---- hooks for reports and verification ---------------------------------------------------
+
+    def contact_radius(self, q: np.ndarray) -> float | None:
+        """The foot's radius of curvature at the contact [m] (inf on a flat side), or None
+        for a sharp contact (a point or an edge)."""
+        return None
+
+    def with_side(self, side: str) -> Mapping:
+        """The mapping that evaluates a curvature step as the limit from ``side`` (``left`` or
+        ``right``); the same mapping where there are no steps."""
+        return self
+
+    def passive_dofs(self, model: mujoco.MjModel) -> list[int]:
+        """Model dof indices whose simulated velocity is θ̇_p, for the contact point's own
+        motion in a simulated impulse; empty where the contact point is fixed."""
+        return []
+
+    def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
+        """The constraints a simulated impulse needs at configuration ``q`` (nq,)."""
+        return SimConstraints()

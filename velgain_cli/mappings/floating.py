@@ -7,19 +7,45 @@ follows from the constraint that the contact point does not move and the contact
 only by σ: J_C [base; joints] = [B σ; 0] with J_C the contact body's rotational and
 point-translational Jacobians (MuJoCo's mj_jac), solved for the 6 base velocities. The
 configuration's base position is computed so that the contact point lies at the world origin.
+Spec: ``floating_base: true`` and ``contact: {type: point, body: B, point: [x, y, z]}`` or
+``{type: line, points: [[B, p1], [B, p2]]}``.
 """
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import mujoco
 import numpy as np
 
-from .base import Mapping, MapResult
+from .. import binding as bd
+from .. import model as mdl
+from ..dynamics import robot_root
+from ..errors import SpecError
+from ..gainmath import Frame
+from .base import Mapping, MapResult, SimConstraints
+from .registry import register
+
+if TYPE_CHECKING:
+    from ..model import LoadedModel
+    from ..spec import Contact, Spec
 
 
 class FloatingContact(Mapping):
+    """The floating base standing on a body point (``point2`` None) or a line through two points of
+    one body.
+
+    Args:
+        model: the MuJoCo model (the robot's root has a free joint).
+        body: the contact body; point, point2: contact points in its frame [m].
+        actuated_dofs: model dofs of the actuated joints; robot_dofs: the robot's dofs (rows of G).
+        names: θ names (the contact body's angular velocity components, then the joints).
+    """
+
     def __init__(self, model, body: int, point, point2, actuated_dofs, robot_dofs,
                  names) -> None:
+        npass = 1 if point2 is not None else 3
+        super().__init__(names, np.arange(npass), np.arange(npass, npass + len(actuated_dofs)))
         self.model = model
         self.data = mujoco.MjData(model)
         self.body = body
@@ -30,12 +56,6 @@ class FloatingContact(Mapping):
         pos = {int(v): i for i, v in enumerate(robot_dofs)}
         self.rows_a = [pos[int(v)] for v in actuated_dofs]
         self.act_dofs = [int(v) for v in actuated_dofs]
-        npass = 1 if self.line else 3
-        self.names = tuple(names)
-        self.passive = np.arange(npass)
-        self.actuated = np.arange(npass, npass + len(actuated_dofs))
-        self.dofs = None
-        self.dependent = ()
 
     def _place(self, q: np.ndarray) -> np.ndarray:
         """qpos with the base moved so that the contact point is at the world origin."""
@@ -85,3 +105,64 @@ class FloatingContact(Mapping):
                 G[i, row, col] = 1.0
         contact = np.zeros((N, 3))
         return MapResult(out, G, contact, None)
+
+    def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
+        pts = [self.point] + ([self.point2] if self.point2 is not None else [])
+        return SimConstraints(points=tuple((model.body(self.body).name, p) for p in pts))
+
+
+@register("point", "line", form="a body point of a floating base (body: B, point: [x, y, z]; "
+          "line: points: [[B, p1], [B, p2]])", applies=lambda contact, model: not contact.joints)
+def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) -> bd.Problem:
+    """A floating-base robot standing on a body point (point) or two points of a body (line)."""
+    m = loaded.model
+    if contact.type not in ("point", "line"):
+        raise SpecError(f"{bd.key_path(spec, 'contact.type')}: a floating base stands on a point "
+                        "(body:, point:) or a line (points:)")
+    if contact.points is not None:
+        bodies = {b for b, _ in contact.points}
+        if len(bodies) != 1 or len(contact.points) != 2:
+            raise SpecError(f"{bd.key_path(spec, 'contact.points')}: a line contact takes two points "
+                            "of one body: [[body, [x, y, z]], [body, [x, y, z]]]")
+        bname = contact.points[0][0]
+        p1, p2 = (np.asarray(x, float) for _, x in contact.points)
+        if np.linalg.norm(p2 - p1) < 1e-9:
+            raise SpecError(f"{bd.key_path(spec, 'contact.points')}: the two points coincide")
+    else:
+        if contact.body is None or contact.point is None:
+            raise SpecError(f"{bd.key_path(spec, 'contact')}: a floating base needs body: and point: "
+                            "(or points: for a line contact)")
+        bname, p1, p2 = contact.body, np.asarray(contact.point, float), None
+    body = mdl.body_id(m, bname, bd.key_path(spec, "contact.body"))
+    for pt in (p1, p2):
+        if pt is not None:
+            bd.on_body(m, body, pt, bd.key_path(spec, "contact.point"), "the contact point")
+    root = robot_root(m, body)
+    first = int(m.body_jntadr[root])
+    if m.body_jntnum[root] < 1 or mdl.joint_kind(m, first) != "free":
+        raise SpecError(f"{bd.key_path(spec, 'floating_base')}: the robot's root '{m.body(root).name}' "
+                        "has no free joint; set floating_base: true (or give contact.joint)")
+    if contact.type == "line" and p2 is None:
+        raise SpecError(f"{bd.key_path(spec, 'contact.points')}: a line contact needs points: "
+                        "[[body, p1], [body, p2]]")
+    if contact.type == "point" and p2 is not None:
+        raise SpecError(f"{bd.key_path(spec, 'contact.type')}: two points make a line contact "
+                        "(type: line)")
+    robot_jids, _, robot_dofs = bd.robot(m, root)
+    free = m.joint(first).name
+    act = bd.actuated_joints(m, spec, robot_jids, (free,))
+    act_dofs = [int(mdl.joint_dofs(m, mdl.joint_id(m, j))[0]) for j in act]
+    up = np.asarray(spec.up)
+    if p2 is None:
+        names = ["omega_x", "omega_y", "omega_z"] + act
+        mapping = FloatingContact(m, body, p1, None, act_dofs, robot_dofs, names)
+        frame = Frame.spatial(up)
+    else:
+        names = ["omega_line"] + act
+        mapping = FloatingContact(m, body, p1, p2, act_dofs, robot_dofs, names)
+        n = mapping.axis(m.qpos0)
+        if abs(float(n @ up)) > 1e-6:
+            raise SpecError(f"{bd.key_path(spec, 'contact.points')}: the contact line "
+                            f"{np.round(n, 6).tolist()} is not horizontal at the reference pose")
+        frame = Frame.planar(up, n, kind="line")
+    return bd.make_problem(loaded, spec, mapping, frame, root, act, (bname,))

@@ -51,6 +51,7 @@ class HyQ(Mapping):
     """
 
     def __init__(self, model: mujoco.MjModel, support=("rf", "lh"), raised=None) -> None:
+        super().__init__(("theta1", "theta2"), [0], [1])
         self.model = model
         self.data = mujoco.MjData(model)
         self.support = tuple(support)
@@ -58,11 +59,6 @@ class HyQ(Mapping):
         if set(self.support) | set(self.raised) != set(LEGS) or len(self.support) != 2:
             raise InputError(f"--support {','.join(support)} and --raised {','.join(self.raised)}"
                              " must name the four legs lf, rf, lh, rh between them")
-        self.names = ("theta1", "theta2")
-        self.passive = np.array([0])
-        self.actuated = np.array([1])
-        self.dofs = None
-        self.dependent = ()
         jid = {f"{leg}_{j}": mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
                                               f"{leg}_{j}_joint")
                for leg in LEGS for j in JOINTS}

@@ -8,18 +8,30 @@ rolling constraint (the contact material point does not move) gives X = dq_x/dq1
 Y = dq_y/dq1. The contact point moves along the ground at (X + Ξ) per radian (Eq. 40), which
 is the shape's local radius of curvature. q_x is cyclic (the gains do not depend on it) and is
 held at 0.
+Spec: ``contact: {type: rolling, joints: [x, z, roll], foot: {body, shape, ...}}``.
 """
 
 from __future__ import annotations
 
+import copy
 import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
-from .base import Mapping, MapResult
+from .. import binding as bd
+from .. import model as mdl
+from ..errors import SpecError
+from ..gainmath import CURVATURE_STEP, Frame
+from .base import Mapping, MapResult, SimConstraints
+from .registry import register
+from .shapes import make_shape
 
-STEP = 4  # gains.CURVATURE_STEP
+if TYPE_CHECKING:
+    from ..model import LoadedModel
+    from ..spec import Contact, Spec
 
 
 class Rolling2D(Mapping):
@@ -36,6 +48,8 @@ class Rolling2D(Mapping):
 
     def __init__(self, model, slides, roll, actuated, foot_body, shape, n, up, robot_dofs,
                  names, ground_radius: float | None = None) -> None:
+        super().__init__(names, [0], np.arange(1, 1 + len(actuated)),
+                         dependent=(model.joint(slides[0]).name, model.joint(slides[1]).name))
         self.model = model
         self.ground_radius = ground_radius
         self.data = mujoco.MjData(model)
@@ -53,11 +67,6 @@ class Rolling2D(Mapping):
         self.qx = int(model.jnt_qposadr[self.jx])
         self.qz = int(model.jnt_qposadr[self.jz])
         self.nr = len(robot_dofs)
-        self.names = tuple(names)
-        self.passive = np.array([0])
-        self.actuated = np.arange(1, 1 + len(actuated))
-        self.dofs = None
-        self.dependent = (model.joint(self.jx).name, model.joint(self.jz).name)
         self.side = "left"
 
     def contact_kinematics(self, q: np.ndarray):
@@ -95,6 +104,27 @@ class Rolling2D(Mapping):
             rate *= self.ground_radius / (self.ground_radius + sup.radius)
         return q, cw, X, Y, rate, sup.step
 
+    def with_side(self, side: str) -> Rolling2D:
+        other = copy.copy(self)
+        other.data = mujoco.MjData(self.model)
+        other.side = side
+        return other
+
+    def passive_dofs(self, model: mujoco.MjModel) -> list[int]:
+        return [int(model.jnt_dofadr[self.roll])]
+
+    def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
+        """The slides tied to the roll angle by the rolling constraint linearised at ``q``
+        (q̇_x = X q̇_roll, q̇_z = Y q̇_roll: exact for a velocity step)."""
+        qq, _, X, Y, _, _ = self.contact_kinematics(q)
+        roll = model.joint(self.roll).name
+        r0 = float(qq[model.jnt_qposadr[self.roll]])
+        ties = []
+        for jid, rate in ((self.jx, X), (self.jz, Y)):
+            q0 = float(qq[model.jnt_qposadr[jid]])
+            ties.append((model.joint(jid).name, roll, q0 - rate * r0, rate))
+        return SimConstraints(joint_ties=tuple(ties))
+
     def contact_radius(self, q: np.ndarray) -> float:
         """The foot's radius of curvature at the contact [m] (inf on a flat side)."""
         d = self.data
@@ -124,83 +154,63 @@ class Rolling2D(Mapping):
                 G[i, r, c] = 1.0
             P[i, :, 0] = rate * self.xhat
             if step:
-                status[i] = STEP
+                status[i] = CURVATURE_STEP
         return MapResult(out, G, contact, P, status)
 
 
-class Rolling3D(Mapping):
-    """Rolling in 3-D (IJRR Sec. 6, Eqs. 41–45, ``roll3``): a sphere or ellipsoid foot.
+ShapeOf = Callable[["LoadedModel", "Spec", "Contact", int, int], object]
 
-    The leg is three slides (world x, y, z) and a ball joint (the passive rotations, spin
-    included); or a free joint. q_x, q_y need not be integrated (the gains do not depend on
-    them) and stay 0; q_z puts the foot's lowest point on the ground. The contact material point
-    does not move: the base velocity is -ω × (contact - anchor); the contact point itself moves
-    by J_s (dd/dt) on the ground, J_s the derivative of the support point with respect to the
-    body-frame down direction d, which turns as dd/dt = -ω_b × d.
-    """
 
-    def __init__(self, model, lin_qadr, lin_dofs, ball, foot_body, semi_axes, center, up,
-                 robot_dofs, actuated_dofs, names) -> None:
-        self.model = model
-        self.data = mujoco.MjData(model)
-        self.lin_qadr = list(lin_qadr)  # qpos addresses of x, y, z
-        pos = {int(v): i for i, v in enumerate(robot_dofs)}
-        self.rows_lin = [pos[int(v)] for v in lin_dofs]
-        self.ball = ball  # a ball joint, or a free joint (rotation dofs 3..5)
-        bd = int(model.jnt_dofadr[ball])
-        if model.jnt_type[ball] == mujoco.mjtJoint.mjJNT_FREE:
-            bd += 3
-        self.rot_dofs = [bd + k for k in range(3)]
-        self.rows_rot = [pos[bd + k] for k in range(3)]
-        self.rows_a = [pos[int(v)] for v in actuated_dofs]
-        self.foot = foot_body
-        self.A2 = np.asarray(semi_axes, float) ** 2
-        self.center = np.asarray(center, float)
-        self.up = np.asarray(up, float)
-        self.nr = len(robot_dofs)
-        self.names = tuple(names)
-        self.passive = np.arange(3)
-        self.actuated = np.arange(3, 3 + len(actuated_dofs))
-        self.dofs = None
-        self.dependent = ()
-        self.side = "left"
+def _profile(loaded: LoadedModel, spec: Spec, contact: Contact, foot: int, root: int) -> object:
+    assert contact.foot is not None
+    return make_shape(contact.foot, bd.key_path(spec, "contact.foot"))
 
-    def _support(self, d_b: np.ndarray):
-        s = math.sqrt(float(d_b @ (self.A2 * d_b)))
-        p = self.center + self.A2 * d_b / s
-        Js = np.diag(self.A2) / s - np.outer(self.A2 * d_b, self.A2 * d_b) / s**3
-        return p, Js
 
-    def apply(self, qpos: np.ndarray) -> MapResult:
-        m, d = self.model, self.data
-        N = qpos.shape[0]
-        k = 3 + len(self.rows_a)
-        G = np.zeros((N, self.nr, k))
-        P = np.zeros((N, 3, k))
-        contact = np.zeros((N, 3))
-        out = qpos.copy()
-        for i in range(N):
-            q = qpos[i].copy()
-            q[self.lin_qadr] = 0.0
-            d.qpos[:] = q
-            mujoco.mj_kinematics(m, d)
-            R = d.xmat[self.foot].reshape(3, 3)
-            d_b = R.T @ (-self.up)
-            p_b, Js = self._support(d_b)
-            cw = d.xpos[self.foot] + R @ p_b
-            h = float(cw @ self.up)
-            q[self.lin_qadr[2]] = -h  # the z slide (or the free joint's z) moves along up
-            out[i] = q
-            cw = cw - h * self.up
-            a = d.xanchor[self.ball] - h * self.up
-            Rb = d.xmat[int(m.jnt_bodyid[self.ball])].reshape(3, 3)
-            contact[i] = cw
-            for j in range(3):
-                w = Rb[:, j]  # world angular velocity per unit body-frame component j
-                G[i, self.rows_lin, j] = -np.cross(w, cw - a)
-                G[i, self.rows_rot[j], j] = 1.0
-                wf = R.T @ w  # the same rotation in the foot body's frame
-                P[i, :, j] = R @ (Js @ (-np.cross(wf, d_b)))
-            for c, r in enumerate(self.rows_a, start=3):
-                G[i, r, c] = 1.0
-        return MapResult(out, G, contact, P)
+@register("rolling", form="a planar rolling foot (joints: [x, z, roll], foot: {body, shape})",
+          applies=lambda contact, model: len(contact.joints) == 3)
+def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) -> bd.Problem:
+    """Planar rolling (Sec. 6): a circle, ellipse or convex profile foot."""
+    return bind_planar(loaded, spec, contact, d, _profile)
+
+
+def bind_planar(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData,
+                shape_of: ShapeOf) -> bd.Problem:
+    """A planar rolling foot on [x, z, roll] joints whose shape ``shape_of(loaded, spec,
+    contact, foot_body, root)`` gives (a rolling foot, or an area contact's equivalent one)."""
+    m = loaded.model
+    key = "contact.joints"
+    jids = [mdl.joint_id(m, j, bd.key_path(spec, key)) for j in contact.joints]
+    kinds = [mdl.joint_kind(m, j) for j in jids]
+    if kinds != ["slide", "slide", "hinge"]:
+        raise SpecError(f"{bd.key_path(spec, key)}: a planar {contact.type} contact needs [x, z, roll]: "
+                        "two slides and a hinge; got " + ", ".join(
+                            f"'{m.joint(j).name}' ({k})" for j, k in zip(jids, kinds)))
+    body = int(m.jnt_bodyid[jids[0]])
+    first = int(m.body_jntadr[body])
+    if m.body_parentid[body] != 0 or any(int(m.jnt_bodyid[j]) != body for j in jids) or \
+            [int(j) for j in jids] != list(range(first, first + 3)):
+        raise SpecError(f"{bd.key_path(spec, key)}: the slides and the roll hinge must be the first "
+                        "joints of the robot's root body, in that order")
+    up = np.asarray(spec.up)
+    n = d.xaxis[jids[2]].copy()
+    if abs(float(n @ up)) > 1e-9:
+        raise SpecError(f"{bd.key_path(spec, key)}: the roll hinge axis {np.round(n, 6).tolist()} is "
+                        "not horizontal")
+    xhat = np.cross(up, n)
+    for j, ax, label in ((jids[0], xhat, "up x n"), (jids[1], up, "up")):
+        if np.linalg.norm(np.cross(d.xaxis[j], ax)) > 1e-9:
+            raise SpecError(f"{bd.key_path(spec, key)}: slide '{m.joint(j).name}' must move along "
+                            f"{label} = {np.round(ax, 6).tolist()}")
+    foot = contact.foot
+    assert foot is not None
+    fb = bd.foot_body(m, spec, foot.body, body)
+    root = body
+    robot_jids, _, robot_dofs = bd.robot(m, root)
+    contact_names = tuple(m.joint(j).name for j in jids)
+    act = bd.actuated_joints(m, spec, robot_jids, contact_names)
+    bd.planar_check(m, d, spec, act, n)
+    shape = shape_of(loaded, spec, contact, fb, root)
+    act_ids = [mdl.joint_id(m, j) for j in act]
+    mapping = Rolling2D(m, (jids[0], jids[1]), jids[2], act_ids, fb, shape, n, up, robot_dofs,
+                        [m.joint(jids[2]).name] + act, contact.ground_radius)
+    return bd.make_problem(loaded, spec, mapping, Frame.planar(up, n), root, act, contact_names)

@@ -1,0 +1,268 @@
+"""The bound problem and the helpers every contact kind's binder uses.
+
+This module sits *below* :mod:`velgain_cli.mappings`: each mapping's binder (spec → mapping)
+builds a :class:`Problem` with :func:`make_problem`, while the registry dispatch
+(:func:`velgain_cli.problem.bind`) sits above the mappings.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping as AbcMapping
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from . import model as mdl
+from .dynamics import BatchDynamics, PointDynamics, subtree_joints
+from .errors import InputError, ModelError, SpecError, UnknownName
+from .gainmath import Frame
+from .spec import Spec
+from .values import parse_number
+
+if TYPE_CHECKING:
+    from .mappings.base import Mapping
+
+#: Joint values as users give them: text (``"30deg"``, ``"rpy:0,0,1"``), a number, or a
+#: sequence of numbers (ball and free joints, MuJoCo's qpos order).
+JointValue = str | float | int | Sequence[float] | np.ndarray
+
+
+@dataclass
+class Problem:
+    """A model and spec bound together (see module docstring)."""
+
+    loaded: mdl.LoadedModel
+    spec: Spec
+    mapping: Mapping
+    frame: Frame
+    root: int
+    mass: float
+    actuated_names: tuple[str, ...]
+    direction_names: tuple[str, ...]
+    S: np.ndarray
+    weights: np.ndarray
+    contact_joints: tuple[str, ...]
+    _point: PointDynamics | None = field(default=None, repr=False)
+    _batch: BatchDynamics | None = field(default=None, repr=False)
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self.loaded.model
+
+    @property
+    def g(self) -> float:
+        return self.spec.g
+
+    @property
+    def point_dynamics(self) -> PointDynamics:
+        if self._point is None:
+            self._point = PointDynamics(self.model, self.root)
+        return self._point
+
+    @property
+    def batch_dynamics(self) -> BatchDynamics:
+        if self._batch is None:
+            self._batch = BatchDynamics(self.model, self.root)
+        return self._batch
+
+    def input_joints(self) -> list[str]:
+        """Model joints a user may set (all but those the mapping computes)."""
+        return [n for n in mdl.joint_names(self.model) if n and n not in self.mapping.dependent]
+
+    def configuration(self, assignments: AbcMapping[str, JointValue] | None = None,
+                      where: str = "-q") -> np.ndarray:
+        """qpos (nq,) from ``{joint: value}`` (text, a number [rad, m] or a sequence for ball and
+        free joints); unset joints keep the model's reference value."""
+        assignments = assignments or {}
+        q = self.model.qpos0.copy()
+        for name, text in assignments.items():
+            if name in self.mapping.dependent:
+                raise InputError(f"{where} {name}: this joint is computed from the contact, "
+                                 "not given")
+            jid = mdl.joint_id(self.model, name, where)
+            q[mdl.joint_qpos(self.model, jid)] = joint_value(self.model, jid, text, f"{where} {name}")
+        return q
+
+
+def joint_value(model: mujoco.MjModel, jid: int, text: JointValue, where: str) -> np.ndarray:
+    """One joint's qpos from text — a number (``deg`` allowed) for hinge/slide, ``w,x,y,z`` or
+    ``rpy:a,b,c`` for a ball, ``x,y,z,w,qx,qy,qz`` or ``x,y,z,rpy:a,b,c`` for a free joint — or
+    from a number / sequence of numbers in MuJoCo's qpos order."""
+    kind = mdl.joint_kind(model, jid)
+    if not isinstance(text, str):
+        text = ",".join(repr(float(v)) for v in np.atleast_1d(np.asarray(text, float)))
+    text = text.strip()
+    if kind in ("hinge", "slide"):
+        v = parse_number(text, where)
+        if kind == "slide" and text.lower().endswith("deg"):
+            raise InputError(f"{where}: a slide joint takes metres, not degrees")
+        return np.array([v])
+    if kind == "ball":
+        return _quat(text, where)
+    if "rpy:" in text:
+        xyz, _, rpy = text.partition("rpy:")
+        parts = [p for p in xyz.split(",") if p.strip()]
+        if len(parts) != 3:
+            raise InputError(f"{where}: free joint takes x,y,z,rpy:a,b,c or x,y,z,w,qx,qy,qz")
+        pos = [parse_number(p, where) for p in parts]
+        return np.concatenate([pos, _quat("rpy:" + rpy, where)])
+    parts = text.split(",")
+    if len(parts) != 7:
+        raise InputError(f"{where}: free joint takes 7 values x,y,z,w,qx,qy,qz "
+                         f"(got {len(parts)}) or x,y,z,rpy:a,b,c")
+    v = np.array([parse_number(p, where) for p in parts])
+    v[3:] = _quat(",".join(parts[3:]), where)
+    return v
+
+
+def _quat(text: str, where: str) -> np.ndarray:
+    if text.startswith("rpy:"):
+        parts = text[4:].split(",")
+        if len(parts) != 3:
+            raise InputError(f"{where}: rpy: takes three angles a,b,c (R = Rz(c) Ry(b) Rx(a))")
+        a, b, c = (parse_number(p, where) for p in parts)
+        return _quat_rpy(a, b, c)
+    parts = text.split(",")
+    if len(parts) != 4:
+        raise InputError(f"{where}: a ball joint takes a quaternion w,x,y,z or rpy:a,b,c")
+    q = np.array([parse_number(p, where) for p in parts])
+    n = np.linalg.norm(q)
+    if n < 1e-12:
+        raise InputError(f"{where}: the quaternion {text} has zero length")
+    return q / n
+
+
+def _quat_rpy(a: float, b: float, c: float) -> np.ndarray:
+    """Quaternion (w, x, y, z) of R = Rz(c)·Ry(b)·Rx(a)."""
+    def axis(i, t):
+        q = np.zeros(4)
+        q[0] = math.cos(t / 2)
+        q[1 + i] = math.sin(t / 2)
+        return q
+    out = np.zeros(4)
+    tmp = np.zeros(4)
+    mujoco.mju_mulQuat(tmp, axis(2, c), axis(1, b))
+    mujoco.mju_mulQuat(out, tmp, axis(0, a))
+    return out
+
+
+
+# ---- helpers for binders -------------------------------------------------------------------
+
+
+def key_path(spec: Spec, key: str) -> str:
+    return f"{spec.path}: {key}" if spec.path else key
+
+
+def make_problem(loaded, spec: Spec, mapping, frame, root: int, act: list[str],
+             contact_names) -> Problem:
+    """The balancing directions (actuated joints, then virtual joints, Eq. 21) and metric."""
+    m = loaded.model
+    cols = [np.eye(len(act))[:, i] for i in range(len(act))]
+    dnames = list(act)
+    for vname, coeffs in spec.virtual_joints.items():
+        if vname in dnames:
+            raise SpecError(f"{key_path(spec, 'virtual_joints.' + vname)}: the name is already a "
+                            "joint's; choose another")
+        s = np.zeros(len(act))
+        for j, cf in coeffs.items():
+            if j not in act:
+                raise UnknownName("actuated joint", j, act, key_path(spec, f"virtual_joints.{vname}"))
+            s[act.index(j)] = cf
+        cols.append(s)
+        dnames.append(vname)
+    w = np.ones(len(act))
+    for j, x in spec.metric.weights.items():
+        if j not in act:
+            raise UnknownName("actuated joint", j, act, key_path(spec, "metric.weights"))
+        w[act.index(j)] = x
+    mass = float(m.body_subtreemass[root])
+    if mass <= 0:
+        raise ModelError(f"{loaded.path}: the robot has no mass")
+    return Problem(loaded, spec, mapping, frame, root, mass, tuple(act), tuple(dnames),
+                   np.array(cols).T, w, tuple(contact_names))
+
+
+def actuated_joints(m, spec: Spec, robot_jids, contact_names) -> list[str]:
+    """The balancing joints: the spec's actuated:, else every robot joint but the contact's and
+    the spinning ones; each a hinge or slide of the robot."""
+    for j in spec.spinning:
+        mdl.joint_id(m, j, key_path(spec, "spinning"))
+    if spec.actuated is not None:
+        act = list(spec.actuated)
+        for j in act:
+            jid = mdl.joint_id(m, j, key_path(spec, "actuated"))
+            if j in contact_names:
+                raise SpecError(f"{key_path(spec, 'actuated')}: '{j}' is the passive contact joint")
+            if jid not in robot_jids:
+                raise SpecError(f"{key_path(spec, 'actuated')}: '{j}' is not part of the robot "
+                                f"standing on '{contact_names[0]}'")
+    else:
+        act = [m.joint(j).name for j in robot_jids
+               if m.joint(j).name not in contact_names and m.joint(j).name not in spec.spinning]
+    if not act:
+        raise SpecError(f"{key_path(spec, 'actuated')}: the robot has no actuated joint to balance with")
+    for j in act:
+        kind = mdl.joint_kind(m, mdl.joint_id(m, j))
+        if kind not in ("hinge", "slide"):
+            raise SpecError(f"{key_path(spec, 'actuated')}: '{j}' is a {kind} joint; balancing joints "
+                            "must be hinges or slides (split a ball joint into hinges)")
+    return act
+
+
+def planar_check(m, d, spec: Spec, act, n) -> None:
+    for j in act:
+        jid = mdl.joint_id(m, j)
+        ax = d.xaxis[jid]
+        kind = mdl.joint_kind(m, jid)
+        off = np.linalg.norm(np.cross(ax, n)) if kind == "hinge" else abs(ax @ n)
+        if off > 1e-6:
+            raise SpecError(
+                f"{key_path(spec, 'contact.type')}: joint '{j}' moves out of the plane of the "
+                f"contact hinge: the robot is not planar; use type: line for a 3D knife edge")
+
+
+def on_body(m, body: int, point, where: str, what: str) -> None:
+    """A contact point must lie on its body: within a geom's bounding sphere (+1 mm). Bodies
+    without geometry (URDF links, whose geometry velgain strips) are not checked."""
+    n = int(m.body_geomnum[body])
+    if n == 0:
+        return
+    p = np.asarray(point, float)
+    a = int(m.body_geomadr[body])
+    for g in range(a, a + n):
+        if np.linalg.norm(p - m.geom_pos[g]) <= m.geom_rbound[g] + 1e-3:
+            return
+    raise SpecError(f"{where}: {what} {p.tolist()} is off the body '{m.body(body).name}' (no "
+                    "geom of the body reaches it); give a point on the foot")
+
+
+def foot_body(m, spec: Spec, name: str, body: int) -> int:
+    """The foot body: the rolling joint's body or a body welded to it."""
+    where = key_path(spec, "contact.foot.body")
+    fb = mdl.body_id(m, name, where)
+    b = fb
+    while b != body:
+        if m.body_jntnum[b] > 0 or b == 0:
+            raise SpecError(f"{where}: '{name}' must be the rolling joint's body "
+                            f"'{m.body(body).name}' or welded to it")
+        b = int(m.body_parentid[b])
+    return fb
+
+
+def dof_name(m: mujoco.MjModel, dof: int) -> str:
+    jid = int(m.dof_jntid[dof])
+    name = m.joint(jid).name or f"joint{jid}"
+    k = dof - int(m.jnt_dofadr[jid])
+    return name if mdl.joint_kind(m, jid) in ("hinge", "slide") else f"{name}[{k}]"
+
+
+
+
+def robot(m: mujoco.MjModel, root: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(joint ids, qpos indices, dof indices) of the robot hanging from body ``root``."""
+    return subtree_joints(m, root)

@@ -1,0 +1,131 @@
+"""Options, parsing helpers and renderers shared by the commands."""
+
+from __future__ import annotations
+
+import enum
+import math
+import shlex
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any, Optional
+
+import typer
+
+from ..errors import InputError
+from .app import ARGV
+
+if TYPE_CHECKING:
+    from rich.console import Console
+
+
+class Format(str, enum.Enum):
+    table = "table"
+    json = "json"
+    csv = "csv"
+
+
+class StreamFormat(str, enum.Enum):
+    csv = "csv"
+    json = "json"
+
+
+class Method(str, enum.Enum):
+    jacobian = "jacobian"
+    direct = "direct"
+    augmented = "augmented"
+
+
+ModelArg = Annotated[
+    Optional[str],
+    typer.Argument(help="Model file (URDF or MJCF) or a shipped model's name (velgain models); "
+                   "may be omitted when the spec names one.", show_default=False),
+]
+SpecOpt = Annotated[
+    Optional[Path],
+    typer.Option("-s", "--spec", help="YAML spec: contact, actuated and virtual joints, metric. "
+                 "Default: MODEL.yaml beside the model, else the root joint is the contact."),
+]
+QOpt = Annotated[
+    Optional[list[str]],
+    typer.Option("-q", "--q", help="Joint value NAME=VALUE (repeatable). Hinge/slide: a number "
+                 "[rad, m], 'deg' suffix for degrees (q2=30deg). Ball: w,x,y,z or rpy:a,b,c "
+                 "(R = Rz(c) Ry(b) Rx(a)). Free: x,y,z,w,qx,qy,qz or x,y,z,rpy:a,b,c. "
+                 "'-q -' reads CSV rows from stdin."),
+]
+OutOpt = Annotated[Optional[Path], typer.Option("-o", "--output", help="HDF5 file to write "
+                   "(design document §5 layout; written atomically).")]
+PlotOpt = Annotated[Optional[Path], typer.Option("--plot", help="Figure to write: .png, .svg "
+                    "or .pdf.")]
+StreamOpt = Annotated[Optional[StreamFormat], typer.Option("--format", "-f", help="Stream every "
+                      "point to stdout as CSV rows or JSON lines.")]
+
+
+def stderr_console() -> Console:
+    from rich.console import Console
+
+    return Console(stderr=True, highlight=False, soft_wrap=True)
+
+
+def stdout_console() -> Console:
+    """A console for tables: never cut when stdout is not a terminal."""
+    import sys
+
+    from rich.console import Console
+
+    if sys.stdout.isatty():
+        return Console(highlight=False)
+    return Console(highlight=False, width=10_000, soft_wrap=True)
+
+
+def assignments(q: Sequence[str] | None, where: str = "-q") -> dict[str, str]:
+    """``NAME=VALUE`` items → ``{name: text}``; a name given twice is an error."""
+    from ..values import split_assignment
+
+    out: dict[str, str] = {}
+    for item in q or []:
+        name, value = split_assignment(item, where)
+        if name in out:
+            raise InputError(f"{where} {name}: given twice")
+        out[name] = value
+    return out
+
+
+def fmt(x: Any, digits: int = 6) -> str:
+    """A number, a list of numbers, or ``undefined`` for None."""
+    if x is None:
+        return "undefined"
+    if isinstance(x, (list, tuple)):
+        return "[" + ", ".join(fmt(v, digits) for v in x) + "]"
+    return "NaN" if not math.isfinite(x) else f"{x:.{digits}g}"
+
+
+def check_outputs(out: Path | None, plot: Path | None, plot_where: str = "--plot") -> None:
+    """Fail before long work when outputs cannot be written or clash."""
+    from ..plotting import FORMATS
+    from ..tables import probe_writable
+
+    if plot is not None and plot.suffix.lower() not in FORMATS:
+        raise InputError(f"{plot_where} {plot}: unknown figure format '{plot.suffix}' "
+                         f"(valid: {', '.join(FORMATS)})")
+    if out is not None and plot is not None and out.resolve() == plot.resolve():
+        raise InputError(f"-o and {plot_where} name the same file")
+    probe_writable(out, "-o")
+    probe_writable(plot, plot_where)
+
+
+def command_line() -> str:
+    """This run's command line, shell-quoted."""
+    return "velgain " + " ".join(shlex.quote(a) for a in ARGV)
+
+
+def limit_warnings(model: Any, qpos: Any, prefix: str = "") -> None:
+    from ..model import limit_warnings as lw
+
+    for w in lw(model, qpos):
+        stderr_console().print(f"velgain: warning: {prefix}{w}", markup=False)
+
+
+def wrote(con: Console, items: Sequence[tuple[str, Path | None]]) -> None:
+    for label, p in items:
+        if p is not None:
+            con.print(f"wrote {label}: {p}", markup=False)

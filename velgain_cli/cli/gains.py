@@ -1,0 +1,87 @@
+"""``velgain gains``: all gains at one configuration, or one row per stdin row (``-q -``)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Annotated, Any, Optional
+
+import typer
+
+from .app import app
+from .common import Format, Method, ModelArg, QOpt, SpecOpt, assignments, fmt, stdout_console
+
+
+@app.command()
+def gains(
+    model: ModelArg = None,
+    spec: SpecOpt = None,
+    q: QOpt = None,
+    format_: Annotated[Format, typer.Option("--format", "-f", help="Output format.")] = Format.table,
+    method: Annotated[Method, typer.Option(help="Calculation method: CoM Jacobian (Eq. 22), "
+                      "direct (Eq. 20) or augmented inertia (Eqs. 23-24).")] = Method.jacobian,
+    v: Annotated[Optional[list[str]], typer.Option("-v", "--v", help="Joint velocity before the "
+                 "impulse NAME=VALUE [rad/s] (gyroscopic gains; default 0).")] = None,
+) -> None:
+    """All gains at one configuration, or one row per stdin row with '-q -'."""
+    from .. import api
+
+    if q == ["-"]:
+        return _stream(model, spec, format_, method)
+    problem = api.load(model, spec)
+    res = api.gains(problem, assignments(q), method=method.value, v=assignments(v, "-v"))
+    if format_ is Format.json:
+        typer.echo(json.dumps(res.to_dict(), indent=2))
+    elif format_ is Format.csv:
+        from ..tables import write_csv
+
+        write_csv(sys.stdout, problem, res.evaluation)
+    else:
+        _table(problem, res.to_dict())
+
+
+def _stream(model: str | None, spec: Any, format_: Format, method: Method) -> None:
+    from .. import api
+    from ..tables import stream_gains
+
+    problem = api.load(model, spec)
+    stream_gains(problem, sys.stdin, sys.stdout, "json" if format_ is Format.json else "csv",
+                 method.value)
+
+
+def _table(problem: Any, rec: dict) -> None:
+    from rich.table import Table
+
+    from ..names import SHORT_UNITS
+
+    con = stdout_console()
+    con.print(f"[bold]{problem.loaded.path.name}[/]  analysis: {rec['analysis']}  "
+              f"contact: {', '.join(problem.contact_joints)}  total mass: {rec['total_mass']:.6g} kg")
+    con.print(f"CoM {fmt(rec['com'])} m   c (from contact) {fmt(rec['c'])} m"
+              + (f"   T_c {fmt(rec['T_c'])} s" if "T_c" in rec else ""))
+    t = Table(title="balance velocity gains (per unit step of each joint velocity)")
+    t.add_column("joint")
+    cols = ["G_omega", "G_v", "G_m", "G_o"] + (["Y1", "Y2"] if problem.frame.scalar else [])
+    if "spinning" in rec:
+        cols += ["G_gomega", "G_gv"]
+    for c in cols:
+        t.add_column(f"{c} {SHORT_UNITS.get(c, '')}".strip(), justify="right")
+    for name, g in rec["gains"].items():
+        t.add_row(name, *(fmt(g[c]) for c in cols))
+    con.print(t)
+    if "best" in rec:
+        b = rec["best"]
+        comb = ", ".join(f"{k}: {v:.4g}" for k, v in b["combination"].items())
+        con.print(f"best combination ({rec['metric']['norm']}-norm): G_omega {fmt(b['G_omega'])}"
+                  f", G_v {fmt(b['G_v'])} m  at  {comb}", markup=False)
+    if "G_min" in rec:
+        con.print(f"G_min (smallest |G_v| over horizontal directions): inf-norm "
+                  f"{fmt(rec['G_min']['inf'])} m, 2-norm {fmt(rec['G_min']['2'])} m")
+    for reason in rec["undefined"]:
+        con.print(f"[yellow]undefined:[/] {reason}")
+    if "equilibrium" in rec:
+        con.print(f"contact radius of curvature {fmt(rec['contact_radius'])} m, |c| "
+                  f"{fmt(float(sum(x * x for x in rec['c'])) ** 0.5)} m: {rec['equilibrium']}")
+    for side, vals in rec.get("one_sided", {}).items():
+        con.print(f"{side}-hand limit: " + ", ".join(
+            f"{n}: G_omega {fmt(g['G_omega'])}, G_v {fmt(g['G_v'])}" for n, g in vals.items()))

@@ -1,0 +1,133 @@
+"""``velgain map``: 2-D maps of the gains (IJRR Figure 8)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated, Any, Optional
+
+import typer
+
+from ..errors import InputError
+from .app import app
+from .common import (
+    Method,
+    ModelArg,
+    OutOpt,
+    PlotOpt,
+    QOpt,
+    SpecOpt,
+    StreamOpt,
+    assignments,
+    check_outputs,
+    command_line,
+    stdout_console,
+    wrote,
+)
+
+
+@app.command("map")
+def map_cmd(
+    model: ModelArg = None,
+    spec: SpecOpt = None,
+    x: Annotated[str, typer.Option("--x", help="First axis NAME=START:STOP:N (joint or spec "
+                                   "parameter; 'deg' allowed).")] = ...,
+    y: Annotated[str, typer.Option("--y", help="Second axis NAME=START:STOP:N.")] = ...,
+    q: QOpt = None,
+    output: OutOpt = None,
+    plot: PlotOpt = None,
+    format_: StreamOpt = None,
+    gains_: Annotated[str, typer.Option("--gains", help="Gains to compute and write: a comma "
+                      "list of G_omega, G_v, G_m, G_o, Y1, Y2, combination (the best "
+                      "combination's joint mix), or all.")] = "G_omega,G_v",
+    plot_gain: Annotated[str, typer.Option("--plot-gain", help="Gain drawn in the figure "
+                         "(vector gains of spatial robots are drawn as their norm).")] = "G_omega",
+    mark: Annotated[Optional[list[str]], typer.Option("--mark", help="Mark a configuration "
+                    "LABEL=X:Y on the figure, with a stick drawing (repeatable).")] = None,
+    method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
+) -> None:
+    """2-D maps of the gains over two joints or parameters (IJRR Figure 8), one per balancing
+    joint, virtual joint and the best combination."""
+    from .. import api
+    from ..progress import progress_bar
+
+    wanted = api._gain_list(gains_)
+    if plot is not None and plot_gain not in wanted:
+        raise InputError(f"--plot-gain {plot_gain}: not among --gains {','.join(wanted)}")
+    check_outputs(output, plot)
+    problem = api.load(model, spec)
+    fixed = assignments(q)
+    with progress_bar(_size(problem, x, y), f"map {x.split('=')[0]} x {y.split('=')[0]}") as tick:
+        run = api.map(problem, x, y, wanted, fixed, method.value, tick, workers=None)
+    marks = _marks(problem, run, mark, fixed)
+    if output is not None:
+        from ..tables import write_h5
+
+        write_h5(output, problem, run.grid, command_line(), zero=run.zero)
+    if plot is not None:
+        from ..plotting import map_figure
+
+        map_figure(problem, run.grid, plot_gain, plot, marks)
+    if format_ is not None:
+        from ..tables import stream_grid
+
+        stream_grid(sys.stdout, run.grid, format_.value)
+    else:
+        summary(problem, run, output, plot)
+
+
+def _size(problem: Any, *axes: str) -> int:
+    n = 1
+    for a in axes:
+        parts = a.rsplit(":", 1)
+        n *= int(parts[1]) if len(parts) == 2 and parts[1].strip().isdigit() else 1
+    return n
+
+
+def _marks(problem: Any, run: Any, mark: list[str] | None, fixed: dict) -> list:
+    from ..values import parse_number, split_assignment
+
+    ax_x, ax_y = run.axes
+    base = problem.configuration(fixed) if mark else None
+    marks = []
+    for item in mark or []:
+        lab, val = split_assignment(item, "--mark")
+        parts = val.split(":")
+        if len(parts) != 2:
+            raise InputError(f"--mark {item}: expected LABEL=X:Y (values of {ax_x.name} and "
+                             f"{ax_y.name})")
+        mx, my = (parse_number(v, f"--mark {lab}") for v in parts)
+        qm = None
+        if ax_x.kind == ax_y.kind == "joint":
+            m = problem.model
+            qm = base.copy()
+            qm[m.jnt_qposadr[m.joint(ax_x.name).id]] = mx
+            qm[m.jnt_qposadr[m.joint(ax_y.name).id]] = my
+        marks.append((lab, mx, my, qm))
+    return marks
+
+
+def summary(problem: Any, run: Any, output: Path | None, plot: Path | None) -> None:
+    """The summary table of a map or sweep, then the files written."""
+    from rich.table import Table
+
+    rows, bad = run.summary()
+    con = stdout_console()
+    t = Table(title=f"{problem.loaded.path.name}: {' x '.join(a.name for a in run.axes)} "
+              f"({_points(run)} points)")
+    for c in ("direction", "gain", "min", "max", "share <= -0.1", "share > 0 (reversed sign)",
+              "zero-crossing points"):
+        t.add_column(c, justify="right" if c not in ("direction", "gain") else "left")
+    for r in rows:
+        t.add_row(*r)
+    con.print(t)
+    if bad:
+        con.print(f"[yellow]{bad} point(s) with undefined gains (NaN; reason codes in /status)[/]")
+    wrote(con, [("HDF5", output), ("figure", plot)])
+
+
+def _points(run: Any) -> int:
+    n = 1
+    for s in run.shape:
+        n *= s
+    return n

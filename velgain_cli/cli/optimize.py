@@ -1,0 +1,67 @@
+"""``velgain optimize``: design optimisation over the spec's ``parameters:``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from ..errors import InputError
+from .app import app
+from .common import Format, ModelArg, PlotOpt, SpecOpt, check_outputs, stdout_console, wrote
+
+
+@app.command()
+def optimize(
+    model: ModelArg = None,
+    spec: SpecOpt = None,
+    output_model: Annotated[Optional[Path], typer.Option("--output-model", help="Write the "
+                            "optimised model (MJCF).")] = None,
+    plot: PlotOpt = None,
+    format_: Annotated[Format, typer.Option("--format", "-f", help="table or json.")] = Format.table,
+) -> None:
+    """Design optimisation over the spec's parameters (the spec's optimize: section)."""
+    from .. import api
+    from ..optimize import optimize as run_opt
+    from ..parameters import model_xml, with_values
+    from ..progress import progress_bar
+    from ..tables import atomic_path, probe_writable
+
+    check_outputs(None, plot)
+    probe_writable(output_model, "--output-model")
+    if output_model is not None and plot is not None and output_model.resolve() == plot.resolve():
+        raise InputError("--output-model and --plot name the same file")
+    problem = api.load(model, spec)
+    if problem.spec.optimize is None:
+        raise InputError(f"{problem.spec.path or 'spec'}: optimize: the spec has no optimize: "
+                         "section")
+    total = problem.spec.optimize.maxiter
+    with progress_bar(total, "optimize") as tick:
+        res = run_opt(problem, None if tick is None else (lambda n, s: tick(min(n, total))))
+    best = with_values(problem, res.values, "optimize")
+    if output_model is not None:
+        with atomic_path(output_model, "--output-model") as tmp:
+            tmp.write_text(model_xml(best.loaded.spec))
+    if plot is not None:
+        from ..plotting import before_after_figure
+
+        before_after_figure(problem, best, plot)
+    if format_ is Format.json:
+        typer.echo(json.dumps({"score": res.score, "start_score": res.start_score,
+                               "values": res.values, "start_values": res.start_values,
+                               "evaluations": res.evaluations}, indent=2))
+        return
+    from rich.table import Table
+
+    t = Table(title=f"optimize {problem.loaded.path.name}: score {res.start_score:.6g} -> "
+              f"{res.score:.6g} ({res.evaluations} designs evaluated)")
+    for c in ("parameter", "start", "best", "bounds"):
+        t.add_column(c)
+    for n, v in res.values.items():
+        b = problem.spec.parameters[n].bounds
+        t.add_row(n, f"{res.start_values[n]:.6g}", f"{v:.6g}", f"[{b[0]:g}, {b[1]:g}]")
+    con = stdout_console()
+    con.print(t)
+    wrote(con, [("model", output_model), ("figure", plot)])

@@ -1,0 +1,109 @@
+"""``velgain sweep``: gains along a joint, a model parameter or a path (IJRR Figure 11 style)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import numpy as np
+import typer
+
+from ..errors import InputError
+from .app import app
+from .common import (
+    Method,
+    ModelArg,
+    OutOpt,
+    PlotOpt,
+    QOpt,
+    SpecOpt,
+    StreamOpt,
+    assignments,
+    check_outputs,
+    command_line,
+)
+from .map import _size, summary
+
+
+@app.command()
+def sweep(
+    model: ModelArg = None,
+    spec: SpecOpt = None,
+    param: Annotated[Optional[str], typer.Option("--param", help="Swept joint or spec parameter "
+                     "NAME=START:STOP:N.")] = None,
+    series: Annotated[Optional[str], typer.Option("--series", help="A second joint or parameter "
+                      "NAME=V1,V2,...: one curve per value.")] = None,
+    path: Annotated[Optional[Path], typer.Option("--path", help="CSV file of configurations "
+                    "(header of joint names) to evaluate in order, with the position gain "
+                    "along it.")] = None,
+    q: QOpt = None,
+    output: OutOpt = None,
+    plot: PlotOpt = None,
+    format_: StreamOpt = None,
+    gains_: Annotated[str, typer.Option("--gains", help="Gains: comma list or all.")] = "all",
+    method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
+) -> None:
+    """Gains along one joint or model parameter, or along a path (IJRR Figure 11 style), with
+    the position gain (integral of the velocity gain) along joint sweeps and paths."""
+    from .. import api
+    from ..progress import progress_bar
+    from ..values import parse_number, split_assignment
+
+    wanted = api._gain_list(gains_)
+    if (param is None) == (path is None):
+        raise InputError("--param: give exactly one of --param NAME=START:STOP:N or --path FILE")
+    check_outputs(output, plot)
+    problem = api.load(model, spec)
+    fixed = assignments(q)
+    if path is not None:
+        if series is not None:
+            raise InputError("--series: not with --path (a path is one curve)")
+        qpos = _read_path(problem, path, fixed)
+        run = api.sweep_path(problem, qpos, wanted, method.value)
+        label = f"along {path.name} ({len(qpos)} points, {{gain}})"
+    else:
+        ser = None
+        if series is not None:
+            name, vals = split_assignment(series, "--series")
+            ser = (name, np.array([parse_number(v, f"--series {name}") for v in vals.split(",")]))
+        n = _size(problem, param) * (len(ser[1]) if ser is not None else 1)
+        with progress_bar(n, f"sweep {param.split('=')[0]}") as tick:
+            run = api.sweep(problem, param, ser, wanted, fixed, method.value, tick, workers=None)
+        ax = run.axes[0]
+        label = f"of {{g}} ({{gain}}) over {ax.name} = {ax.values[0]:.4g}..{ax.values[-1]:.4g}"
+    if output is not None:
+        from ..tables import write_h5
+
+        write_h5(output, problem, run.grid, command_line(), zero=run.zero, position=run.position)
+    if plot is not None:
+        from ..plotting import sweep_figure
+
+        shown = [g for g in ("G_omega", "G_v") if g in wanted] or list(wanted[:1])
+        sweep_figure(problem, run.grid, shown, plot, position=run.position, zero=run.zero_series)
+    if format_ is not None:
+        from ..tables import stream_grid
+
+        stream_grid(sys.stdout, run.grid, format_.value)
+        return
+    if path is None:
+        summary(problem, run, output, plot)
+    for (g, gain), P in run.position.items():
+        total = np.array2string(np.asarray(P[-1]), precision=6)
+        typer.echo(f"position gain {label.format(g=g, gain=gain)}: {total}")
+
+
+def _read_path(problem, path: Path, fixed: dict) -> np.ndarray:  # type: ignore[no-untyped-def]
+    from ..model import joint_id, joint_qpos
+    from ..problem import joint_value
+    from ..stream import read_configurations
+
+    try:
+        with open(path) as fh:
+            _, qpos = read_configurations(problem, fh, str(path))
+    except OSError as e:
+        raise InputError(f"--path {path}: cannot read: {e.strerror}") from None
+    for n, v in fixed.items():
+        jid = joint_id(problem.model, n, "-q")
+        qpos[:, joint_qpos(problem.model, jid)] = joint_value(problem.model, jid, v, f"-q {n}")
+    return qpos

@@ -1,0 +1,55 @@
+"""``velgain verify``: a simulated impulse in MuJoCo against the computed gains."""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated
+
+import typer
+
+from ..errors import InputError
+from .app import app
+from .common import Format, ModelArg, QOpt, SpecOpt, assignments, fmt, stdout_console
+
+
+@app.command()
+def verify(
+    model: ModelArg = None,
+    spec: SpecOpt = None,
+    q: QOpt = None,
+    tol: Annotated[float, typer.Option("--tol", help="Largest relative difference allowed.")]
+    = 1e-3,
+    format_: Annotated[Format, typer.Option("--format", "-f", help="table or json.")] = Format.table,
+) -> None:
+    """Simulated impulse in MuJoCo against the computed gains; exit 1 past the tolerance."""
+    from .. import api
+    from ..verify import verify as run_verify
+
+    if not tol > 0:
+        raise InputError(f"--tol {tol}: must be > 0")
+    problem = api.load(model, spec)
+    checks = run_verify(problem, problem.configuration(assignments(q)))
+    worst = max(c.rel for c in checks)
+    if format_ is Format.json:
+        typer.echo(json.dumps({"model": str(problem.loaded.path), "tolerance": tol,
+                               "passed": worst <= tol, "checks": [
+                                   {"joint": c.joint, "gain": c.gain,
+                                    "computed": c.computed.tolist(),
+                                    "simulated": c.simulated.tolist(), "relative": c.rel}
+                                   for c in checks]}, indent=2))
+    else:
+        from rich.table import Table
+
+        t = Table(title=f"velgain verify {problem.loaded.path.name}: simulated impulse vs "
+                  "computed")
+        for c in ("joint", "gain", "computed", "simulated", "relative difference"):
+            t.add_column(c, justify="left" if c in ("joint", "gain") else "right")
+        for c in checks:
+            t.add_row(c.joint, c.gain, fmt([float(x) for x in c.computed]),
+                      fmt([float(x) for x in c.simulated]), f"{c.rel:.2e}")
+        con = stdout_console()
+        con.print(t)
+        con.print(f"worst relative difference {worst:.2e} ({'within' if worst <= tol else 'PAST'}"
+                  f" the tolerance {tol:g})")
+    if worst > tol:
+        raise typer.Exit(code=1)

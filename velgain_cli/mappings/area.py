@@ -1,0 +1,43 @@
+"""Compliant area contact (IJRR Sec. 3, Fig. 3): a flat sole of length l_x on ground of stiffness
+K acts as a rigid rolling foot of radius ρ = K l_x²/(m g) whose lowest point at the neutral pose
+is the sole centre. Spec: ``contact: {type: area, joints: [x, z, roll], foot: {body, size:
+[l_x, l_y], center}, stiffness: K, g: 9.81}``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import mujoco
+
+from .. import binding as bd
+from .registry import register
+from .rolling import bind_planar
+from .shapes import Circle
+
+if TYPE_CHECKING:
+    from ..model import LoadedModel
+    from ..spec import Contact, Spec
+
+
+def equivalent_radius(stiffness: float, length: float, mass: float, g: float) -> float:
+    """ρ = K l²/(m g) [m] (Sec. 3) for ground stiffness K [N/m], sole length l [m], mass m [kg]."""
+    return stiffness * length * length / (mass * g)
+
+
+def _circle(loaded: LoadedModel, spec: Spec, contact: Contact, foot: int, root: int) -> Circle:
+    m = loaded.model
+    assert contact.foot is not None and contact.stiffness is not None
+    sole = contact.foot
+    bd.on_body(m, foot, sole.center, bd.key_path(spec, "contact.foot.center"), "the sole centre")
+    g = contact.g if contact.g is not None else spec.g
+    rho = equivalent_radius(contact.stiffness, sole.size[0], float(m.body_subtreemass[root]), g)
+    cx, cz = sole.center[0], sole.center[2]
+    return Circle(rho, (cx, cz + rho))  # lowest point at the sole centre
+
+
+@register("area", form="a planar compliant sole (joints: [x, z, roll], foot: {body, size, "
+          "center}, stiffness: K)", applies=lambda contact, model: len(contact.joints) == 3)
+def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) -> bd.Problem:
+    """The sole as its equivalent rolling circle, through the planar rolling binder."""
+    return bind_planar(loaded, spec, contact, d, _circle)
