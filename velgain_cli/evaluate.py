@@ -410,8 +410,9 @@ def gyroscopic(problem: Problem, qpos: np.ndarray, qvel: dict[str, float] | None
     and the spinning joints, H_θ = GᵀHG, forces GᵀC (exact for the spin-dependent part while G
     does not depend on the spinning joints' angles). The 4-step procedure of the paper: (1) Δq̇
     from an impulse with a unit step of the balancing direction, spinning joints getting no
-    step; (2) the velocity-dependent forces C before and after the step (gravity off); (3) H Δq̈ = C(q̇) − C(q̇ + Δq̇); (4) Δc̈ = J Δq̈. The result
-    with the spinning speeds set to zero is subtracted, leaving the purely gyroscopic part.
+    step; (2) the velocity-dependent forces C before and after the step (gravity off);
+    (3) H Δq̈ = C(q̇) − C(q̇ + Δq̇); (4) Δc̈ = J Δq̈. The result with the spinning speeds set
+    to zero is subtracted, leaving the purely gyroscopic part.
 
     Args:
         qpos: (nq,) configuration.

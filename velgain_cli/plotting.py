@@ -97,7 +97,10 @@ def map_figure(problem: Problem, grid, gain: str, target, marks=None, title: str
     for a, g in zip(axs.flat, groups):
         Z = grid.get(g, gain)
         label = "best combination" if g == "best" else g
-        band_plot(a, ax_x.values, ax_y.values, Z, f"{gain} of {label}",
+        name = gain
+        if Z.ndim > 2:  # a vector gain of a spatial robot: drawn as its norm
+            Z, name = np.linalg.norm(Z, axis=-1), f"|{gain}|"
+        band_plot(a, ax_x.values, ax_y.values, Z, f"{name} of {label}",
                   f"{ax_x.name} [{units.get(ax_x.units, ax_x.units)}]",
                   f"{ax_y.name} [{units.get(ax_y.units, ax_y.units)}]")
         for lab, mx, my, q in marks or []:
@@ -177,8 +180,8 @@ def sweep_figure(problem: Problem, grid, gains: list[str], target, position=None
             if (g, gain) not in grid.fields:
                 continue
             Z = grid.get(g, gain)
-            if Z.ndim > len(grid.axes):
-                continue  # vector gains are not drawn as lines
+            if Z.ndim > len(grid.axes):  # a vector gain of a spatial robot: its norm
+                Z = np.linalg.norm(Z, axis=-1)
             cols = [Z] if series is None else [Z[:, j] for j in range(Z.shape[1])]
             for j, z in enumerate(cols):
                 lab = g if series is None else f"{g}, {series.name} = {series.values[j]:.4g}"
@@ -188,7 +191,8 @@ def sweep_figure(problem: Problem, grid, gains: list[str], target, position=None
                     a.plot([zx], [0.0], "x", color="k", ms=8, mew=2)
             k += 1
         a.axhline(0, color="0.5", lw=0.8)
-        a.set_ylabel(gain)
+        vec = any((g, gain) in grid.fields and grid.fields[(g, gain)].ndim > 1 for g in groups)
+        a.set_ylabel(f"|{gain}| (norm)" if vec else gain)
         a.grid(alpha=0.3)
         a.legend(fontsize=7, ncol=2)
     if position:

@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except typer.Exit as e:
         return int(getattr(e, "exit_code", 0) or 0)
-    except (typer.Abort, click.Abort):
+    except typer.Abort:
         sys.stderr.write("velgain: interrupted\n")
         return 130
     except KeyboardInterrupt:
