@@ -132,6 +132,8 @@ def _crossings(x: np.ndarray, Z: np.ndarray, tol: float, axis: int = 1,
     ``masks`` = (big, negative), as from :func:`_masks`, may be shared between both axes.
     """
     Z = np.atleast_2d(np.asarray(Z, float))
+    if masks is None and not np.isfinite(Z).all():  # ±inf breaks a line like NaN
+        Z = np.where(np.isfinite(Z), Z, np.nan)
     big, neg = masks if masks is not None else _masks(Z, tol)
     # lines without near-zero values: a crossing is a pair of neighbours of opposite sign
     if axis == 1:
@@ -191,6 +193,8 @@ def zero_crossings_2d(x: np.ndarray, y: np.ndarray, Z: np.ndarray,
     """(K, 2) points (x, y) on grid edges where ``Z[ix, iy]`` changes sign."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     Z = np.asarray(Z, float)
+    if not np.isfinite(Z).all():  # ±inf breaks a line like NaN
+        Z = np.where(np.isfinite(Z), Z, np.nan)
     masks = _masks(Z, tol)
     r, py = _crossings(y, Z, tol, axis=1, masks=masks)
     c, px = _crossings(x, Z, tol, axis=0, masks=masks)
