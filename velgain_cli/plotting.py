@@ -8,6 +8,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from .names import UNITS
 from .problem import Problem
 from .tables import atomic_path
 
@@ -94,15 +95,21 @@ def map_figure(problem: Problem, grid, gain: str, target, marks=None, title: str
     nrow = math.ceil(n / ncol)
     fig, axs = plt.subplots(nrow, ncol, figsize=(5.2 * ncol, 4.4 * nrow + 1.0), squeeze=False)
     units = {"rad": "rad", "m": "m"}
+    banded = False
     for a, g in zip(axs.flat, groups):
         Z = grid.get(g, gain)
         label = "best combination" if g == "best" else g
-        name = gain
+        xl = f"{ax_x.name} [{units.get(ax_x.units, ax_x.units)}]"
+        yl = f"{ax_y.name} [{units.get(ax_y.units, ax_y.units)}]"
         if Z.ndim > 2:  # a vector gain of a spatial robot: drawn as its norm
-            Z, name = np.linalg.norm(Z, axis=-1), f"|{gain}|"
-        band_plot(a, ax_x.values, ax_y.values, Z, f"{name} of {label}",
-                  f"{ax_x.name} [{units.get(ax_x.units, ax_x.units)}]",
-                  f"{ax_y.name} [{units.get(ax_y.units, ax_y.units)}]")
+            magnitude_plot(a, ax_x.values, ax_y.values, np.linalg.norm(Z, axis=-1),
+                           f"|{gain}| of {label} (norm)", xl, yl, UNITS.get(gain, ""))
+        elif gain == "G_omega":
+            band_plot(a, ax_x.values, ax_y.values, Z, f"{gain} of {label}", xl, yl)
+            banded = True
+        else:
+            signed_plot(a, ax_x.values, ax_y.values, Z, f"{gain} of {label}", xl, yl,
+                        UNITS.get(gain, ""))
         for lab, mx, my, q in marks or []:
             a.plot([mx], [my], "ko", ms=4)
             a.annotate(lab, (mx, my), textcoords="offset points", xytext=(5, 5), fontsize=9,
@@ -112,10 +119,52 @@ def map_figure(problem: Problem, grid, gain: str, target, marks=None, title: str
     for a in axs.flat[n:]:
         a.axis("off")
     fig.suptitle(title or f"{problem.loaded.path.name}: {gain}", fontsize=11)
-    _legend(fig)
-    fig.tight_layout(rect=(0, 0.12 if nrow == 1 else 0.07, 1, 0.97))
+    if banded:
+        _legend(fig)
+        fig.tight_layout(rect=(0, 0.12 if nrow == 1 else 0.07, 1, 0.97))
+    else:
+        fig.tight_layout(rect=(0, 0, 1, 0.97))
     _save(fig, target)
     plt.close(fig)
+
+
+def _mesh(ax, x, y, Z, cmap, norm, unit: str) -> None:
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    Zm = np.ma.masked_invalid(Z)
+    pc = ax.pcolormesh(X, Y, Zm, cmap=cmap, norm=norm, shading="auto")
+    ax.figure.colorbar(pc, ax=ax, label=unit or None, shrink=0.9)
+    if np.ma.is_masked(Zm):
+        ax.contourf(X, Y, np.isnan(Z).astype(float), levels=[0.5, 1.5], colors="none",
+                    hatches=["xxx"])
+    return None
+
+
+def magnitude_plot(ax, x, y, Z, title: str, xlabel: str, ylabel: str, unit: str = "") -> None:
+    """A non-negative quantity (a vector gain's norm) on a sequential colour scale."""
+    from matplotlib.colors import Normalize
+
+    hi = float(np.nanmax(Z)) if np.isfinite(Z).any() else 1.0
+    _mesh(ax, x, y, Z, "viridis", Normalize(0.0, hi if hi > 0 else 1.0), unit)
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+
+
+def signed_plot(ax, x, y, Z, title: str, xlabel: str, ylabel: str, unit: str = "") -> None:
+    """A signed scalar gain (G_v, G_m, Y1, ...) on a diverging scale centred at zero, with the
+    zero crossing drawn."""
+    from matplotlib.colors import TwoSlopeNorm
+
+    fin = Z[np.isfinite(Z)]
+    lim = float(np.max(np.abs(fin))) if fin.size else 1.0
+    lim = lim if lim > 0 else 1.0
+    _mesh(ax, x, y, Z, "RdBu_r", TwoSlopeNorm(0.0, -lim, lim), unit)
+    if fin.size and fin.min() < 0 < fin.max():
+        X, Y = np.meshgrid(x, y, indexing="ij")
+        ax.contour(X, Y, np.ma.masked_invalid(Z), levels=[0.0], colors="k", linewidths=1.2)
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
 
 
 def _inset_stick(ax, problem, q, mx, my, xs, ys) -> None:
@@ -163,50 +212,166 @@ def stick(ax, problem: Problem, q: np.ndarray) -> None:
 
 def sweep_figure(problem: Problem, grid, gains: list[str], target, position=None,
                  zero=None, title: str = "") -> None:
-    """Gain versus the first axis; one line per direction (and per value of a second axis)."""
+    """Gain versus the first axis.
+
+    Without a second axis: one panel per gain, one line per direction, the legend outside on
+    the right. With a second axis (``--series``): small multiples — one column per direction,
+    one row per gain — with one curve per series value coloured along a colour bar, so that
+    many series stay readable. Vector gains of spatial robots are drawn as their norm.
+    """
     plt = _plt()
     ax0 = grid.axes[0]
     series = grid.axes[1] if len(grid.axes) > 1 else None
-    panels = list(gains) + (["position"] if position else [])
-    fig, axs = plt.subplots(len(panels), 1, figsize=(7.5, 3.2 * len(panels) + 0.4), squeeze=False,
-                            sharex=True)
     groups = [g for g in problem.direction_names if (g, gains[0]) in grid.fields]
     if ("best", gains[0]) in grid.fields:
         groups.append("best")
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for a, gain in zip(axs[:, 0], gains):
-        k = 0
-        for g in groups:
-            if (g, gain) not in grid.fields:
-                continue
-            Z = grid.get(g, gain)
-            if Z.ndim > len(grid.axes):  # a vector gain of a spatial robot: its norm
-                Z = np.linalg.norm(Z, axis=-1)
-            cols = [Z] if series is None else [Z[:, j] for j in range(Z.shape[1])]
-            for j, z in enumerate(cols):
-                lab = g if series is None else f"{g}, {series.name} = {series.values[j]:.4g}"
-                a.plot(ax0.values, z, color=colors[k % len(colors)], label=lab,
-                       ls=["-", "--", ":", "-."][j % 4] if series is not None else "-")
-                for zx in (zero or {}).get((g, gain, j), []):
+
+    def curve(g: str, gain: str):
+        Z = grid.get(g, gain)
+        if Z.ndim > len(grid.axes):  # a vector gain of a spatial robot: its norm
+            return np.linalg.norm(Z, axis=-1), True
+        return Z, False
+
+    xl = f"{ax0.name} [{ax0.units}]"
+    if series is None:
+        panels = list(gains) + (["position"] if position else [])
+        fig, axs = plt.subplots(len(panels), 1, figsize=(8.5, 3.0 * len(panels) + 0.6),
+                                squeeze=False, sharex=True)
+        colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        for a, gain in zip(axs[:, 0], gains):
+            vec = False
+            for k, g in enumerate(groups):
+                if (g, gain) not in grid.fields:
+                    continue
+                z, v = curve(g, gain)
+                vec |= v
+                a.plot(ax0.values, z, color=colors[k % len(colors)], label=g)
+                for zx in (zero or {}).get((g, gain, 0), []):
                     a.plot([zx], [0.0], "x", color="k", ms=8, mew=2)
-            k += 1
-        a.axhline(0, color="0.5", lw=0.8)
-        vec = any((g, gain) in grid.fields and grid.fields[(g, gain)].ndim > 1 for g in groups)
-        a.set_ylabel(f"|{gain}| (norm)" if vec else gain)
-        a.grid(alpha=0.3)
-        a.legend(fontsize=7, ncol=2)
-    if position:
-        a = axs[-1, 0]
-        for (g, gain), P in position.items():
-            a.plot(ax0.values, P, label=f"position gain of {g} ({gain})")
-        a.set_ylabel("position gain")
-        a.grid(alpha=0.3)
-        a.legend(fontsize=7)
-    axs[-1, 0].set_xlabel(f"{ax0.name} [{ax0.units}]")
+            a.axhline(0, color="0.5", lw=0.8)
+            a.set_ylabel(f"|{gain}| (norm)" if vec else gain)
+            a.grid(alpha=0.3)
+            a.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        if position:
+            a = axs[-1, 0]
+            for (g, gain), P in position.items():
+                P = np.asarray(P)
+                a.plot(ax0.values[:len(P)] if len(P) == len(ax0.values) else np.arange(len(P)),
+                       np.linalg.norm(P, axis=-1) if P.ndim > 1 else P,
+                       label=f"{g} ({gain})")
+            a.set_ylabel("position gain")
+            a.grid(alpha=0.3)
+            a.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        axs[-1, 0].set_xlabel(xl)
+    else:
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.colors import Normalize
+
+        cmap = plt.get_cmap("viridis")
+        sv = series.values
+        norm = Normalize(float(sv.min()), float(sv.max()) if sv.max() > sv.min() else sv.min() + 1)
+        fig, axs = plt.subplots(len(gains), len(groups),
+                                figsize=(3.6 * len(groups) + 1.4, 2.9 * len(gains) + 0.8),
+                                squeeze=False, sharex=True)
+        for r, gain in enumerate(gains):
+            for c, g in enumerate(groups):
+                a = axs[r, c]
+                if (g, gain) not in grid.fields:
+                    a.axis("off")
+                    continue
+                Z, vec = curve(g, gain)
+                for j in range(Z.shape[1]):
+                    a.plot(ax0.values, Z[:, j], color=cmap(norm(sv[j])), lw=1.2)
+                    for zx in (zero or {}).get((g, gain, j), []):
+                        a.plot([zx], [0.0], "x", color="k", ms=6, mew=1.5)
+                a.axhline(0, color="0.5", lw=0.8)
+                a.grid(alpha=0.3)
+                if r == 0:
+                    a.set_title("best combination" if g == "best" else g, fontsize=10)
+                if c == 0:
+                    a.set_ylabel(f"|{gain}| (norm)" if vec else gain)
+                if r == len(gains) - 1:
+                    a.set_xlabel(xl)
+        fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=axs, shrink=0.8,
+                     label=f"{series.name} [{series.units}] (one curve per value)")
     fig.suptitle(title or f"{problem.loaded.path.name}: sweep of {ax0.name}", fontsize=11)
+    if series is None:
+        fig.tight_layout()
+    _save(fig, target)
+    plt.close(fig)
+
+
+def velocity_set_figure(problem: Problem, rec: dict, target) -> None:
+    """IJRR Fig. 6: the set of CoM velocity steps the balancing joints can make with unit
+    combinations — the ∞-norm zonotope, the 2-norm ellipse and the 1-norm polygon — with each
+    norm's G_min (the largest circle inside) marked. Spatial robots; planar robots get the
+    gains per direction as bars."""
+    plt = _plt()
+    names = list(problem.actuated_names)
+    w = problem.weights
+    if problem.frame.scalar:
+        fig, axs = plt.subplots(1, 2, figsize=(10, 4))
+        dirs = list(rec["gains"])
+        for a, gain in zip(axs, ("G_omega", "G_v")):
+            vals = [rec["gains"][d][gain] for d in dirs]
+            a.bar(dirs, [np.nan if v is None else v for v in vals], color="#2c7fb8")
+            a.axhline(0, color="k", lw=0.8)
+            a.set_title(f"{gain} per balancing direction")
+            a.grid(alpha=0.3, axis="y")
+        fig.suptitle(f"{problem.loaded.path.name}: {rec['analysis']} analysis")
+        fig.tight_layout()
+        _save(fig, target)
+        plt.close(fig)
+        return
+    M = np.array([rec["gains"][n]["G_v"] if rec["gains"][n]["G_v"] is not None else [np.nan] * 2
+                  for n in names], float).T / w  # (2, na): per unit weighted joint velocity
+    fig, ax = plt.subplots(figsize=(6.4, 6.0))
+    if np.isfinite(M).all():
+        Z = zonotope(M)
+        ax.fill(Z[:, 0], Z[:, 1], color="#7ccd52", alpha=0.35, label="∞-norm: zonotope")
+        ax.plot(*np.vstack([Z, Z[:1]]).T, color="#2ca25f", lw=1.5)
+        t = np.linspace(0, 2 * np.pi, 361)
+        U, S, _ = np.linalg.svd(M, full_matrices=False)  # {M s : |s| <= 1} = U S (unit disc)
+        ell = (U * S) @ np.array([np.cos(t), np.sin(t)])[: len(S)]
+        ax.plot(ell[0], ell[1], color="#2c7fb8", lw=1.5, label="2-norm: ellipse")
+        P = np.hstack([M, -M])
+        order = np.argsort(np.arctan2(P[1], P[0]))
+        ax.plot(*np.hstack([P[:, order], P[:, order[:1]]]), color="#e0301e", lw=1.0, ls="--",
+                label="1-norm: polygon")
+        for i, n in enumerate(names):
+            ax.annotate("", M[:, i], (0, 0), arrowprops={"arrowstyle": "->", "color": "0.2"})
+            ax.annotate(n, M[:, i], textcoords="offset points", xytext=(4, 4), fontsize=9)
+        for key, color in (("inf", "#2ca25f"), ("2", "#2c7fb8")):
+            r = (rec.get("G_min") or {}).get(key)
+            if r is not None:
+                ax.add_patch(plt.Circle((0, 0), r, fill=False, ls=":", lw=1.5, color=color))
+                ax.plot([], [], ls=":", color=color, label=f"G_min ({key}-norm) = {r:.4g} m")
+    ax.plot([0], [0], "k+", ms=10)
+    ax.set_aspect("equal")
+    ax.set_xlabel("Δċ_x per unit joint-velocity step [m]")
+    ax.set_ylabel("Δċ_y per unit joint-velocity step [m]")
+    ax.set_title(f"{problem.loaded.path.name}: achievable CoM velocity steps (IJRR Fig. 6)",
+                 fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.tight_layout()
     _save(fig, target)
     plt.close(fig)
+
+
+def zonotope(M: np.ndarray) -> np.ndarray:
+    """Vertices (counter-clockwise) of {M s : ||s||∞ <= 1} for M (2, n): the Minkowski sum of
+    the segments [-m_i, m_i]."""
+    G = np.array(M, float).T
+    G = G[np.linalg.norm(G, axis=1) > 0]
+    G[(G[:, 1] < 0) | ((G[:, 1] == 0) & (G[:, 0] < 0))] *= -1  # angles in [0, π)
+    G = G[np.argsort(np.arctan2(G[:, 1], G[:, 0]))]
+    v = -G.sum(axis=0)
+    out = [v]
+    for g in np.vstack([G, -G]):
+        v = v + 2 * g
+        out.append(v)
+    return np.array(out[:-1])
 
 
 def before_after_figure(before: Problem, after: Problem, target, n: int = 121) -> None:

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 from typing import Annotated, Any, Optional
 
 import typer
 
+from ..errors import InputError
 from .app import app
-from .common import Format, Method, ModelArg, QOpt, SpecOpt, assignments, fmt, stdout_console
+from .common import Format, Method, ModelArg, QOpt, SpecOpt, assignments, check_outputs, fmt, \
+    stdout_console
 
 
 @app.command()
@@ -22,14 +25,24 @@ def gains(
                       "direct (Eq. 20) or augmented inertia (Eqs. 23-24).")] = Method.jacobian,
     v: Annotated[Optional[list[str]], typer.Option("-v", "--v", help="Joint velocity before the "
                  "impulse NAME=VALUE [rad/s] (gyroscopic gains; default 0).")] = None,
+    plot: Annotated[Optional[Path], typer.Option("--plot", help="Figure: for spatial robots the "
+                    "achievable CoM velocity steps (IJRR Fig. 6: inf-norm zonotope, 2-norm "
+                    "ellipse, G_min marked); planar: the gains per direction.")] = None,
 ) -> None:
     """All gains at one configuration, or one row per stdin row with '-q -'."""
     from .. import api
 
     if q == ["-"]:
+        if plot is not None:
+            raise InputError("--plot: not with '-q -' (one figure per configuration)")
         return _stream(model, spec, format_, method)
+    check_outputs(None, plot)
     problem = api.load(model, spec)
     res = api.gains(problem, assignments(q), method=method.value, v=assignments(v, "-v"))
+    if plot is not None:
+        from ..plotting import velocity_set_figure
+
+        velocity_set_figure(problem, res.to_dict(), plot)
     if format_ is Format.json:
         typer.echo(json.dumps(res.to_dict(), indent=2))
     elif format_ is Format.csv:
