@@ -11,8 +11,7 @@ import typer
 
 from ..errors import InputError
 from .app import app
-from .common import Format, Method, ModelArg, QOpt, SpecOpt, assignments, check_outputs, fmt, \
-    stdout_console
+from .common import Format, Method, ModelArg, QOpt, SpecOpt, assignments, check_outputs, fmt, stdout_console
 
 
 @app.command()
