@@ -250,6 +250,11 @@ ROLLING_SPEC = """
 contact: {type: rolling, joints: [x, z, roll], foot: {body: wheel, shape: profile,
           points: [[0, 0], [1, 0], [0, 1]], rounding: 0.1, radius: 1, semi_axes: [1, 1]}}
 """
+STANCE_SPEC = """
+floating_base: true
+contact: {type: stance, support: [a, b], torso: t, hips: [[t, [0, 0, 0]], [t, [1, 0, 0]]]}
+stance: {configs: {A: {j: 1}}, describe: {A: x}, seed: {k: 0.5}, heights: "0.3:0.5:3"}
+"""
 FLOATING_SPEC = """
 floating_base: true
 contact: {type: line, points: [[foot, [0, 0, 0]], [foot, [1, 0, 0]]], body: foot,
@@ -276,12 +281,12 @@ def test_spec_reference_matches_the_parser(monkeypatch):
         return orig(self, v, where, allowed)
 
     monkeypatch.setattr(S._Ctx, "mapping", spy)
-    for text in (MAXIMAL_SPEC, ROLLING_SPEC, FLOATING_SPEC):
+    for text in (MAXIMAL_SPEC, ROLLING_SPEC, FLOATING_SPEC, STANCE_SPEC):
         try:
             S.parse_spec(text)
         except S.SpecError:
             pass  # shape checks after the keys were read do not matter here
-    for p in sorted(MODELS.glob("*.yaml")):
+    for p in sorted(MODELS.glob("**/*.yaml")):
         S.parse_spec(p.read_text())
     accepted = {f"{w}.{k}" if w else k for w, keys in seen.items() for k in keys}
     sections = set(seen)
@@ -296,7 +301,7 @@ def test_spec_reference_page_is_current():
     assert (ROOT / "docs" / "spec.md").read_text() == markdown()
     s = json_schema()
     assert s["properties"]["contact"]["properties"]["type"]["enum"] == \
-        ["point", "line", "rolling", "area"]
+        ["point", "line", "rolling", "area", "stance"]
     assert math.isclose(s["properties"]["g"]["default"], 9.81)
 
 

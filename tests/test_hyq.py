@@ -16,32 +16,42 @@ from velgain_cli.evaluate import evaluate
 HEIGHTS = np.linspace(0.40, 0.70, 7)
 
 
+class Config:
+    """HyQ with one Table 1 configuration: ``configuration(h, θ1, θ2)``."""
+
+    def __init__(self, p, values):
+        self.p, self.values, self.mapping = p, values, p.mapping
+
+    def configuration(self, h, t1=0.0, t2=0.0):
+        return self.mapping.configuration(h, self.values, t1, t2)
+
+
 @pytest.fixture(scope="module")
 def problems():
-    return {c: H.hyq_problem(("rf", "lh"), H.table1(c, ("lf", "rh"))) for c in "ABC"}
+    p = H.hyq_problem(("rf", "lh"))
+    return {c: Config(p, H.joint_values(H.table1(c, ("lf", "rh")))) for c in "ABC"}
 
 
 def test_ik_keeps_feet_fixed(problems):
-    p = problems["C"]
-    mp = p.mapping
+    cf = problems["C"]
+    p, mp = cf.p, cf.mapping
     m, d = p.model, mujoco.MjData(p.model)
-    _, feet, _ = mp.reference(0.55)
+    _, feet, _ = mp.reference(0.55, cf.values)
     for t1 in (-0.1, 0.0, 0.15):
         for t2 in np.linspace(-0.4, 0.4, 9):
-            q = mp.configuration(0.55, t1, t2)
+            q = cf.configuration(0.55, t1, t2)
             d.qpos[:] = q
             mujoco.mj_kinematics(m, d)
-            for leg in mp.support:
-                np.testing.assert_allclose(d.xpos[mp.foot[leg]], feet[leg], atol=1e-9)
+            for k, foot in enumerate(mp.support):
+                np.testing.assert_allclose(d.xpos[foot], feet[k], atol=1e-9)
 
 
 def test_g_equals_finite_difference(problems):
-    p = problems["A"]
-    mp = p.mapping
+    mp, p = problems["A"], problems["A"].p
     eps = 1e-6
     for th in ((0.0, 0.0), (0.1, -0.2), (-0.05, 0.3)):
         q = mp.configuration(0.5, *th)
-        G = mp.apply(q[None]).G[0]
+        G = p.mapping.apply(q[None]).G[0]
         for k in range(2):
             tp, tm = np.array(th, float), np.array(th, float)
             tp[k] += eps
@@ -53,8 +63,8 @@ def test_g_equals_finite_difference(problems):
 
 
 def test_g_omega_independent_of_theta1(problems):
-    p = problems["B"]
-    q = np.array([p.mapping.configuration(0.6, t1, 0.1) for t1 in np.linspace(-0.3, 0.3, 7)])
+    p = problems["B"].p
+    q = np.array([problems["B"].configuration(0.6, t1, 0.1) for t1 in np.linspace(-0.3, 0.3, 7)])
     g = evaluate(p, q).result.G_omega[:, 0]
     np.testing.assert_allclose(g, g[0], atol=1e-10)
 
@@ -64,7 +74,7 @@ def _phi(p, q):
     d.qpos[:] = q
     mujoco.mj_kinematics(p.model, d)
     mujoco.mj_comPos(p.model, d)
-    c = d.subtree_com[p.root] - d.xpos[p.mapping.foot[p.mapping.support[0]]]
+    c = d.subtree_com[p.root] - d.xpos[p.mapping.support[0]]
     return math.atan2(c @ p.frame.up, c @ p.frame.xhat)
 
 
@@ -77,7 +87,7 @@ def _angmom_about_line(p, q, v):
     mujoco.mj_comPos(m, d)
     mujoco.mj_comVel(m, d)
     mujoco.mj_subtreeVel(m, d)
-    F = d.xpos[p.mapping.foot[p.mapping.support[0]]]
+    F = d.xpos[p.mapping.support[0]]
     c = d.subtree_com[p.root]
     L = d.subtree_angmom[p.root] + p.mass * np.cross(c - F, d.subtree_linvel[p.root])
     return float(L @ p.frame.n)
@@ -88,8 +98,9 @@ def test_two_independent_calculations(problems, config):
     """G-matrix path (Eq. 19 on GᵀHG) vs: θ1 from zero angular momentum about the foot line
     (MuJoCo's subtree momenta, finite-difference velocities), then a finite difference of the
     CoM direction φ along that constrained motion."""
-    p = problems[config]
-    mp, m = p.mapping, p.model
+    mp = problems[config]
+    p = mp.p
+    m = p.model
     h, eps = 0.5, 1e-5
     q0 = mp.configuration(h)
     ev = evaluate(p, q0[None])
@@ -108,8 +119,9 @@ def test_two_independent_calculations(problems, config):
 
 
 @pytest.fixture(scope="module")
-def fig11(problems):
-    return {c: np.array([r.G_omega for r in H.sweep(p, c, HEIGHTS)]) for c, p in problems.items()}
+def fig11():
+    res = H.study(("rf", "lh"), H.parse_configs("A,B,C", None, ("lf", "rh")), HEIGHTS)
+    return res.by_config()
 
 
 def test_paper_findings(fig11):

@@ -403,17 +403,18 @@ def before_after_figure(before: Problem, after: Problem, target, n: int = 121) -
     plt.close(fig)
 
 
-def hyq_figure(heights, by: dict, target) -> None:
+def stance_figure(res, target, title: str = "") -> None:  # type: ignore[no-untyped-def]
     """|G_omega| versus torso height, one curve per configuration (IJRR Fig. 11)."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    from .mappings.hyq import DESCRIBE
-
-    for c, g in by.items():
-        ax.plot(heights, np.abs(g), marker="o", ms=3, label=f"{c}: {DESCRIBE.get(c, 'custom')}")
-    ax.set_xlabel("torso height [m] (trunk origin above the foot points)")
-    ax.set_ylabel("|G_omega|")
-    ax.set_title("HyQ on two diagonal feet: angular velocity gain vs torso height")
+    fig, ax = plt.subplots(figsize=(6.8, 4.5))
+    desc = res.problem.spec.stance.describe if res.problem.spec.stance else {}
+    for c, g in res.by_config().items():
+        ax.plot(res.heights, np.abs(g), marker="o", ms=3,
+                label=f"{c}: {desc[c]}" if c in desc else c)
+    ax.set_xlabel(f"torso height [m] ({res.summary['height_definition']})")
+    ax.set_ylabel("|G_omega| of theta2")
+    ax.set_title(title or f"{res.problem.loaded.path.stem} on two feet: |G_omega| vs torso height",
+                 fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -421,15 +422,19 @@ def hyq_figure(heights, by: dict, target) -> None:
     plt.close(fig)
 
 
-def hyq_render(items: dict, height: float, target) -> None:
-    """3-D stick drawings of HyQ per configuration with the foot line and the hip line."""
+def stance_render(res, height: float, target) -> None:  # type: ignore[no-untyped-def]
+    """3-D stick drawings per configuration at one torso height, with the foot line (θ1) and
+    the hip line (θ2)."""
     plt = _plt()
     from .dynamics import subtree_bodies
 
+    p = res.problem
+    m, mp = p.model, p.mapping
+    items = {c: mp.configuration(height, v) for c, v in res.configs.items()}
     fig = plt.figure(figsize=(5.0 * len(items), 5.0))
-    for k, (c, (p, q)) in enumerate(items.items()):
+    span = 1.2 * mp.leg_length()
+    for k, (c, q) in enumerate(items.items()):
         ax = fig.add_subplot(1, len(items), k + 1, projection="3d")
-        m = p.model
         d = mujoco.MjData(m)
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
@@ -439,22 +444,42 @@ def hyq_render(items: dict, height: float, target) -> None:
             if par > 0 and np.linalg.norm(d.xpos[b] - d.xpos[par]) > 1e-9:
                 xs = np.array([d.xpos[par], d.xpos[b]])
                 ax.plot(xs[:, 0], xs[:, 1], xs[:, 2], "-", color="0.2", lw=2)
-        mp = p.mapping
-        hips = np.array([d.xanchor[mp.haa[leg]] for leg in mp.support])
-        feet = np.array([d.xpos[mp.foot[leg]] for leg in mp.support])
-        corners = np.array([d.xanchor[mp.haa[leg]] for leg in ("lf", "rf", "rh", "lh", "lf")])
-        ax.plot(corners[:, 0], corners[:, 1], corners[:, 2], "-", color="0.5")
+        hips = np.array(mp.hip_points(d))
+        feet = np.array([d.xpos[f] for f in mp.support])
         ax.plot(feet[:, 0], feet[:, 1], feet[:, 2], "r-", lw=2, label="foot line (theta1)")
         ax.plot(hips[:, 0], hips[:, 1], hips[:, 2], "b--", lw=2, label="hip line (theta2)")
         com = d.subtree_com[p.root]
         ax.scatter([com[0]], [com[1]], [com[2]], color="k", s=20, label="CoM")
-        ax.set_title(f"config {c}, torso height {height:.2f} m")
+        ax.set_title(f"config {c}, torso height {height:.3g} m")
         ax.set_box_aspect((1, 1, 1))
-        lim = 0.7
-        ax.set_xlim(-lim, lim)
-        ax.set_ylim(-lim, lim)
-        ax.set_zlim(-0.1, 2 * lim - 0.1)
+        ax.set_xlim(-span, span)
+        ax.set_ylim(-span, span)
+        ax.set_zlim(-0.1 * span, 1.9 * span)
         ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    _save(fig, target)
+    plt.close(fig)
+
+
+def compare_figure(cmp, target) -> None:  # type: ignore[no-untyped-def]
+    """Robots side by side: the best and the worst configuration's |G_omega| over height."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8.0, 5.0))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, (name, s) in enumerate(cmp.robots.items()):
+        by = s.by_config()
+        x = s.heights / s.summary["leg_length"] if cmp.relative else s.heights
+        col = colors[k % len(colors)]
+        ax.plot(x, np.abs(by[s.summary["best_config"]]), "-", color=col,
+                label=f"{name}: best ({s.summary['best_config']})")
+        ax.plot(x, np.abs(by[s.summary["worst_config"]]), "--", color=col,
+                label=f"{name}: worst ({s.summary['worst_config']})")
+    ax.set_xlabel("torso height / leg length" if cmp.relative else "torso height [m]")
+    ax.set_ylabel("|G_omega| of theta2")
+    ax.set_title("Balancing on two diagonal feet: best (solid) and worst (dashed) configuration",
+                 fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.tight_layout()
     _save(fig, target)
     plt.close(fig)

@@ -43,7 +43,9 @@ def build_problem(model_arg: str | Path | None, spec_arg: str | Path | None) -> 
         if spec is None or spec.model_path() is None:
             raise InputError("MODEL: no model given, and the spec names none (model: ...)")
         path = spec.model_path()
-        if not path.is_file():
+        if not path.is_file() and spec.model in mdl.ROBOTS:  # a robot named, not a file
+            path = mdl.resolve_model(spec.model)
+        elif not path.is_file():
             raise ModelError(f"{spec.path}: model: {spec.model}: no such file ({path})")
     else:
         path = mdl.resolve_model(model_arg)

@@ -17,7 +17,7 @@ from typing import Any
 from .errors import SpecError, suggest
 
 SCHEMA = 1
-CONTACT_TYPES = ("point", "line", "rolling", "area")
+CONTACT_TYPES = ("point", "line", "rolling", "area", "stance")
 NORMS = ("1", "2", "inf")
 SHAPES_2D = ("circle", "ellipse", "profile")
 SHAPES_3D = ("sphere", "ellipsoid")
@@ -51,6 +51,26 @@ class Contact:
     stiffness: float | None = None
     ground_radius: float | None = None
     g: float | None = None  # gravity for an area contact's equivalent radius (default: spec g)
+    support: tuple[str, str] | None = None  # stance: the two supporting feet
+    torso: str | None = None  # stance: the torso body (default: the floating base)
+    hips: tuple[tuple[str, tuple[float, float, float]], ...] | None = None  # stance hip points
+
+
+@dataclass(frozen=True)
+class Stance:
+    """``stance:`` — configurations of a robot on two feet (``velgain stance``).
+
+    Attributes:
+        configs: name → {joint: value [rad, m]} of the joints not on a supporting leg.
+        describe: name → a description for reports.
+        seed: {joint: value} seeds of the supporting legs' inverse kinematics (the branch).
+        heights: default ``START:STOP:N`` torso heights [m].
+    """
+
+    configs: dict[str, dict[str, float]] = field(default_factory=dict)
+    describe: dict[str, str] = field(default_factory=dict)
+    seed: dict[str, float] = field(default_factory=dict)
+    heights: str | None = None
 
 
 @dataclass(frozen=True)
@@ -131,6 +151,7 @@ class Spec:
     parameters: dict[str, Parameter] = field(default_factory=dict)
     check: tuple[CheckRule, ...] = ()
     optimize: Optimize | None = None
+    stance: Stance | None = None
 
     def model_path(self) -> Path | None:
         """The spec's ``model:`` resolved relative to the spec file."""
@@ -223,7 +244,7 @@ def _t(v: Any) -> str:
 
 TOP_KEYS = (
     "schema", "model", "up", "floating_base", "g", "contact", "actuated", "virtual_joints",
-    "metric", "spinning", "parameters", "check", "optimize",
+    "metric", "spinning", "parameters", "check", "optimize", "stance",
 )
 
 
@@ -295,8 +316,24 @@ def parse_spec(text: str, path: Path | None = None) -> Spec:
         raise ctx.err("check", f"expected a list of rules, got {_t(rules)}")
     check = tuple(_rule(ctx, i, r) for i, r in enumerate(rules))
     opt = _optimize(ctx, raw["optimize"], params) if "optimize" in raw else None
+    stance = _stance(ctx, raw["stance"]) if "stance" in raw else None
     return Spec(path, text, schema, model, up, fb, g, contact, actuated, vj, metric, spinning,
-                params, check, opt)
+                params, check, opt, stance)
+
+
+def _stance(ctx: _Ctx, raw: Any) -> Stance:
+    raw = ctx.mapping(raw, "stance", ("configs", "describe", "seed", "heights"))
+    configs = {}
+    for name, vals in ctx.free_mapping(raw.get("configs"), "stance.configs").items():
+        w = f"stance.configs.{name}"
+        vals = ctx.free_mapping(vals, w)
+        configs[str(name)] = {ctx.name(j, w): ctx.number(v, f"{w}.{j}") for j, v in vals.items()}
+    describe = {str(k): str(v) for k, v in ctx.free_mapping(raw.get("describe"),
+                                                             "stance.describe").items()}
+    seed = {ctx.name(j, "stance.seed"): ctx.number(v, f"stance.seed.{j}")
+            for j, v in ctx.free_mapping(raw.get("seed"), "stance.seed").items()}
+    heights = str(raw["heights"]) if "heights" in raw else None
+    return Stance(configs, describe, seed, heights)
 
 
 def _optimize(ctx: _Ctx, raw: Any, params: dict) -> Optimize:
@@ -350,7 +387,7 @@ def _optimize(ctx: _Ctx, raw: Any, params: dict) -> Optimize:
 
 def _contact(ctx: _Ctx, raw: Any) -> Contact:
     keys = ("type", "joint", "joints", "foot", "body", "point", "points", "stiffness", "g",
-            "ground_radius")
+            "ground_radius", "support", "torso", "hips")
     raw = ctx.mapping(raw, "contact", keys)
     typ = raw.get("type")
     if typ not in CONTACT_TYPES:
@@ -382,7 +419,24 @@ def _contact(ctx: _Ctx, raw: Any) -> Contact:
         if "stiffness" in raw else None
     gr = ctx.number(raw["ground_radius"], "contact.ground_radius", positive=True) \
         if "ground_radius" in raw else None
-    if not joints and body is None and points is None:
+    support = None
+    if "support" in raw:
+        sup = ctx.names(raw["support"], "contact.support")
+        if len(sup) != 2:
+            raise ctx.err("contact.support", f"expected two supporting feet, got {len(sup)}")
+        support = (sup[0], sup[1])
+    torso = ctx.name(raw["torso"], "contact.torso") if "torso" in raw else None
+    hips = None
+    if "hips" in raw:
+        hp = raw["hips"]
+        if not isinstance(hp, list) or len(hp) != 2:
+            raise ctx.err("contact.hips", "expected two [body, [x, y, z]] hip points")
+        hips = tuple((ctx.name(p[0], f"contact.hips[{i}]"), ctx.vector(p[1], f"contact.hips[{i}]", 3))
+                     if isinstance(p, (list, tuple)) and len(p) == 2 else
+                     _bad(ctx, f"contact.hips[{i}]", p) for i, p in enumerate(hp))
+    if typ == "stance" and support is None:
+        raise ctx.err("contact.support", "a stance needs support: [FOOT_A, FOOT_B]")
+    if typ != "stance" and not joints and body is None and points is None:
         raise ctx.err("contact", "name the passive contact joint(s) with joint: (or, for a "
                       "floating base, the standing body with body: and point:)")
     if typ in ("rolling", "area") and foot is None:
@@ -390,7 +444,11 @@ def _contact(ctx: _Ctx, raw: Any) -> Contact:
     if typ == "area" and stiffness is None:
         raise ctx.err("contact.stiffness", "an area contact needs the ground stiffness K [N/m]")
     g = ctx.number(raw["g"], "contact.g", positive=True) if "g" in raw else None
-    return Contact(typ, joints, foot, body, point, points, stiffness, gr, g)
+    return Contact(typ, joints, foot, body, point, points, stiffness, gr, g, support, torso, hips)
+
+
+def _bad(ctx: _Ctx, where: str, v: Any) -> Any:
+    raise ctx.err(where, f"expected [body, [x, y, z]], got {_t(v)}")
 
 
 def _foot(ctx: _Ctx, raw: Any) -> Foot:

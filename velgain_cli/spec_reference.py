@@ -60,8 +60,11 @@ KEYS: dict[str, Key] = {
     "check": Key("list", "Rules for `velgain check` (a CI gate).", []),
     "optimize": Key("mapping", "Automated design over the parameters (`velgain optimize`, "
                     "`velgain study`)."),
+    "stance": Key("mapping", "A robot on two feet (`velgain stance`): configurations, IK seeds, "
+                  "heights."),
     # ---- contact
-    "contact.type": Key("string", "Kind of contact.", choices=("point", "line", "rolling", "area")),
+    "contact.type": Key("string", "Kind of contact.",
+                        choices=("point", "line", "rolling", "area", "stance")),
     "contact.joint": Key("names", "The model joint(s) that are the passive contact freedom(s): "
                          "planar point = one hinge; spatial point = one ball joint or three "
                          "hinges meeting in a point; line = one hinge (3D knife edge)."),
@@ -79,6 +82,12 @@ KEYS: dict[str, Key] = {
                      unit="m/s^2"),
     "contact.ground_radius": Key("number", "Planar rolling: radius of a convex ground under the "
                                  "contact (curvatures add).", unit="m"),
+    "contact.support": Key("names", "Stance: the two supporting foot bodies (the foot line "
+                           "runs from the first to the second)."),
+    "contact.torso": Key("string", "Stance: the torso body turned by theta2 (default: the "
+                         "floating-base body; a body welded to it)."),
+    "contact.hips": Key("list", "Stance: two [body, [x, y, z]] points of the hip line "
+                        "(default: the origins of each supporting leg's first joint).", unit="m"),
     # ---- contact.foot
     "contact.foot.body": Key("string", "The body the foot shape is fixed in (the rolling joint's "
                              "body or one welded to it)."),
@@ -131,6 +140,14 @@ KEYS: dict[str, Key] = {
                                   False),
     "check[].name": Key("string", "Rule name in reports (default: derived from the rule)."),
     "check[].norm": Key("string", "G_min's norm.", "inf", choices=("1", "2", "inf")),
+    # ---- stance
+    "stance.configs": Key("map", "Named configurations: name → {joint: value} of the joints "
+                          "not on a supporting leg (those are solved by inverse kinematics).", {}),
+    "stance.configs.*": Key("map-of-numbers", "One configuration: joint → value.", unit="rad, m"),
+    "stance.describe": Key("map", "Configuration name → a description for reports.", {}),
+    "stance.seed": Key("map-of-numbers", "Supporting-leg joint → IK seed value (chooses the "
+                       "knee branch).", {}, "rad, m"),
+    "stance.heights": Key("string", "Default torso heights 'START:STOP:N'.", unit="m"),
     # ---- optimize
     "optimize.joints": Key("names", "Balancing joints whose G_omega the score rewards."),
     "optimize.regions": Key("list", "Regions of configurations, each {over, weight}."),

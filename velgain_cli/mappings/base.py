@@ -50,6 +50,9 @@ class SimConstraints:
             real plane contact (no joint equality can tie its slides to a ball).
         impulse: the impulse [N m s] to apply (small where a real contact must stay loaded).
         subtract_unforced: subtract a step without the impulse (a preloaded real contact).
+        pendulum: ``(axis, foot point, hip point, torso body)``: the torso welded to a virtual
+            double pendulum — hinges ``theta1`` about the foot line and ``theta2`` about the
+            parallel hip line (a stance); the impulse goes to ``theta2``.
     """
 
     joint_ties: tuple[tuple[str, str | None, float, float], ...] = ()
@@ -57,6 +60,7 @@ class SimConstraints:
     rolling_ellipsoid: tuple[str, np.ndarray, np.ndarray] | None = None
     impulse: float = 1.0
     subtract_unforced: bool = False
+    pendulum: tuple[np.ndarray, np.ndarray, np.ndarray, str] | None = None
 
 
 class Mapping(abc.ABC):

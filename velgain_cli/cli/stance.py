@@ -1,0 +1,218 @@
+"""``velgain stance``: the virtual double pendulum of IJRR Sec. 7.2 on any legged robot, and
+``velgain compare``: several robots side by side."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Any, Optional
+
+import numpy as np
+import typer
+
+from ..errors import InputError
+from .app import app
+from .common import (
+    Format,
+    ModelArg,
+    OutOpt,
+    PlotOpt,
+    QOpt,
+    SpecOpt,
+    assignments,
+    check_outputs,
+    command_line,
+    stderr_console,
+    stdout_console,
+    wrote,
+)
+
+HeightOpt = Annotated[Optional[str], typer.Option("--height", help="Torso heights START:STOP:N "
+                      "[m]: the torso origin's height above the supporting feet. Default: the "
+                      "spec's stance.heights, else the supporting legs' reachable range.")]
+ImuOpt = Annotated[Optional[str], typer.Option("--imu-noise", help="IMU noise (e.g. 0.5deg; a "
+                   "bare number is in degrees): the minimum correction noise/|G_omega| at the "
+                   "worst point and the 2-3x wobble (IJRR Sec. 7.2) against the 30 deg torso "
+                   "limit.")]
+RelOpt = Annotated[bool, typer.Option("--relative", help="--height values are fractions of the "
+                   "supporting leg's length (robots of different size compare).")]
+
+
+def imu_noise_value(text: str | None) -> float | None:
+    from ..values import parse_number
+
+    if text is None:
+        return None
+    t = text.strip()
+    v = parse_number(t if t.lower().endswith("deg") else t + "deg", "--imu-noise")
+    if not v > 0:
+        raise InputError(f"--imu-noise {text}: must be > 0")
+    return v
+
+
+def heights_value(text: str | None) -> np.ndarray | None:
+    from ..values import parse_range
+
+    return None if text is None else parse_range(text, "--height", allow_single=True).values()
+
+
+@app.command()
+def stance(
+    model: ModelArg = None,
+    spec: SpecOpt = None,
+    support: Annotated[Optional[str], typer.Option("--support", help="The two supporting feet "
+                       "FOOT,FOOT (body names). Default: the spec's contact.support.")] = None,
+    torso: Annotated[Optional[str], typer.Option("--torso", help="The torso body (default: the "
+                     "floating-base body).")] = None,
+    height: HeightOpt = None,
+    relative: RelOpt = False,
+    config: Annotated[Optional[str], typer.Option("--config", help="Configurations of the "
+                      "spec's stance.configs, comma separated (default: all).")] = None,
+    q: QOpt = None,
+    format_: Annotated[Format, typer.Option("--format", "-f", help="Output format.")] = Format.table,
+    output: OutOpt = None,
+    plot: PlotOpt = None,
+    render: Annotated[Optional[Path], typer.Option("--render", help="3-D stick drawing of each "
+                      "configuration at the middle height, with foot and hip lines.")] = None,
+    imu_noise: ImuOpt = None,
+) -> None:
+    """A robot balancing on two feet (IJRR Sec. 7.2 on any legged robot): G_omega and G_v of
+    the virtual double pendulum versus torso height, per configuration."""
+    from .. import stance as S
+
+    check_outputs(output, plot)
+    if render is not None:
+        check_outputs(None, render, "--render")
+    sup = None
+    if support is not None:
+        sup = [s.strip() for s in support.split(",") if s.strip()]
+        if len(sup) != 2:
+            raise InputError(f"--support {support}: two supporting feet FOOT,FOOT")
+    problem = S.load(model, spec, sup, torso)
+    configs = S.configurations(problem, config, assignments(q))
+    res = S.study(problem, configs, heights_value(height), imu_noise_value(imu_noise), relative)
+    render_study(res, format_, output, plot, render, f"{problem.loaded.path.stem} on "
+                 f"{' + '.join(problem.contact_joints)}")
+
+
+def render_study(res: Any, format_: Format, output: Path | None, plot: Path | None,
+                 render: Path | None, title: str) -> None:
+    """Warnings, files and the table / CSV / JSON of a stance study (shared with hyq)."""
+    from .. import stance as S
+
+    for w in res.warnings:
+        stderr_console().print(f"velgain: warning: {w}", markup=False)
+    if output is not None:
+        S.write_h5(output, res, command_line())
+    if plot is not None:
+        from ..plotting import stance_figure
+
+        stance_figure(res, plot)
+    if render is not None:
+        from ..plotting import stance_render
+
+        stance_render(res, float(res.heights[len(res.heights) // 2]), render)
+    if format_ is Format.json:
+        typer.echo(json.dumps({"model": str(res.problem.loaded.path), "rows": [
+            {"config": r.config, "height": r.height, "G_omega": _n(r.G_omega), "G_v": _n(r.G_v),
+             "T_c": _n(r.T_c), "qpos": [float(x) for x in r.qpos]} for r in res.rows],
+            "qpos_order": "free joint first: x y z qw qx qy qz, then the model's joints",
+            **res.summary}, indent=2))
+        return
+    if format_ is Format.csv:
+        typer.echo("config,height,G_omega,G_v,abs_G_omega,T_c")
+        for r in res.rows:
+            typer.echo(f"{r.config},{r.height!r},{r.G_omega!r},{r.G_v!r},{abs(r.G_omega)!r},"
+                       f"{r.T_c!r}")
+        return
+    from rich.table import Table
+
+    s = res.summary
+    con = stdout_console()
+    t = Table(title=f"{title} (torso height = {s['height_definition']})")
+    t.add_column("height [m]", justify="right")
+    configs = list(res.configs)
+    for c in configs:
+        t.add_column(f"{c}: G_omega", justify="right")
+        t.add_column(f"{c}: G_v [m]", justify="right")
+    by = {c: [r for r in res.rows if r.config == c] for c in configs}
+    for k, h in enumerate(res.heights):
+        cells = []
+        for c in configs:
+            r = by[c][k]
+            cells += [f"{r.G_omega:.4f}", f"{r.G_v:.4f}"]
+        t.add_row(f"{h:.3f}", *cells)
+    con.print(t)
+    desc = res.problem.spec.stance.describe if res.problem.spec.stance else {}
+    con.print(f"best configuration: {s['best_config']}"
+              + (f" ({desc[s['best_config']]})" if s["best_config"] in desc else "")
+              + f"; worst |G_omega| {s['worst_abs_G_omega']:.4f}", markup=False)
+    if "imu_noise_deg" in s:
+        con.print(f"IMU noise {s['imu_noise_deg']:.3g} deg at |G_omega| "
+                  f"{s['worst_abs_G_omega']:.4f}: minimum correction "
+                  f"{s['min_correction_deg']:.3g} deg; typical wobble {s['wobble_deg'][0]:.3g}-"
+                  f"{s['wobble_deg'][1]:.3g} deg against the 30 deg torso limit")
+    wrote(con, [("HDF5", output), ("figure", plot), ("drawing", render)])
+
+
+def _n(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+@app.command()
+def compare(
+    robots: Annotated[Optional[list[str]], typer.Argument(help="Stance presets to compare "
+                      "(default: every shipped preset).", show_default=False)] = None,
+    height: HeightOpt = None,
+    relative: Annotated[bool, typer.Option("--relative/--metres", help="--height values as "
+                        "fractions of each robot's leg length (default) or in metres.")] = True,
+    imu_noise: ImuOpt = None,
+    format_: Annotated[Format, typer.Option("--format", "-f", help="Output format.")] = Format.table,
+    plot: PlotOpt = None,
+) -> None:
+    """Stance results of several robots side by side: the best and worst configuration's
+    |G_omega| over height, with the IMU-noise consequence (IJRR Sec. 7.2)."""
+    from .. import stance as S
+    from ..progress import progress_bar
+
+    check_outputs(None, plot)
+    names = list(robots or S.presets())
+    with progress_bar(len(names), "compare") as tick:
+        cmp = S.compare(names, heights_value(height), relative, imu_noise_value(imu_noise),
+                        progress=tick)
+    rows = cmp.rows()
+    if plot is not None:
+        from ..plotting import compare_figure
+
+        compare_figure(cmp, plot)
+    if format_ is Format.json:
+        typer.echo(json.dumps({"relative_heights": cmp.relative, "robots": rows}, indent=2))
+        return
+    keys = ["robot", "mass", "leg_length", "best_config", "best_mean_abs_G_omega",
+            "worst_config", "worst_mean_abs_G_omega", "worst_abs_G_omega"]
+    if imu_noise is not None:
+        keys += ["min_correction_deg", "wobble_deg"]
+    if format_ is Format.csv:
+        typer.echo(",".join(keys))
+        for r in rows:
+            typer.echo(",".join(_cell(r[k]) for k in keys))
+        return
+    from rich.table import Table
+
+    t = Table(title="robots on two diagonal feet (theta2 of the virtual double pendulum)")
+    for k in keys:
+        t.add_column(k, justify="left" if k in ("robot", "best_config", "worst_config")
+                     else "right")
+    for r in rows:
+        t.add_row(*(_cell(r[k], 4) for k in keys))
+    con = stdout_console()
+    con.print(t)
+    wrote(con, [("figure", plot)])
+
+
+def _cell(v: Any, digits: int = 17) -> str:
+    if isinstance(v, float):
+        return f"{v:.{digits}g}"
+    if isinstance(v, list):
+        return "-".join(f"{x:.3g}" for x in v)
+    return str(v)

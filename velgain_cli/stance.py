@@ -1,0 +1,325 @@
+"""The stance analysis of IJRR 2016 Sec. 7.2 on any legged robot: G_ω and G_v of the virtual
+double pendulum (:mod:`velgain_cli.mappings.stance`) per configuration and torso height, the
+best and worst configurations, the IMU-noise argument, and robots compared side by side.
+
+Shipped presets (``models/stance/<robot>.yaml``) hold each example-robot-data quadruped's
+supporting diagonal, IK seeds and raised-leg configurations.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .binding import Problem
+from .errors import InputError, UnknownName
+from .evaluate import evaluate
+
+#: Default number of heights over the reachable range.
+DEFAULT_HEIGHTS = 31
+#: Torso tilt limit of the IMU-noise argument (Sec. 7.2) [deg].
+TORSO_LIMIT_DEG = 30.0
+
+
+def presets() -> dict[str, Path]:
+    """Shipped stance presets: robot name → spec file."""
+    from .model import MODELS_DIR
+
+    d = Path(MODELS_DIR) / "stance"
+    return {p.stem: p for p in sorted(d.glob("*.yaml"))} if d.is_dir() else {}
+
+
+def load(model: str | Path | None, spec: str | Path | None = None,
+         support: Sequence[str] | None = None, torso: str | None = None) -> Problem:
+    """A stance problem: the model and spec (a shipped preset when MODEL names one and no spec
+    is given), with the supporting feet and torso optionally overridden."""
+    from .model import load_model
+    from .problem import bind, build_problem
+    from .spec import Contact
+
+    pre = presets()
+    if spec is None and model is not None and str(model) in pre:
+        spec, model = pre[str(model)], None
+    if spec is None and support is None:
+        raise InputError("--support: name the two supporting feet (FOOT,FOOT), or give a spec "
+                         f"with a stance contact (presets: {', '.join(pre) or 'none'})")
+    if spec is None:
+        from .spec import Spec
+
+        s = Spec(floating_base=True, contact=Contact("stance", support=(support[0], support[1]),
+                                                     torso=torso))
+        from .model import resolve_model
+
+        assert model is not None
+        return bind(load_model(resolve_model(model), floating_base=True), s)
+    p = build_problem(model, spec)
+    if support is None and torso is None:
+        if p.spec.contact is None or p.spec.contact.type != "stance":
+            raise InputError(f"{spec}: contact: the spec's contact is not a stance (type: stance,"
+                             " support: [FOOT_A, FOOT_B]); give --support")
+        return p
+    c = p.spec.contact if p.spec.contact is not None and p.spec.contact.type == "stance" \
+        else Contact("stance")
+    if support is not None:
+        c = dataclasses.replace(c, support=(support[0], support[1]), hips=None)
+    if torso is not None:
+        c = dataclasses.replace(c, torso=torso)
+    return bind(p.loaded, dataclasses.replace(p.spec, contact=c))
+
+
+@dataclass(frozen=True)
+class Row:
+    """One configuration at one torso height."""
+
+    config: str
+    height: float
+    G_omega: float
+    G_v: float
+    T_c: float
+    qpos: np.ndarray = field(repr=False)
+
+
+@dataclass(frozen=True)
+class StanceStudy:
+    """Rows per configuration and height, and the Sec. 7.2 summary."""
+
+    problem: Problem
+    configs: dict[str, dict[str, float]]
+    heights: np.ndarray
+    rows: list[Row]
+    summary: dict
+    warnings: list[str]
+
+    def by_config(self) -> dict[str, np.ndarray]:
+        """config → G_ω over the heights."""
+        return {c: np.array([r.G_omega for r in self.rows if r.config == c]) for c in self.configs}
+
+    def column(self, name: str) -> np.ndarray:
+        return np.array([getattr(r, name) for r in self.rows])
+
+
+def configurations(problem: Problem, names: str | None = None,
+                   q: Mapping[str, str] | None = None) -> dict[str, dict[str, float]]:
+    """The configurations to run: the spec's ``stance.configs`` (those in ``names``, comma
+    separated), or one configuration ``q`` from ``-q`` values."""
+    m = problem.model
+    dependent = set(problem.mapping.dependent)
+    if q:
+        from .binding import joint_value
+        from .model import joint_id
+
+        vals = {}
+        for name, text in q.items():
+            if name in dependent:
+                raise InputError(f"-q {name}: a supporting leg's joint is solved by inverse "
+                                 "kinematics, not given")
+            vals[name] = float(joint_value(m, joint_id(m, name, "-q"), text, f"-q {name}")[0])
+        return {"q": vals}
+    have = dict(problem.spec.stance.configs) if problem.spec.stance else {}
+    if not have:
+        return {"default": {}}
+    if names:
+        out = {}
+        for n in (x.strip() for x in names.split(",") if x.strip()):
+            if n not in have:
+                raise UnknownName("stance configuration", n, list(have), "--config")
+            out[n] = have[n]
+        if not out:
+            raise InputError(f"--config: name at least one of {', '.join(have)}")
+        have = out
+    for c, vals in have.items():
+        for j in vals:
+            if j in dependent:
+                raise InputError(f"stance.configs.{c}.{j}: a supporting leg's joint is solved by "
+                                 "inverse kinematics, not given")
+    return have
+
+
+def scan_step(leg_length: float) -> float:
+    """The height step of the reachable-range scan: a round number near 1/50 of the leg
+    length [m] (1 cm for HyQ's 0.78 m legs)."""
+    return float(10.0 ** math.floor(math.log10(leg_length / 50.0)))
+
+
+def reachable_heights(problem: Problem, values: Mapping[str, float] | None = None) -> list[float]:
+    """Torso heights [m] at which the supporting legs reach their feet within their joint
+    limits, scanned in steps of :func:`scan_step` from the hip points at the ground to the legs
+    stretched."""
+    from .model import limit_warnings
+
+    mp = problem.mapping
+    L = mp.leg_length()  # type: ignore[attr-defined]
+    q0, feet, hips = mp.reference(0.0, values)  # type: ignore[attr-defined]
+    offset = -float(hips[0][2])  # torso origin above the hip point
+    legs = {problem.model.joint(j).name for leg in mp.leg_joints for j in leg}  # type: ignore
+    step = scan_step(L)
+    ok = []
+    prev = None
+    for k in range(int(math.ceil(max(offset, step) / step)), int((L + offset) / step) + 1):
+        h = round(k * step, 12)
+        try:
+            q = mp.configuration(h, values, start=prev)  # type: ignore[attr-defined]
+        except InputError:
+            if ok:
+                break  # the range is an interval: past its top
+            continue
+        if not any(any(f"'{n}'" in w for n in legs) for w in limit_warnings(problem.model, q)):
+            ok.append(h)
+            prev = q  # warm starts only from a solution within the limits (the right branch)
+        elif ok:
+            break
+    return ok
+
+
+def study(problem: Problem, configs: dict[str, dict[str, float]],
+          heights: np.ndarray | None = None, imu_noise: float | None = None,
+          relative: bool = False) -> StanceStudy:
+    """θ2's G_ω and G_v for each configuration over the torso heights.
+
+    The supporting legs' inverse kinematics does not depend on the other joints, so it is
+    solved once per height (warm-started from the previous height) and every configuration is
+    evaluated in one batch.
+
+    Args:
+        heights: torso heights [m] (or fractions of the leg length with ``relative``); default:
+            the spec's ``stance.heights``, else the reachable range (31 heights).
+        imu_noise: IMU noise [rad]: adds the minimum correction noise/|G_ω| at the worst point
+            and the 2–3× wobble against the 30° torso limit (Sec. 7.2).
+    """
+    from .model import limit_warnings
+    from .values import parse_range
+
+    mp = problem.mapping
+    L = mp.leg_length()  # type: ignore[attr-defined]
+    first = next(iter(configs.values()))
+    if heights is None and problem.spec.stance and problem.spec.stance.heights:
+        heights = parse_range(problem.spec.stance.heights, "stance.heights",
+                              allow_single=True).values()
+        relative = False
+    if heights is None:
+        hs = reachable_heights(problem, first)
+        if not hs:
+            raise InputError("--height: no torso height is reachable by the supporting legs")
+        heights = np.linspace(hs[0], hs[-1], DEFAULT_HEIGHTS)
+    elif relative:
+        heights = np.asarray(heights, float) * L
+    heights = np.asarray(heights, float)
+    if np.any(heights <= 0):
+        raise InputError("--height: heights must be > 0 m")
+    m = problem.model
+    legs = np.concatenate(mp.leg_q)  # type: ignore[attr-defined]
+    solved = []
+    prev = None
+    for h in heights:
+        q = mp.configuration(float(h), first, start=prev)  # type: ignore[attr-defined]
+        solved.append(q)
+        prev = q
+    qs, labels = [], []
+    for c, vals in configs.items():
+        for h, qsol in zip(heights, solved):
+            q, _, _ = mp.reference(float(h), vals)  # type: ignore[attr-defined]
+            q[legs] = qsol[legs]
+            qs.append(q)
+            labels.append((c, float(h)))
+    Q = np.array(qs)
+    ev = evaluate(problem, Q, method="jacobian")
+    rows = [Row(c, h, float(ev.result.G_omega[i, 0]), float(ev.result.G_v[i, 0]),
+                float(ev.T_c[i]) if ev.T_c is not None else math.nan, Q[i])
+            for i, (c, h) in enumerate(labels)]
+    notes: list[str] = []
+    for c in configs:
+        part = [r for r in rows if r.config == c]
+        for w in dict.fromkeys(limit_warnings(m, part[-1].qpos)):
+            notes.append(f"config {c}: {w}")
+        for r in part:
+            below = mp.raised_feet_below_ground(r.qpos)  # type: ignore[attr-defined]
+            if below:
+                notes.append(f"config {c} at height {r.height:.3g} m: raised foot "
+                             f"{', '.join(below)} below the ground")
+                break
+    by = {c: np.array([r.G_omega for r in rows if r.config == c]) for c in configs}
+    best = max(by, key=lambda c: float(np.mean(np.abs(by[c]))))
+    worst = min(by, key=lambda c: float(np.mean(np.abs(by[c]))))
+    worst_abs = min(float(np.min(np.abs(v))) for v in by.values())
+    summary: dict = {
+        "best_config": best, "worst_config": worst, "worst_abs_G_omega": worst_abs,
+        "best_abs_G_omega": max(float(np.max(np.abs(v))) for v in by.values()),
+        "leg_length": L,
+        "height_definition": f"{m.body(mp.torso).name} origin above the supporting foot "  # type: ignore
+                             "points"}
+    if imu_noise is not None:
+        summary.update(imu_consequence(imu_noise, worst_abs))
+    return StanceStudy(problem, configs, heights, rows, summary, notes)
+
+
+def imu_consequence(noise: float, worst_abs: float) -> dict:
+    """Sec. 7.2: an IMU noise [rad] at the worst |G_ω| needs corrections of at least
+    noise/|G_ω|; the typical wobble is 2–3 times that, against the 30° torso limit."""
+    if not noise > 0:
+        raise InputError("--imu-noise: must be > 0")
+    corr = noise / worst_abs
+    return {"imu_noise_deg": math.degrees(noise), "min_correction_deg": math.degrees(corr),
+            "wobble_deg": [2 * math.degrees(corr), 3 * math.degrees(corr)],
+            "torso_limit_deg": TORSO_LIMIT_DEG}
+
+
+def write_h5(target: str | Path, res: StanceStudy, command: str) -> None:
+    """The study in the HDF5 layout: ``/gains/theta2/*`` over (config, height)."""
+    from .grid import Axis, GridResult
+    from .tables import write_h5 as write
+
+    names = list(res.configs)
+    axes = (Axis("config", np.arange(len(names), dtype=float), "config", "-"),
+            Axis("height", res.heights, "parameter", "m"))
+    f = {("theta2", "G_omega"): res.column("G_omega"), ("theta2", "G_v"): res.column("G_v"),
+         ("T_c", ""): res.column("T_c"), ("status", ""): np.zeros(len(res.rows), np.uint8)}
+    write(target, res.problem, GridResult(axes, f, ("theta2",)), command,
+          axis_labels={"config": names})
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Robots side by side: per robot the best and worst configuration's |G_ω| over height."""
+
+    robots: dict[str, StanceStudy]
+    relative: bool
+
+    def rows(self) -> list[dict]:
+        out = []
+        for name, s in self.robots.items():
+            by = s.by_config()
+            b, w = s.summary["best_config"], s.summary["worst_config"]
+            row = {"robot": name, "mass": s.problem.mass, "leg_length": s.summary["leg_length"],
+                   "heights": [float(s.heights[0]), float(s.heights[-1])],
+                   "best_config": b, "worst_config": w,
+                   "best_mean_abs_G_omega": float(np.mean(np.abs(by[b]))),
+                   "worst_mean_abs_G_omega": float(np.mean(np.abs(by[w]))),
+                   "worst_abs_G_omega": s.summary["worst_abs_G_omega"]}
+            for k in ("min_correction_deg", "wobble_deg"):
+                if k in s.summary:
+                    row[k] = s.summary[k]
+            out.append(row)
+        return out
+
+
+def compare(robots: Sequence[str], heights: np.ndarray | None = None, relative: bool = True,
+            imu_noise: float | None = None, progress: Callable[[int], None] | None = None
+            ) -> Comparison:
+    """Each robot's stance study (its preset's configurations) over the same heights — as
+    fractions of each robot's leg length when ``relative`` (so robots of different size
+    compare), else in metres; default: each robot's reachable range."""
+    out = {}
+    pre = presets()
+    for r in robots:
+        if r not in pre:
+            raise UnknownName("stance preset", r, list(pre), "compare")
+        p = load(r)
+        out[r] = study(p, configurations(p), heights, imu_noise, relative=relative)
+        if progress is not None:
+            progress(len(out))
+    return Comparison(out, relative and heights is not None)
