@@ -31,7 +31,7 @@ def test_every_shipped_model(xml):
 
 
 def test_hyq_keeps_full_mass():
-    with pytest.warns(ModelWarning, match="dummy link"):
+    with pytest.warns(ModelWarning, match=r"repaired the inertia of 5 link\(s\).*no mass added"):
         lm = load_model(hyq_urdf(), floating_base=True)
     m = lm.model
     assert m.body_subtreemass[0] == pytest.approx(86.774005, abs=1e-6)
@@ -78,7 +78,7 @@ URDF_MESHES = """<robot name="arm">
 def test_urdf_meshes_stripped_and_dummy_repaired(tmp_path):
     p = tmp_path / "arm.urdf"
     p.write_text(URDF_MESHES)
-    with pytest.warns(ModelWarning, match="dummy"):
+    with pytest.warns(ModelWarning, match=r"dummy \[1e-06 kg\] \(triangle inequality"):
         lm = load_model(p, floating_base=True)
     assert lm.model.ngeom == 0
     assert lm.model.body_subtreemass[0] == pytest.approx(3.000001)

@@ -70,8 +70,10 @@ class Problem:
         return self._batch
 
     def input_joints(self) -> list[str]:
-        """Model joints a user may set (all but those the mapping computes)."""
-        return [n for n in mdl.joint_names(self.model) if n and n not in self.mapping.dependent]
+        """Model joints a user may set (all but those the mapping or a coupling computes)."""
+        tied = {c.dependent for c in self.loaded.couplings}
+        return [n for n in mdl.joint_names(self.model)
+                if n and n not in self.mapping.dependent and n not in tied]
 
     def configuration(self, assignments: AbcMapping[str, JointValue] | None = None,
                       where: str = "-q") -> np.ndarray:
@@ -79,13 +81,17 @@ class Problem:
         free joints); unset joints keep the model's reference value."""
         assignments = assignments or {}
         q = self.model.qpos0.copy()
+        tied = {c.dependent: c for c in self.loaded.couplings}
         for name, text in assignments.items():
             if name in self.mapping.dependent:
                 raise InputError(f"{where} {name}: this joint is computed from the contact, "
                                  "not given")
+            if name in tied:
+                raise InputError(f"{where} {name}: this joint is computed from its coupling "
+                                 f"({tied[name].describe()}), not given")
             jid = mdl.joint_id(self.model, name, where)
             q[mdl.joint_qpos(self.model, jid)] = joint_value(self.model, jid, text, f"{where} {name}")
-        return q
+        return mdl.apply_couplings(self.model, self.loaded.couplings, q)
 
 
 def joint_value(model: mujoco.MjModel, jid: int, text: JointValue, where: str) -> np.ndarray:
@@ -188,10 +194,20 @@ def make_problem(loaded, spec: Spec, mapping, frame, root: int, act: list[str],
 
 
 def actuated_joints(m, spec: Spec, robot_jids, contact_names) -> list[str]:
-    """The balancing joints: the spec's actuated:, else every robot joint but the contact's and
-    the spinning ones; each a hinge or slide of the robot."""
+    """The balancing joints: the spec's actuated:, else every robot joint but the contact's, the
+    spinning ones and the coupled ones (URDF mimic, joint equalities: held, as velgain's velocity
+    maps do not honour couplings yet); each a hinge or slide of the robot."""
     for j in spec.spinning:
         mdl.joint_id(m, j, key_path(spec, "spinning"))
+    coupled: dict[str, mdl.JointCoupling] = {}
+    for c in mdl.joint_couplings(m):
+        for name in (c.dependent, c.source):
+            if name is not None:
+                coupled.setdefault(name, c)
+    for j in contact_names:
+        if j in coupled:
+            raise SpecError(f"{key_path(spec, 'contact')}: the contact joint '{j}' is coupled "
+                            f"({coupled[j].describe()}); velgain does not honour couplings yet")
     if spec.actuated is not None:
         act = list(spec.actuated)
         for j in act:
@@ -201,9 +217,15 @@ def actuated_joints(m, spec: Spec, robot_jids, contact_names) -> list[str]:
             if jid not in robot_jids:
                 raise SpecError(f"{key_path(spec, 'actuated')}: '{j}' is not part of the robot "
                                 f"standing on '{contact_names[0]}'")
+            if j in coupled:
+                raise SpecError(f"{key_path(spec, 'actuated')}: '{j}' is coupled "
+                                f"({coupled[j].describe()}): velgain does not honour couplings in "
+                                "its velocity maps yet, so a coupled joint cannot balance; leave "
+                                "it out (it is held)")
     else:
         act = [m.joint(j).name for j in robot_jids
-               if m.joint(j).name not in contact_names and m.joint(j).name not in spec.spinning]
+               if m.joint(j).name not in contact_names and m.joint(j).name not in spec.spinning
+               and m.joint(j).name not in coupled]
     if not act:
         raise SpecError(f"{key_path(spec, 'actuated')}: the robot has no actuated joint to balance with")
     for j in act:

@@ -11,6 +11,13 @@ Two routes to the same quantities, kept apart so that each checks the other:
   ``mj_comPos`` / ``mj_crb`` pass then gives K inertia matrices, and the slides' rows of them are
   ``m J`` — the CoM Jacobian times the mass — so no Jacobian call is needed. A robot whose root
   already has a free joint uses that joint's translations instead.
+
+Both give MuJoCo's full inertia, the one ``mj_forward`` builds (``mj_makeM``): the rigid-body
+part (``mj_crb``), plus every dof's armature (free and ball joints' included), plus each
+tendon's armature ``a Jₜᵀ Jₜ`` added after ``mj_crb``. The batched copies carry no armature, so
+that the slides' (or free joint's) rows stay exactly ``m J``; armature is added to H afterwards:
+dof armature as a diagonal, fixed tendons' as a constant matrix, spatial tendons' point by point
+from the user's model.
 """
 
 from __future__ import annotations
@@ -81,11 +88,14 @@ class PointDynamics:
         m, d, root = self.model, self.data, self.root
         whole = len(self.dofs) == m.nv  # the robot is the whole model: write in place
         r = self.dofs
+        tendons = m.ntendon > 0
         for i in range(qpos.shape[0]):
             d.qpos[:] = qpos[i]
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
-            mujoco.mj_crb(m, d)
+            if tendons:
+                mujoco.mj_tendon(m, d)
+            mujoco.mj_makeM(m, d)  # mj_crb (with dof armature) + tendon armature
             if whole:
                 mujoco.mj_fullM(m, d, H[i])
                 mujoco.mj_jacSubtreeCom(m, d, J[i], root)
@@ -128,6 +138,19 @@ class PointDynamics:
         return out
 
 
+def tendon_jacobian(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """Dense tendon Jacobian (ntendon, nv) after ``mj_tendon`` (MuJoCo stores it sparse)."""
+    J = np.zeros((model.ntendon, model.nv))
+    if model.ntendon == 0:
+        return J
+    if hasattr(model, "ten_J_rownnz"):
+        mujoco.mju_sparse2dense(J, data.ten_J, model.ten_J_rownnz, model.ten_J_rowadr,
+                                model.ten_J_colind)
+    else:
+        J[:] = np.asarray(data.ten_J).reshape(model.ntendon, model.nv)
+    return J
+
+
 def _f(x: float) -> str:
     return repr(float(x))
 
@@ -152,6 +175,7 @@ class BatchDynamics:
         self.nv_c = len(self.dofs) + self.off
         self.K = copies or int(np.clip(768 // self.nv_c, 1, 128))
         self.batch_model = mujoco.MjModel.from_xml_string(self._xml())
+        self._armature(model)
         bm = self.batch_model
         self.threads = threads or 1
         self._datas = [mujoco.MjData(bm) for _ in range(self.threads)]
@@ -181,6 +205,46 @@ class BatchDynamics:
         self._roots = np.array([mujoco.mj_name2id(bm, mujoco.mjtObj.mjOBJ_BODY, f"c{k}_0")
                                 for k in range(self.K)])
 
+    def _armature(self, model: mujoco.MjModel) -> None:
+        """What ``mj_makeM`` adds to the rigid-body inertia over the robot's dofs: the dofs'
+        armature (a diagonal), fixed tendons' armature (constant: their Jacobian does not depend on
+        the configuration) and the spatial tendons with armature (evaluated point by point)."""
+        r = self.dofs
+        self._arm = np.asarray(model.dof_armature[r], float).copy()
+        self._ten_fixed = np.zeros((len(r), len(r)))
+        self._ten_spatial = np.zeros(0, int)
+        arm = np.asarray(model.tendon_armature, float) if model.ntendon else np.zeros(0)
+        active = np.flatnonzero(arm > 0)
+        if not len(active):
+            return
+        fixed = np.array([int(model.wrap_type[model.tendon_adr[t]]) == int(mujoco.mjtWrap.mjWRAP_JOINT)
+                          for t in active], bool)
+        d = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, d)
+        mujoco.mj_comPos(model, d)
+        mujoco.mj_tendon(model, d)
+        J = tendon_jacobian(model, d)[:, r]
+        for t in active[fixed]:
+            self._ten_fixed += arm[t] * np.outer(J[t], J[t])
+        self._ten_spatial = active[~fixed]
+        self._tdata = d
+
+    def _add_armature(self, qpos: np.ndarray, H: np.ndarray) -> None:
+        """H (N, nr, nr) += dof and tendon armature at the configurations ``qpos`` (N, nq)."""
+        i = np.arange(len(self._arm))
+        H[:, i, i] += self._arm
+        H += self._ten_fixed
+        if len(self._ten_spatial):
+            m, d, r = self.model, self._tdata, self.dofs
+            a = np.asarray(m.tendon_armature)[self._ten_spatial]
+            for n in range(qpos.shape[0]):
+                d.qpos[:] = qpos[n]
+                mujoco.mj_kinematics(m, d)
+                mujoco.mj_comPos(m, d)  # the spatial tendon Jacobian uses cdof
+                mujoco.mj_tendon(m, d)
+                J = tendon_jacobian(m, d)[np.ix_(self._ten_spatial, r)]
+                H[n] += (J.T * a) @ J
+
     def _xml(self) -> str:
         m = self.model
         rank = {int(b): i for i, b in enumerate(self.bodies)}
@@ -197,12 +261,11 @@ class BatchDynamics:
                          f'mass="{_f(m.body_mass[b])}" diaginertia="{_v(m.body_inertia[b])}"/>')
             for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
                 kind = joint_kind(m, j)
-                arm = m.dof_armature[m.jnt_dofadr[j]]
-                if kind == "free":
+                if kind == "free":  # armature is added to H afterwards (see _armature)
                     s.append(f'<freejoint name="j{k}_{j}"/>')
                     continue
                 attrs = f'name="j{k}_{j}" type="{kind}" pos="{_v(m.jnt_pos[j])}" ' \
-                    f'armature="{_f(arm)}" limited="false"'
+                    'armature="0" limited="false"'
                 if kind in ("hinge", "slide"):
                     attrs += f' axis="{_v(m.jnt_axis[j])}" ref="{_f(m.qpos0[m.jnt_qposadr[j]])}"'
                 s.append(f"<joint {attrs}/>")
@@ -248,8 +311,13 @@ class BatchDynamics:
         else:
             self._run(self._datas[0], starts, qr, Hc, com)
         if self.free_root:
-            return Hc, com, Hc[:, 0:3, :].copy()
-        return Hc[:, off:, off:], com, Hc[:, 0:3, off:]
+            H0 = Hc[:, 0:3, :].copy()
+            H = Hc
+        else:
+            H0 = Hc[:, 0:3, off:]
+            H = np.ascontiguousarray(Hc[:, off:, off:])
+        self._add_armature(qpos, H)
+        return H, com, H0
 
     def _run(self, d: mujoco.MjData, starts, qr, Hc, com) -> None:
         bm, K, off = self.batch_model, self.K, self.off

@@ -10,17 +10,16 @@ sum of the file's link masses.
 from __future__ import annotations
 
 import hashlib
+import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
 
-from .errors import ModelError, UnknownName
-
-#: Links at or below this mass [kg] with a non-positive-definite inertia are repaired.
-DUMMY_MASS = 1e-5
+from .errors import ModelError, UnknownName, suggest
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 
@@ -41,6 +40,8 @@ class LoadedModel:
         sha256: hash of the file's bytes.
         file_mass: total mass stated by the file [kg] (URDF: sum of link masses), or None.
         notes: warnings raised while loading (also issued as :class:`ModelWarning`).
+        repairs: the links whose inertia was repaired (see :func:`load_model`).
+        couplings: joints tied to others (URDF mimic, MJCF joint equalities), held in the analysis.
     """
 
     path: Path
@@ -50,6 +51,8 @@ class LoadedModel:
     sha256: str
     file_mass: float | None = None
     notes: tuple[str, ...] = field(default_factory=tuple)
+    repairs: tuple[InertiaRepair, ...] = field(default_factory=tuple)
+    couplings: tuple[JointCoupling, ...] = field(default_factory=tuple)
 
     @property
     def name(self) -> str:
@@ -99,15 +102,349 @@ def _first_line_mujoco(e: Exception) -> str:
     return "; ".join(s.strip() for s in str(e).replace("Error: ", "").splitlines() if s.strip())
 
 
-def load_model(path: str | Path, floating_base: bool = False) -> LoadedModel:
+# ---- inertia repair -------------------------------------------------------------------------
+
+#: A moving link (with the links welded to it) below this share of the robot's mass is massless
+#: and gets ``MASS_FLOOR`` × robot mass (MuJoCo refuses moving bodies without mass).
+MASS_FLOOR = 1e-6
+#: Inertia floor of a degenerate moving link: a solid sphere of this radius [m] of its mass ...
+RADIUS_FLOOR = 1e-3
+#: ... or this share of its largest principal moment, whichever is larger ...
+EIG_FLOOR = 1e-6
+#: ... and never below this [kg m²].
+INERTIA_FLOOR = 1e-12
+#: An eigenvalue at or below this share of the largest one is zero (rank-deficient inertia).
+RANK_TOL = 1e-12
+#: An inertia whose radius of gyration is below this [m] is a point mass (zero up to rounding).
+ZERO_GYRATION = 1e-6
+
+
+@dataclass(frozen=True)
+class InertiaRepair:
+    """One link whose mass or inertia was changed so that MuJoCo accepts it.
+
+    Attributes:
+        body: the link (body) name.
+        reasons: what was wrong ("triangle inequality", "negative eigenvalue",
+            "rank-deficient", "massless moving link", "degenerate moving link").
+        eig_before, eig_after: principal moments [kg m²] before and after (ascending).
+        mass_before, mass_after: [kg].
+        delta: Frobenius norm of the inertia change [kg m²].
+    """
+
+    body: str
+    reasons: tuple[str, ...]
+    eig_before: tuple[float, float, float]
+    eig_after: tuple[float, float, float]
+    mass_before: float
+    mass_after: float
+    delta: float
+
+    @property
+    def relative(self) -> float:
+        """|ΔI|_F / |I|_F (inf for a link that had no inertia)."""
+        n = math.sqrt(sum(x * x for x in self.eig_before))
+        return self.delta / n if n > 0 else math.inf
+
+    @property
+    def mass_added(self) -> float:
+        return self.mass_after - self.mass_before
+
+    def describe(self) -> str:
+        what = ", ".join(self.reasons)
+        if self.mass_added > 0:
+            what += f": +{self.mass_added:.3g} kg"
+        if self.delta > 0:
+            rel = self.relative
+            what += f", |ΔI| {rel:.2g} of |I|" if rel <= 1 else f", |ΔI| {self.delta:.3g} kg m²"
+        return f"{self.body} [{self.mass_before:.3g} kg] ({what})"
+
+
+@dataclass(frozen=True)
+class JointCoupling:
+    """A joint whose value is tied to another's: URDF ``<mimic>`` or an MJCF joint equality.
+
+    ``q_dependent = Σ_i polycoef[i] q_source^i`` (MuJoCo's ``polycoef``; a mimic is
+    ``(offset, multiplier, 0, 0, 0)``); with no source, the dependent is fixed at ``polycoef[0]``.
+    """
+
+    dependent: str
+    source: str | None
+    polycoef: tuple[float, ...]
+    element: str
+
+    def value(self, q_source: float) -> float:
+        return float(sum(c * q_source**i for i, c in enumerate(self.polycoef)))
+
+    def describe(self) -> str:
+        if self.source is None:
+            return f"{self.element}: '{self.dependent}' = {self.polycoef[0]:g}"
+        c = self.polycoef
+        rel = f"{c[0]:g} + {c[1]:g} '{self.source}'" + (" + …" if any(c[2:]) else "")
+        return f"{self.element}: '{self.dependent}' = {rel}"
+
+
+def _project_moments(lam: np.ndarray, floor: float = 0.0) -> np.ndarray:
+    """The nearest principal moments (Euclidean) to ``lam`` (3,) that make a physical inertia.
+
+    The feasible set is the polyhedron ``λ_i ≥ floor`` and ``λ_i + λ_j ≥ λ_k``. With the
+    eigenvectors kept, this is also the nearest valid inertia matrix in the Frobenius norm (the set
+    is a spectral set: invariant under permuting the moments). Solved exactly by trying every set
+    of active constraints (at most three of the six are active at once); the result satisfies the
+    triangle inequality exactly in floating point, as MuJoCo checks it.
+    """
+    from itertools import combinations
+
+    lam = np.asarray(lam, float)
+    A = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1],
+                  [1, 1, -1], [1, -1, 1], [-1, 1, 1]], float)
+    b = np.array([floor, floor, floor, 0.0, 0.0, 0.0])
+    tol = 1e-13 * max(float(np.abs(lam).max()), floor, 1e-300)
+
+    def feasible(x: np.ndarray) -> bool:
+        return bool(np.all(A @ x >= b - tol))
+
+    best = lam.copy()
+    if not feasible(lam):
+        dist = math.inf
+        for r in (1, 2, 3):
+            for S in combinations(range(6), r):
+                As, bs = A[list(S)], b[list(S)]
+                try:  # projection onto {x : As x = bs}
+                    x = lam - As.T @ np.linalg.solve(As @ As.T, As @ lam - bs)
+                except np.linalg.LinAlgError:
+                    continue
+                d = float(np.linalg.norm(x - lam))
+                if d < dist and feasible(x):
+                    best, dist = x, d
+    best = np.maximum(best, floor)
+    i = np.argsort(best)  # exact in floating point: the largest is at most the sum of the others
+    if best[i[0]] + best[i[1]] < best[i[2]]:
+        best[i[2]] = best[i[0]] + best[i[1]]
+    return best
+
+
+def _body_inertia(spec: mujoco.MjSpec, b) -> tuple[np.ndarray, np.ndarray]:
+    """(I (3, 3) in the inertial frame, that frame's quaternion in the body) of an explicit
+    inertial."""
+    f = np.asarray(b.fullinertia, float)
+    if np.isfinite(f[0]):
+        I = np.array([[f[0], f[3], f[4]], [f[3], f[1], f[5]], [f[4], f[5], f[2]]])
+    else:
+        I = np.diag(np.asarray(b.inertia, float))
+    if b.ialt.type != mujoco.mjtOrientation.mjORIENTATION_QUAT:
+        q = np.asarray(spec.resolve_orientation(spec.compiler.degree, spec.compiler.eulerseq, b.ialt))
+    else:
+        q = np.asarray(b.iquat, float)
+    return I, q / np.linalg.norm(q)
+
+
+def _set_principal(b, V: np.ndarray, q: np.ndarray, lam: np.ndarray) -> None:
+    """Write the inertia ``V diag(lam) Vᵀ`` (in the frame ``q``) as principal moments."""
+    if np.linalg.det(V) < 0:
+        V = V.copy()
+        V[:, 0] *= -1
+    qv = np.zeros(4)
+    mujoco.mju_mat2Quat(qv, np.ascontiguousarray(V).ravel())
+    qn = np.zeros(4)
+    mujoco.mju_mulQuat(qn, q, qv)
+    b.ialt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT
+    b.iquat = qn / np.linalg.norm(qn)
+    b.inertia = lam
+    b.fullinertia = np.array([np.nan, 0, 0, 0, 0, 0])
+
+
+def _explicit_bodies(spec: mujoco.MjSpec) -> list:
+    """Bodies whose inertial the file states (not computed from geoms at compile)."""
+    from_geom = spec.compiler.inertiafromgeom == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE
+    return [b for b in spec.bodies[1:] if b.explicitinertial and not (from_geom and len(b.geoms))]
+
+
+def _check_links(spec: mujoco.MjSpec, path: Path) -> list[tuple[Any, tuple[str, ...], np.ndarray,
+                                                                  np.ndarray, np.ndarray]]:
+    """Explicit inertials MuJoCo would refuse: (body, reasons, I, V, q) for each."""
+    bad = []
+    for b in _explicit_bodies(spec):
+        mass = float(b.mass)
+        if not math.isfinite(mass) or mass < 0:
+            raise ModelError(f"{path}: link '{b.name}': mass {mass} is not a finite value >= 0")
+        I, q = _body_inertia(spec, b)
+        if not np.all(np.isfinite(I)):
+            raise ModelError(f"{path}: link '{b.name}': the inertia is not finite")
+        I = (I + I.T) / 2
+        lam, V = np.linalg.eigh(I)
+        top = float(np.abs(lam).max())
+        full = bool(np.isfinite(b.fullinertia[0]))
+        reasons = []
+        if top <= ZERO_GYRATION**2 * mass or top <= 1e-30:  # a point mass, up to rounding
+            lam = np.zeros(3)
+            if full or np.any(np.diag(I) < 0):
+                reasons.append("zero inertia")  # MuJoCo refuses a zero full inertia
+        else:
+            if lam[0] < 0 and (-lam[0] > RANK_TOL * top or not full):
+                reasons.append("negative eigenvalue")
+            if lam[0] + lam[1] < lam[2]:
+                reasons.append("triangle inequality")
+            if not reasons and full and lam[0] <= RANK_TOL * top:
+                reasons.append("rank-deficient")  # MuJoCo refuses a zero moment of a full inertia
+        if reasons:
+            bad.append((b, tuple(reasons), lam, V, q))
+    return bad
+
+
+def _repair_links(bad, repairs: list[InertiaRepair]) -> None:
+    for b, reasons, lam, V, q in bad:
+        new = _project_moments(lam)
+        _set_principal(b, V, q, new)
+        repairs.append(InertiaRepair(b.name, reasons, tuple(lam), tuple(new), float(b.mass),
+                                     float(b.mass), float(np.linalg.norm(new - lam))))
+
+
+def _degenerate_moving(spec: mujoco.MjSpec, path: Path) -> list[tuple[Any, str, float, float]]:
+    """Moving bodies that MuJoCo refuses for lack of mass or inertia (with the bodies welded to
+    them): (body, reason, mass floor, inertia floor) for each.
+
+    Measured on a probe compiled with MuJoCo's ``boundmass``/``boundinertia`` just above its
+    threshold, so that it compiles; every composite is taken at the reference pose.
+    """
+    probe = spec.copy()
+    probe.compiler.boundmass = 2e-15
+    probe.compiler.boundinertia = 2e-15
+    try:
+        pm = probe.compile()
+    except Exception as e:
+        raise ModelError(f"{path}: MuJoCo cannot compile it: {_first_line_mujoco(e)}") from e
+    d = mujoco.MjData(pm)
+    mujoco.mj_kinematics(pm, d)
+    total = float(pm.body_subtreemass[0])
+    mfloor = MASS_FLOOR * total if total > 0 else MASS_FLOOR
+    out = []
+    for i in range(1, pm.nbody):
+        if pm.body_jntnum[i] == 0:
+            continue
+        group = np.flatnonzero(pm.body_weldid == i)
+        m = np.where(pm.body_mass[group] > 2e-15, pm.body_mass[group], 0.0)
+        inert = np.where(pm.body_inertia[group] > 2e-15, pm.body_inertia[group], 0.0)
+        M = float(m.sum())
+        mu: np.ndarray = np.zeros(3)
+        own_min = float(inert.min(axis=1).max())
+        if M > 0:
+            com = (m[:, None] * d.xipos[group]).sum(0) / M
+            Ic = np.zeros((3, 3))
+            for k, g in enumerate(group):
+                R = d.ximat[g].reshape(3, 3)
+                r = d.xipos[g] - com
+                Ic += R @ np.diag(inert[k]) @ R.T + m[k] * (r @ r * np.eye(3) - np.outer(r, r))
+            mu = np.linalg.eigvalsh(Ic)
+        top = float(mu.max())
+        tiny = max(RANK_TOL * top, 1e-14)
+        if M <= 1e-12 * max(total, 1.0):
+            reason = "massless moving link"
+        elif mu[0] <= tiny or own_min <= tiny:
+            reason = "degenerate moving link"
+        else:
+            continue
+        mass = max(M, mfloor)
+        floor = max(0.4 * mass * RADIUS_FLOOR**2, EIG_FLOOR * top, INERTIA_FLOOR)
+        out.append((spec.body(pm.body(i).name), reason, mfloor if reason.startswith("massless")
+                    else 0.0, floor))
+    return out
+
+
+def _lift_moving(spec, lift, repairs: list[InertiaRepair]) -> None:
+    done = {r.body: k for k, r in enumerate(repairs)}
+    for b, reason, mfloor, floor in lift:
+        if b.explicitinertial:
+            I, q = _body_inertia(spec, b)
+            lam, V = np.linalg.eigh((I + I.T) / 2)
+        else:  # no inertial: nothing at the body origin
+            I, q, lam, V = np.zeros((3, 3)), np.array([1.0, 0, 0, 0]), np.zeros(3), np.eye(3)
+            b.ipos = np.zeros(3)
+            b.mass = 0.0
+            b.explicitinertial = True
+        before_mass = float(b.mass)
+        new = _project_moments(np.maximum(lam, floor), floor)
+        _set_principal(b, V, q, new)
+        b.mass = max(before_mass, mfloor)
+        prev = repairs.pop(done[b.name]) if b.name in done else None
+        lam0 = np.array(prev.eig_before) if prev else lam
+        repairs.append(InertiaRepair(
+            b.name, (prev.reasons if prev else ()) + (reason,), tuple(lam0), tuple(new),
+            prev.mass_before if prev else before_mass, float(b.mass),
+            float(np.linalg.norm(new - lam0))))
+        done = {r.body: k for k, r in enumerate(repairs)}
+
+
+def _refuse(path: Path, found: list[str]) -> ModelError:
+    shown = "; ".join(found[:8]) + (f"; … and {len(found) - 8} more" if len(found) > 8 else "")
+    return ModelError(f"{path}: strict_inertia: {len(found)} link(s) have an inertia MuJoCo "
+                      f"refuses: {shown} (without strict_inertia they are repaired with a warning)")
+
+
+def _compile_repaired(spec: mujoco.MjSpec, path: Path, strict: bool,
+                      repairs: list[InertiaRepair]) -> mujoco.MjModel:
+    """Repair (or, strict, refuse) the inertias MuJoCo would refuse, then compile."""
+    bad = _check_links(spec, path)
+    if bad and strict:
+        raise _refuse(path, [f"{b.name}: {', '.join(r)} (principal moments "
+                             f"{np.array2string(lam, precision=4)} kg m^2)"
+                             for b, r, lam, _, _ in bad])
+    _repair_links(bad, repairs)
+    for _ in range(4):
+        try:
+            return spec.compile()
+        except Exception as e:
+            msg = _first_line_mujoco(e)
+            if "moving bodies" in msg:
+                lift = _degenerate_moving(spec, path)
+                if lift and strict:
+                    raise _refuse(path, [f"{b.name}: {r}" for b, r, _, _ in lift]) from None
+                if lift:
+                    _lift_moving(spec, lift, repairs)
+                    continue
+            elif ("A + B >= C" in msg or "positive eigenvalues" in msg) and not strict:
+                # MuJoCo's own diagonalisation rounded a boundary inertia the other way
+                b = _element_body(spec, msg)
+                if b is not None and b.explicitinertial:
+                    I, q = _body_inertia(spec, b)
+                    lam, V = np.linalg.eigh((I + I.T) / 2)
+                    _repair_links([(b, ("triangle inequality",), lam, V, q)], repairs)
+                    continue
+            raise ModelError(f"{path}: MuJoCo cannot compile it: {msg}") from e
+    raise ModelError(f"{path}: MuJoCo cannot compile it after repairing its inertias")
+
+
+def _element_body(spec: mujoco.MjSpec, msg: str):
+    import re
+
+    m = re.search(r"Element name '([^']*)'", msg)
+    return spec.body(m.group(1)) if m else None
+
+
+# ---- loading --------------------------------------------------------------------------------
+
+
+def load_model(path: str | Path, floating_base: bool = False,
+               strict_inertia: bool = False) -> LoadedModel:
     """Load an MJCF or URDF file.
+
+    Inertias MuJoCo would refuse (principal moments breaking the triangle inequality, negative or
+    zero moments of a full inertia, moving links without mass or inertia) are replaced by the
+    nearest valid ones, with one :class:`ModelWarning` naming the links and the size of each
+    change; ``strict_inertia`` refuses them instead. Joint couplings (URDF ``<mimic>``, MJCF joint
+    equalities) are recorded in :attr:`LoadedModel.couplings` and warned about: the binder holds
+    the coupled joints and refuses them as balancing joints. Other equality constraints (connect,
+    weld, tendon) and links a URDF does not connect to its tree are refused; inverted joint ranges
+    are warned about.
 
     Args:
         path: model file (``.xml``/``.mjcf`` or ``.urdf``), or the name of a shipped model.
         floating_base: give the root body a free joint (a robot that stands, not a bolted arm).
+        strict_inertia: refuse, rather than repair, inertias MuJoCo would refuse.
 
     Raises:
-        ModelError: the file is missing, unreadable, does not compile, or loses mass.
+        ModelError: the file is missing, unreadable, does not compile, loses mass, or uses a
+            feature velgain does not honour.
     """
     path = resolve_model(path)
     try:
@@ -128,20 +465,94 @@ def load_model(path: str | Path, floating_base: bool = False) -> LoadedModel:
             raise ModelError(f"{path}: not a valid MJCF model: {_first_line_mujoco(e)}") from e
     if floating_base:
         _add_free_joint(spec, path)
-    try:
-        model = spec.compile()
-    except Exception as e:
-        raise ModelError(f"{path}: MuJoCo cannot compile it: {_first_line_mujoco(e)}") from e
+    repairs: list[InertiaRepair] = []
+    model = _compile_repaired(spec, path, strict_inertia, repairs)
+    _refuse_equalities(model, path)
+    couplings = joint_couplings(model)
+    if couplings:
+        notes.append(f"{path.name}: {len(couplings)} joint coupling(s) are held (the coupled joints "
+                     "do not move in a velocity step, and cannot balance: velgain does not honour "
+                     "couplings in its velocity maps yet): "
+                     + "; ".join(c.describe() for c in couplings[:8])
+                     + (f"; … and {len(couplings) - 8} more" if len(couplings) > 8 else ""))
+    if kind == "mjcf":
+        notes += _range_notes(model, path)
+    added = sum(r.mass_added for r in repairs)
     if file_mass is not None:
         got = float(model.body_subtreemass[0])
-        if not np.isclose(got, file_mass, rtol=1e-6, atol=1e-9):
+        if not np.isclose(got, file_mass + added, rtol=1e-9, atol=1e-12):
             raise ModelError(
                 f"{path}: compiled total mass {got:.6g} kg differs from the file's "
                 f"{file_mass:.6g} kg (a link was fused into the world or dropped)"
             )
+    if repairs:
+        total = float(model.body_subtreemass[0])
+        shown = "; ".join(r.describe() for r in repairs[:10])
+        if len(repairs) > 10:
+            shown += f"; … and {len(repairs) - 10} more"
+        mass = (f"mass added {added:.3g} kg ({added / total:.1e} of {total:.6g} kg)"
+                if added > 0 else "no mass added")
+        notes.append(
+            f"{path.name}: repaired the inertia of {len(repairs)} link(s) that MuJoCo would refuse "
+            f"(nearest valid inertia): {shown}; {mass}. Set strict_inertia: true to refuse instead."
+        )
     for n in notes:
         warnings.warn(n, ModelWarning, stacklevel=2)
-    return LoadedModel(path, kind, spec, model, sha, file_mass, tuple(notes))
+    return LoadedModel(path, kind, spec, model, sha, file_mass, tuple(notes), tuple(repairs),
+                       tuple(couplings))
+
+
+EQ_KIND = {
+    int(mujoco.mjtEq.mjEQ_CONNECT): "connect",
+    int(mujoco.mjtEq.mjEQ_WELD): "weld",
+    int(mujoco.mjtEq.mjEQ_JOINT): "joint",
+    int(mujoco.mjtEq.mjEQ_TENDON): "tendon",
+}
+
+
+def _refuse_equalities(model: mujoco.MjModel, path: Path) -> None:
+    """Active equalities other than joint couplings (connect, weld, tendon, flex) close a loop or
+    constrain the robot in a way velgain's velocity maps do not honour: refused rather than
+    silently dropped."""
+    for i in range(model.neq):
+        kind = EQ_KIND.get(int(model.eq_type[i]), "flex")
+        if model.eq_active0[i] and kind != "joint":
+            name = model.equality(i).name
+            label = f"equality '{name}'" if name else f"equality #{i}"
+            raise ModelError(
+                f"{path}: {label} ({kind}) constrains the robot: velgain analyses kinematic trees "
+                "without equality constraints; remove it or set active=\"false\"")
+
+
+def joint_couplings(model: mujoco.MjModel) -> tuple[JointCoupling, ...]:
+    """The model's active joint equalities (URDF ``<mimic>`` included) as couplings."""
+    out = []
+    for i in range(model.neq):
+        if not model.eq_active0[i] or int(model.eq_type[i]) != int(mujoco.mjtEq.mjEQ_JOINT):
+            continue
+        name = model.equality(i).name
+        j1 = model.joint(int(model.eq_obj1id[i])).name
+        j2 = model.joint(int(model.eq_obj2id[i])).name if model.eq_obj2id[i] >= 0 else None
+        if name.startswith(MIMIC_PREFIX):
+            label = f"<mimic> of joint '{j1}'"
+        else:
+            label = f"equality '{name}'" if name else f"equality #{i}"
+        out.append(JointCoupling(j1, j2, tuple(float(c) for c in model.eq_data[i, :5]), label))
+    return tuple(out)
+
+
+def _range_notes(model: mujoco.MjModel, path: Path) -> list[str]:
+    """Inverted ranges of unlimited joints (MuJoCo refuses them only on limited joints)."""
+    odd = []
+    for j in range(model.njnt):
+        if JOINT_KIND[int(model.jnt_type[j])] not in ("hinge", "slide"):
+            continue
+        lo, hi = model.jnt_range[j]
+        if lo > hi:
+            odd.append(f"'{model.joint(j).name}' [{lo:g}, {hi:g}]")
+    if not odd:
+        return []
+    return [f"{path.name}: inverted joint ranges (lower > upper) are ignored: {', '.join(odd)}"]
 
 
 def _add_free_joint(spec: mujoco.MjSpec, path: Path) -> None:
@@ -160,6 +571,8 @@ def _add_free_joint(spec: mujoco.MjSpec, path: Path) -> None:
 
 
 def _urdf_spec(path: Path, notes: list[str]) -> tuple[mujoco.MjSpec, float]:
+    """The URDF as an MjSpec without geometry (its ``<mimic>`` joints as joint equalities, which
+    yourdfpy would drop), and the file's total mass."""
     import logging
     import xml.etree.ElementTree as ET
 
@@ -183,34 +596,45 @@ def _urdf_spec(path: Path, notes: list[str]) -> tuple[mujoco.MjSpec, float]:
         raise ModelError(f"{path}: not a valid URDF file: {msg}") from e
     if urdf.robot is None or not urdf.robot.links:
         raise ModelError(f"{path}: URDF has no links")
-    repaired, total = [], 0.0
+    total = 0.0
+    masses = {}
+    urdf.robot.materials = []  # irrelevant to gains, and yourdfpy cannot write some of them back
     for link in urdf.robot.links:
         link.visuals = []
         link.collisions = []
-        inertial = link.inertial
-        if inertial is None:
-            continue
-        mass = float(inertial.mass)
+        mass = float(link.inertial.mass) if link.inertial is not None else 0.0
         if not np.isfinite(mass) or mass < 0:
             raise ModelError(f"{path}: link '{link.name}': mass {mass} is not a finite value >= 0")
+        masses[link.name] = mass
         total += mass
-        inertia = np.asarray(inertial.inertia, dtype=float)
-        eig = np.linalg.eigvalsh(inertia)
-        scale = max(abs(eig).max(), 1e-300)
-        if mass <= DUMMY_MASS and (eig.min() <= 1e-9 * scale or not _triangle(eig)):
-            inertial.inertia = np.eye(3) * max(mass * 1e-4, 1e-12)
-            repaired.append(link.name)
-        elif eig.min() < -1e-9 * scale or not _triangle(eig):
-            raise ModelError(
-                f"{path}: link '{link.name}': inertia is not physical (eigenvalues "
-                f"{np.array2string(eig, precision=3)} kg m^2 must be >= 0 and satisfy the "
-                f"triangle inequality) for mass {mass} kg"
-            )
-    if repaired:
-        notes.append(
-            f"{path.name}: repaired the rank-deficient inertia of {len(repaired)} dummy link(s) "
-            f"(mass <= {DUMMY_MASS:g} kg): {', '.join(repaired)}"
-        )
+    _check_tree(urdf.robot, masses, path)
+    odd, broken = [], []
+    mimics: list[tuple[str, str | None, tuple[float, ...]]] = []
+    types = {j.name: j.type for j in urdf.robot.joints}
+    for j in urdf.robot.joints:
+        if j.mimic is not None and types.get(j.name) in MOVABLE:
+            # yourdfpy drops it on writing: kept here as a coupling (a fixed joint's is moot; a
+            # fixed source holds the dependent at the offset)
+            mult = float(j.mimic.multiplier) if j.mimic.multiplier is not None else 1.0
+            off = float(j.mimic.offset) if j.mimic.offset is not None else 0.0
+            src = j.mimic.joint if types.get(j.mimic.joint) in MOVABLE else None
+            if j.mimic.joint not in types:
+                broken.append(f"'{j.name}' mimics no joint '{j.mimic.joint}'"
+                              f"{suggest(j.mimic.joint, types)}")
+                continue
+            mimics.append((j.name, src, (off, mult if src else 0.0, 0.0, 0.0, 0.0)))
+        lim = j.limit
+        if j.type in ("revolute", "prismatic") and lim is not None and lim.lower is not None \
+                and lim.upper is not None and lim.lower >= lim.upper:
+            what = "inverted" if lim.lower > lim.upper else "empty"
+            odd.append(f"'{j.name}' [{lim.lower:g}, {lim.upper:g}] ({what})")
+            # MuJoCo ignores inverted URDF limits quietly (equal ones with a warning on stdout)
+            lim.lower, lim.upper = 1.0, -1.0
+    if broken:
+        notes.append(f"{path.name}: <mimic> elements naming no joint are ignored (those joints "
+                     f"are independent): {'; '.join(broken)}")
+    if odd:
+        notes.append(f"{path.name}: joint limits with lower >= upper are ignored: {', '.join(odd)}")
     xml = urdf.write_xml_string().decode()
     marker = "<mujoco><compiler fusestatic=\"false\" discardvisual=\"true\" " \
         "balanceinertia=\"false\" strippath=\"true\"/></mujoco>"
@@ -220,12 +644,54 @@ def _urdf_spec(path: Path, notes: list[str]) -> tuple[mujoco.MjSpec, float]:
         spec = mujoco.MjSpec.from_string(xml)
     except Exception as e:
         raise ModelError(f"{path}: MuJoCo cannot read the URDF: {_first_line_mujoco(e)}") from e
+    for dep, src, coef in mimics:  # as MuJoCo's own URDF import does: a joint equality
+        e = spec.add_equality()
+        e.name = MIMIC_PREFIX + dep
+        e.type = mujoco.mjtEq.mjEQ_JOINT
+        e.objtype = mujoco.mjtObj.mjOBJ_JOINT
+        e.name1 = dep
+        if src is not None:
+            e.name2 = src
+        e.data[:5] = coef
     return spec, total
 
 
-def _triangle(eig: np.ndarray) -> bool:
-    a, b, c = np.sort(eig)
-    return a + b >= c * (1 - 1e-9)
+MOVABLE = ("revolute", "continuous", "prismatic")
+#: Name given to the joint equality that carries a URDF ``<mimic>``.
+MIMIC_PREFIX = "mimic:"
+
+
+def _check_tree(robot, masses: dict[str, float], path: Path) -> None:
+    """A URDF robot is one tree: every link but the root is some joint's child. A link outside it
+    would be welded to the world and its mass left out of the robot."""
+    children = {j.child for j in robot.joints}
+    roots = [link.name for link in robot.links if link.name not in children]
+    if len(roots) <= 1:
+        return
+    parent = {j.child: j.parent for j in robot.joints}
+
+    def root_of(name: str) -> str:
+        seen = set()
+        while name in parent and name not in seen:
+            seen.add(name)
+            name = parent[name]
+        return name
+
+    weight = {r: 0.0 for r in roots}
+    count = {r: 0 for r in roots}
+    for link in robot.links:
+        r = root_of(link.name)
+        if r in weight:
+            weight[r] += masses.get(link.name, 0.0)
+            count[r] += 1
+    main = max(roots, key=lambda r: (count[r], weight[r]))
+    lost = [r for r in roots if r != main]
+    desc = ", ".join(f"'{r}' ({weight[r]:g} kg{f', {count[r]} links' if count[r] > 1 else ''})"
+                     for r in lost)
+    raise ModelError(f"{path}: link(s) {desc} are not connected to the robot's tree (root "
+                     f"'{main}'): no joint has them as its child, so they would be welded to the "
+                     "world and their mass left out of the robot; connect them with a joint or "
+                     "remove them")
 
 
 # ---- names and coordinates ---------------------------------------------------------------
@@ -276,6 +742,18 @@ def joint_qpos(model: mujoco.MjModel, jid: int) -> np.ndarray:
     n = {"free": 7, "ball": 4, "slide": 1, "hinge": 1}[joint_kind(model, jid)]
     a = int(model.jnt_qposadr[jid])
     return np.arange(a, a + n)
+
+
+def apply_couplings(model: mujoco.MjModel, couplings, qpos: np.ndarray) -> np.ndarray:
+    """``qpos`` (nq,) with every coupled joint set from its source (in the order given)."""
+    if not couplings:
+        return qpos
+    q = qpos.copy()
+    for c in couplings:
+        dep = int(model.jnt_qposadr[joint_id(model, c.dependent)])
+        src = q[int(model.jnt_qposadr[joint_id(model, c.source)])] if c.source else 0.0
+        q[dep] = c.value(float(src))
+    return q
 
 
 def limit_warnings(model: mujoco.MjModel, qpos: np.ndarray) -> list[str]:

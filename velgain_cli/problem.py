@@ -31,12 +31,15 @@ def find_spec_for(model_path: Path) -> Path | None:
     return p if p.is_file() else None
 
 
-def build_problem(model_arg: str | Path | None, spec_arg: str | Path | None) -> Problem:
+def build_problem(model_arg: str | Path | None, spec_arg: str | Path | None,
+                  strict_inertia: bool = False) -> Problem:
     """Load the model and spec and bind them.
 
     The model comes from ``MODEL`` (a path or a shipped model's name), else from the spec's
     ``model:``. Without ``-s``, a spec beside the model (same name, ``.yaml``) is used, else the
     default: the root body's first joint is the contact and every other joint balances.
+    ``strict_inertia`` (the CLI's ``--strict-inertia``; or the spec's ``strict_inertia: true``)
+    refuses inertias MuJoCo would refuse instead of repairing them.
     """
     spec = load_spec(spec_arg) if spec_arg is not None else None
     if model_arg is None:
@@ -50,7 +53,8 @@ def build_problem(model_arg: str | Path | None, spec_arg: str | Path | None) -> 
     if spec is None:
         found = find_spec_for(path)
         spec = load_spec(found) if found else Spec()
-    loaded = mdl.load_model(path, floating_base=spec.floating_base)
+    loaded = mdl.load_model(path, floating_base=spec.floating_base,
+                            strict_inertia=strict_inertia or spec.strict_inertia)
     return bind(loaded, spec)
 
 

@@ -131,6 +131,7 @@ class Spec:
     parameters: dict[str, Parameter] = field(default_factory=dict)
     check: tuple[CheckRule, ...] = ()
     optimize: Optimize | None = None
+    strict_inertia: bool = False  # refuse, rather than repair, inertias MuJoCo would refuse
 
     def model_path(self) -> Path | None:
         """The spec's ``model:`` resolved relative to the spec file."""
@@ -223,7 +224,7 @@ def _t(v: Any) -> str:
 
 TOP_KEYS = (
     "schema", "model", "up", "floating_base", "g", "contact", "actuated", "virtual_joints",
-    "metric", "spinning", "parameters", "check", "optimize",
+    "metric", "spinning", "parameters", "check", "optimize", "strict_inertia",
 )
 
 
@@ -272,6 +273,9 @@ def parse_spec(text: str, path: Path | None = None) -> Spec:
     fb = raw.get("floating_base", False)
     if not isinstance(fb, bool):
         raise ctx.err("floating_base", f"expected true or false, got {_t(fb)}")
+    strict = raw.get("strict_inertia", False)
+    if not isinstance(strict, bool):
+        raise ctx.err("strict_inertia", f"expected true or false, got {_t(strict)}")
     g = ctx.number(raw.get("g", 9.81), "g", positive=True)
     contact = _contact(ctx, raw["contact"]) if "contact" in raw else None
     actuated = ctx.names(raw["actuated"], "actuated") if "actuated" in raw else None
@@ -296,7 +300,7 @@ def parse_spec(text: str, path: Path | None = None) -> Spec:
     check = tuple(_rule(ctx, i, r) for i, r in enumerate(rules))
     opt = _optimize(ctx, raw["optimize"], params) if "optimize" in raw else None
     return Spec(path, text, schema, model, up, fb, g, contact, actuated, vj, metric, spinning,
-                params, check, opt)
+                params, check, opt, strict_inertia=strict)
 
 
 def _optimize(ctx: _Ctx, raw: Any, params: dict) -> Optimize:

@@ -45,6 +45,10 @@ KEYS: dict[str, Key] = {
     "up": Key("vector3", "World up direction (normalised).", [0, 0, 1]),
     "floating_base": Key("boolean", "URDF: give the root link a free joint (a robot that stands, "
                          "not a bolted arm). Required for floating-base contacts.", False),
+    "strict_inertia": Key("boolean", "Refuse link inertias MuJoCo would refuse (triangle "
+                          "inequality broken, zero or negative moments, massless moving links) "
+                          "instead of repairing them to the nearest valid ones with a warning.",
+                          False),
     "g": Key("number", "Gravity for Y1, Y2, T_c and the compliant-area radius.", 9.81, "m/s^2"),
     "contact": Key("mapping", "The passive contact with the ground. Default: the root body's "
                    "first joint (a hinge or ball) is a point contact."),
