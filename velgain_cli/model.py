@@ -645,14 +645,14 @@ def _urdf_spec(path: Path, notes: list[str]) -> tuple[mujoco.MjSpec, float]:
     except Exception as e:
         raise ModelError(f"{path}: MuJoCo cannot read the URDF: {_first_line_mujoco(e)}") from e
     for dep, src, coef in mimics:  # as MuJoCo's own URDF import does: a joint equality
-        e = spec.add_equality()
-        e.name = MIMIC_PREFIX + dep
-        e.type = mujoco.mjtEq.mjEQ_JOINT
-        e.objtype = mujoco.mjtObj.mjOBJ_JOINT
-        e.name1 = dep
+        eq = spec.add_equality()
+        eq.name = MIMIC_PREFIX + dep
+        eq.type = mujoco.mjtEq.mjEQ_JOINT
+        eq.objtype = mujoco.mjtObj.mjOBJ_JOINT
+        eq.name1 = dep
         if src is not None:
-            e.name2 = src
-        e.data[:5] = coef
+            eq.name2 = src
+        eq.data[:5] = coef
     return spec, total
 
 
