@@ -215,14 +215,15 @@ def test_optimize_beats_improved_design_and_is_deterministic(capsys):
 def test_optimize_writes_model_and_plot(tmp_path, capsys):
     spec = MODELS / "triple_pendulum_design.yaml"
     xml, png = tmp_path / "best.xml", tmp_path / "ba.png"
+    # one optimisation run writes the model, the figure and the optimised values (JSON)
     code, out, err = run(["optimize", "-s", str(spec), "--output-model", str(xml), "--plot",
-                          str(png)], capsys)
+                          str(png), "-f", "json"], capsys)
     assert code == 0, err
     assert png.read_bytes()[:4] == b"\x89PNG"
+    res = json.loads(out)
     # the written model reproduces the optimised score's design: compare its gains
     code, j1, _ = run(["gains", str(xml), "-s", str(spec), "-q", "q2=1", "-f", "json"], capsys)
     assert code == 0
-    res = json.loads(run(["optimize", "-s", str(spec), "-f", "json"], capsys)[1])
     from velgain_cli.parameters import with_values
 
     p = with_values(build_problem(None, spec), res["values"])

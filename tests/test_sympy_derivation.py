@@ -14,12 +14,22 @@ import sympy as sp
 from conftest import gains_at, problem_from
 
 
-def _impulse_response(T, q, qd, c, passive, j, subs):
-    """Δq̇ (unit step of joint j, passive momenta conserved) and Δċ, numerically at ``subs``."""
-    n = len(q)
+def _derivation(T, q, qd, c):
+    """H = ∂²T/∂q̇², c and ∂c/∂q, derived symbolically once and compiled (lambdify) to a function of q."""
     H = sp.hessian(T, qd)
-    Hn = np.array(H.subs(subs).evalf(), dtype=float)
-    Jc = np.array(c.jacobian(q).subs(subs).evalf(), dtype=float)
+    assert not H.free_symbols & set(qd)  # T is a quadratic form in q̇: H depends on q only
+    f = sp.lambdify([list(q)], [H, c.jacobian(q), c], "numpy", cse=True)
+
+    def at(qv):
+        Hn, Jc, cn = f(list(qv))
+        return np.array(Hn, dtype=float), np.array(Jc, dtype=float), np.array(cn, dtype=float).ravel()
+
+    return at
+
+
+def _impulse_response(Hn, Jc, passive, j):
+    """Δq̇ (unit step of joint j, passive momenta conserved) and Δċ, from H and ∂c/∂q at one q."""
+    n = Hn.shape[0]
     act = [i for i in range(n) if i not in passive]
     dq = np.zeros(n)
     dq[j] = 1.0
@@ -27,8 +37,7 @@ def _impulse_response(T, q, qd, c, passive, j, subs):
     P = list(passive)
     rhs = -Hn[np.ix_(P, act)] @ dq[act]
     dq[P] = np.linalg.solve(Hn[np.ix_(P, P)], rhs)
-    cn = np.array(c.subs(subs).evalf(), dtype=float).ravel()
-    return dq, cn, Jc @ dq
+    return dq, Jc @ dq
 
 
 PLANAR = dict(m=(0.9, 0.6, 0.4), I=(0.011, 0.007, 0.004), L=(0.35, 0.3, 0.25),
@@ -71,13 +80,14 @@ def test_planar_triple_pendulum_from_kinetic_energy(tmp_path):
     com = com / sum(m)
 
     p = problem_from(_planar_xml(), "contact: {type: point, joint: q1}\n", tmp_path)
+    derived = _derivation(T, q, qd, com)
     rng = np.random.default_rng(42)
     for _ in range(4):
         qv = rng.uniform(-2, 2, 3)
-        subs = dict(zip(list(q), qv))
         ev = gains_at(p, qv)
+        Hn, Jc, c = derived(qv)
         for k, j in enumerate((1, 2)):
-            _, c, dc = _impulse_response(T, q, qd, com, [0], j, subs)
+            _, dc = _impulse_response(Hn, Jc, [0], j)
             G_v = dc[0]
             G_w = (c[0] * dc[1] - c[1] * dc[0]) / (c @ c)
             assert ev.result.G_v[0, k] == pytest.approx(G_v, abs=1e-12)
@@ -136,13 +146,15 @@ def test_spatial_double_pendulum_from_kinetic_energy(tmp_path):
         T += sp.Rational(1, 2) * mass * (v.T * v)[0]
         T += sp.Rational(1, 2) * sum(I[i] * w[i] ** 2 for i in range(3))
     com = (m1 * p1 + m2 * p2) / (m1 + m2)
+    derived = _derivation(T, q, qd, com)
+    rotation = sp.lambdify([list(q)], R1, "numpy")
 
     rng = np.random.default_rng(7)
     for _ in range(3):
         yaw, pitch, roll = rng.uniform(-0.6, 0.6, 3)
         hx, hy = rng.uniform(-1, 1, 2)
-        subs = dict(zip(list(q), (yaw, pitch, roll, hx, hy)))
-        Rn = np.array(R1.subs(subs).evalf(), dtype=float)
+        qv = (yaw, pitch, roll, hx, hy)
+        Rn = np.array(rotation(list(qv)), dtype=float)
         # quaternion of Rn (w > 0 branch is fine for these small angles)
         w = np.sqrt(1 + np.trace(Rn)) / 2
         quat = np.array([w, (Rn[2, 1] - Rn[1, 2]) / (4 * w), (Rn[0, 2] - Rn[2, 0]) / (4 * w),
@@ -150,8 +162,9 @@ def test_spatial_double_pendulum_from_kinetic_energy(tmp_path):
         assert np.allclose(_quat_to_R(*quat), Rn, atol=1e-14)
         qpos = np.concatenate([quat, [hx, hy]])
         ev = gains_at(p, qpos)
+        Hn, Jc, c = derived(qv)
         for k, j in enumerate((3, 4)):
-            _, c, dc = _impulse_response(T, q, qd, com, [0, 1, 2], j, subs)
+            _, dc = _impulse_response(Hn, Jc, [0, 1, 2], j)
             np.testing.assert_allclose(ev.result.G_v[0, k], dc[:2], atol=1e-12)
             np.testing.assert_allclose(ev.result.G_omega[0, k], np.cross(c, dc) / (c @ c),
                                        atol=1e-12)

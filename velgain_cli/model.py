@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import warnings
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
 import mujoco
@@ -22,7 +23,22 @@ from .errors import ModelError, UnknownName
 #: Links at or below this mass [kg] with a non-positive-definite inertia are repaired.
 DUMMY_MASS = 1e-5
 
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+
+def _models_dir() -> Path:
+    """Where the shipped models are.
+
+    An installed wheel carries them as the package data ``velgain_cli/models/`` (found with
+    :mod:`importlib.resources`); a source checkout (editable install, or the tree on ``PYTHONPATH``)
+    has no such directory and reads its own top-level ``models/``.
+    """
+    packaged = resources.files("velgain_cli") / "models"
+    if isinstance(packaged, Path) and packaged.is_dir():
+        return packaged
+    return Path(__file__).resolve().parent.parent / "models"
+
+
+#: The directory of the shipped models (``*.xml``/``*.urdf`` with their ``*.yaml`` specs).
+MODELS_DIR = _models_dir()
 
 
 class ModelWarning(UserWarning):
@@ -57,7 +73,7 @@ class LoadedModel:
 
 
 def shipped_models() -> dict[str, Path]:
-    """The models shipped in ``models/``: name → path (MJCF ``*.xml`` and ``*.urdf``)."""
+    """The shipped models (:data:`MODELS_DIR`): name → path (MJCF ``*.xml`` and ``*.urdf``)."""
     if not MODELS_DIR.is_dir():
         return {}
     return {p.stem: p for p in sorted(MODELS_DIR.iterdir()) if p.suffix in (".xml", ".urdf")}
@@ -74,7 +90,7 @@ def hyq_urdf() -> Path:
         raise ModelError("hyq: the example-robot-data package is not installed") from None
     for f in dist.files or []:
         if str(f).endswith(rel):
-            return Path(dist.locate_file(f))
+            return Path(str(dist.locate_file(f)))
     raise ModelError(f"hyq: example-robot-data has no {rel}")
 
 
