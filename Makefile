@@ -4,12 +4,15 @@ VENV    ?= .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 OUT     ?= out
+RUFF    ?= $(BIN)/ruff
+MYPY    ?= $(BIN)/mypy
+PYTEST  ?= $(BIN)/python -m pytest
 export MPLBACKEND ?= Agg
 
-.PHONY: help env run test lint bench clean
+.PHONY: help env run test test-fast lint bench clean
 
 help:  ## list the targets
-	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 10
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 11
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -22,11 +25,15 @@ env: $(STAMP)  ## create the virtual environment (done by run/test when missing)
 run: $(STAMP)  ## the main job on the shipped models: gains, Fig. 8 maps, sweeps, HDF5 in out/
 	$(BIN)/python -m velgain_cli.demo $(OUT)
 
-test: $(STAMP)  ## the whole test suite (what CI runs)
-	$(BIN)/python -m pytest
+test: lint  ## what CI runs: lint (ruff, mypy: zero errors) and every test, slow ones included
+	$(PYTEST)
 
-lint: $(STAMP)  ## ruff
-	$(BIN)/ruff check velgain_cli tests benchmarks
+test-fast: $(STAMP)  ## the tests not marked slow (no lint)
+	$(PYTEST) -m "not slow"
+
+lint: $(STAMP)  ## ruff, then mypy (fails on any error; settings in pyproject.toml)
+	$(RUFF) check velgain_cli tests benchmarks
+	$(MYPY)
 
 bench: $(STAMP)  ## benchmarks: per-point and whole-process figures
 	$(BIN)/python benchmarks/bench_gains.py

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 from .cli import main as cli
+from .model import MODELS_DIR
 
 N = 301  # grid points per axis of the Fig. 8 maps
 #: Marked configurations on the improved design's maps (q2, q3) [rad], as in IJRR Fig. 9.
@@ -70,8 +71,7 @@ def run(out: Path) -> int:
                   "-o", str(out / "hyq_fig11.h5"), "--plot", str(out / "hyq_fig11.png"),
                   "--render", str(out / "hyq_configs.png")])
     steps.append(["check", "triple_pendulum_improved", "--junit", str(out / "check.xml")])
-    steps.append(["optimize", "-s", str(Path(__file__).resolve().parent.parent / "models" /
-                                         "triple_pendulum_design.yaml"),
+    steps.append(["optimize", "-s", str(MODELS_DIR / "triple_pendulum_design.yaml"),
                   "--plot", str(out / "optimize_before_after.png"),
                   "--output-model", str(out / "triple_pendulum_optimised.xml")])
     steps.append(["gains", "gyro_balancer"])
