@@ -15,14 +15,27 @@ from conftest import gains_at, problem_from
 
 
 def _derivation(T, q, qd, c):
-    """H = ∂²T/∂q̇², c and ∂c/∂q, derived symbolically once and compiled (lambdify) to a function of q."""
-    H = sp.hessian(T, qd)
-    assert not H.free_symbols & set(qd)  # T is a quadratic form in q̇: H depends on q only
-    f = sp.lambdify([list(q)], [H, c.jacobian(q), c], "numpy", cse=True)
+    """H = ∂²T/∂q̇², c and ∂c/∂q as functions of q, from T and c compiled once (lambdify).
+
+    T is a quadratic form in q̇ (a sum of squares of expressions linear in q̇), so its Hessian
+    follows exactly from T itself by polarization: H_ii = 2 T(e_i), H_ij = T(e_i + e_j) - T(e_i)
+    - T(e_j). No finite differences, and no symbolic second derivatives to rebuild.
+    """
+    n = len(q)
+    energy = sp.lambdify([list(q), list(qd)], T, "numpy")
+    com = sp.lambdify([list(q)], [c.jacobian(q), c], "numpy", cse=True)
+    eye = np.eye(n)
 
     def at(qv):
-        Hn, Jc, cn = f(list(qv))
-        return np.array(Hn, dtype=float), np.array(Jc, dtype=float), np.array(cn, dtype=float).ravel()
+        qv = list(qv)
+        diag = np.array([energy(qv, eye[i]) for i in range(n)])
+        H = np.array([[energy(qv, eye[i] + eye[j]) - diag[i] - diag[j] if i != j else 2 * diag[i]
+                       for j in range(n)] for i in range(n)])
+        v = np.linspace(-1.3, 0.9, n)  # T(s q̇) = s² T(q̇) and T(q̇) = q̇ᵀ H q̇ / 2
+        assert energy(qv, 3 * v) == pytest.approx(9 * energy(qv, v), rel=1e-12)
+        assert energy(qv, v) == pytest.approx(v @ H @ v / 2, rel=1e-12)
+        Jc, cn = com(qv)
+        return H, np.array(Jc, dtype=float), np.array(cn, dtype=float).ravel()
 
     return at
 
