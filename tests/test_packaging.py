@@ -97,6 +97,8 @@ def _expose_dependencies(site_packages: Path) -> None:
     again) on the new environment's path with a .pth line. The .pth hooks found there, such as
     an editable install's finder, do not run from such a line."""
     paths = {*site.getsitepackages(), sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
+    if site.ENABLE_USER_SITE:
+        paths.add(site.getusersitepackages())
     keep = sorted(p for p in paths if Path(p).is_dir() and Path(p).resolve() != ROOT.resolve())
     (site_packages / "_velgain_test_deps.pth").write_text("\n".join(keep) + "\n")
 
