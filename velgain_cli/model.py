@@ -13,6 +13,7 @@ import hashlib
 import math
 import warnings
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +22,22 @@ import numpy as np
 
 from .errors import ModelError, UnknownName, suggest
 
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+
+def _models_dir() -> Path:
+    """Where the shipped models are.
+
+    An installed wheel carries them as the package data ``velgain_cli/models/`` (found with
+    :mod:`importlib.resources`); a source checkout (editable install, or the tree on ``PYTHONPATH``)
+    has no such directory and reads its own top-level ``models/``.
+    """
+    packaged = resources.files("velgain_cli") / "models"
+    if isinstance(packaged, Path) and packaged.is_dir():
+        return packaged
+    return Path(__file__).resolve().parent.parent / "models"
+
+
+#: The directory of the shipped models (``*.xml``/``*.urdf`` with their ``*.yaml`` specs).
+MODELS_DIR = _models_dir()
 
 
 class ModelWarning(UserWarning):
@@ -60,7 +76,7 @@ class LoadedModel:
 
 
 def shipped_models() -> dict[str, Path]:
-    """The models shipped in ``models/``: name → path (MJCF ``*.xml`` and ``*.urdf``)."""
+    """The shipped models (:data:`MODELS_DIR`): name → path (MJCF ``*.xml`` and ``*.urdf``)."""
     if not MODELS_DIR.is_dir():
         return {}
     return {p.stem: p for p in sorted(MODELS_DIR.iterdir()) if p.suffix in (".xml", ".urdf")}
