@@ -315,3 +315,19 @@ def test_help_shows_ball_and_free_joint_forms(capsys):
 
 def test_models_dir_is_top_level():
     assert (ROOT / "models").is_dir() and Path(vg.__file__).parent.name == "velgain_cli"
+
+
+def test_strict_inertia_option_and_shipped_spec_names(capsys):
+    """velgain --strict-inertia refuses a model whose inertia is repaired by default; -s takes a
+    shipped spec's name from any directory."""
+    from velgain_cli import problem
+
+    try:
+        code, out, err = run(["--strict-inertia", "gains", "go1", "-s",
+                              str(MODELS / "stance" / "hyq.yaml")], capsys)
+        assert code == 2 and "strict_inertia" in err and "triangle inequality" in err
+    finally:
+        problem.STRICT_INERTIA = False
+    code, out, err = run(["check", "-s", "triple_pendulum_improved", "-f", "json"], capsys)
+    assert code == 0, err
+    assert json.loads(out)["passed"] is True

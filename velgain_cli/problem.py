@@ -25,6 +25,21 @@ __all__ = ["Problem", "bind", "build_problem", "find_spec_for", "joint_value"]
 # ---- building -------------------------------------------------------------------------------
 
 
+#: Refuse inertias MuJoCo would refuse in every load of this process (``velgain
+#: --strict-inertia``); a spec's ``strict_inertia: true`` does so for its model.
+STRICT_INERTIA = False
+
+
+def resolve_spec(spec_arg: str | Path) -> Path:
+    """A spec file: a path, or the name of a shipped spec (``velgain models`` lists them, e.g.
+    ``triple_pendulum_design``) when no such file exists here."""
+    p = Path(spec_arg)
+    if p.exists() or p.suffix or "/" in str(spec_arg):
+        return p
+    shipped = Path(mdl.MODELS_DIR) / f"{spec_arg}.yaml"
+    return shipped if shipped.is_file() else p
+
+
 def find_spec_for(model_path: Path) -> Path | None:
     """The spec shipped beside a model: same stem, ``.yaml``."""
     p = model_path.with_suffix(".yaml")
@@ -41,15 +56,18 @@ def build_problem(model_arg: str | Path | None, spec_arg: str | Path | None,
     ``strict_inertia`` (the CLI's ``--strict-inertia``; or the spec's ``strict_inertia: true``)
     refuses inertias MuJoCo would refuse instead of repairing them.
     """
-    spec = load_spec(spec_arg) if spec_arg is not None else None
+    strict_inertia = strict_inertia or STRICT_INERTIA
+    spec = load_spec(resolve_spec(spec_arg)) if spec_arg is not None else None
     if model_arg is None:
-        if spec is None or spec.model_path() is None:
+        mp = spec.model_path() if spec is not None else None
+        if spec is None or mp is None:
             raise InputError("MODEL: no model given, and the spec names none (model: ...)")
-        path = spec.model_path()
-        if not path.is_file() and spec.model in mdl.ROBOTS:  # a robot named, not a file
-            path = mdl.resolve_model(spec.model)
-        elif not path.is_file():
-            raise ModelError(f"{spec.path}: model: {spec.model}: no such file ({path})")
+        if not mp.is_file() and spec.model in mdl.ROBOTS:  # a robot named, not a file
+            path = mdl.resolve_model(str(spec.model))
+        elif not mp.is_file():
+            raise ModelError(f"{spec.path}: model: {spec.model}: no such file ({mp})")
+        else:
+            path = mp
     else:
         path = mdl.resolve_model(model_arg)
     if spec is None:

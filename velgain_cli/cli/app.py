@@ -25,6 +25,18 @@ app = typer.Typer(
     rich_markup_mode=None,
 )
 
+@app.callback()
+def _options(
+    strict_inertia: bool = typer.Option(False, "--strict-inertia", help="Refuse models whose "
+                                        "inertias MuJoCo would refuse, instead of repairing them "
+                                        "(nearest valid inertia, one warning per model)."),
+) -> None:
+    """Options for every command (before the command name)."""
+    from .. import problem
+
+    problem.STRICT_INERTIA = strict_inertia
+
+
 #: The command line of this run (for provenance in output files).
 ARGV: list[str] = []
 #: Exit code of an unexpected internal error (BSD sysexits EX_SOFTWARE).
