@@ -432,7 +432,7 @@ def stance_render(res, height: float, target) -> None:  # type: ignore[no-untype
     m, mp = p.model, p.mapping
     items = {c: mp.configuration(height, v) for c, v in res.configs.items()}
     fig = plt.figure(figsize=(5.0 * len(items), 5.0))
-    span = 1.2 * mp.leg_length()
+    span = 0.8 * mp.leg_length()
     for k, (c, q) in enumerate(items.items()):
         ax = fig.add_subplot(1, len(items), k + 1, projection="3d")
         d = mujoco.MjData(m)
@@ -454,7 +454,7 @@ def stance_render(res, height: float, target) -> None:  # type: ignore[no-untype
         ax.set_box_aspect((1, 1, 1))
         ax.set_xlim(-span, span)
         ax.set_ylim(-span, span)
-        ax.set_zlim(-0.1 * span, 1.9 * span)
+        ax.set_zlim(-0.1 * span, 1.9 * span)  # the same extent as x and y (aspect 1:1:1)
         ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     _save(fig, target)
