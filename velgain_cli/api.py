@@ -79,7 +79,7 @@ class GainsResult:
 
 
 def gains(problem: Problem, q: Mapping[str, JointValue] | None = None, method: str = "jacobian",
-          v: Mapping[str, float] | None = None) -> GainsResult:
+          v: Mapping[str, float | str] | None = None) -> GainsResult:
     """All gains at one configuration (what ``velgain gains`` prints).
 
     Args:
@@ -144,7 +144,7 @@ def _num_or_list(x: np.ndarray, scalar: bool) -> float | list[float] | None:
 
 
 def _add_gyroscopic(problem: Problem, qpos: np.ndarray, rec: dict,
-                    v: Mapping[str, float]) -> None:
+                    v: Mapping[str, float | str]) -> None:
     """G_gv, G_gomega per direction (Sec. 8) into a gains record."""
     from .model import joint_id
     from .values import parse_number

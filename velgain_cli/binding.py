@@ -120,9 +120,9 @@ def joint_value(model: mujoco.MjModel, jid: int, text: JointValue, where: str) -
     if len(parts) != 7:
         raise InputError(f"{where}: free joint takes 7 values x,y,z,w,qx,qy,qz "
                          f"(got {len(parts)}) or x,y,z,rpy:a,b,c")
-    v = np.array([parse_number(p, where) for p in parts])
-    v[3:] = _quat(",".join(parts[3:]), where)
-    return v
+    out = np.array([parse_number(p, where) for p in parts])
+    out[3:] = _quat(",".join(parts[3:]), where)
+    return out
 
 
 def _quat(text: str, where: str) -> np.ndarray:

@@ -71,7 +71,7 @@ def run_rule(problem: Problem, i: int, rule: CheckRule, base_qpos: np.ndarray) -
 
         f = fields(problem, evaluate(problem, qs), gains)
         vals = f[("G_min", rule.norm) if rule.gain == "G_min" else (rule.joint, rule.gain)]
-        coords = [{}]
+        coords: list[dict] = [{}]
     else:
         grid = run_grid(problem, axes, base_qpos, gains)
         key = ("G_min", rule.norm) if rule.gain == "G_min" else (rule.joint, rule.gain)

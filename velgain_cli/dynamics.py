@@ -51,7 +51,8 @@ def subtree_joints(model: mujoco.MjModel, root: int) -> tuple[np.ndarray, np.nda
     """(joint ids, qpos indices, dof indices) of the subtree at ``root``."""
     bodies = set(subtree_bodies(model, root).tolist())
     jids = np.array([j for j in range(model.njnt) if int(model.jnt_bodyid[j]) in bodies], int)
-    q, v = [], []
+    q: list[int] = []
+    v: list[int] = []
     for j in jids:
         nq = {"free": 7, "ball": 4}.get(joint_kind(model, j), 1)
         nv = {"free": 6, "ball": 3}.get(joint_kind(model, j), 1)

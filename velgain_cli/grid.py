@@ -119,6 +119,7 @@ def run_grid(
         done += len(pts)
         if progress is not None:
             progress(done)
+    assert out is not None  # a grid has at least one point
     return GridResult(tuple(axes), out, problem.direction_names)
 
 
@@ -224,7 +225,7 @@ def summary_rows(grid: GridResult, wanted, zero: dict) -> tuple[list[tuple[str, 
     ``|G_v|``; ``G_min`` per norm where spatial) the minimum, maximum, the share of points at or
     below -0.1, the share with the reversed sign (> 0), and the zero-crossing count; plus the
     number of points with any undefined gain."""
-    rows = []
+    rows: list[tuple[str, ...]] = []
     for (g, gain), arr in grid.fields.items():
         if g in ("status", "T_c"):
             continue

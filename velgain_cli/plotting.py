@@ -382,12 +382,14 @@ def before_after_figure(before: Problem, after: Problem, target, n: int = 121) -
     from .grid import make_axis, run_grid
 
     plt = _plt()
-    reg = before.spec.optimize.regions[0]
+    opt = before.spec.optimize
+    assert opt is not None  # optimize runs only with an optimize: section
+    reg = opt.regions[0]
     names = [nm for nm, _ in reg.over][:2]
     from .values import parse_range
 
     rngs = [parse_range(t, "optimize") for _, t in reg.over][:2]
-    joints = list(before.spec.optimize.joints)
+    joints = list(opt.joints)
     fig, axs = plt.subplots(2, len(joints), figsize=(5.2 * len(joints), 9.0), squeeze=False)
     for row, (label, p) in enumerate((("start", before), ("optimised", after))):
         axes = [make_axis(p, nm, np.linspace(r.start, r.stop, n), "optimize")

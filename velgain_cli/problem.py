@@ -70,6 +70,7 @@ def build_problem(model_arg: str | Path | None, spec_arg: str | Path | None,
             path = mp
     else:
         path = mdl.resolve_model(model_arg)
+    assert path is not None
     if spec is None:
         found = find_spec_for(path)
         spec = load_spec(found) if found else Spec()

@@ -172,7 +172,7 @@ KEYS: dict[str, Key] = {
     "optimize.maxiter": Key("integer", "Iteration limit.", 200),
 }
 
-_JSON_TYPES = {
+_JSON_TYPES: dict[str, dict] = {
     "number": {"type": "number"},
     "integer": {"type": "integer", "minimum": 0},
     "boolean": {"type": "boolean"},
@@ -200,7 +200,7 @@ def _children(prefix: str) -> dict[str, Key]:
 
 def _node(path: str) -> dict:
     key = KEYS.get(path)
-    node: dict = dict(_JSON_TYPES[key.type]) if key else {"type": "object"}
+    node: dict = {**_JSON_TYPES[key.type]} if key else {"type": "object"}  # a copy
     if key:
         node["description"] = key.meaning + (f" [{key.unit}]" if key.unit else "")
         if key.default is not None and not isinstance(key.default, str):

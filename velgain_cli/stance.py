@@ -51,6 +51,7 @@ def load(model: str | Path | None, spec: str | Path | None = None,
     if spec is None:
         from .spec import Spec
 
+        assert support is not None
         s = Spec(floating_base=True, contact=Contact("stance", support=(support[0], support[1]),
                                                      torso=torso))
         from .model import resolve_model
@@ -158,7 +159,7 @@ def reachable_heights(problem: Problem, values: Mapping[str, float] | None = Non
     offset = -float(hips[0][2])  # torso origin above the hip point
     legs = {problem.model.joint(j).name for leg in mp.leg_joints for j in leg}  # type: ignore
     step = scan_step(L)
-    ok = []
+    ok: list[float] = []
     prev = None
     for k in range(int(math.ceil(max(offset, step) / step)), int((L + offset) / step) + 1):
         h = round(k * step, 12)

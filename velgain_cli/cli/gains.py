@@ -37,7 +37,7 @@ def gains(
         return _stream(model, spec, format_, method)
     check_outputs(None, plot)
     problem = api.load(model, spec)
-    res = api.gains(problem, assignments(q), method=method.value, v=assignments(v, "-v"))
+    res = api.gains(problem, assignments(q), method=method.value, v=assignments(v, "-v") or None)
     if plot is not None:
         from ..plotting import velocity_set_figure
 

@@ -31,8 +31,8 @@ def map_cmd(
     model: ModelArg = None,
     spec: SpecOpt = None,
     x: Annotated[str, typer.Option("--x", help="First axis NAME=START:STOP:N (joint or spec "
-                                   "parameter; 'deg' allowed).")] = ...,
-    y: Annotated[str, typer.Option("--y", help="Second axis NAME=START:STOP:N.")] = ...,
+                                   "parameter; 'deg' allowed).")] = ...,  # type: ignore[assignment]
+    y: Annotated[str, typer.Option("--y", help="Second axis NAME=START:STOP:N.")] = ...,  # type: ignore[assignment]
     q: QOpt = None,
     output: OutOpt = None,
     plot: PlotOpt = None,
@@ -98,7 +98,7 @@ def _marks(problem: Any, run: Any, mark: list[str] | None, fixed: dict) -> list:
                              f"{ax_y.name})")
         mx, my = (parse_number(v, f"--mark {lab}") for v in parts)
         qm = None
-        if ax_x.kind == ax_y.kind == "joint":
+        if ax_x.kind == ax_y.kind == "joint" and base is not None:
             m = problem.model
             qm = base.copy()
             qm[m.jnt_qposadr[m.joint(ax_x.name).id]] = mx

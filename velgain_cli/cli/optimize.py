@@ -61,7 +61,8 @@ def optimize(
         t.add_column(c)
     for n, v in res.values.items():
         b = problem.spec.parameters[n].bounds
-        t.add_row(n, f"{res.start_values[n]:.6g}", f"{v:.6g}", f"[{b[0]:g}, {b[1]:g}]")
+        t.add_row(n, f"{res.start_values[n]:.6g}", f"{v:.6g}",
+                  f"[{b[0]:g}, {b[1]:g}]" if b is not None else "")
     con = stdout_console()
     con.print(t)
     wrote(con, [("model", output_model), ("figure", plot)])

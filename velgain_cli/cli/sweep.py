@@ -63,6 +63,7 @@ def sweep(
         run = api.sweep_path(problem, qpos, wanted, method.value)
         label = f"along {path.name} ({len(qpos)} points, {{gain}})"
     else:
+        assert param is not None  # exactly one of --param, --path (checked above)
         ser = None
         if series is not None:
             name, vals = split_assignment(series, "--series")
@@ -79,7 +80,7 @@ def sweep(
     if plot is not None:
         from ..plotting import sweep_figure
 
-        shown = [g for g in ("G_omega", "G_v") if g in wanted] or list(wanted[:1])
+        shown: list[str] = [g for g in ("G_omega", "G_v") if g in wanted] or list(wanted[:1])
         sweep_figure(problem, run.grid, shown, plot, position=run.position, zero=run.zero_series)
     if format_ is not None:
         from ..tables import stream_grid

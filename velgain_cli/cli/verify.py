@@ -44,9 +44,9 @@ def verify(
                   "computed")
         for c in ("joint", "gain", "computed", "simulated", "relative difference"):
             t.add_column(c, justify="left" if c in ("joint", "gain") else "right")
-        for c in checks:
-            t.add_row(c.joint, c.gain, fmt([float(x) for x in c.computed]),
-                      fmt([float(x) for x in c.simulated]), f"{c.rel:.2e}")
+        for ck in checks:
+            t.add_row(ck.joint, ck.gain, fmt([float(x) for x in ck.computed]),
+                      fmt([float(x) for x in ck.simulated]), f"{ck.rel:.2e}")
         con = stdout_console()
         con.print(t)
         con.print(f"worst relative difference {worst:.2e} ({'within' if worst <= tol else 'PAST'}"

@@ -29,6 +29,7 @@ def _circle(loaded: LoadedModel, spec: Spec, contact: Contact, foot: int, root: 
     m = loaded.model
     assert contact.foot is not None and contact.stiffness is not None
     sole = contact.foot
+    assert sole.size is not None  # the spec requires size: for an area contact
     bd.on_body(m, foot, sole.center, bd.key_path(spec, "contact.foot.center"), "the sole centre")
     g = contact.g if contact.g is not None else spec.g
     rho = equivalent_radius(contact.stiffness, sole.size[0], float(m.body_subtreemass[root]), g)

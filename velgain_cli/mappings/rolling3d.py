@@ -126,7 +126,7 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
         raise SpecError(f"{bd.key_path(spec, 'contact.foot.shape')}: spatial rolling needs a sphere or "
                         "ellipsoid foot")
     semi = (foot.radius,) * 3 if foot.shape == "sphere" else foot.semi_axes
-    if len(semi) != 3:
+    if semi is None or len(semi) != 3:
         raise SpecError(f"{bd.key_path(spec, 'contact.foot.semi_axes')}: an ellipsoid has three "
                         "semi-axes [a, b, c]")
     body = int(m.jnt_bodyid[jids[0]])

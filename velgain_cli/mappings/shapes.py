@@ -154,7 +154,8 @@ def make_shape(foot, where: str = "contact.foot"):
     if foot.shape == "ellipse":
         if len(foot.semi_axes) != 2:
             raise SpecError(f"{where}.semi_axes: an ellipse has two semi-axes [a, b]")
-        return Ellipse(*foot.semi_axes, center=c)
+        a, b = foot.semi_axes
+        return Ellipse(a, b, center=c)
     if foot.shape == "profile":
         if foot.rounding is not None:
             return RoundedPolygon(foot.points, foot.rounding, c, where)
