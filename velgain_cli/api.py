@@ -231,7 +231,7 @@ def _axis(problem: Problem, spec: AxisSpec, where: str) -> Axis:
     return make_axis(problem, name, vals, where)
 
 
-def _gain_list(wanted: str | Sequence[str], where: str = "--gains") -> tuple[str, ...]:
+def parse_gains(wanted: str | Sequence[str], where: str = "--gains") -> tuple[str, ...]:
     if isinstance(wanted, str):
         if wanted.strip() == "all":
             return MAP_GAINS
@@ -265,7 +265,7 @@ def map(problem: Problem, x: AxisSpec, y: AxisSpec, gains: str | Sequence[str] =
         workers: processes to split a large grid between (fork; 1 = this process only, None =
             up to 2 where ``os.fork`` exists).
     """
-    wanted = _gain_list(gains)
+    wanted = parse_gains(gains)
     ax_x, ax_y = _axis(problem, x, "--x"), _axis(problem, y, "--y")
     if ax_x.name == ax_y.name:
         raise InputError(f"--x and --y both vary '{ax_x.name}'")
@@ -280,7 +280,7 @@ def sweep(problem: Problem, param: AxisSpec, series: AxisSpec | None = None,
           workers: int | None = 1) -> GridRun:
     """Gains along one joint or spec parameter (IJRR Fig. 11 style), optionally one curve per
     value of a second one (``series``), with the position gain along a joint sweep."""
-    wanted = _gain_list(gains)
+    wanted = parse_gains(gains)
     ax = _axis(problem, param, "--param")
     axes = [ax]
     if series is not None:
@@ -305,7 +305,7 @@ def sweep_path(problem: Problem, qpos: np.ndarray, gains: str | Sequence[str] = 
     """Gains along a path of configurations (N, nq), with the position gain along it."""
     from .evaluate import fields
 
-    wanted = _gain_list(gains)
+    wanted = parse_gains(gains)
     qpos = np.atleast_2d(np.asarray(qpos, float))
     ev = evaluate(problem, qpos, method=method if len(qpos) > POINT_THRESHOLD else "jacobian")
     f = fields(problem, ev, wanted)

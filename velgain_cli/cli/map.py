@@ -51,7 +51,7 @@ def map_cmd(
     from .. import api
     from ..progress import progress_bar
 
-    wanted = api._gain_list(gains_)
+    wanted = api.parse_gains(gains_)
     if plot is not None and plot_gain not in wanted:
         raise InputError(f"--plot-gain {plot_gain}: not among --gains {','.join(wanted)}")
     check_outputs(output, plot)

@@ -50,7 +50,7 @@ def sweep(
     from ..progress import progress_bar
     from ..values import parse_number, split_assignment
 
-    wanted = api._gain_list(gains_)
+    wanted = api.parse_gains(gains_)
     if (param is None) == (path is None):
         raise InputError("--param: give exactly one of --param NAME=START:STOP:N or --path FILE")
     check_outputs(output, plot)
