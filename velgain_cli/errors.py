@@ -27,6 +27,11 @@ class InputError(VelgainError):
     """A command-line value that is malformed (a ``-q`` value, a range, a format)."""
 
 
+class CannotBalance(VelgainError):
+    """A joint that cannot balance the robot (zero balance velocity gain), or a robot that cannot
+    stand balanced (its CoM on the contact point)."""
+
+
 class UnknownName(VelgainError):
     """A joint, body, parameter or model name that does not exist."""
 

@@ -9,7 +9,7 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 
@@ -19,6 +19,9 @@ from .evaluate import Evaluation
 from .model import joint_kind, joint_qpos
 from .names import GAIN_FIELDS, POINT_THRESHOLD, UNITS
 from .problem import Problem
+
+if TYPE_CHECKING:
+    from .balance import BalanceRun
 
 
 def _num(x) -> float | None:
@@ -238,11 +241,26 @@ def atomic_path(target: str | Path, where: str = "-o"):
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp made it 0600; a new file gets the umask's mode
         os.replace(tmp, target)
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def atomic_paths(items: list[tuple[str | Path | None, str]]):
+    """One output transaction over several files: yield a temporary path (or None) per
+    ``(target, where)``; all are renamed into place only if the whole block succeeds."""
+    with contextlib.ExitStack() as stack:
+        yield [None if t is None else stack.enter_context(atomic_path(t, w)) for t, w in items]
 
 
 def probe_writable(target: str | Path | None, where: str) -> None:
@@ -321,3 +339,107 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
                 ds.attrs["axes"] = axes
                 ds.attrs["total"] = arr[-1] if arr.ndim == 1 else arr[-1].tolist()
                 ds.attrs["meaning"] = "cumulative integral of the velocity gain along the axis"
+
+
+# ---- velgain balance ---------------------------------------------------------------------------
+
+
+def _qpos_columns(problem: Problem) -> list[str]:
+    """A label per qpos column: the joint's name (``name[i]`` for ball and free joints)."""
+    m = problem.model
+    cols = [""] * m.nq
+    for j in range(m.njnt):
+        idx = joint_qpos(m, j)
+        for i, c in enumerate(idx):
+            cols[c] = m.joint(j).name if len(idx) == 1 else f"{m.joint(j).name}[{i}]"
+    return cols
+
+
+def balance_record(problem: Problem, run: BalanceRun) -> dict:
+    """The ``balance --format json`` object of a :class:`~velgain_cli.balance.BalanceRun`."""
+    d = run.design
+    pl = d.plant
+    return {
+        "model": str(problem.loaded.path),
+        "joint": run.joint,
+        "passive": run.passive,
+        "target": run.target,
+        "push": run.push,
+        "schedule": run.schedule,
+        "design": {
+            "T_c": _num(pl.T_c), "tau": d.tau, "Y1": _num(pl.Y1), "Y2": _num(pl.Y2),
+            "G_v": pl.G_v, "H_pp": pl.H_pp, "H_pa": pl.H_pa, "c_z": pl.c_z,
+            "total_mass": d.mass, "g": d.g,
+            "gains": dict(zip(("k_q", "k_L", "k_Ldot"), (float(k) for k in d.gains))),
+            "poles": [{"re": float(p.real), "im": float(p.imag)} for p in d.poles],
+        },
+        "outcome": {
+            "balanced": run.balanced, "fell": run.fell, "diverged": run.diverged,
+            "reason": run.reason,
+            "duration": float(run.t[-1]), "settling_time": _num(run.settling_time),
+            "final_com_offset": run.final_com_offset, "final_joint_error": run.final_joint_error,
+            "largest_lean": run.largest_lean, "largest_com_offset": run.largest_com_offset,
+            "passive_swing": run.passive_swing, "joint_swing": run.joint_swing,
+            "peak_command": run.peak_command,
+            "tol_com": run.tol_com, "tol_joint": run.tol_joint,
+        },
+        "servo": {"bandwidth": run.servo_bandwidth, "dt": run.dt, "substeps": run.substeps},
+        "q_start": joint_values(problem, run.q_start),
+        "q_target": joint_values(problem, run.q_target),
+        "q_final": joint_values(problem, run.final_qpos),
+        "warnings": list(run.warnings),
+    }
+
+
+def write_balance_h5(path: str | Path, problem: Problem, run: BalanceRun, command: str) -> None:
+    """A balance run as HDF5 at ``path`` (write into a temporary path of :func:`atomic_paths`):
+    root attributes as design document §5; ``/t``, ``/qpos`` (T, nq; attribute ``columns``),
+    ``/L``, ``/command`` (J's velocity command), ``/reference``, ``/com_offset``; the design and
+    the outcome as attributes of the groups ``/design`` and ``/outcome``."""
+    import datetime
+    import json
+
+    import h5py
+
+    from . import __version__
+
+    rec = balance_record(problem, run)
+    units = "rad" if joint_kind(problem.model, problem.model.joint(run.joint).id) == "hinge" else "m"
+    with h5py.File(path, "w") as f:
+        f.attrs["velgain_version"] = __version__
+        f.attrs["model"] = f"{problem.loaded.path} sha256:{problem.loaded.sha256}"
+        f.attrs["model_sha256"] = problem.loaded.sha256
+        f.attrs["spec"] = problem.spec.text or "# default spec (no file)"
+        f.attrs["command"] = command
+        f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
+        f.attrs["analysis"] = problem.frame.kind
+        f.attrs["total_mass"] = problem.mass
+        f.attrs["joint"] = run.joint
+        f.attrs["passive"] = run.passive
+        f.attrs["target"] = run.target
+        f.attrs["push"] = run.push
+        f.attrs["schedule"] = run.schedule
+        for name, data, unit, meaning in (
+                ("t", run.t, "s", "time"),
+                ("qpos", run.qpos, "rad or m per column", "MuJoCo qpos of the whole model"),
+                ("L", run.L, "N m s", "angular momentum about the contact (about the hinge axis)"),
+                ("command", run.command, f"{units}/s", f"velocity command u to joint {run.joint}"),
+                ("reference", run.reference, units, f"reference of joint {run.joint}"),
+                ("com_offset", run.com_offset, "m", "horizontal CoM offset c_x from the contact")):
+            ds = f.create_dataset(name, data=data, compression="gzip", shuffle=True)
+            ds.attrs["units"] = unit
+            ds.attrs["meaning"] = meaning
+        f["qpos"].attrs["columns"] = _qpos_columns(problem)
+        for group in ("design", "outcome", "servo"):
+            g = f.create_group(group)
+            for k, v in rec[group].items():
+                if k == "poles":
+                    g.attrs["poles_re"] = [p["re"] for p in v]
+                    g.attrs["poles_im"] = [p["im"] for p in v]
+                elif k == "gains":
+                    for gk, gv in v.items():
+                        g.attrs[gk] = gv
+                else:
+                    g.attrs[k] = math.nan if v is None else v
+        f.attrs["q_start"] = json.dumps(rec["q_start"])
+        f.attrs["q_target"] = json.dumps(rec["q_target"])
