@@ -397,6 +397,7 @@ class _Sim:
         self._H = np.zeros((m.nv, m.nv))
         self._J = np.zeros((3, m.nv))
         self._ML = np.zeros(m.nv)
+        self._ss = np.ix_(self.s, self.s)
 
     def inertia(self) -> np.ndarray:
         mujoco.mj_fullM(self.m, self.d, self._H)
@@ -417,14 +418,13 @@ class _Sim:
         d, p, s = self.d, self.p, self.s
         b = d.qfrc_bias
         qdd_p = -(H[p, s] @ acc + b[p]) / H[p, p]
-        d.qfrc_applied[:] = 0.0
-        d.qfrc_applied[s] = H[np.ix_(s, s)] @ acc + H[s, p] * qdd_p + b[s]
+        d.qfrc_applied[s] = H[self._ss] @ acc + H[s, p] * qdd_p + b[s]
 
 
 def balance(problem: Problem, qpos: np.ndarray, joint: str, target: float,
             tau: float | None = None, duration: float | None = None, dt: float = DT,
             push: float = 0.0, schedule: bool = False, tol_com: float = 1e-3,
-            tol_joint: float = 1e-2,
+            tol_joint: float = 1e-2, max_speed: float | None = None,
             progress: Callable[[int], None] | None = None) -> BalanceRun:
     """Design the controller at the balanced start and run it on the robot in MuJoCo.
 
@@ -439,6 +439,8 @@ def balance(problem: Problem, qpos: np.ndarray, joint: str, target: float,
         push: initial angular momentum about the contact L0 [N m s].
         schedule: re-design the gains at every step from the current Y1, Y2.
         tol_com [m], tol_joint: the tolerances for "balanced at the target".
+        max_speed: the joint's speed limit [rad/s or m/s]: the command is clipped to it
+            (default: none, an ideal velocity servo).
         progress: called with the permille of the run done.
 
     Raises:
@@ -452,6 +454,8 @@ def balance(problem: Problem, qpos: np.ndarray, joint: str, target: float,
     for what, v in (("--tol-com", tol_com), ("--tol-joint", tol_joint), ("--dt", dt)):
         if not (math.isfinite(v) and v > 0):
             raise InputError(f"{what} {v:g}: must be a positive number")
+    if max_speed is not None and not (max_speed > 0):
+        raise InputError(f"--max-speed {max_speed:g}: must be a positive number")
     if not math.isfinite(push):
         raise InputError(f"--push {push}: must be a finite number")
     m = problem.model
@@ -494,7 +498,7 @@ def balance(problem: Problem, qpos: np.ndarray, joint: str, target: float,
     n_sub = max(1, math.ceil(omega * dt / SERVO_STEP))
     T = int(round(duration / dt)) + 1
     rec, stop = _simulate(sim, design, q0, target, push, contact, fr, scale, schedule, omega,
-                          dt, n_sub, T, progress)
+                          dt, n_sub, T, max_speed, progress)
     t, qs, Ls, us, cxs, leans = rec
     q_a, q_p = qs[:, ia], qs[:, sim.qp]
     inside = (np.abs(cxs) <= tol_com) & (np.abs(q_a - target) <= tol_joint)
@@ -525,7 +529,8 @@ def balance(problem: Problem, qpos: np.ndarray, joint: str, target: float,
 
 def _simulate(sim: _Sim, design: Design, q0: np.ndarray, target: float, push: float,
               contact: np.ndarray, fr, scale: float, schedule: bool, omega: float, dt: float,
-              n_sub: int, T: int, progress: Callable[[int], None] | None):
+              n_sub: int, T: int, max_speed: float | None,
+          progress: Callable[[int], None] | None):
     """The closed loop in MuJoCo: T samples dt apart, each n_sub physics steps.
 
     MuJoCo's own warnings (which it would write to ``MUJOCO_LOG.TXT`` in the working directory)
@@ -539,14 +544,15 @@ def _simulate(sim: _Sim, design: Design, q0: np.ndarray, target: float, push: fl
     mujoco.set_mju_user_warning(caught.append)
     try:
         return _loop(sim, design, q0, target, push, contact, fr, scale, schedule, omega, dt,
-                     n_sub, T, progress)
+                     n_sub, T, max_speed, progress)
     finally:
         mujoco.set_mju_user_warning(previous)
 
 
 def _loop(sim: _Sim, design: Design, q0: np.ndarray, target: float, push: float,
           contact: np.ndarray, fr, scale: float, schedule: bool, omega: float, dt: float,
-          n_sub: int, T: int, progress: Callable[[int], None] | None):
+          n_sub: int, T: int, max_speed: float | None,
+          progress: Callable[[int], None] | None):
     m, d = sim.m, sim.d
     h = dt / n_sub
     m.opt.timestep = h
@@ -567,36 +573,38 @@ def _loop(sim: _Sim, design: Design, q0: np.ndarray, target: float, push: float,
     stop = ""
     n = 0
     tick = max(1, T // 200)
+    xhat, up, qa, sq, sdof = fr.xhat, fr.up, sim.qa, sim.sq, sim.s
     for k in range(T):
         for sub in range(n_sub):
             mujoco.mj_step1(m, d)
             H = sim.inertia()
             c = d.subtree_com[sim.root] - contact
-            cx, cz = float(fr.xhat @ c), float(fr.up @ c)
+            cx = float(xhat @ c)
             L = sim.momentum()
             if schedule and (k or sub):
-                now = frozen_plant(H, sim.jacobian(), c, fr.xhat, fr.up, sim.p, sim.a, mass, g)
+                now = frozen_plant(H, sim.jacobian(), c, xhat, up, sim.p, sim.a, mass, g)
                 if math.isfinite(now.Y1) and abs(now.G_v) > GV_ZERO * scale:
                     K = pole_placement_gains(now.Y1, now.Y2, tau)
-            u = -(K[0] * (d.qpos[sim.qa] - target) + K[1] * L + K[2] * (-mass * g * cx))
-            if sub == 0:
+            u = -(K[0] * (d.qpos[qa] - target) + K[1] * L + K[2] * (-mass * g * cx))
+            if max_speed is not None:
+                u = min(max(u, -max_speed), max_speed)
+            if sub == 0:  # record, and stop a run that fell or that the simulation lost
                 qs[k], Ls[k], us[k], cxs[k] = d.qpos, L, u, cx
-                leans[k] = math.atan2(cx, cz)
+                leans[k] = math.atan2(cx, float(up @ c))
                 n = k + 1
+                speed = float(np.abs(d.qvel).max())
                 if abs(leans[k]) > FALL_LEAN:
                     stop = f"fell at t = {k * dt:.3g} s (lean {math.degrees(abs(leans[k])):.0f} deg)"
+                elif not (math.isfinite(speed) and speed * h <= MAX_STEP_ANGLE) or \
+                        any(d.warning[w].number for w in bad):
+                    stop = (f"the simulation diverged at t = {k * dt:.3g} s: a joint speed of "
+                            f"{speed:.3g} rad/s is too fast for its {h:.2g} s step; the "
+                            "controller demands an unrealistic motion (try a larger "
+                            "--time-constant, a smaller push or a --max-speed)")
                 if k == T - 1 or stop:
                     break
-            speed = float(np.max(np.abs(d.qvel)))
-            if not math.isfinite(speed) or speed * h > MAX_STEP_ANGLE or \
-                    any(d.warning[w].number for w in bad):
-                stop = (f"the simulation diverged at t = {k * dt:.3g} s (joint speed {speed:.3g} "
-                        f"rad/s for a {h:.2g} s step): the controller demands more than the "
-                        "robot can follow; try a larger --time-constant or a smaller push")
-                break
             vel[0] = u
-            acc = kp * (hold - d.qpos[sim.sq]) + kv * (vel - d.qvel[sim.s])
-            sim.servo(H, acc)
+            sim.servo(H, kp * (hold - d.qpos[sq]) + kv * (vel - d.qvel[sdof]))
             hold[0] += u * h
             mujoco.mj_step2(m, d)
         if progress is not None and (k % tick == 0 or k == T - 1):
