@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import SPEC_2R, problem_from, two_r_xml
 from scipy.signal import place_poles
 
 from velgain_cli.balance import (
@@ -25,8 +26,6 @@ from velgain_cli.balance import (
 from velgain_cli.errors import CannotBalance
 from velgain_cli.evaluate import evaluate
 from velgain_cli.problem import build_problem
-
-from conftest import SPEC_2R, problem_from, two_r_xml
 
 G = 9.81
 
@@ -117,7 +116,7 @@ def test_plant_against_finite_differences_and_gains_command(name):
 
     h = 1e-6
     ev = evaluate(p, q[None], method="jacobian")
-    for k, joint in enumerate(p.actuated_names):
+    for k in range(len(p.actuated_names)):
         a = k + 1
         dq = [np.eye(p.model.nq)[i] * h for i in (0, a)]
         c_p, c_a = ((cx(q + e) - cx(q - e)) / (2 * h) for e in dq)
