@@ -8,6 +8,7 @@ simulation against the linear plant's prediction; the linear plant's G_v scaling
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -278,3 +279,83 @@ def test_bad_inputs():
     wheel = build_problem("wheel_pendulum", None)
     with pytest.raises(InputError, match="sharp point"):
         balance(wheel, wheel.model.qpos0.copy(), "tilt", 0.1)
+
+
+# ---- the command line ---------------------------------------------------------------------------
+
+
+def _cli(argv, capsys):
+    from velgain_cli.cli import main
+
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_cli_json_h5_and_plot(tmp_path, capsys):
+    import os
+    import stat
+
+    import h5py
+
+    h5, png = tmp_path / "run.h5", tmp_path / "run.svg"
+    code, out, err = _cli(["balance", "double_pendulum", "--joint", "q2", "--to", "20deg",
+                           "-q", "q2=0.1", "--duration", "2.5", "--dt", "0.002", "-o", str(h5),
+                           "--plot", str(png), "-f", "json"], capsys)
+    assert code == 0, err
+    rec = json.loads(out)
+    assert rec["outcome"]["balanced"] is True
+    assert rec["target"] == pytest.approx(math.radians(20))
+    assert rec["q_start"]["q2"] == pytest.approx(0.1)
+    assert abs(rec["q_final"]["q2"] - math.radians(20)) < 1e-2
+    d = rec["design"]
+    assert d["Y1"] / d["Y2"] == pytest.approx(-1 / d["T_c"] ** 2)
+    assert [p["re"] for p in d["poles"]] == pytest.approx([-1 / d["tau"]] * 3, rel=1e-4)
+    mask = os.umask(0)
+    os.umask(mask)
+    with h5py.File(h5) as f:
+        T = len(f["t"])
+        assert f["qpos"].shape == (T, 2) and list(f["qpos"].attrs["columns"]) == ["q1", "q2"]
+        assert f["L"].shape == f["command"].shape == (T,)
+        assert f["t"][-1] == pytest.approx(2.5)
+        assert f["design"].attrs["tau"] == pytest.approx(d["tau"])
+        assert f["design"].attrs["k_q"] == pytest.approx(d["gains"]["k_q"])
+        assert bool(f["outcome"].attrs["balanced"])
+        assert f.attrs["command"].startswith("velgain balance double_pendulum")
+        # the record's L is the momentum of the recorded state: (H q̇)_p by finite differences
+        # of the passive angle would need q̇; instead L(0) = 0 and L̇ = −m g c_x integrated
+        L, cx, t = f["L"][()], f["com_offset"][()], f["t"][()]
+        Ldot = -3.2 * 9.81 * cx
+        integral = np.concatenate([[0], np.cumsum((Ldot[1:] + Ldot[:-1]) / 2 * np.diff(t))])
+        assert np.max(np.abs(L - integral)) < 1e-3 * np.ptp(L)
+    for p in (h5, png):
+        assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~mask
+    text = png.read_text()
+    for label in ("q2 [rad]", "q1 [rad]", "L [N m s]", "u [rad/s]", "linear plant"):
+        assert label in text
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["run.h5", "run.svg"]
+
+
+def test_cli_impossible_balancer_exit_2(capsys):
+    code, out, err = _cli(["balance", "impossible_balancer", "--joint", "q2", "--to", "0.3"],
+                          capsys)
+    assert code == 2
+    assert err.count("\n") == 1 and "cannot balance the robot" in err and "G_v" in err
+
+
+def test_cli_falls_exit_1_and_table(capsys):
+    code, out, err = _cli(["balance", "triple_pendulum_initial", "-j", "q2", "--to", "0",
+                           "--push", "0.2", "--max-speed", "2", "--duration", "3"], capsys)
+    assert code == 1, err
+    assert "NOT balanced" in out and "fell" in out
+
+
+@pytest.mark.parametrize("argv,msg", [
+    (["--joint", "q9", "--to", "0.1"], "--joint: unknown actuated joint 'q9'"),
+    (["--joint", "q2", "--to", "abc"], "--to: 'abc' is not a number"),
+    (["--joint", "q2", "--to", "0.1", "-f", "csv"], "csv"),
+    (["--joint", "q2", "--to", "0.1", "--tau", "0"], "--time-constant"),
+])
+def test_cli_bad_input_exit_2(argv, msg, capsys):
+    code, out, err = _cli(["balance", "double_pendulum", *argv], capsys)
+    assert code == 2 and msg in err and err.count("\n") == 1, err

@@ -1,5 +1,5 @@
 """``make run``: the main job on the shipped models — the IJRR Fig. 8 maps of both triple-pendulum
-designs, sweeps, and single-point gains — written to an output folder.
+designs, sweeps, single-point gains and a closed-loop balance run — written to an output folder.
 
 Usage: ``python -m velgain_cli.demo [OUT]`` (default ``out``).
 """
@@ -48,6 +48,21 @@ def fig8(out: Path) -> Path:
     return target
 
 
+def push_fig(out: Path, push: float = 0.01) -> Path:
+    """The initial triple pendulum straight up, pushed by L0 and balanced by q2 (G_v = 3/70 m)
+    or by q3 (G_v = 2/70 m), same T_c and τ: q3 swings 1.5 times as far."""
+    from .api import load
+    from .balance import balance
+    from .plotting import push_figure
+
+    p = load("triple_pendulum_initial")
+    q = p.model.qpos0.copy()
+    runs = [balance(p, q, j, 0.0, push=push) for j in ("q2", "q3")]
+    target = out / "balance_push.png"
+    push_figure(p, runs, target)
+    return target
+
+
 def run(out: Path) -> int:
     out.mkdir(parents=True, exist_ok=True)
     steps = []
@@ -77,6 +92,9 @@ def run(out: Path) -> int:
     steps.append(["gains", "gyro_balancer"])
     steps.append(["gains", "triple_pendulum_initial"])
     steps.append(["gains", "spatial_double_pendulum", "-q", "hx=0.3", "-q", "hy=-0.2"])
+    steps.append(["balance", "triple_pendulum_improved", "--joint", "q2", "--to", "0.9",
+                  "-q", "q2=0.6", "-q", "q3=0.8", "-o", str(out / "balance_triple_improved.h5"),
+                  "--plot", str(out / "balance_triple_improved.png")])
     for args in steps:
         print(f"\n$ velgain {' '.join(args)}", flush=True)
         code = cli(args)
@@ -84,6 +102,8 @@ def run(out: Path) -> int:
             return code
     f8 = fig8(out)
     print(f"\nFig. 8 (both designs, joints 2 and 3): {f8}")
+    print(f"Why a larger |G_v| needs less motion (the same push balanced by q2 or q3): "
+          f"{push_fig(out)}")
     print("outputs:")
     for p in sorted(out.iterdir()):
         print(f"  {p}")

@@ -5,7 +5,19 @@ turns failures into one line and an exit code.
 A new command is a module here with ``@app.command()`` and one import line below.
 """
 
-from . import check, gains, hyq, map, models, optimize, spec, stance, sweep, verify  # noqa: F401  (commands)
+from . import (  # noqa: F401  (commands)
+    balance,
+    check,
+    gains,
+    hyq,
+    map,
+    models,
+    optimize,
+    spec,
+    stance,
+    sweep,
+    verify,
+)
 from .app import EXIT_INTERNAL, app, main, run
 
 __all__ = ["EXIT_INTERNAL", "app", "main", "run"]

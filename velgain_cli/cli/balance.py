@@ -1,0 +1,149 @@
+"""``velgain balance``: a controller from Y1, Y2 and a time constant, run on the robot in MuJoCo."""
+
+from __future__ import annotations
+
+import enum
+import json
+from typing import Annotated, Any, Optional
+
+import typer
+
+from .app import app
+from .common import (
+    ModelArg,
+    OutOpt,
+    PlotOpt,
+    QOpt,
+    SpecOpt,
+    assignments,
+    check_outputs,
+    command_line,
+    fmt,
+    stderr_console,
+    stdout_console,
+    wrote,
+)
+
+
+class Format(str, enum.Enum):
+    table = "table"
+    json = "json"
+
+
+@app.command("balance")
+def balance_cmd(
+    model: ModelArg = None,
+    spec: SpecOpt = None,
+    q: QOpt = None,
+    *,  # the two required options (keyword-only: no default needed)
+    joint: Annotated[str, typer.Option("--joint", "-j", help="The balancing joint J (one of the "
+                     "spec's actuated joints); the others are held.")],
+    to: Annotated[str, typer.Option("--to", help="J's target value [rad or m; 'deg' suffix for "
+                  "degrees]; J starts at its -q value (default the model's).")],
+    time_constant: Annotated[Optional[float], typer.Option("--time-constant", "--tau",
+                             help="Closed-loop time constant τ [s]: all three poles at -1/τ. "
+                             "Default: the toppling time constant T_c.")] = None,
+    duration: Annotated[Optional[float], typer.Option("--duration", help="Simulated time [s]. "
+                        "Default: 15 τ.")] = None,
+    dt: Annotated[float, typer.Option("--dt", help="Control and record interval [s] (at most "
+                  "τ/10; the physics step is finer where the servo needs it).")] = 1e-3,
+    push: Annotated[float, typer.Option("--push", help="Initial angular momentum about the "
+                    "contact L0 [N m s] (a disturbance; the joint's swing shows what it costs).")]
+    = 0.0,
+    schedule: Annotated[bool, typer.Option("--schedule", help="Re-design the gains at every "
+                        "step from the current Y1, Y2 (gain scheduling, for large moves).")]
+    = False,
+    max_speed: Annotated[Optional[float], typer.Option("--max-speed", help="J's speed limit "
+                         "[rad/s or m/s] (default: an ideal velocity servo).")] = None,
+    tol_com: Annotated[float, typer.Option("--tol-com", help="Largest final CoM offset from "
+                       "above the contact [m].")] = 1e-3,
+    tol_joint: Annotated[float, typer.Option("--tol-joint", help="Largest final error of J "
+                         "[rad or m].")] = 1e-2,
+    output: OutOpt = None,
+    plot: PlotOpt = None,
+    format_: Annotated[Format, typer.Option("--format", "-f", help="table or json.")] = Format.table,
+) -> None:
+    """A balance controller from Y1, Y2 and a time constant (IJRR Fig. 12), run in MuJoCo; exit 1
+    when the robot falls or does not settle at the target."""
+    from .. import api
+    from ..balance import balance
+    from ..binding import joint_value
+    from ..errors import UnknownName
+    from ..progress import progress_bar
+    from ..tables import atomic_paths, balance_record, write_balance_h5
+
+    check_outputs(output, plot)
+    problem = api.load(model, spec)
+    if joint not in problem.actuated_names:
+        raise UnknownName("actuated joint", joint, problem.actuated_names, "--joint")
+    m = problem.model
+    target = float(joint_value(m, m.joint(joint).id, to, "--to")[0])
+    with progress_bar(1000, f"balance {joint}") as tick:
+        run = balance(problem, problem.configuration(assignments(q)), joint, target,
+                      tau=time_constant, duration=duration, dt=dt, push=push, schedule=schedule,
+                      tol_com=tol_com, tol_joint=tol_joint, max_speed=max_speed, progress=tick)
+    for w in run.warnings:
+        stderr_console().print(f"velgain: warning: {w}", markup=False)
+    if output is not None or plot is not None:
+        from ..plotting import balance_figure
+
+        with atomic_paths([(output, "-o"), (plot, "--plot")]) as (h5, fig):
+            if h5 is not None:
+                write_balance_h5(h5, problem, run, command_line())
+            if fig is not None and plot is not None:
+                balance_figure(problem, run, fig, plot.suffix.lstrip(".").lower())
+    rec = balance_record(problem, run)
+    if format_ is Format.json:
+        typer.echo(json.dumps(rec, indent=2))
+    else:
+        _table(problem, rec)
+        wrote(stdout_console(), [("HDF5", output), ("figure", plot)])
+    if not run.balanced:
+        raise typer.Exit(code=1)
+
+
+def _table(problem: Any, rec: dict) -> None:
+    from rich.markup import escape
+    from rich.table import Table
+
+    con = stdout_console()
+    d, o = rec["design"], rec["outcome"]
+    from ..model import joint_kind
+
+    m = problem.model
+    unit = "rad" if joint_kind(m, m.joint(rec["joint"]).id) == "hinge" else "m"
+    start = rec["q_start"][rec["joint"]]
+    con.print(f"[bold]{problem.loaded.path.name}[/]  balancing joint {rec['joint']}: "
+              f"{start:.6g} → {rec['target']:.6g} {unit}  passive {rec['passive']}  "
+              f"push L0 = {rec['push']:.6g} N m s{'  (gain scheduling)' if rec['schedule'] else ''}")
+    t = Table(title="design (Eq. 46 plant, all poles at -1/τ)")
+    for c in ("quantity", "value", "unit"):
+        t.add_column(c, justify="right" if c == "value" else "left")
+    poles = ", ".join(f"{p['re']:.5g}" + (f"{p['im']:+.1e}j" if abs(p["im"]) > 0 else "")
+                      for p in d["poles"])
+    for name, v, u in (("T_c", d["T_c"], "s"), ("τ", d["tau"], "s"), ("G_v", d["G_v"], "m/rad"),
+                       ("Y1", d["Y1"], "rad/(N m s²)"), ("Y2", d["Y2"], "rad/(N m)"),
+                       ("k_q", d["gains"]["k_q"], "1/s"),
+                       ("k_L", d["gains"]["k_L"], "rad/(N m s²)"),
+                       ("k_Ldot", d["gains"]["k_Ldot"], "rad/(N m s)")):
+        t.add_row(name, fmt(v), u)
+    t.add_row("poles", poles, "1/s")
+    con.print(t)
+    t = Table(title="outcome (MuJoCo, nonlinear)")
+    for c in ("quantity", "value", "unit"):
+        t.add_column(c, justify="right" if c == "value" else "left")
+    for name, v, u in (("settling time", o["settling_time"], "s"),
+                       ("final CoM offset", o["final_com_offset"], "m"),
+                       ("final joint error", o["final_joint_error"], unit),
+                       ("largest lean", o["largest_lean"], "rad"),
+                       ("largest CoM offset", o["largest_com_offset"], "m"),
+                       (f"swing of {rec['passive']} (passive)", o["passive_swing"], "rad"),
+                       (f"swing of {rec['joint']}", o["joint_swing"], unit),
+                       (f"peak speed of {rec['joint']}", o["peak_command"], f"{unit}/s")):
+        t.add_row(name, fmt(v), u)
+    con.print(t)
+    if o["balanced"]:
+        con.print(f"[green]balanced at the target[/] (CoM within {o['tol_com']:g} m, joint within "
+                  f"{o['tol_joint']:g} {unit}, for the last {o['duration'] - o['settling_time']:.3g} s)")
+    else:
+        con.print(f"[red]NOT balanced:[/] {escape(o['reason'])}")
