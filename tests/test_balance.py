@@ -176,7 +176,7 @@ def test_shipped_models_move_and_end_balanced(name, joint, move):
     q = p.model.qpos0.copy()
     ia = list(p.actuated_names).index(joint) + 1
     target = q[ia] + move
-    r = balance(p, q, joint, target, duration=None)
+    r = balance(p, q, joint, target, duration=2.5)
     assert r.balanced, r.reason
     assert abs(r.final_com_offset) < 1e-3
     assert abs(r.final_qpos[ia] - target) < 1e-2
@@ -300,7 +300,7 @@ def test_cli_json_h5_and_plot(tmp_path, capsys):
 
     h5, png = tmp_path / "run.h5", tmp_path / "run.svg"
     code, out, err = _cli(["balance", "double_pendulum", "--joint", "q2", "--to", "20deg",
-                           "-q", "q2=0.1", "--duration", "2.5", "--dt", "0.002", "-o", str(h5),
+                           "-q", "q2=0.1", "--duration", "2", "--dt", "0.002", "-o", str(h5),
                            "--plot", str(png), "-f", "json"], capsys)
     assert code == 0, err
     rec = json.loads(out)
@@ -317,7 +317,7 @@ def test_cli_json_h5_and_plot(tmp_path, capsys):
         T = len(f["t"])
         assert f["qpos"].shape == (T, 2) and list(f["qpos"].attrs["columns"]) == ["q1", "q2"]
         assert f["L"].shape == f["command"].shape == (T,)
-        assert f["t"][-1] == pytest.approx(2.5)
+        assert f["t"][-1] == pytest.approx(2.0)
         assert f["design"].attrs["tau"] == pytest.approx(d["tau"])
         assert f["design"].attrs["k_q"] == pytest.approx(d["gains"]["k_q"])
         assert bool(f["outcome"].attrs["balanced"])

@@ -48,6 +48,7 @@ import numpy as np
 
 from .dynamics import subtree_joints
 from .errors import CannotBalance, InputError, UnknownName
+from .gainmath import Frame
 from .mappings import PointContact
 from .model import joint_dofs, joint_id, joint_kind, joint_qpos, limit_warnings
 from .problem import Problem
@@ -375,7 +376,7 @@ class _Sim:
         self.m = m = spec.compile()
         self.d = mujoco.MjData(m)
         self.root = problem.root
-        jids, _, rdofs = subtree_joints(m, problem.root)
+        jids, _, _ = subtree_joints(m, problem.root)
         self.p = int(joint_dofs(m, joint_id(m, problem.contact_joints[0]))[0])
         self.qp = int(joint_qpos(m, joint_id(m, problem.contact_joints[0]))[0])
         ja = joint_id(m, joint)
@@ -393,7 +394,6 @@ class _Sim:
         # servoed dofs: the balancing joint first, then the held ones
         self.s = np.array([self.a] + [int(m.jnt_dofadr[j]) for j in held if j != ja], int)
         self.sq = np.array([self.qa] + [int(m.jnt_qposadr[j]) for j in held if j != ja], int)
-        self.r = np.array(rdofs, int)
         self._H = np.zeros((m.nv, m.nv))
         self._J = np.zeros((3, m.nv))
         self._ML = np.zeros(m.nv)
@@ -528,9 +528,9 @@ def balance(problem: Problem, qpos: np.ndarray, joint: str, target: float,
 
 
 def _simulate(sim: _Sim, design: Design, q0: np.ndarray, target: float, push: float,
-              contact: np.ndarray, fr, scale: float, schedule: bool, omega: float, dt: float,
+              contact: np.ndarray, fr: Frame, scale: float, schedule: bool, omega: float, dt: float,
               n_sub: int, T: int, max_speed: float | None,
-          progress: Callable[[int], None] | None):
+          progress: Callable[[int], None] | None) -> tuple[tuple[np.ndarray, ...], str]:
     """The closed loop in MuJoCo: T samples dt apart, each n_sub physics steps.
 
     MuJoCo's own warnings (which it would write to ``MUJOCO_LOG.TXT`` in the working directory)
@@ -550,9 +550,9 @@ def _simulate(sim: _Sim, design: Design, q0: np.ndarray, target: float, push: fl
 
 
 def _loop(sim: _Sim, design: Design, q0: np.ndarray, target: float, push: float,
-          contact: np.ndarray, fr, scale: float, schedule: bool, omega: float, dt: float,
+          contact: np.ndarray, fr: Frame, scale: float, schedule: bool, omega: float, dt: float,
           n_sub: int, T: int, max_speed: float | None,
-          progress: Callable[[int], None] | None):
+          progress: Callable[[int], None] | None) -> tuple[tuple[np.ndarray, ...], str]:
     m, d = sim.m, sim.d
     h = dt / n_sub
     m.opt.timestep = h

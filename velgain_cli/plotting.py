@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -11,6 +12,9 @@ import numpy as np
 from .names import UNITS
 from .problem import Problem
 from .tables import atomic_path
+
+if TYPE_CHECKING:
+    from .balance import BalanceRun
 
 #: Contour bands of IJRR Fig. 8: white > 0, red 0..-0.06, orange -0.06..-0.1, then better.
 BANDS = [
@@ -485,7 +489,7 @@ def compare_figure(cmp, target) -> None:  # type: ignore[no-untyped-def]
     plt.close(fig)
 
 
-def balance_figure(problem: Problem, run, path: str | Path, fmt: str = "png") -> None:
+def balance_figure(problem: Problem, run: BalanceRun, path: str | Path, fmt: str = "png") -> None:
     """``balance --plot``: q_a, q_p, L and the command against time, the linear plant's
     prediction dashed. Writes ``path`` directly (use :func:`~velgain_cli.tables.atomic_paths`).
 
@@ -531,7 +535,7 @@ def balance_figure(problem: Problem, run, path: str | Path, fmt: str = "png") ->
     plt.close(fig)
 
 
-def push_figure(problem: Problem, runs: list, target: str | Path) -> None:
+def push_figure(problem: Problem, runs: list[BalanceRun], target: str | Path) -> None:
     """Why a larger |G_v| needs less motion: the same robot, pose, push and τ balanced by
     different joints. Left: each joint's excursion; right: the excursion times |G_v| (one curve,
     as the plant ℓ̈ = ℓ/T_c² + u with ℓ = Y2 L predicts)."""
