@@ -113,6 +113,8 @@ def _invocations(cmd: str, model: str) -> list[list[str]]:
         "optimize": [["optimize", model]],
         "models": [["models"]],
         "hyq": [["hyq", "--config", "C", "--height", "0.6:0.6:1"]],
+        "balance": [["balance", model, "--joint", vg.load(model).actuated_names[0], "--to", "0.1",
+                     "--duration", "0.5"]],
         "spec": [["spec", str(MODELS / f"{model}.yaml")]] if (MODELS / f"{model}.yaml").is_file()
         else [["spec", "--schema"]],
     }.get(cmd, [[cmd, model]])

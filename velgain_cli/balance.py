@@ -230,9 +230,10 @@ def linear_response(design: Design, t: np.ndarray, q_a0: float, target: float, q
 def _check_problem(problem: Problem) -> None:
     if not isinstance(problem.mapping, PointContact) or problem.frame.kind != "planar" or \
             len(problem.contact_joints) != 1:
+        kind = problem.spec.contact.type if problem.spec.contact else "point"
+        what = kind if kind == problem.frame.kind else f"{problem.frame.kind} {kind}"
         raise InputError(f"{problem.loaded.path.name}: balance needs a planar robot on a sharp "
-                         f"point (contact type point, one hinge); this spec has a "
-                         f"{problem.frame.kind} {type(problem.mapping).__name__} contact")
+                         f"point (contact type point, one hinge); this spec has a {what} contact")
     if problem.spec.spinning:
         raise InputError(f"{problem.loaded.path.name}: balance does not model spinning joints "
                          f"({', '.join(problem.spec.spinning)}); remove spinning: from the spec")
@@ -305,6 +306,7 @@ class BalanceRun:
         reference (T,) J's reference, com_offset (T,) c_x [m].
         dt: record and control interval [s]; substeps: physics steps per dt;
         servo_bandwidth [rad/s]; joint_column, passive_column: J's and q_p's columns of qpos;
+        max_speed: J's speed limit (None: none);
         warnings: joint-limit notes on the start and target poses.
     """
 
@@ -342,6 +344,7 @@ class BalanceRun:
     servo_bandwidth: float
     joint_column: int
     passive_column: int
+    max_speed: float | None = None
     warnings: tuple[str, ...] = field(default_factory=tuple)
 
     def linear_prediction(self) -> dict[str, np.ndarray]:
@@ -524,7 +527,8 @@ def balance(problem: Problem, qpos: np.ndarray, joint: str, target: float,
         joint_swing=float(np.ptp(q_a)), peak_command=float(np.max(np.abs(us))),
         tol_com=tol_com, tol_joint=tol_joint, t=t, qpos=qs, L=Ls, command=us,
         reference=np.full(len(t), float(target)), com_offset=cxs, dt=dt, substeps=n_sub,
-        servo_bandwidth=omega, joint_column=ia, passive_column=sim.qp, warnings=warn)
+        servo_bandwidth=omega, joint_column=ia, passive_column=sim.qp, max_speed=max_speed,
+        warnings=warn)
 
 
 def _simulate(sim: _Sim, design: Design, q0: np.ndarray, target: float, push: float,

@@ -510,7 +510,8 @@ def balance_figure(problem: Problem, run: BalanceRun, path: str | Path, fmt: str
     ]
     for ax, (sim, pred, ylabel, title) in zip(axs, rows):
         ax.plot(t, sim, color="C0", lw=1.6, label="MuJoCo (nonlinear)")
-        ax.plot(t, pred, color="C1", lw=1.2, ls="--", label="linear plant (Eq. 46)")
+        ax.plot(t, pred, color="C1", lw=1.2, ls="--", label="linear plant (Eq. 46)" +
+                (", no speed limit" if run.max_speed is not None else ""))
         ax.set_ylabel(ylabel)
         ax.set_title(title, fontsize=9, loc="left")
         ax.grid(alpha=0.3)

@@ -383,7 +383,8 @@ def balance_record(problem: Problem, run: BalanceRun) -> dict:
             "peak_command": run.peak_command,
             "tol_com": run.tol_com, "tol_joint": run.tol_joint,
         },
-        "servo": {"bandwidth": run.servo_bandwidth, "dt": run.dt, "substeps": run.substeps},
+        "servo": {"bandwidth": run.servo_bandwidth, "dt": run.dt, "substeps": run.substeps,
+                  "max_speed": run.max_speed},
         "q_start": joint_values(problem, run.q_start),
         "q_target": joint_values(problem, run.q_target),
         "q_final": joint_values(problem, run.final_qpos),
@@ -395,7 +396,8 @@ def write_balance_h5(path: str | Path, problem: Problem, run: BalanceRun, comman
     """A balance run as HDF5 at ``path`` (write into a temporary path of :func:`atomic_paths`):
     root attributes as design document §5; ``/t``, ``/qpos`` (T, nq; attribute ``columns``),
     ``/L``, ``/command`` (J's velocity command), ``/reference``, ``/com_offset``; the design and
-    the outcome as attributes of the groups ``/design`` and ``/outcome``."""
+    the outcome as attributes of the groups ``/design``, ``/outcome`` and ``/servo`` (NaN where
+    the JSON record has null: an undefined value, or no speed limit)."""
     import datetime
     import json
 
