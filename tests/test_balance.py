@@ -31,6 +31,10 @@ from velgain_cli.problem import build_problem
 G = 9.81
 
 
+def _contact(p) -> np.ndarray:
+    return p.mapping.apply(p.model.qpos0[None, :]).contact[0]
+
+
 def _y(G_v: float, T_c: float, m: float = 1.5) -> tuple[float, float]:
     return 1.0 / (m * G * T_c ** 2 * G_v), -1.0 / (m * G * G_v)
 
@@ -110,7 +114,7 @@ def test_plant_against_finite_differences_and_gains_command(name):
     q = balanced_configuration(p, q)
     H, com, J = p.point_dynamics.compute(q)
     fr, m = p.frame, p.mass
-    anchor = p.mapping.anchor
+    anchor = _contact(p)
 
     def cx(qq):
         return float(fr.xhat @ (p.point_dynamics.compute(qq)[1] - anchor))
@@ -140,7 +144,7 @@ def test_balanced_configuration(name):
         q[1:] = rng.uniform(-1.5, 1.5, p.model.nq - 1)
         q[0] = rng.uniform(-3, 3)
         qb = balanced_configuration(p, q)
-        c = p.point_dynamics.compute(qb)[1] - p.mapping.anchor
+        c = p.point_dynamics.compute(qb)[1] - _contact(p)
         assert abs(p.frame.xhat @ c) < 1e-12
         assert p.frame.up @ c > 0
         assert np.array_equal(qb[1:], q[1:])
@@ -180,7 +184,7 @@ def test_shipped_models_move_and_end_balanced(name, joint, move):
     assert r.balanced, r.reason
     assert abs(r.final_com_offset) < 1e-3
     assert abs(r.final_qpos[ia] - target) < 1e-2
-    c = p.point_dynamics.compute(r.final_qpos)[1] - p.mapping.anchor
+    c = p.point_dynamics.compute(r.final_qpos)[1] - _contact(p)
     assert abs(p.frame.xhat @ c) < 1e-3  # measured independently of the run's record
     assert r.passive_swing > 0.05  # the passive joint moved on the way
     # it ends at the balanced pose of the target (solved by the closed form, not simulated)

@@ -49,7 +49,6 @@ import numpy as np
 from .dynamics import subtree_joints
 from .errors import CannotBalance, InputError, UnknownName
 from .gainmath import Frame
-from .mappings import PointContact
 from .model import joint_dofs, joint_id, joint_kind, joint_qpos, limit_warnings
 from .problem import Problem
 
@@ -228,8 +227,14 @@ def linear_response(design: Design, t: np.ndarray, q_a0: float, target: float, q
 
 
 def _check_problem(problem: Problem) -> None:
-    if not isinstance(problem.mapping, PointContact) or problem.frame.kind != "planar" or \
-            len(problem.contact_joints) != 1:
+    """A planar robot on a sharp point: one contact hinge of the model at a fixed point (θ a
+    selection of model dofs, no dependent joints, no contact rate, no foot curvature)."""
+    mp, q = problem.mapping, problem.model.qpos0
+    mr = mp.apply(q[None, :])
+    sharp = (problem.frame.kind == "planar" and len(problem.contact_joints) == 1
+             and mr.G is None and mr.contact_rate is None and not mp.dependent
+             and mp.contact_radius(q) is None)
+    if not sharp:
         kind = problem.spec.contact.type if problem.spec.contact else "point"
         what = kind if kind == problem.frame.kind else f"{problem.frame.kind} {kind}"
         raise InputError(f"{problem.loaded.path.name}: balance needs a planar robot on a sharp "
@@ -240,7 +245,8 @@ def _check_problem(problem: Problem) -> None:
 
 
 def _contact(problem: Problem) -> np.ndarray:
-    return np.asarray(problem.mapping.anchor, float)  # type: ignore[attr-defined]
+    """The contact point (3,) in the world [m] (fixed for a sharp point)."""
+    return np.array(problem.mapping.apply(problem.model.qpos0[None, :]).contact[0], float)
 
 
 def _com(problem: Problem, q: np.ndarray) -> np.ndarray:
