@@ -267,7 +267,7 @@ def test_verify_floating_base(tmp_path, capsys):
 def test_verify_fails_past_tolerance(capsys):
     from velgain_cli.cli import main
 
-    code = main(["verify", "triple_pendulum_improved", "--tol", "1e-14", "-q", "q2=0.5"])
+    code = main(["verify", "triple_pendulum_improved", "--tol", "1e-300", "-q", "q2=0.5"])
     out = capsys.readouterr().out
     assert code == 1 and "PAST" in out
 

@@ -11,7 +11,7 @@ through a real MuJoCo contact (elliptic cone, friction 1e4, no-slip solver) prel
 gravity; a small impulse keeps it loaded, and a step without torque is subtracted. A floating
 base is held at its contact point(s) by connect equalities.
 MuJoCo's constraints are soft; with the regularisation shrunk (see :func:`_sim_model`) the
-held joints and the rolling constraint yield by ~1e-9 of the step.
+held joints and the rolling constraint yield by ~1e-12 of the step.
 """
 
 from __future__ import annotations
@@ -97,14 +97,22 @@ def _sim_model(problem: Problem, q: np.ndarray, hold: list[str], dt: float):
             gg.margin = 1e-3
             gg.solref, gg.solimp = solref, solimp
     m = spec.compile()
-    for i in range(m.neq):  # connect: the world anchor where the point is now (the origin)
-        if m.eq_type[i] == mujoco.mjtEq.mjEQ_CONNECT:
-            m.eq_data[i, 3:6] = 0.0
+    if sc.points:  # connect: each point's world anchor where that point is now
+        d = mujoco.MjData(m)
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        connects = [i for i in range(m.neq) if m.eq_type[i] == mujoco.mjtEq.mjEQ_CONNECT]
+        for i, (body, pt) in zip(connects, sc.points):
+            b = m.body(body).id
+            m.eq_data[i, 3:6] = d.xpos[b] + d.xmat[b].reshape(3, 3) @ np.asarray(pt, float)
     # MuJoCo regularises each constraint by R = (1-d)/d times an approximation of its inverse
     # inertia built from these weights, with d capped at 0.9999; shrinking the weights makes the
-    # held joints and the rolling constraint rigid to ~1e-9 instead of ~1e-3.
-    m.dof_invweight0[:] *= 1e-6
-    m.body_invweight0[:] *= 1e-6
+    # held joints and the rolling constraint rigid to ~1e-12 of the step instead of ~1e-3, and
+    # the solver is run to convergence (its default tolerance 1e-8 stops ~1e-4 short on a
+    # floating base with a dozen held joints).
+    m.dof_invweight0[:] *= 1e-12
+    m.body_invweight0[:] *= 1e-12
+    m.opt.tolerance = 1e-12
     return m
 
 

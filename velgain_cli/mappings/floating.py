@@ -56,11 +56,29 @@ class FloatingContact(Mapping):
         pos = {int(v): i for i, v in enumerate(robot_dofs)}
         self.rows_a = [pos[int(v)] for v in actuated_dofs]
         self.act_dofs = [int(v) for v in actuated_dofs]
+        #: the edge direction of the analysis frame (the reference pose's, see _place)
+        self.n0 = self.axis(model.qpos0) if self.line else None
 
     def _place(self, q: np.ndarray) -> np.ndarray:
-        """qpos with the base moved so that the contact point is at the world origin."""
+        """qpos with the base moved so that the contact point is at the world origin.
+
+        For a line contact the base is also turned (by the smallest rotation) so that the edge
+        lies along :attr:`n0`: the edge rests on the ground, and the analysis frame (x̂ = up × n)
+        is the reference pose's. Joint angles that turn the foot relative to the base (a hip yaw,
+        an ankle roll) thus turn the base instead of leaving the edge off the frame's axis.
+        """
         m, d = self.model, self.data
         q = q.copy()
+        if self.line:
+            e = self.axis(q)
+            Rf = _rotation_onto(e, self.n0)
+            if not np.allclose(Rf, np.eye(3), rtol=0.0, atol=1e-15):
+                quat = np.empty(4)
+                mujoco.mju_mat2Quat(quat, Rf.ravel())
+                out = np.empty(4)
+                mujoco.mju_mulQuat(out, quat, q[3:7])
+                q[3:7] = out / np.linalg.norm(out)
+                q[0:3] = Rf @ q[0:3]
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
         p = d.xpos[self.body] + d.xmat[self.body].reshape(3, 3) @ self.point
@@ -166,3 +184,20 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
                             f"{np.round(n, 6).tolist()} is not horizontal at the reference pose")
         frame = Frame.planar(up, n, kind="line")
     return bd.make_problem(loaded, spec, mapping, frame, root, act, (bname,))
+
+
+def _rotation_onto(e: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking the unit vector e onto the unit vector n (3, 3); for
+    opposite vectors a half turn about the world z axis (or x, if e is vertical) made
+    perpendicular to e."""
+    v = np.cross(e, n)
+    s, c = float(np.linalg.norm(v)), float(e @ n)
+    if s < 1e-15:
+        if c > 0:
+            return np.eye(3)
+        a = np.array([0.0, 0.0, 1.0]) if abs(e[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        a = a - (a @ e) * e
+        a /= np.linalg.norm(a)
+        return 2.0 * np.outer(a, a) - np.eye(3)
+    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]]) / s
+    return np.eye(3) + s * K + (1 - c) * K @ K
