@@ -81,8 +81,9 @@ def test_check_bad_rules(tmp_path, capsys):
 
 
 def test_y1_y2_hand_derivation(tmp_path):
-    """Y1 = 1/(m g T_c^2 G_v), Y2 = -1/(m g G_v), T_c^2 = H11/(m g |c|) with H11 (Eq. 54) and
-    G_v (Eq. 14) of a double pendulum written out by hand."""
+    """Y1 = 1/(m g T_c^2 G_v), Y2 = -1/(m g G_v), T_c^2 = H11/(m g c_z) (c_z the CoM height
+    above the contact) with H11 (Eq. 54) and G_v (Eq. 14) of a double pendulum written out by
+    hand."""
     par = dict(m1=1.1, r1=0.12, c1x=0.3, c1y=0.02, m2=0.8, r2=0.15, c2=0.35, l=0.7)
     p = problem_from(two_r_xml(**par), SPEC_2R + "g: 9.5\n", tmp_path)
     g = 9.5
@@ -98,7 +99,7 @@ def test_y1_y2_hand_derivation(tmp_path):
         c = (m1 * c1 + m2 * (c2v + [l, 0])) / M
         R = rot2(math.pi / 2 + q1)
         G_v = (R @ c)[1] * H12 / H11 - m2 * (R @ c2v)[1] / M
-        Tc2 = H11 / (M * g * np.linalg.norm(c))
+        Tc2 = H11 / (M * g * (R @ c)[1])
         assert ev.T_c[0] == pytest.approx(math.sqrt(Tc2), rel=1e-10)
         assert ev.Y1[0, 0] == pytest.approx(1 / (M * g * Tc2 * G_v), rel=1e-9)
         assert ev.Y2[0, 0] == pytest.approx(-1 / (M * g * G_v), rel=1e-9)

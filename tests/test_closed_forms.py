@@ -67,7 +67,16 @@ def test_impossible_balancer_zero_everywhere(shipped):
     for method in ("jacobian", "augmented", "direct"):
         ev = gains_at(p, q, method)
         assert np.max(np.abs(ev.result.G_omega[:, 0])) < 1e-12
-        assert np.all(ev.status == 0)
+        # the gains are defined everywhere; only Eq. 46's quotients are not, where G_v crosses
+        # zero (q2 = 0 and q2 = -2 q1) and where the CoM is below the foot
+        assert np.all(ev.status & (gm.ZERO_C | gm.SINGULAR_HPP | gm.ZERO_INERTIA) == 0)
+        zero_gv = (ev.status & gm.ZERO_GV) != 0
+        assert np.array_equal(np.flatnonzero(zero_gv), [24, 30])  # q2 = -0.6, 0
+        assert np.all(np.abs(ev.result.G_v[zero_gv]) < 1e-15)
+        assert np.all(np.isnan(ev.Y1[zero_gv])) and np.all(np.isfinite(ev.Y1[~zero_gv]))
+        low = (ev.status & gm.LOW_COM) != 0
+        assert np.array_equal(low, ev.result.c[:, 2] < 0)
+        assert np.all(np.isnan(ev.T_c[low])) and np.all(np.isfinite(ev.T_c[~low]))
     # ... but not a trivial zero: G_v is not zero there
     assert np.max(np.abs(ev.result.G_v[:, 0])) > 0.1
 

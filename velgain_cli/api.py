@@ -26,9 +26,9 @@ import numpy as np
 from .binding import JointValue, Problem
 from .errors import InputError, UnknownName
 from .evaluate import Evaluation, evaluate, gyroscopic, one_sided
-from .gainmath import CURVATURE_STEP
 from .grid import Axis, GridResult, make_axis, position_gain, run_grid, zero_crossings_1d, zero_crossings_2d
 from .names import MAP_GAINS, POINT_THRESHOLD, ZERO_TOL
+from .status import CURVATURE_STEP
 
 #: Axis values as users give them: ``"NAME=START:STOP:N"`` or ``(name, values)``.
 AxisSpec = str | tuple[str, Sequence[float] | np.ndarray]

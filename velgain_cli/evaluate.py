@@ -35,8 +35,10 @@ class Evaluation:
         com: (N, 3) world CoM [m].
         result: the :class:`~velgain_cli.gainmath.GainResult`.
         H_pp: (N, np, np) inertia of the passive freedoms (the locked robot about the contact).
-        T_c: (N,) toppling time constant (planar/line) [s], else None.
-        Y1, Y2: (N, k) Eq. 46 parameters (planar/line), else None.
+        T_c: (N,) toppling time constant sqrt(H_pp/(m g h)) (planar/line) [s], else None; h is
+            the CoM height above the contact (above the centre of curvature of a rolling foot),
+            NaN where h ≤ 0.
+        Y1, Y2: (N, k) Eq. 46 parameters h/(H_pp G_v), −1/(m g G_v) (planar/line), else None.
         best: (N,) best-combination G_ω under the metric (planar/line, ≥ 2 actuated joints).
         best_s: (N, na) that combination; best_G_v: (N,) its G_v.
         G_min: {"inf": (N,), "2": (N,)} smallest G_v over horizontal directions (spatial).
@@ -182,7 +184,9 @@ def _math(problem: Problem, method: str, mr, H, com, J, need=PER_DIRECTION) -> E
     q = mr.qpos
     Hth, Jth = mp.theta(mr, H, J)
     momentum = "G_m" in need or "G_o" in need
-    dth, inertia, bad = gm.passive_response(Hth, mp.passive, mp.actuated, problem.S, momentum)
+    params = frame.scalar and ("Y1" in need or "Y2" in need)
+    dth, inertia, bad, flat = gm.passive_response(Hth, mp.passive, mp.actuated, problem.S,
+                                                  momentum or params)
     if method == "augmented":  # J holds the slides' rows H0 = m J (Eq. 24)
         dc = gm.augmented_com_step(Jth, dth, mp.passive, mp.actuated, problem.S, mass)
     elif method == "jacobian":
@@ -193,7 +197,15 @@ def _math(problem: Problem, method: str, mr, H, com, J, need=PER_DIRECTION) -> E
     if mr.contact_rate is not None:
         dc = dc - mr.contact_rate @ dth
     c = com - mr.contact
-    res = gm.finish(dth, dc, c, inertia, bad, frame, mass, momentum=momentum)
+    Hpp = Hth[:, mp.passive[:, None], mp.passive[None, :]]
+    length = gm.length_scale(Hpp, mass)
+    res = gm.finish(dth, dc, c, inertia, bad, frame, mass, momentum=momentum, length=length,
+                    flat=flat)
+    h = G = None
+    if params:  # the frozen robot's first-order model (Eq. 46)
+        rate = None if mr.contact_rate is None else mr.contact_rate[:, :, mp.passive[0]]
+        h, G = gm.frozen_linearisation(res.c, dc, dth[:, mp.passive[0], :], Hpp[:, 0, 0],
+                                       frame, mass, rate)
     if mr.status is not None and mr.status.any():  # e.g. a curvature step at the contact
         st = res.status | mr.status
         undefined = mr.status != 0
@@ -201,9 +213,11 @@ def _math(problem: Problem, method: str, mr, H, com, J, need=PER_DIRECTION) -> E
             a = getattr(res, f)
             if a.size:
                 a[undefined] = np.nan
+        if h is not None and G is not None:
+            h[undefined] = np.nan
+            G[undefined] = np.nan
         res = dataclasses.replace(res, status=st.astype(np.uint8))
-    Hpp = Hth[:, mp.passive[:, None], mp.passive[None, :]]
-    return _extras(problem, q, com, res, Hpp, params="Y1" in need or "Y2" in need)
+    return _extras(problem, q, com, res, Hpp, params=params, h=h, G=G, length=length)
 
 
 def _direct_com_step(problem: Problem, mr, dth: np.ndarray) -> np.ndarray:
@@ -220,16 +234,22 @@ def _direct_com_step(problem: Problem, mr, dth: np.ndarray) -> np.ndarray:
     return dc
 
 
-def _extras(problem: Problem, q, com, res: gm.GainResult, Hpp, params: bool = True) -> Evaluation:
+def _extras(problem: Problem, q, com, res: gm.GainResult, Hpp, params: bool = True,
+            h: np.ndarray | None = None, G: np.ndarray | None = None,
+            length: np.ndarray | None = None) -> Evaluation:
     frame = problem.frame
     na = len(problem.actuated_names)
     norm, w = problem.spec.metric.norm, problem.weights
     T_c = Y1 = Y2 = best = best_s = best_gv = gmin = gmin_w = None
     if frame.scalar:
-        if params:
-            cn = np.linalg.norm(res.c, axis=1)
-            T_c = gm.toppling_time(Hpp[:, 0, 0], problem.mass, problem.g, cn)
-            Y1, Y2 = gm.balance_parameters(res.G_v, T_c, problem.mass, problem.g)
+        if params and h is not None and G is not None and length is not None:  # Eq. 46
+            T_c, low = gm.toppling_time(Hpp[:, 0, 0], problem.mass, problem.g, h, length)
+            Y1, Y2, zero = gm.balance_parameters(G, Hpp[:, 0, 0], h, res.inertia,
+                                                 problem.mass, problem.g)
+            T_c[(res.status & gm.SINGULAR_HPP) != 0] = np.nan
+            st = res.status | np.where(low & np.isfinite(h), gm.LOW_COM, gm.OK) \
+                | np.where(zero.any(axis=1), gm.ZERO_GV, gm.OK)
+            res = dataclasses.replace(res, status=st.astype(np.uint8))
         if na >= 2:
             best, best_s = gm.best_combination(res.G_omega[:, :na], w, norm)
             best_gv = np.einsum("ni,ni->n", res.G_v[:, :na], best_s)
@@ -237,7 +257,8 @@ def _extras(problem: Problem, q, com, res: gm.GainResult, Hpp, params: bool = Tr
         Mv = np.swapaxes(res.G_v[:, :na, :], 1, 2)  # (N, 2, na)
         gmin = {nm: gm.g_min(Mv, w, nm) for nm in ("inf", "2")}
         # G_ω lies in the plane perpendicular to c: express it in a basis of that plane
-        chat = res.c / np.linalg.norm(res.c, axis=1, keepdims=True)
+        with np.errstate(invalid="ignore", divide="ignore"):  # |c| = 0: G_ω is NaN anyway
+            chat = res.c / np.linalg.norm(res.c, axis=1, keepdims=True)
         t1 = np.cross(frame.up, chat)
         t1n = np.linalg.norm(t1, axis=1, keepdims=True)
         t1 = np.where(t1n > 1e-9, t1 / np.where(t1n > 1e-9, t1n, 1), frame.xhat)
@@ -448,8 +469,9 @@ def gyroscopic(problem: Problem, qpos: np.ndarray, qvel: dict[str, float] | None
     actuated = np.concatenate([mp.actuated, np.arange(n_th, n_th + len(extra))])
     S = np.zeros((len(actuated), problem.S.shape[1]))
     S[: len(mp.actuated)] = problem.S  # spinning joints: no velocity step
-    dth, _, bad = gm.passive_response(Hg, passive, actuated, S)
+    dth, _, bad, _ = gm.passive_response(Hg, passive, actuated, S)
     c = com - mr.contact[0]
+    length = gm.length_scale(Hg[:, passive[:, None], passive[None, :]], problem.mass)
 
     def run(spd: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
         v0 = np.zeros(m.nv)
@@ -463,7 +485,7 @@ def gyroscopic(problem: Problem, qpos: np.ndarray, qvel: dict[str, float] | None
             v1 = v0.copy()
             v1[pd.dofs] += Gf @ np.nan_to_num(dth[0, :, k])
             dC[:, k] = Gf.T @ (C0 - pd.bias(q, v1)[pd.dofs])
-        _, gv, gw = gm.acceleration_gains(Hg, dC[None], Jg[None], c[None], problem.frame)
+        _, gv, gw = gm.acceleration_gains(Hg, dC[None], Jg[None], c[None], problem.frame, length)
         return gv[0], gw[0]
 
     gv1, gw1 = run(speeds)

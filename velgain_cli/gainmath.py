@@ -16,26 +16,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Reason bits of :attr:`GainResult.status`.
-OK = 0
-ZERO_C = 1  #: |c| = 0: G_ω and G_o undefined.
-SINGULAR_HPP = 2  #: H_pp singular: the passive response (Eq. 19) and every gain undefined.
-CURVATURE_STEP = 4  #: step change of foot curvature at the contact.
-REASONS = {
-    ZERO_C: "|c| = 0: the CoM is at the contact point, so G_omega is undefined",
-    SINGULAR_HPP: "H_pp is singular: the passive freedoms have no inertia (Eq. 19 undefined)",
-    CURVATURE_STEP: "step change of foot curvature at the contact: gains undefined",
-}
-
-#: |c| below this [m] counts as zero.
-C_EPS = 1e-12
-#: H_pp with λ_min/λ_max below this counts as singular.
-HPP_RCOND = 1e-13
-
-
-def reasons(status: int) -> list[str]:
-    """The reason texts of a status bitmask."""
-    return [text for bit, text in REASONS.items() if status & bit]
+# The status bits, their reasons and the tolerances live in velgain_cli.status (re-exported
+# here for older imports).
+from .status import (  # noqa: F401
+    CURVATURE_STEP,
+    HPP_RCOND,
+    LOW_COM,
+    OK,
+    REASONS,
+    REL_TOL,
+    SINGULAR_HPP,
+    ZERO_C,
+    ZERO_GV,
+    ZERO_INERTIA,
+    reasons,
+)
 
 
 @dataclass(frozen=True)
@@ -109,7 +104,7 @@ class GainResult:
             direction: the impulse per unit velocity step (generalises Eq. 13).
         G_m: like G_v: linear momentum gain ``m G_v / inertia`` (Eq. 11).
         G_o: like G_omega: angular momentum gain ``m |c|² G_ω / inertia`` (Eq. 12).
-        status: (N,) reason bits (:data:`ZERO_C`, :data:`SINGULAR_HPP`); NaN where undefined.
+        status: (N,) reason bits (:mod:`velgain_cli.status`); NaN where undefined.
     """
 
     dtheta: np.ndarray
@@ -126,16 +121,19 @@ class GainResult:
 def passive_response(
     H: np.ndarray, passive: np.ndarray, actuated: np.ndarray, S: np.ndarray,
     with_inertia: bool = True,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Velocity steps of all independent coordinates for unit steps along ``S`` (Eqs. 18–19).
 
     Args:
         H: (N, nθ, nθ) inertia matrix in the independent coordinates ``GᵀH′G`` [kg m²].
         passive, actuated: index arrays into nθ.
         S: (na, k) balancing directions: columns of actuated-velocity steps (Eq. 21).
+        with_inertia: compute the effective inertia (else NaN and no zero-inertia mask).
 
     Returns:
-        dtheta (N, nθ, k), effective inertia (N, k) ``sᵀ(H/H_pp)s``, singular mask (N,).
+        dtheta (N, nθ, k), effective inertia (N, k) ``sᵀ(H/H_pp)s`` (NaN where it is below
+        :data:`REL_TOL` times ``sᵀ H_aa s``: the direction moves no mass), singular mask (N,),
+        zero-inertia mask (N, k).
     """
     N, nth = H.shape[0], H.shape[-1]
     k = S.shape[1]
@@ -156,18 +154,22 @@ def passive_response(
     dth = np.empty((N, nth, k))
     dth[:, p, :] = -_rmul(X, S)  # Eq. 19
     dth[:, a, :] = S
+    flat = np.zeros((N, k), bool)
     if not with_inertia:
         inertia = np.full((N, k), np.nan)
-    elif len(passive) == 1:
-        schur = Haa - Hpa[:, 0, :, None] * X[:, 0, None, :]
-        inertia = np.einsum("nik,ik->nk", _rmul(schur, S), S)
     else:
-        schur = Haa - np.swapaxes(Hpa, 1, 2) @ X
+        if len(passive) == 1:
+            schur = Haa - Hpa[:, 0, :, None] * X[:, 0, None, :]
+        else:
+            schur = Haa - np.swapaxes(Hpa, 1, 2) @ X
         inertia = np.einsum("nik,ik->nk", _rmul(schur, S), S)
+        free = np.einsum("nik,ik->nk", _rmul(np.ascontiguousarray(Haa), S), S)  # no passive
+        flat = ~(inertia > REL_TOL * free) & ~bad[:, None]
+        inertia[flat] = np.nan
     if bad.any():
         dth[bad] = np.nan
         inertia[bad] = np.nan
-    return dth, inertia, bad
+    return dth, inertia, bad, flat
 
 
 def _rmul(A: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -219,28 +221,31 @@ def _singular_spd(A: np.ndarray, scale: np.ndarray) -> np.ndarray:
 
 
 def velocity_gains(
-    c: np.ndarray, dc: np.ndarray, frame: Frame
+    c: np.ndarray, dc: np.ndarray, frame: Frame, length: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """G_v and G_ω from c and Δċ (Eq. 7/17, Eq. 32).
 
     Args:
         c: (N, 3) CoM relative to the contact point [m] (already relative, see Frame.relative).
         dc: (N, 3, k) CoM velocity steps [m/rad].
+        length: (N,) the robot's length scale [m] (:func:`length_scale`): |c| at or below
+            :data:`REL_TOL` times it counts as zero; None: only |c| = 0 does.
 
     Returns:
-        G_v, G_omega, zero-|c| mask (N,).
+        G_v, G_omega (NaN where |c| = 0), zero-|c| mask (N,).
     """
+    tol = 0.0 if length is None else REL_TOL * np.asarray(length)
     if frame.scalar:  # in-plane coordinates: (x̂, up, n) is right-handed
         cx, cy = c @ frame.xhat, c @ frame.up
         c2 = cx * cx + cy * cy
-        zero = np.sqrt(c2) < C_EPS
+        zero = ~(np.sqrt(c2) > tol)
         inv = np.where(zero, np.nan, 1.0 / np.where(zero, 1.0, c2))
         G_v = _along(frame.xhat, dc)
         dy = _along(frame.up, dc)
         G_w = (cx[:, None] * dy - cy[:, None] * G_v) * inv[:, None]
         return G_v, G_w, zero
     c2 = np.einsum("ni,ni->n", c, c)
-    zero = np.sqrt(c2) < C_EPS
+    zero = ~(np.sqrt(c2) > tol)
     inv = np.where(zero, np.nan, 1.0 / np.where(zero, 1.0, c2))
     cross = np.cross(c[:, :, None], dc, axis=1)  # (N, 3, k)
     G_v = np.stack([np.einsum("i,nik->nk", e, dc) for e in (frame.xhat, frame.e2)], axis=-1)
@@ -270,19 +275,36 @@ def gains(
         frame: analysis frame.
         mass: total mass [kg].
     """
-    dth, inertia, bad = passive_response(H, passive, actuated, S)
+    dth, inertia, bad, flat = passive_response(H, passive, actuated, S)
     dc = Jrel @ dth
-    return finish(dth, dc, c, inertia, bad, frame, mass)
+    Hpp = H[:, passive[:, None], passive[None, :]]
+    return finish(dth, dc, c, inertia, bad, frame, mass, length=length_scale(Hpp, mass),
+                  flat=flat)
+
+
+def length_scale(H_pp: np.ndarray, mass: float) -> np.ndarray:
+    """ℓ = sqrt(tr H_pp / m) [m] (N,): the frozen robot's radius of gyration about the contact,
+    the scale that |c| and the CoM height are compared with (≥ |c| for a planar contact).
+
+    Args:
+        H_pp: (N, np, np) inertia of the passive freedoms [kg m²].
+    """
+    tr = np.trace(H_pp, axis1=1, axis2=2)
+    return np.sqrt(np.maximum(tr, 0.0) / mass)
 
 
 def finish(dth, dc, c, inertia, bad, frame: Frame, mass: float,
-           momentum: bool = True) -> GainResult:
+           momentum: bool = True, length: np.ndarray | None = None,
+           flat: np.ndarray | None = None) -> GainResult:
     """Gains from already computed velocity steps (shared by the three calculation methods).
 
     ``momentum=False`` skips G_m and G_o (left as empty arrays) when nobody asked for them.
+    ``length`` (N,) is the scale |c| is compared with (:func:`length_scale`); ``flat`` (N, k)
+    marks directions without effective inertia (:func:`passive_response`): their G_m, G_o are
+    NaN and the point's status gets :data:`ZERO_INERTIA`.
     """
     c = frame.relative(c)
-    G_v, G_w, zero = velocity_gains(c, dc, frame)
+    G_v, G_w, zero = velocity_gains(c, dc, frame, length)
     c2 = np.einsum("ni,ni->n", c, c)
     if not momentum:
         G_m = G_o = np.empty((0,))
@@ -293,6 +315,8 @@ def finish(dth, dc, c, inertia, bad, frame: Frame, mass: float,
         G_m = mass * G_v / inertia[..., None]
         G_o = mass * c2[:, None, None] * G_w / inertia[..., None]
     status = np.where(zero, ZERO_C, OK) | np.where(bad, SINGULAR_HPP, OK)
+    if flat is not None:
+        status |= np.where(flat.any(axis=1), ZERO_INERTIA, OK)
     return GainResult(dth, dc, c, G_v, G_w, inertia, G_m, G_o, status.astype(np.uint8))
 
 
@@ -363,19 +387,21 @@ def g_min(M: np.ndarray, weights: np.ndarray, norm: str) -> np.ndarray:
         M: (N, 2, na) planar gain vectors of the balancing joints (columns).
         weights: (na,).
     Returns:
-        (N,) G_min (0 when the joints cannot move the CoM in some direction).
+        (N,) G_min (0 when the joints cannot move the CoM in some direction; NaN, under every
+        norm, where a column of M is undefined).
     """
     Mw = M / weights
     N, _, na = Mw.shape
+    undefined = np.isnan(Mw).any(axis=(1, 2))
     if norm == "2":
         if na < 2:
-            return np.zeros(N)
+            return np.where(undefined, np.nan, 0.0)
         A = Mw @ np.swapaxes(Mw, 1, 2)  # (N, 2, 2): σ_min² is its smaller eigenvalue
         tr = A[:, 0, 0] + A[:, 1, 1]
         det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
         disc = np.sqrt(np.maximum(tr * tr / 4 - det, 0.0))
         lo = det / np.maximum(tr / 2 + disc, 1e-300)  # stable form of tr/2 - disc
-        return np.sqrt(np.maximum(lo, 0.0))
+        return np.where(undefined, np.nan, np.sqrt(np.maximum(lo, 0.0)))
     cands = [np.stack([-Mw[:, 1, i], Mw[:, 0, i]], axis=-1) for i in range(na)]
     if norm == "1":  # polygon conv{±m_i}: normals of every pair's chords
         for i in range(na):
@@ -389,38 +415,108 @@ def g_min(M: np.ndarray, weights: np.ndarray, norm: str) -> np.ndarray:
     U = U / np.where(nrm == 0, 1.0, nrm)
     h = dual_norm(np.einsum("nci,nij->ncj", U, Mw), norm)  # (N, nc)
     h = np.where(valid, h, np.inf)
-    out = h.min(axis=1)
-    return np.where(np.isfinite(out), out, 0.0)
+    out = h.min(axis=1)  # inf: every column is zero, the set is the origin
+    return np.where(undefined, np.nan, np.where(np.isfinite(out), out, 0.0))
 
 
-def toppling_time(H_pp: np.ndarray, mass: float, g: float, c_norm: np.ndarray) -> np.ndarray:
-    """T_c = sqrt(H_pp / (m g |c|)) [s]: the robot frozen into one rigid body (Eq. 46).
+def frozen_linearisation(
+    c: np.ndarray, dc: np.ndarray, dphi: np.ndarray, H_pp: np.ndarray, frame: Frame,
+    mass: float, rate: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The frozen robot's first-order model ``L̈ = (m g h/H_pp) L − m g G q̇`` (Eq. 46).
+
+    L is the angular momentum about the (current) contact point, q̇ a balancing direction's
+    velocity with every other joint frozen. The passive coordinate φ turns the frozen robot
+    about the contact (a sharp point, the edge, or a rolling foot's material contact point), so
+    relative to the contact point the CoM moves at ``n × c − rate`` per unit φ̇, whose horizontal
+    component is ``−(c_z + r)`` with ``r = x̂·rate``. With ``L̇ = −m g c_x`` (exact for a
+    fixed contact) this gives ``h = c_z`` and ``G = G_v``, exactly, at any configuration.
+
+    A rolling foot's contact moves (``r = −ρ``, the radius of curvature, combined with the
+    ground's): ``L̇ = −m g c_x − m (v_P × v_c)·n``, and with ``φ̈ = −m g c_x/H_pp`` off
+    balance the second term is first order too. With ``κ = m r c_x / H_pp``::
+
+        h = c_z + r + 2 κ c_x,      G = G_v − κ (Δċ_z + c_x Δφ̇)
+
+    At balance (c_x = 0) this is ``h = c_z − ρ``, the CoM height above the centre of curvature,
+    and ``G = G_v``: Eq. 46 as printed.
+
+    Args:
+        c: (N, 3) CoM relative to the contact point [m].
+        dc: (N, 3, k) CoM velocity steps relative to the contact point [m/rad].
+        dphi: (N, k) the passive velocity step Δφ̇ per unit balancing velocity (Eq. 19).
+        H_pp: (N,) the frozen robot's inertia about the contact [kg m²].
+        rate: (N, 3) the contact point's velocity per unit φ̇ [m], or None (fixed contact).
+
+    Returns:
+        h (N,) [m], G (N, k) [m].
+    """
+    cz = c @ frame.up
+    G_v = _along(frame.xhat, dc)
+    if rate is None:
+        return cz, G_v
+    r = rate @ frame.xhat
+    cx = c @ frame.xhat
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kappa = mass * r * cx / H_pp
+    h = cz + r + 2.0 * kappa * cx
+    G = G_v - kappa[:, None] * (_along(frame.up, dc) + cx[:, None] * dphi)
+    return h, G
+
+
+def toppling_time(H_pp: np.ndarray, mass: float, g: float, h: np.ndarray,
+                  length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """T_c = sqrt(H_pp / (m g h)) [s]: the robot frozen into one rigid body (Eq. 46).
+
+    ``L̈ = L/T_c² − m g G_v q̇_a`` (:func:`frozen_linearisation`). Only a CoM above the centre of
+    rotation topples: where ``h ≤ REL_TOL·ℓ`` T_c is NaN (status :data:`LOW_COM`).
 
     Args:
         H_pp: (N,) inertia of the whole (locked) robot about the contact [kg m²].
-        c_norm: (N,) |c| [m].
+        h: (N,) CoM height above the centre of rotation (:func:`frozen_linearisation`) [m].
+        length: (N,) the length scale ℓ (:func:`length_scale`) [m].
+
+    Returns:
+        T_c (N,), the mask (N,) where it is undefined.
     """
+    low = ~(h > REL_TOL * length)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.sqrt(H_pp / (mass * g * c_norm))
+        T_c = np.sqrt(H_pp / (mass * g * np.where(low, 1.0, h)))
+    return np.where(low, np.nan, T_c), low
 
 
 def balance_parameters(
-    G_v: np.ndarray, T_c: np.ndarray, mass: float, g: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Y1 = 1/(m g T_c² G_v) [1/(N m s)·…], Y2 = −1/(m g G_v) (Eq. 46).
+    G_v: np.ndarray, H_pp: np.ndarray, h: np.ndarray, inertia: np.ndarray, mass: float, g: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Y1 = h/(H_pp G_v) [1/(N m s²)·…], Y2 = −1/(m g G_v) [1/(N m)] (Eq. 46).
+
+    From ``L̈ = (m g h/H_pp) L − m g G_v q̇_a`` (frozen joints, :func:`frozen_linearisation`):
+    q̇_a = Y1 L + Y2 L̈. Where T_c is defined ``Y1 = 1/(m g T_c² G_v)``, the paper's form; Y1
+    stays defined where the CoM is not above the contact (h ≤ 0). Undefined (NaN) where
+    ``|G_v|`` is at most ``REL_TOL·sqrt(inertia/m)`` or the direction has no inertia (status
+    :data:`ZERO_GV`).
 
     Args:
-        G_v: (N, k) linear velocity gains [m].
-        T_c: (N,) toppling time constant [s].
+        G_v: (N, k) linear velocity gains, or G of :func:`frozen_linearisation` [m].
+        H_pp: (N,) inertia of the locked robot about the contact [kg m²].
+        h: (N,) CoM height above the centre of rotation [m].
+        inertia: (N, k) effective inertia of each direction (NaN: none).
+
+    Returns:
+        Y1 (N, k), Y2 (N, k), the mask (N, k) where G_v counts as zero.
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        Y1 = 1.0 / (mass * g * T_c[:, None] ** 2 * G_v)
-        Y2 = -1.0 / (mass * g * G_v)
-    return Y1, Y2
+    with np.errstate(invalid="ignore"):
+        zero = ~(np.abs(G_v) > REL_TOL * np.sqrt(np.abs(inertia) / mass)) & np.isfinite(G_v)
+    zero |= np.isnan(inertia) & np.isfinite(G_v)
+    gv = np.where(zero, np.nan, G_v)
+    Y1 = h[:, None] / (H_pp[:, None] * gv)
+    Y2 = -1.0 / (mass * g * gv)
+    return Y1, Y2, zero
 
 
 def acceleration_gains(
-    H: np.ndarray, dC: np.ndarray, J: np.ndarray, c: np.ndarray, frame: Frame
+    H: np.ndarray, dC: np.ndarray, J: np.ndarray, c: np.ndarray, frame: Frame,
+    length: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Gyroscopic acceleration gains (Sec. 8, Eq. 47, steps 3–4).
 
@@ -430,11 +526,12 @@ def acceleration_gains(
             the change of the velocity-dependent forces with every joint torque unchanged.
         J: (N, 3, n) CoM Jacobian (relative to the contact point).
         c: (N, 3) CoM relative to the contact point.
+        length: (N,) the length scale |c| is compared with (:func:`length_scale`).
 
     Returns:
         Δq̈ (N, n, k), G_gv, G_gω (shaped like :func:`velocity_gains`' outputs) [1/s].
     """
     ddq = np.linalg.solve(H, dC)  # step 3: H Δq̈ = C(q̇) − C(q̇ + Δq̇)
     ddc = J @ ddq  # step 4: Δc̈ = J Δq̈
-    G_gv, G_gw, _ = velocity_gains(frame.relative(c), ddc, frame)
+    G_gv, G_gw, _ = velocity_gains(frame.relative(c), ddc, frame, length)
     return ddq, G_gv, G_gw

@@ -83,9 +83,9 @@ def record(problem: Problem, ev: Evaluation, i: int = 0) -> dict:
         out["G_min_omega"] = {k: _num(v[i]) for k, v in ev.G_min_omega.items()}
     out["status"] = status
     out["undefined"] = gm.reasons(status)
-    if scalar:
+    if scalar and ev.Y1 is not None and status & gm.ZERO_GV:
         for k, name in enumerate(ev.names):
-            if ev.Y1 is not None and not np.isfinite(ev.Y1[i, k]) and r.G_v[i, k] == 0:
+            if np.isnan(ev.Y1[i, k]) and np.isfinite(r.G_v[i, k]):
                 out["undefined"].append(f"G_v = 0 for '{name}': Y1 and Y2 are undefined (the "
                                         "joint cannot move the CoM sideways)")
     return out

@@ -69,7 +69,7 @@ class FloatingContact(Mapping):
         """
         m, d = self.model, self.data
         q = q.copy()
-        if self.line:
+        if self.n0 is not None:  # a line contact
             e = self.axis(q)
             Rf = _rotation_onto(e, self.n0)
             if not np.allclose(Rf, np.eye(3), rtol=0.0, atol=1e-15):

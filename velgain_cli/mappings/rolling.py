@@ -24,7 +24,8 @@ import numpy as np
 from .. import binding as bd
 from .. import model as mdl
 from ..errors import SpecError
-from ..gainmath import CURVATURE_STEP, Frame
+from ..gainmath import Frame
+from ..status import CURVATURE_STEP
 from .base import Mapping, MapResult, SimConstraints
 from .registry import register
 from .shapes import make_shape
