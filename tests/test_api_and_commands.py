@@ -333,3 +333,13 @@ def test_strict_inertia_option_and_shipped_spec_names(capsys):
     code, out, err = run(["check", "-s", "triple_pendulum_improved", "-f", "json"], capsys)
     assert code == 0, err
     assert json.loads(out)["passed"] is True
+
+
+def test_readme_python_example_runs():
+    """The README's Python API example runs as written (the docs cannot drift from the API)."""
+    text = (ROOT / "README.md").read_text()
+    block = text.split("## Python API", 1)[1].split("```python", 1)[1].split("```", 1)[0]
+    ns: dict = {}
+    exec(compile(block, "README.md", "exec"), ns)
+    assert ns["Z"].shape == (301, 301)
+    assert ns["r"]["q2"]["G_omega"] == ns["r"].to_dict()["gains"]["q2"]["G_omega"]
