@@ -11,12 +11,12 @@ sum; a design outside the bounds scores -inf.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SpecError, UnknownName
+from .errors import InputError, SpecError, UnknownName
 from .evaluate import evaluate
 from .grid import make_axis
 from .parameters import current_value, with_values
@@ -55,6 +55,8 @@ class Design:
         dependent = {of[-1]: (of, total) for of, total in opt.sums}
         self.dependent = dependent
         self.free = [n for n in self.params if n not in dependent]
+        #: every parameter in :meth:`full`'s order: the free ones, then those solved for by sums
+        self.names = self.free + list(dependent)
         self.bounds = np.array([self.params[n].bounds for n in self.free])
         self.regions = []
         for i, r in enumerate(opt.regions):
@@ -77,16 +79,22 @@ class Design:
         return np.array([current_value(self.problem.loaded, self.params[n], "optimize")
                          for n in self.free])
 
-    def score_of(self, vals: dict[str, float]) -> float:
+    def feasible(self, vals: dict[str, float]) -> bool:
+        """Every parameter (free and solved for by a sum) inside its bounds."""
         for n, v in vals.items():
             lo, hi = self.params[n].bounds
             if not lo <= v <= hi:
-                return -np.inf
-        self.evaluations += 1
+                return False
+        return True
+
+    def score_and_regions(self, vals: dict[str, float]) -> tuple[float, np.ndarray]:
+        """The score of a full parameter set and its per-region scores (R,): the one scoring
+        path of ``optimize`` and ``study``. No bounds check (see :meth:`score_of`)."""
         p = with_values(self.problem, vals, "optimize")
         total_w = sum(w for *_, w in self.regions)
         s = 0.0
-        for names, values, w in self.regions:
+        per_region = np.empty(len(self.regions))
+        for k, (names, values, w) in enumerate(self.regions):
             q = np.tile(p.model.qpos0, (len(values[0]), 1))
             for n, v in zip(names, values):
                 q[:, p.model.jnt_qposadr[p.model.joint(n).id]] = v
@@ -94,40 +102,85 @@ class Design:
             g = np.where(np.isfinite(g), g, 0.0)
             good = np.clip(-g, 0.0, self.opt.cap)
             reward = good.mean() if self.opt.objective == "mean" else good.min(axis=0).mean()
-            s += w * (reward - self.opt.sign_penalty * np.mean(g > 1e-10))
-        return s / total_w
+            per_region[k] = reward - self.opt.sign_penalty * np.mean(g > 1e-10)
+            s += w * per_region[k]
+        return s / total_w, per_region
+
+    def score_of(self, vals: dict[str, float]) -> float:
+        """The score of a full parameter set; -inf outside the bounds."""
+        if not self.feasible(vals):
+            return -np.inf
+        self.evaluations += 1
+        return self.score_and_regions(vals)[0]
 
     def score(self, x: np.ndarray) -> float:
         return self.score_of(self.full(x))
 
 
-def optimize(problem: Problem, progress: Callable[[int, float], None] | None = None
-             ) -> DesignResult:
-    """Maximise the design score from the model's current parameter values."""
+def optimize(problem: Problem, progress: Callable[[int, float], None] | None = None,
+             workers: int = 1, scheduler: str | None = None) -> DesignResult:
+    """Maximise the design score from the model's current parameter values.
+
+    Differential evolution scores each generation's population as one map (``updating=
+    'deferred'``) on a :class:`~velgain_cli.backend.Backend`: in-process (``workers=1``), on a
+    local Dask cluster of ``workers`` processes or on the Dask ``scheduler``; the result is the
+    same on all. Nelder-Mead is sequential and runs in-process only.
+    """
     from scipy import optimize as so
 
+    from .backend import Backend, ProblemKey, batch_size, remember
+
+    backend = Backend(workers, scheduler)
     d = Design(problem)
+    opt = d.opt
+    if opt.method != "differential-evolution" and not backend.local:
+        raise InputError(f"--workers/--scheduler: {problem.spec.path}: optimize.method is "
+                         f"{opt.method}, which scores one design at a time; only "
+                         "differential-evolution scores designs in parallel")
     x0 = d.start()
     s0 = d.score(x0)
     if not np.isfinite(s0):
         raise SpecError(f"{problem.spec.path}: optimize: the model's own parameter values are "
                         "outside the bounds (or the sums)")
     history = [s0]
-    best = [s0, x0]
+    best_s, best_x = [s0], [x0]
 
-    def f(x):
-        s = d.score(x)
-        if s > best[0]:
-            best[0], best[1] = s, np.array(x)
-        history.append(best[0])
+    def record(x: np.ndarray, s: float) -> float:
+        if s > best_s[0]:
+            best_s[0], best_x[0] = s, np.array(x)
+        history.append(best_s[0])
         if progress is not None:
-            progress(len(history), best[0])
+            progress(len(history), best_s[0])
         return 1e6 if not np.isfinite(s) else -s
 
-    opt = d.opt
+    def f(x: np.ndarray) -> float:
+        return record(x, d.score(x))
+
     if opt.method == "differential-evolution":
-        so.differential_evolution(f, d.bounds, seed=opt.seed, maxiter=opt.maxiter, polish=False,
-                                  tol=1e-8, init="sobol", x0=x0, updating="immediate")
+        key = ProblemKey.of(problem)
+        remember(key, d)
+        names = tuple(d.names)
+
+        def population(func: object, xs: Iterable[np.ndarray]) -> list[float]:
+            """scipy's map-like ``workers``: a whole population's objective values (``f``'s,
+            with the feasible designs scored on the backend)."""
+            xs = [np.array(x, float) for x in xs]
+            vals = [d.full(x) for x in xs]
+            ok = [i for i, v in enumerate(vals) if d.feasible(v)]
+            d.evaluations += len(ok)
+            scores = np.full(len(xs), -np.inf)
+            rows = np.array([[vals[i][n] for n in names] for i in ok]).reshape(len(ok), len(names))
+            size = batch_size(len(ok), backend.nthreads())
+            batches = [(b, rows[b:b + size]) for b in range(0, len(ok), size)]
+            for b, sc, _ in backend.run(key, names, batches):
+                scores[ok[b:b + len(sc)]] = sc
+            return [record(x, s) for x, s in zip(xs, scores)]
+
+        with backend:
+            backend.check_workers(key)
+            so.differential_evolution(f, d.bounds, seed=opt.seed, maxiter=opt.maxiter,
+                                      polish=False, tol=1e-8, init="sobol", x0=x0,
+                                      updating="deferred", workers=population)
     else:
         span = d.bounds[:, 1] - d.bounds[:, 0]
         simplex = np.vstack([x0] + [x0 + 0.15 * span * np.eye(len(x0))[i]
@@ -136,5 +189,5 @@ def optimize(problem: Problem, progress: Callable[[int, float], None] | None = N
         so.minimize(f, x0, method="Nelder-Mead",
                     options={"maxfev": opt.maxiter, "initial_simplex": simplex,
                              "xatol": 1e-5, "fatol": 1e-9})
-    return DesignResult(d.full(best[1]), float(best[0]), d.full(x0), float(s0), d.evaluations,
+    return DesignResult(d.full(best_x[0]), float(best_s[0]), d.full(x0), float(s0), d.evaluations,
                         tuple(history))

@@ -1,0 +1,290 @@
+"""Where designs are scored: in this process, or on Dask (a local cluster or a running scheduler).
+
+``optimize`` (its differential-evolution population) and ``study`` send batches of designs —
+rows of parameter values, never MuJoCo objects — through a :class:`Backend`. A worker receives
+the model's path and SHA-256 and the spec's text (a :class:`ProblemKey`), rebuilds the problem
+once (cached per process) and scores each row with :meth:`velgain_cli.optimize.Design.
+score_and_regions`, the one scoring path. Each design's score depends on its row alone, so
+results are bit-identical however the designs are batched and wherever they run (on machines
+of one kind: different CPUs or library builds may round differently).
+
+``workers=1`` runs in-process and never imports Dask.
+"""
+
+from __future__ import annotations
+
+import collections
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError, ModelError
+from .optimize import Design
+from .problem import Problem
+
+#: A worker waits this long [s] for the scheduler to answer, and the parent for a first worker.
+CONNECT_TIMEOUT = 30.0
+WORKER_TIMEOUT = 60.0
+
+
+@dataclass(frozen=True)
+class ProblemKey:
+    """What a worker needs to rebuild a problem: files by path and hash, the spec by text."""
+
+    model_path: str
+    model_sha256: str
+    spec_text: str
+    spec_path: str | None
+    version: str
+
+    @classmethod
+    def of(cls, problem: Problem) -> ProblemKey:
+        from . import __version__
+
+        sp = problem.spec.path
+        return cls(str(Path(problem.loaded.path).resolve()), problem.loaded.sha256, problem.spec.text,
+                   None if sp is None else str(Path(sp).resolve()), __version__)
+
+
+#: Designs rebuilt in this process, most recently used last (a long-lived worker serves many).
+_DESIGNS: collections.OrderedDict[ProblemKey, Design] = collections.OrderedDict()
+_CACHE_SIZE = 4
+
+
+def remember(key: ProblemKey, design: Design) -> None:
+    """Use ``design`` for ``key`` in this process (the parent's own, for in-process runs)."""
+    _DESIGNS[key] = design
+    _DESIGNS.move_to_end(key)
+    while len(_DESIGNS) > _CACHE_SIZE:
+        _DESIGNS.popitem(last=False)
+
+
+def design_for(key: ProblemKey) -> Design:
+    """The :class:`Design` of ``key``, built once per process.
+
+    Raises:
+        ModelError: the model file is missing here or differs from the parent's (SHA-256).
+        InputError: this process runs another velgain version than the parent.
+    """
+    d = _DESIGNS.get(key)
+    if d is not None:
+        _DESIGNS.move_to_end(key)
+        return d
+    import socket
+
+    from . import __version__
+    from .model import load_model
+    from .problem import bind
+    from .spec import parse_spec
+
+    host = socket.gethostname()
+    if key.version != __version__:
+        raise InputError(f"worker on {host}: velgain {__version__}, the parent runs {key.version}: "
+                         "install the same version on every worker")
+    path = Path(key.model_path)
+    if not path.is_file():
+        raise ModelError(f"worker on {host}: model {path}: no such file (every worker needs the "
+                         "model, and the files it includes, at the same path)")
+    spec = parse_spec(key.spec_text, None if key.spec_path is None else Path(key.spec_path))
+    loaded = load_model(path, floating_base=spec.floating_base)
+    if loaded.sha256 != key.model_sha256:
+        raise ModelError(f"worker on {host}: model {path} differs from the parent's (SHA-256 "
+                         f"{loaded.sha256[:12]}…, expected {key.model_sha256[:12]}…)")
+    d = Design(bind(loaded, spec))
+    remember(key, d)
+    return d
+
+
+def score_rows(key: ProblemKey, names: tuple[str, ...], rows: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Scores (n,) and per-region scores (n, R) of the designs ``rows`` (n, P), columns ``names``.
+
+    Values are passed to the design in :attr:`Design.names` order (as ``optimize`` does).
+    """
+    d = design_for(key)
+    col = {n: i for i, n in enumerate(names)}
+    if sorted(col) != sorted(d.names):
+        raise InputError(f"design columns {list(names)} are not the spec's parameters {d.names}")
+    rows = np.asarray(rows, float)
+    score = np.empty(len(rows))
+    regions = np.empty((len(rows), len(d.regions)))
+    for i, r in enumerate(rows):
+        score[i], regions[i] = d.score_and_regions({n: float(r[col[n]]) for n in d.names})
+    return score, regions
+
+
+def _worker_check(key: ProblemKey) -> str:
+    """Run on every worker before a study: builds (and caches) the problem there."""
+    from . import __version__
+
+    design_for(key)
+    return __version__
+
+
+#: One batch: (index, rows); its result: (index, scores, region scores).
+Batch = tuple[int, np.ndarray]
+BatchResult = tuple[int, np.ndarray, np.ndarray]
+
+
+class Backend:
+    """Scores batches of designs in-process (``workers=1``), on a local Dask cluster of
+    ``workers`` processes, or on the running Dask scheduler at ``scheduler``.
+
+    Use as a context manager: the cluster (or the connection) lives inside the ``with`` block.
+
+    Args:
+        workers: number of local worker processes (one thread each).
+        scheduler: a Dask scheduler address (``tcp://host:port``) or its scheduler file (JSON).
+    """
+
+    def __init__(self, workers: int = 1, scheduler: str | None = None) -> None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise InputError(f"--workers {workers}: expected a whole number >= 1")
+        if scheduler is not None and workers != 1:
+            raise InputError("give either --workers or --scheduler, not both")
+        self.workers, self.scheduler = workers, scheduler
+        self.client: Any = None  # distributed.Client
+        self.cluster: Any = None  # distributed.LocalCluster
+
+    @property
+    def local(self) -> bool:
+        """True when designs are scored in this process (no Dask)."""
+        return self.scheduler is None and self.workers == 1
+
+    def __enter__(self) -> Backend:
+        if self.local:
+            return self
+        import logging
+
+        import distributed
+
+        try:
+            if self.scheduler is not None:
+                where = f"--scheduler {self.scheduler}"
+                if Path(self.scheduler).is_file():
+                    self.client = distributed.Client(scheduler_file=self.scheduler,
+                                                     timeout=CONNECT_TIMEOUT)
+                else:
+                    self.client = distributed.Client(self.scheduler, timeout=CONNECT_TIMEOUT)
+            else:
+                where = f"--workers {self.workers}"
+                self.cluster = distributed.LocalCluster(
+                    n_workers=self.workers, threads_per_worker=1, processes=True,
+                    host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
+                self.client = distributed.Client(self.cluster)
+        except (OSError, TimeoutError, ValueError) as e:
+            self.close()
+            raise InputError(f"{where}: cannot reach the Dask scheduler: "
+                             f"{' '.join(str(e).split()) or type(e).__name__}") from None
+        try:
+            self.client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
+        except (OSError, TimeoutError) as e:
+            self.close()
+            raise InputError(f"--scheduler {self.scheduler}: no worker joined within "
+                             f"{WORKER_TIMEOUT:g} s (start some: dask worker ADDRESS)") from e
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+        if self.cluster is not None:
+            self.cluster.close()
+            self.cluster = None
+
+    def nthreads(self) -> int:
+        """Threads across all workers now (1 in-process)."""
+        if self.client is None:
+            return 1
+        return max(1, sum(self.client.nthreads().values()))
+
+    def check_workers(self, key: ProblemKey) -> None:
+        """Build the problem on every connected worker; a worker that cannot is named."""
+        if self.client is None:
+            return
+        out = self.client.run(_worker_check, key, on_error="return")
+        for worker, v in sorted(out.items()):
+            if isinstance(v, BaseException):
+                raise _worker_error(worker, v) from None
+
+    def run(self, key: ProblemKey, names: tuple[str, ...], batches: Iterable[Batch],
+            stop: Callable[[], bool] | None = None) -> Iterator[BatchResult]:
+        """Score ``batches``; yield each result as it completes (in any order).
+
+        ``stop()`` is asked between batches: when it returns True, no new batch starts, batches
+        still running are cancelled and the iterator ends.
+        """
+        stop = stop or (lambda: False)
+        if self.client is None:
+            for i, rows in batches:
+                if stop():
+                    return
+                yield (i, *score_rows(key, names, rows))
+            return
+        yield from self._run_dask(key, names, iter(batches), stop)
+
+    def _run_dask(self, key: ProblemKey, names: tuple[str, ...], batches: Iterator[Batch],
+                  stop: Callable[[], bool]) -> Iterator[BatchResult]:
+        import distributed
+
+        client = self.client
+        assert client is not None
+        pending: dict = {}
+        exhausted = False
+        slots, slots_at = 2 * self.nthreads() + 1, time.monotonic()
+        try:
+            while True:
+                if stop():
+                    return
+                if time.monotonic() - slots_at > 2.0:  # workers may join or leave
+                    slots, slots_at = 2 * self.nthreads() + 1, time.monotonic()
+                while not exhausted and len(pending) < slots:
+                    nxt = next(batches, None)
+                    if nxt is None:
+                        exhausted = True
+                        break
+                    fut = client.submit(score_rows, key, names, nxt[1], pure=False)
+                    pending[fut] = nxt[0]
+                if not pending:
+                    return
+                try:
+                    done, _ = distributed.wait(list(pending), timeout=0.25,
+                                               return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    continue
+                for fut in sorted(done, key=lambda f: pending[f]):
+                    i = pending.pop(fut)
+                    try:
+                        score, regions = fut.result()
+                    except Exception as e:
+                        raise _worker_error(None, e) from None
+                    yield i, score, regions
+        finally:
+            if pending:
+                client.cancel(list(pending))
+
+
+def _worker_error(worker: str | None, e: BaseException) -> BaseException:
+    """A worker's failure as the error to show: velgain's own errors as they are."""
+    from .errors import VelgainError
+
+    if isinstance(e, VelgainError):
+        return e
+    where = f"worker {worker}" if worker else "a Dask worker"
+    if isinstance(e, ImportError) and "velgain" in str(e):
+        return InputError(f"{where} cannot import velgain ({e}): install velgain, the same version, "
+                          "on every worker")
+    return e
+
+
+def batch_size(n: int, threads: int) -> int:
+    """Designs per batch: about four batches per worker thread, at most 64 designs (~0.3 s of
+    work for the triple pendulum), so that scheduling costs little and a stop loses little."""
+    return max(1, min(64, -(-n // (4 * max(1, threads)))))

@@ -1,0 +1,463 @@
+"""``velgain study``: a sampled design study over the spec's ``parameters:``, on Dask.
+
+The designs are drawn in this process (scrambled Sobol, Latin hypercube or a full grid over the
+free parameters, seeded), each completed by the spec's ``sums:`` exactly as ``optimize`` does
+(the last parameter of a sum is solved for) and kept only where every parameter lies inside its
+bounds. Each design is scored by :meth:`velgain_cli.optimize.Design.score_and_regions` — the
+score ``optimize`` maximises — in batches on a :class:`~velgain_cli.backend.Backend`.
+
+The HDF5 file is rewritten whole (a temporary file renamed into place) as batches finish, so the
+file on disk is always a complete earlier state; rerunning with the same file computes only the
+designs still missing. Layout (all readable with plain h5py):
+
+- ``/designs`` (N, P): parameter values, attributes ``parameters``, ``units``, ``free``, ``bounds``;
+- ``/score`` (N) and ``/region_score`` (N, R) (attributes ``regions``, ``weights``), NaN where a
+  design is not computed yet; ``/done`` (N) 1 where computed;
+- root attributes: ``kind`` = "velgain study", ``method``, ``seed``, ``samples`` (asked for),
+  ``candidates`` (drawn to find them), ``best_index``, ``best_score`` and the provenance of
+  every velgain file (``velgain_version``, ``model``, ``model_sha256``, ``spec``, ``command``,
+  ``created``, ``updated``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .backend import Backend, ProblemKey, batch_size, remember
+from .errors import InputError, SpecError
+from .optimize import Design
+from .parameters import UNITS
+from .problem import Problem
+
+METHODS = ("sobol", "lhs", "grid")
+KIND = "velgain study"
+
+
+@dataclass(frozen=True)
+class Sample:
+    """Designs to score: ``designs`` (N, P) in the column order ``names`` (free parameters,
+    then those solved for by sums), all inside the bounds; the last of them was the
+    ``candidates``-th point drawn (so ``N / candidates`` is the feasible share)."""
+
+    names: tuple[str, ...]
+    designs: np.ndarray
+    candidates: int
+
+
+def complete(d: Design, free: np.ndarray) -> np.ndarray:
+    """Full designs (m, P) in ``d.names`` order from free values (m, len(d.free)).
+
+    The same arithmetic as :meth:`Design.full` (a sum's last parameter = total − the others,
+    added in the sum's order), on whole columns.
+    """
+    cols = {n: free[:, i].astype(float) for i, n in enumerate(d.free)}
+    for name, (of, total) in d.dependent.items():
+        acc: Any = 0  # int 0 + a column: as sum() starts
+        for n in of:
+            if n != name:
+                acc = acc + cols[n]
+        cols[name] = total - acc
+    return np.column_stack([cols[n] for n in d.names]) if d.names else np.empty((len(free), 0))
+
+
+def _feasible(d: Design, full: np.ndarray) -> np.ndarray:
+    b = np.array([d.params[n].bounds for n in d.names], float).reshape(-1, 2)
+    return np.all((full >= b[:, 0]) & (full <= b[:, 1]), axis=1)
+
+
+def sample(d: Design, n: int, method: str = "sobol", seed: int = 0) -> Sample:
+    """``n`` designs inside the bounds (``grid``: at most ``n``), deterministic in ``seed``.
+
+    ``sobol``: the first ``n`` feasible points of one scrambled Sobol sequence (so a larger ``n``
+    extends a smaller one); ``lhs``: Latin hypercubes of ``n`` points, drawn until ``n`` are
+    feasible; ``grid``: k points per free parameter (k^P ≤ n, bounds included), the feasible
+    ones.
+
+    Raises:
+        InputError: ``n`` < 1, an unknown method, or too few samples for a grid.
+        SpecError: no free parameter, or the sums and bounds leave (almost) no feasible design.
+    """
+    from scipy.stats import qmc
+
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise InputError(f"--samples {n}: expected a whole number >= 1")
+    if method not in METHODS:
+        raise InputError(f"--method {method}: unknown sampling method (valid: {', '.join(METHODS)})")
+    P = len(d.free)
+    if P == 0:
+        raise SpecError(f"{d.problem.spec.path}: parameters: no free parameter to sample (the sums "
+                        "fix them all)")
+    lo, hi = d.bounds[:, 0], d.bounds[:, 1]
+    names = tuple(d.names)
+
+    def scaled(u: np.ndarray) -> np.ndarray:
+        return np.clip(qmc.scale(u, lo, hi), lo, hi)
+
+    if method == "grid":
+        k = max(1, int(round(n ** (1.0 / P))))
+        while k ** P > n:
+            k -= 1
+        while (k + 1) ** P <= n:
+            k += 1
+        if k < 2:
+            raise InputError(f"--samples {n}: a grid over {P} free parameters needs at least "
+                             f"2^{P} = {2 ** P} samples")
+        axes = [np.linspace(a, b, k) for a, b in zip(lo, hi)]
+        free = np.column_stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")])
+        full = complete(d, free)
+        full = full[_feasible(d, full)]
+        if len(full) == 0:
+            raise SpecError(f"{d.problem.spec.path}: optimize.sums: no point of a {k}^{P} grid "
+                            "satisfies the sums within the bounds")
+        return Sample(names, full, k ** P)
+    engine = (qmc.Sobol(P, scramble=True, rng=seed) if method == "sobol"
+              else qmc.LatinHypercube(P, rng=seed))
+    cap = max(1 << 20, 1024 * n)
+    kept: list[np.ndarray] = []
+    found = drawn = 0
+    while True:
+        if drawn >= cap:
+            raise SpecError(f"{d.problem.spec.path}: optimize.sums: only {found} of {drawn} sampled "
+                            "designs satisfy the sums within the bounds; widen the bounds")
+        if method == "sobol":  # totals stay powers of two (Sobol's balance)
+            m = drawn if drawn else 1 << max(0, (n - 1).bit_length())
+        else:
+            m = n
+        full = complete(d, scaled(engine.random(m)))
+        ok = np.flatnonzero(_feasible(d, full))
+        if found + len(ok) >= n:
+            last = ok[n - found - 1]
+            kept.append(full[ok[:n - found]])
+            return Sample(names, np.concatenate(kept), drawn + int(last) + 1)
+        kept.append(full[ok])
+        found += len(ok)
+        drawn += m
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    """A study's designs and scores (NaN where a design is not computed yet).
+
+    Attributes:
+        names: parameter names, the columns of ``designs``.
+        free: per column, True for a free parameter, False for one solved for by a sum.
+        designs: (N, P) parameter values.
+        score: (N,) the optimize score.
+        region_score: (N, R) the score of each ``optimize.regions`` entry.
+        done: (N,) True where computed.
+        computed: designs computed by this run.
+        seconds: wall time of this run's scoring [s] (after the cluster started).
+        startup_seconds: wall time to start or reach the cluster [s].
+        interrupted: the signal that stopped the run (SIGINT, SIGTERM), or None.
+        stopped: True if the run stopped before every design was computed.
+    """
+
+    names: tuple[str, ...]
+    free: tuple[bool, ...]
+    designs: np.ndarray
+    score: np.ndarray
+    region_score: np.ndarray
+    done: np.ndarray
+    method: str
+    seed: int
+    samples: int
+    candidates: int
+    computed: int
+    seconds: float
+    startup_seconds: float
+    workers: int
+    path: Path | None = None
+    interrupted: int | None = None
+    stopped: bool = False
+
+    @property
+    def best_index(self) -> int | None:
+        """Index of the best computed design (the first of equals), or None."""
+        if not self.done.any():
+            return None
+        s = np.where(self.done, self.score, -np.inf)
+        return int(np.argmax(s))
+
+    def best_values(self) -> dict[str, float]:
+        i = self.best_index
+        if i is None:
+            return {}
+        return dict(zip(self.names, map(float, self.designs[i])))
+
+
+class _Stop:
+    """Set by SIGINT/SIGTERM (or a caller's predicate); asked between batches."""
+
+    def __init__(self, extra: Callable[[], bool] | None) -> None:
+        self.signal: int | None = None
+        self.extra = extra
+
+    def __call__(self) -> bool:
+        return self.signal is not None or (self.extra is not None and bool(self.extra()))
+
+
+@contextlib.contextmanager
+def _signals(stop: _Stop, enabled: bool) -> Iterator[None]:
+    """SIGINT and SIGTERM set the stop flag; a second SIGINT interrupts at once."""
+    if not enabled or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        if stop.signal is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        stop.signal = signum
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def run_study(problem: Problem, samples: int, seed: int = 0, method: str = "sobol",
+              workers: int = 1, scheduler: str | None = None, output: str | Path | None = None,
+              command: str = "", batch: int | None = None,
+              progress: Callable[[int, int], None] | None = None,
+              should_stop: Callable[[], bool] | None = None,
+              handle_signals: bool = False) -> StudyResult:
+    """Sample ``samples`` designs and score each with the spec's ``optimize:`` score.
+
+    Args:
+        problem: the bound model and spec (with ``parameters:`` bounds and ``optimize:``).
+        samples, seed, method: see :func:`sample`.
+        workers: local worker processes (1: in this process, without Dask).
+        scheduler: a running Dask scheduler's address or scheduler file (instead of workers).
+        output: the HDF5 file; if it holds this study already, only missing designs are
+            computed. None: nothing is written.
+        command: the command line recorded in the file.
+        batch: designs per batch (default: :func:`~velgain_cli.backend.batch_size`).
+        progress: called as ``progress(done, total)`` after each batch.
+        should_stop: asked between batches; True stops the run, keeping finished batches.
+        handle_signals: SIGINT/SIGTERM stop the run between batches (the CLI's Ctrl-C).
+
+    A worker process starts with a fresh interpreter that imports the caller's main module:
+    scripts that call this with ``workers`` > 1 need an ``if __name__ == "__main__":`` guard.
+    """
+    backend = Backend(workers, scheduler)
+    d = Design(problem)
+    smp = sample(d, samples, method, seed)
+    N, P = smp.designs.shape
+    R = len(d.regions)
+    free = tuple(n in d.free for n in smp.names)
+    res = StudyResult(smp.names, free, smp.designs, np.full(N, np.nan), np.full((N, R), np.nan),
+                      np.zeros(N, bool), method, seed, samples, smp.candidates, 0, 0.0, 0.0,
+                      workers, None if output is None else Path(output))
+    writer = None
+    if output is not None:
+        writer = _Writer(Path(output), problem, d, res, command)
+        writer.resume(res)
+    todo = np.flatnonzero(~res.done)
+    stop = _Stop(should_stop)
+    if len(todo) == 0:
+        return res
+    key = ProblemKey.of(problem)
+    remember(key, d)
+    computed = 0
+    t0 = time.perf_counter()
+    with _signals(stop, handle_signals), backend:
+        backend.check_workers(key)
+        t1 = time.perf_counter()
+        size = batch or batch_size(len(todo), backend.nthreads())
+        groups = [todo[i:i + size] for i in range(0, len(todo), size)]
+        batches = ((b, smp.designs[g]) for b, g in enumerate(groups))
+        try:
+            for b, sc, reg in backend.run(key, smp.names, batches, stop):
+                g = groups[b]
+                res.score[g], res.region_score[g], res.done[g] = sc, reg, True
+                computed += len(g)
+                if writer is not None:
+                    writer.maybe_write(res)
+                if progress is not None:
+                    progress(int(res.done.sum()), N)
+        finally:
+            if writer is not None and computed:
+                writer.write(res)
+        t2 = time.perf_counter()
+    return dataclasses.replace(res, computed=computed, seconds=t2 - t1, startup_seconds=t1 - t0,
+                               interrupted=stop.signal, stopped=not res.done.all())
+
+
+class _Writer:
+    """The study file: read for resuming, rewritten whole (atomically) as batches finish."""
+
+    def __init__(self, path: Path, problem: Problem, d: Design, res: StudyResult,
+                 command: str) -> None:
+        import datetime
+
+        from . import __version__
+
+        self.path, self.problem, self.d, self.command = path, problem, d, command
+        self.version = __version__
+        self.created = datetime.datetime.now(datetime.timezone.utc).isoformat()
+        umask = os.umask(0)
+        os.umask(umask)
+        self.mode = 0o666 & ~umask
+        self.last = -np.inf
+        self.cost = 0.0
+        self.spec_text = problem.spec.text or "# default spec (no file)"
+
+    def resume(self, res: StudyResult) -> None:
+        """Take the finished designs of an earlier run of this study from the file."""
+        import h5py
+
+        p = self.path
+        if not p.exists():
+            return
+        where = f"-o {p}"
+        if p.is_dir():
+            raise InputError(f"{where}: is a directory")
+        try:
+            f = h5py.File(p, "r")
+        except OSError:
+            raise InputError(f"{where}: exists and is not an HDF5 file (remove it or choose "
+                             "another name)") from None
+        with f:
+            if f.attrs.get("kind") != KIND or "designs" not in f:
+                raise InputError(f"{where}: exists and is not a velgain study (remove it or "
+                                 "choose another name)")
+            checks = (("velgain_version", self.version), ("model_sha256", self.problem.loaded.sha256),
+                      ("spec", self.spec_text), ("method", res.method), ("seed", res.seed))
+            for attr, want in checks:
+                have = f.attrs.get(attr)
+                if isinstance(have, np.generic):
+                    have = have.item()
+                if have != want:
+                    what = "the spec text" if attr == "spec" else f"{attr} {have!r} (now {want!r})"
+                    raise InputError(f"{where}: holds another study ({what} differs); remove it "
+                                     "or choose another name")
+            names = [str(x) for x in f["designs"].attrs["parameters"]]
+            old = f["designs"][()]
+            n_old = len(old)
+            if (names != list(res.names) or n_old > len(res.designs)
+                    or not np.array_equal(old, res.designs[:n_old])):
+                raise InputError(f"{where}: holds another study ({n_old} designs that are not the "
+                                 f"first of these {len(res.designs)}: samples, bounds or sampling "
+                                 "differ); remove it or choose another name")
+            done = f["done"][()].astype(bool)
+            res.done[:n_old] = done
+            res.score[:n_old][done] = f["score"][()][done]
+            res.region_score[:n_old][done] = f["region_score"][()][done]
+            self.created = str(f.attrs.get("created", self.created))
+            with contextlib.suppress(OSError):
+                self.mode = os.stat(p).st_mode & 0o7777
+
+    def maybe_write(self, res: StudyResult) -> None:
+        """Write unless the last write was so recent that writing would cost > ~10 % of the
+        time (large files); the file on disk is always a complete state."""
+        if time.monotonic() - self.last >= 10.0 * self.cost:
+            self.write(res)
+
+    def write(self, res: StudyResult) -> None:
+        import datetime
+
+        import h5py
+
+        from .tables import atomic_path
+
+        t = time.monotonic()
+        d, problem = self.d, self.problem
+        with atomic_path(self.path, "-o") as tmp:
+            with h5py.File(tmp, "w") as f:
+                a = f.attrs
+                a["kind"] = KIND
+                a["velgain_version"] = self.version
+                a["model"] = f"{problem.loaded.path} sha256:{problem.loaded.sha256}"
+                a["model_sha256"] = problem.loaded.sha256
+                a["spec"] = self.spec_text
+                a["command"] = self.command
+                a["created"] = self.created
+                a["updated"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
+                a["method"] = res.method
+                a["seed"] = res.seed
+                a["samples"] = res.samples
+                a["candidates"] = res.candidates
+                a["objective"] = ("the score of velgain optimize (the spec's optimize: section); "
+                                  "higher is better")
+                i = res.best_index
+                if i is not None:
+                    a["best_index"] = i
+                    a["best_score"] = res.score[i]
+                kw = {"compression": "gzip", "compression_opts": 1, "shuffle": True}
+                ds = f.create_dataset("designs", data=res.designs, **kw)
+                ds.attrs["parameters"] = list(res.names)
+                ds.attrs["units"] = [UNITS.get(d.params[n].field, "") for n in res.names]
+                ds.attrs["free"] = np.array(res.free, np.uint8)
+                ds.attrs["bounds"] = np.array([d.params[n].bounds for n in res.names], float)
+                ds.attrs["meaning"] = ("sampled designs; columns not free are solved for by "
+                                       "optimize.sums")
+                ds = f.create_dataset("score", data=res.score, **kw)
+                ds.attrs["meaning"] = "design score (NaN: not computed yet)"
+                ds = f.create_dataset("region_score", data=res.region_score, **kw)
+                ds.attrs["regions"] = [json.dumps(dict(r.over)) for r in d.opt.regions]
+                ds.attrs["weights"] = np.array([r.weight for r in d.opt.regions])
+                ds.attrs["meaning"] = "score of each optimize.regions entry (NaN: not computed yet)"
+                ds = f.create_dataset("done", data=res.done.astype(np.uint8), **kw)
+                ds.attrs["meaning"] = "1 where the design's score is computed"
+            os.chmod(tmp, self.mode)
+        self.last = time.monotonic()
+        self.cost = self.last - t
+
+
+@dataclass(frozen=True)
+class Sensitivity:
+    """How the score varies with one parameter over the computed designs.
+
+    Attributes:
+        correlation: Pearson correlation of the parameter with the score (NaN if either is
+            constant or fewer than 3 designs).
+        effect: range (max − min) of the binned mean score: a partial-dependence estimate.
+        centers: (B,) mean parameter value of each bin; ``means``: (B,) mean score of each bin.
+    """
+
+    correlation: float
+    effect: float
+    centers: np.ndarray
+    means: np.ndarray
+
+
+def sensitivity(designs: np.ndarray, score: np.ndarray, bins: int = 8) -> list[Sensitivity]:
+    """Per column of ``designs`` (N, P): correlation and binned mean score.
+
+    The designs are split into ``bins`` groups of about equal count at the parameter's
+    quantiles (equal values in one group); a group's mean score estimates the partial
+    dependence there. Parameters coupled by
+    sums are confounded with each other: read the effects together.
+    """
+    ok = np.isfinite(score)
+    X, y = designs[ok], score[ok]
+    out = []
+    for j in range(X.shape[1]):
+        x = X[:, j]
+        if len(y) >= 3 and np.ptp(x) > 0 and np.ptp(y) > 0:
+            r = float(np.corrcoef(x, y)[0, 1])
+        else:
+            r = float("nan")
+        if len(y) == 0:
+            out.append(Sensitivity(r, float("nan"), np.empty(0), np.empty(0)))
+            continue
+        edges = np.quantile(x, np.linspace(0.0, 1.0, bins + 1)[1:-1])
+        idx = np.searchsorted(edges, x, side="right")  # equal values share a bin
+        parts = [p for p in (np.flatnonzero(idx == k) for k in range(bins)) if len(p)]
+        centers = np.array([x[p].mean() for p in parts])
+        means = np.array([y[p].mean() for p in parts])
+        out.append(Sensitivity(r, float(means.max() - means.min()), centers, means))
+    return out
