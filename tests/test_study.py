@@ -385,3 +385,76 @@ def test_worker_guard_names_a_changed_model(tmp_path):
     old = ProblemKey(key.model_path, key.model_sha256, key.spec_text, None, "0.0.1")
     with pytest.raises(InputError, match="same version"):
         design_for(old)
+
+
+# ---- command line ---------------------------------------------------------------------------
+
+
+def cli(argv, capsys):
+    from velgain_cli.cli import main
+
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_cli_study_prints_the_file_best_and_sensitivity(tmp_path, capsys):
+    spec = small_spec(tmp_path)
+    out, png = tmp_path / "s.h5", tmp_path / "s.png"
+    code, text, err = cli(["study", "-s", spec, "--samples", 24, "--seed", 5, "-o", out, "--plot",
+                           png, "-f", "json"], capsys)
+    assert code == 0, err
+    r = json.loads(text)
+    f = read(out)
+    b = int(np.argmax(f["score"]))
+    assert r["best"]["index"] == b and r["best"]["score"] == f["score"][b]
+    assert list(r["best"]["values"].values()) == list(f["designs"][b])
+    assert r["done"] == r["computed"] == r["designs"] == 24 and r["seed"] == 5
+    assert f["@command"].startswith("velgain study -s ")
+    for k, n in enumerate(f["designs@parameters"]):
+        assert r["sensitivity"][n]["correlation"] == pytest.approx(
+            np.corrcoef(f["designs"][:, k], f["score"])[0, 1], abs=1e-12)
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    code, text, err = cli(["study", "-s", spec, "--samples", 24, "--seed", 5, "-o", out], capsys)
+    assert code == 0 and "24 of 24 designs" in text and "computed" not in text  # all done
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--workers", "0"], "--workers 0: expected a whole number >= 1"),
+    (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "either --workers or --scheduler"),
+    (["--method", "grid"], "2^4 = 16 samples"),
+])
+def test_cli_study_bad_input(tmp_path, capsys, args, message):
+    code, _, err = cli(["study", "-s", small_spec(tmp_path), "--samples", 8] + args, capsys)
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_study_needs_an_optimize_section(tmp_path, capsys):
+    code, _, err = cli(["study", "triple_pendulum_initial", "--samples", 8], capsys)
+    assert code == 2 and "no optimize: section" in err
+
+
+@pytest.mark.slow
+def test_cli_sigint_keeps_finished_batches_and_resumes(tmp_path):
+    part, whole = tmp_path / "part.h5", tmp_path / "whole.h5"
+    cmd = [sys.executable, "-m", "velgain_cli", "study", "-s", str(DESIGN_SPEC), "--samples",
+           "400", "-o"]
+    p = subprocess.Popen(cmd + [str(part)], env=_env(), stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not part.exists():  # the first batch is written
+        assert p.poll() is None and time.monotonic() < deadline
+        time.sleep(0.01)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "rerun the same command to resume" in err
+    done = read(part)["done"].sum()
+    assert 0 < done < 400
+    assert subprocess.run(cmd + [str(part)], env=_env(), capture_output=True,
+                          timeout=300).returncode == 0
+    assert subprocess.run(cmd + [str(whole)], env=_env(), capture_output=True,
+                          timeout=300).returncode == 0
+    a, b = read(part), read(whole)
+    assert a.pop("@command").endswith("part.h5") and b.pop("@command").endswith("whole.h5")
+    same(a, b)

@@ -14,6 +14,9 @@ of one kind: different CPUs or library builds may round differently).
 from __future__ import annotations
 
 import collections
+import contextlib
+import signal
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -22,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
+from .binding import Problem
 from .errors import InputError, ModelError
 from .optimize import Design
-from .problem import Problem
 
 #: A worker waits this long [s] for the scheduler to answer, and the parent for a first worker.
 CONNECT_TIMEOUT = 30.0
@@ -172,9 +175,10 @@ class Backend:
                     self.client = distributed.Client(self.scheduler, timeout=CONNECT_TIMEOUT)
             else:
                 where = f"--workers {self.workers}"
-                self.cluster = distributed.LocalCluster(
-                    n_workers=self.workers, threads_per_worker=1, processes=True,
-                    host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
+                with _workers_ignore_sigint():
+                    self.cluster = distributed.LocalCluster(
+                        n_workers=self.workers, threads_per_worker=1, processes=True,
+                        host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
                 self.client = distributed.Client(self.cluster)
         except (OSError, TimeoutError, ValueError) as e:
             self.close()
@@ -288,3 +292,18 @@ def batch_size(n: int, threads: int) -> int:
     """Designs per batch: about four batches per worker thread, at most 64 designs (~0.3 s of
     work for the triple pendulum), so that scheduling costs little and a stop loses little."""
     return max(1, min(64, -(-n // (4 * max(1, threads)))))
+
+
+@contextlib.contextmanager
+def _workers_ignore_sigint() -> Iterator[None]:
+    """Worker processes started inside inherit an ignored SIGINT: Ctrl-C on a terminal reaches
+    the whole process group, and only this process should act on it (stop between batches,
+    then close the cluster)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)

@@ -9,8 +9,9 @@ from collections.abc import Callable, Iterator
 
 @contextlib.contextmanager
 def progress_bar(total: int, description: str,
-                 enabled: bool | None = None) -> Iterator[Callable[[int], None] | None]:
-    """Yield ``update(done)`` for a bar of ``total`` steps, or None when not on a terminal."""
+                 enabled: bool | None = None) -> Iterator[Callable[..., None] | None]:
+    """Yield ``update(done[, new_total])`` for a bar of ``total`` steps, or None when not on a
+    terminal."""
     if enabled is None:
         enabled = sys.stderr.isatty()
     if not enabled or total <= 0:
@@ -31,7 +32,7 @@ def progress_bar(total: int, description: str,
                   console=Console(stderr=True), transient=True) as prog:
         task = prog.add_task(description, total=total)
 
-        def update(done: int) -> None:
-            prog.update(task, completed=done)
+        def update(done: int, new_total: int | None = None) -> None:
+            prog.update(task, completed=done, total=new_total)
 
         yield update

@@ -36,10 +36,10 @@ from typing import Any
 import numpy as np
 
 from .backend import Backend, ProblemKey, batch_size, remember
+from .binding import Problem
 from .errors import InputError, SpecError
 from .optimize import Design
 from .parameters import UNITS
-from .problem import Problem
 
 METHODS = ("sobol", "lhs", "grid")
 KIND = "velgain study"

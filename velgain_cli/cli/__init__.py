@@ -15,6 +15,7 @@ from . import (  # noqa: F401  (commands)
     optimize,
     spec,
     stance,
+    study,
     sweep,
     verify,
 )

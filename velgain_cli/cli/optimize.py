@@ -10,7 +10,17 @@ import typer
 
 from ..errors import InputError
 from .app import app
-from .common import Format, ModelArg, PlotOpt, SpecOpt, check_outputs, stdout_console, wrote
+from .common import (
+    Format,
+    ModelArg,
+    PlotOpt,
+    SchedulerOpt,
+    SpecOpt,
+    WorkersOpt,
+    check_outputs,
+    stdout_console,
+    wrote,
+)
 
 
 @app.command()
@@ -21,8 +31,11 @@ def optimize(
                             "optimised model (MJCF).")] = None,
     plot: PlotOpt = None,
     format_: Annotated[Format, typer.Option("--format", "-f", help="table or json.")] = Format.table,
+    workers: WorkersOpt = 1,
+    scheduler: SchedulerOpt = None,
 ) -> None:
-    """Design optimisation over the spec's parameters (the spec's optimize: section)."""
+    """Design optimisation over the spec's parameters (the spec's optimize: section). With
+    differential evolution, --workers or --scheduler score each population on Dask."""
     from .. import api
     from ..optimize import optimize as run_opt
     from ..parameters import model_xml, with_values
@@ -39,7 +52,8 @@ def optimize(
                          "section")
     total = problem.spec.optimize.maxiter
     with progress_bar(total, "optimize") as tick:
-        res = run_opt(problem, None if tick is None else (lambda n, s: tick(min(n, total))))
+        res = run_opt(problem, None if tick is None else (lambda n, s: tick(min(n, total))),
+                      workers=workers, scheduler=scheduler)
     best = with_values(problem, res.values, "optimize")
     if output_model is not None:
         with atomic_path(output_model, "--output-model") as tmp:
