@@ -37,6 +37,7 @@ lint: $(STAMP)  ## ruff, then mypy (fails on any error; settings in pyproject.to
 
 bench: $(STAMP)  ## benchmarks: per-point and whole-process figures
 	$(BIN)/python benchmarks/bench_gains.py
+	$(BIN)/python benchmarks/bench_study.py
 
 clean:  ## remove the environment and outputs
 	rm -rf $(VENV) $(OUT)

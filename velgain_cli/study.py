@@ -396,7 +396,9 @@ class _Writer:
                 if i is not None:
                     a["best_index"] = i
                     a["best_score"] = res.score[i]
-                kw = {"compression": "gzip", "compression_opts": 1, "shuffle": True}
+                # contiguous, uncompressed: rewritten per batch, and floats of sampled designs
+                # compress by ~25 % at 50 times the write time
+                kw: dict[str, Any] = {}
                 ds = f.create_dataset("designs", data=res.designs, **kw)
                 ds.attrs["parameters"] = list(res.names)
                 ds.attrs["units"] = [UNITS.get(d.params[n].field, "") for n in res.names]

@@ -71,10 +71,16 @@ def study(
 
     check_outputs(output, plot)
     problem = api.load(model, spec)
-    with progress_bar(samples, "study") as tick:
-        res = run_study(problem, samples, seed, method.value, workers, scheduler, output,
-                        command_line(), progress=None if tick is None else tick,
-                        handle_signals=True)
+    try:
+        with progress_bar(samples, "study") as tick:
+            res = run_study(problem, samples, seed, method.value, workers, scheduler, output,
+                            command_line(), progress=None if tick is None else tick,
+                            handle_signals=True)
+    except KeyboardInterrupt:  # a second Ctrl-C: the finished batches are in the file
+        kept = f"; finished batches kept in {output}: rerun to resume" \
+            if output is not None and output.exists() else ""
+        sys.stderr.write(f"velgain: interrupted{kept}\n")
+        raise typer.Exit(code=130) from None
     sens = sensitivity(res.designs, res.score)
     i = res.best_index
     if plot is not None:
@@ -110,7 +116,8 @@ def study(
         _table(problem, res, sens, rate, workers, scheduler, output, plot)
     if res.interrupted is not None:
         name = "SIGINT" if res.interrupted == signal.SIGINT else "SIGTERM"
-        kept = f"; kept in {output}: rerun the same command to resume" if output else ""
+        kept = f"; kept in {output}: rerun the same command to resume" \
+            if output is not None and output.exists() else ""
         sys.stderr.write(f"velgain: interrupted ({name}): {done} of {len(res.designs)} designs "
                          f"done{kept}\n")
         raise typer.Exit(code=128 + int(res.interrupted))
