@@ -400,9 +400,9 @@ def cli(argv, capsys):
 
 def test_cli_study_prints_the_file_best_and_sensitivity(tmp_path, capsys):
     spec = small_spec(tmp_path)
-    out, png = tmp_path / "s.h5", tmp_path / "s.png"
-    code, text, err = cli(["study", "-s", spec, "--samples", 24, "--seed", 5, "-o", out, "--plot",
-                           png, "-f", "json"], capsys)
+    out = tmp_path / "s.h5"
+    code, text, err = cli(["study", "-s", spec, "--samples", 24, "--seed", 5, "-o", out, "-f",
+                           "json"], capsys)
     assert code == 0, err
     r = json.loads(text)
     f = read(out)
@@ -414,9 +414,31 @@ def test_cli_study_prints_the_file_best_and_sensitivity(tmp_path, capsys):
     for k, n in enumerate(f["designs@parameters"]):
         assert r["sensitivity"][n]["correlation"] == pytest.approx(
             np.corrcoef(f["designs"][:, k], f["score"])[0, 1], abs=1e-12)
-    assert png.read_bytes()[:4] == b"\x89PNG"
     code, text, err = cli(["study", "-s", spec, "--samples", 24, "--seed", 5, "-o", out], capsys)
     assert code == 0 and "24 of 24 designs" in text and "computed" not in text  # all done
+
+
+def test_study_figure_panels(tmp_path, monkeypatch):
+    from velgain_cli import plotting
+
+    spec = small_spec(tmp_path)
+    p = build_problem(None, spec)
+    res = run_study(p, 12)
+    sens = sensitivity(res.designs, res.score)
+    figs = []
+    monkeypatch.setattr(plotting, "_save", lambda fig, target: figs.append(fig))
+    plotting.study_figure(p, with_values(p, res.best_values()), res, sens, tmp_path / "f.png", n=21)
+    axes = figs[0].get_axes()
+    labels = [a.get_xlabel() for a in axes]
+    assert labels[:6] == ["L1 [m]", "L2 [m]", "m1 [kg]", "m2 [kg]", "L3 [m], from a sum",
+                          "m3 [kg], from a sum"]
+    assert [a.get_title() for a in axes[6:8]] == ["best design: G_omega of q2",
+                                                  "best design: G_omega of q3"]
+    for a, s, k in zip(axes, sens, range(6)):
+        assert f"correlation {s.correlation:.2f}" in a.get_title()
+        star = [ln for ln in a.get_lines() if ln.get_marker() == "*"][0]
+        assert star.get_xdata()[0] == res.designs[res.best_index, k]
+        assert star.get_ydata()[0] == res.score[res.best_index]
 
 
 @pytest.mark.parametrize("args, message", [
@@ -427,6 +449,15 @@ def test_cli_study_prints_the_file_best_and_sensitivity(tmp_path, capsys):
 def test_cli_study_bad_input(tmp_path, capsys, args, message):
     code, _, err = cli(["study", "-s", small_spec(tmp_path), "--samples", 8] + args, capsys)
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_cli_study_plot_writes_a_png(tmp_path, capsys):
+    png = tmp_path / "s.png"
+    code, text, err = cli(["study", "-s", small_spec(tmp_path), "--samples", 8, "--plot", png],
+                          capsys)
+    assert code == 0, err
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f"wrote figure: {png}" in text
 
 
 def test_cli_study_needs_an_optimize_section(tmp_path, capsys):
@@ -458,3 +489,21 @@ def test_cli_sigint_keeps_finished_batches_and_resumes(tmp_path):
     a, b = read(part), read(whole)
     assert a.pop("@command").endswith("part.h5") and b.pop("@command").endswith("whole.h5")
     same(a, b)
+
+
+def test_in_process_study_never_imports_dask(tmp_path):
+    spec = small_spec(tmp_path)
+    code = ("import sys\nfrom velgain_cli.problem import build_problem\n"
+            "from velgain_cli.study import run_study\n"
+            f"r = run_study(build_problem(None, {str(spec)!r}), 4, output={str(tmp_path / 'a.h5')!r})\n"
+            "assert r.done.all()\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))\n")
+    out = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+
+
+def test_cli_optimize_workers_need_differential_evolution(tmp_path, capsys):
+    code, _, err = cli(["optimize", "-s", small_spec(tmp_path), "--workers", "2"], capsys)
+    assert code == 2 and "only differential-evolution scores designs in parallel" in err
