@@ -82,7 +82,7 @@ class Design:
     def feasible(self, vals: dict[str, float]) -> bool:
         """Every parameter (free and solved for by a sum) inside its bounds."""
         for n, v in vals.items():
-            lo, hi = self.params[n].bounds
+            lo, hi = self.params[n].bounds or (-np.inf, np.inf)  # the spec requires bounds
             if not lo <= v <= hi:
                 return False
         return True
