@@ -445,6 +445,7 @@ def test_study_figure_panels(tmp_path, monkeypatch):
     (["--workers", "0"], "--workers 0: expected a whole number >= 1"),
     (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "either --workers or --scheduler"),
     (["--method", "grid"], "2^4 = 16 samples"),
+    (["--scheduler", "gone.json"], "no such scheduler file"),
 ])
 def test_cli_study_bad_input(tmp_path, capsys, args, message):
     code, _, err = cli(["study", "-s", small_spec(tmp_path), "--samples", 8] + args, capsys)

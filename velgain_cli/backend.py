@@ -30,7 +30,7 @@ from .errors import InputError, ModelError
 from .optimize import Design
 
 #: A worker waits this long [s] for the scheduler to answer, and the parent for a first worker.
-CONNECT_TIMEOUT = 30.0
+CONNECT_TIMEOUT = 10.0
 WORKER_TIMEOUT = 60.0
 
 
@@ -168,6 +168,9 @@ class Backend:
         try:
             if self.scheduler is not None:
                 where = f"--scheduler {self.scheduler}"
+                if self.scheduler.endswith(".json") and not Path(self.scheduler).is_file():
+                    raise InputError(f"{where}: no such scheduler file (give tcp://HOST:PORT or "
+                                     "the file dask scheduler --scheduler-file wrote)")
                 if Path(self.scheduler).is_file():
                     self.client = distributed.Client(scheduler_file=self.scheduler,
                                                      timeout=CONNECT_TIMEOUT)
