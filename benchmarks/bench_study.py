@@ -4,7 +4,11 @@
     python benchmarks/bench_study.py [--samples 1000] [--workers 1 2] [--scheduler-workers 2]
 
 The design spec is the shipped triple pendulum (models/triple_pendulum_design.yaml: 325
-configurations per design). Scoring time excludes starting the cluster; both are printed.
+configurations per design). Designs go through the backend exactly as ``velgain study`` sends
+them (its batches; the file writes, ~0.02 s each, left out). Printed per backend: wall-clock
+designs per second (after the cluster started), and designs per CPU-second of the processes
+that score (this process, or the workers): on a machine shared with other work the wall rate
+drops, the CPU rate much less.
 """
 
 from __future__ import annotations
@@ -22,10 +26,37 @@ ROOT = Path(__file__).resolve().parent.parent
 SPEC = ROOT / "models" / "triple_pendulum_design.yaml"
 
 
-def line(label: str, res) -> None:
-    rate = res.computed / res.seconds
-    print(f"{label:<28} {res.computed:6d} designs in {res.seconds:7.2f} s = {rate:7.1f} designs/s"
-          f"   (start-up {res.startup_seconds:.2f} s)", flush=True)
+def _cpu() -> float:
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def measure(label: str, problem, n: int, **backend) -> None:
+    from velgain_cli.backend import Backend, ProblemKey, batch_size, remember
+    from velgain_cli.optimize import Design
+    from velgain_cli.study import sample
+
+    d = Design(problem)
+    smp = sample(d, n)
+    key = ProblemKey.of(problem)
+    remember(key, d)
+    t = time.perf_counter()
+    with Backend(**backend) as b:
+        b.check_workers(key)
+        start = time.perf_counter() - t
+
+        def cpu() -> float:
+            return _cpu() if b.client is None else sum(b.client.run(_cpu).values())
+
+        size = batch_size(n, b.nthreads())
+        batches = [(i, smp.designs[i:i + size]) for i in range(0, n, size)]
+        c0, t0 = cpu(), time.perf_counter()
+        done = sum(len(sc) for _, sc, _ in b.run(key, smp.names, batches))
+        wall, used = time.perf_counter() - t0, cpu() - c0
+    print(f"{label:<26} {done:6d} designs in {wall:6.2f} s = {done / wall:6.1f} designs/s;"
+          f" {done / used:6.1f} per CPU-second; start-up {start:.2f} s", flush=True)
 
 
 def with_scheduler(n_workers: int, fn) -> None:
@@ -71,16 +102,16 @@ def main() -> None:
     a = ap.parse_args()
     sys.path.insert(0, str(ROOT))
     from velgain_cli.problem import build_problem
-    from velgain_cli.study import run_study
 
     p = build_problem(None, SPEC)
     print(f"{SPEC.name}: {a.samples} Sobol designs; {os.cpu_count()} CPUs; load average "
-          f"{os.getloadavg()[0]:.2f}", flush=True)
+          f"{os.getloadavg()[0]:.2f} before", flush=True)
     for w in a.workers:
-        line(f"--workers {w}", run_study(p, a.samples, workers=w))
+        measure(f"--workers {w}", p, a.samples, workers=w)
     if a.scheduler_workers:
-        with_scheduler(a.scheduler_workers, lambda addr: line(
-            f"--scheduler ({a.scheduler_workers} workers)", run_study(p, a.samples, scheduler=addr)))
+        with_scheduler(a.scheduler_workers, lambda addr: measure(
+            f"--scheduler ({a.scheduler_workers} workers)", p, a.samples, scheduler=addr))
+    print(f"load average {os.getloadavg()[0]:.2f} after")
 
 
 if __name__ == "__main__":
