@@ -508,3 +508,15 @@ def test_in_process_study_never_imports_dask(tmp_path):
 def test_cli_optimize_workers_need_differential_evolution(tmp_path, capsys):
     code, _, err = cli(["optimize", "-s", small_spec(tmp_path), "--workers", "2"], capsys)
     assert code == 2 and "only differential-evolution scores designs in parallel" in err
+
+
+def test_worker_errors_name_the_worker():
+    from velgain_cli.backend import _worker_error
+    from velgain_cli.errors import SpecError
+
+    e = _worker_error("tcp://10.0.0.7:4000", ModuleNotFoundError("No module named 'velgain_cli'"))
+    assert isinstance(e, InputError) and "worker tcp://10.0.0.7:4000 cannot import velgain" in str(e)
+    own = SpecError("x.yaml: optimize: bad")
+    assert _worker_error(None, own) is own  # velgain's own errors pass as they are
+    other = RuntimeError("boom")
+    assert _worker_error(None, other) is other
