@@ -432,7 +432,9 @@ def study_figure(problem: Problem, best: Problem, res, sens, target, n: int = 12
     P = len(res.names)
     ncol = min(P, 3)
     nrow = math.ceil(P / ncol)
-    joints = list(problem.spec.optimize.joints)
+    opt = problem.spec.optimize
+    assert opt is not None  # a study runs only with an optimize: section
+    joints = list(opt.joints)
     fig = plt.figure(figsize=(4.6 * max(ncol, len(joints)), 3.3 * nrow + 5.6))
     top, bottom = fig.subfigures(2, 1, height_ratios=[3.3 * nrow, 5.6])
     axs = np.atleast_1d(top.subplots(nrow, ncol, squeeze=False)).ravel()
