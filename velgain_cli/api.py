@@ -34,15 +34,18 @@ from .status import CURVATURE_STEP
 AxisSpec = str | tuple[str, Sequence[float] | np.ndarray]
 
 
-def load(model: str | Path | None, spec: str | Path | None = None) -> Problem:
+def load(model: str | Path | None, spec: str | Path | None = None, level: bool = False,
+         balanced: bool = False) -> Problem:
     """Load a model (a shipped model's name or a URDF/MJCF path) and bind its spec.
 
     Without ``spec``, a spec beside the model (same name, ``.yaml``) is used, else the default:
     the root's first joint is the contact and every other joint balances — as the CLI does.
+    ``level`` / ``balanced`` (``--level`` / ``--balanced``) switch on the spec keys of the same
+    names: the floating base turned so the contact is level (and the CoM above it).
     """
     from .problem import build_problem
 
-    return build_problem(model, spec)
+    return build_problem(model, spec, level=level, balanced=balanced)
 
 
 # ---- one configuration ------------------------------------------------------------------------
@@ -118,10 +121,13 @@ def contact_info(problem: Problem, qpos: np.ndarray, ev: Evaluation) -> dict:
     rho = problem.mapping.contact_radius(qpos)
     if rho is None:
         return {}
+    note = problem.mapping.note()
     cn = float(np.linalg.norm(ev.result.c[0]))
     out: dict = {"contact_radius": rho if math.isfinite(rho) else None,
                  "equilibrium": ("stable" if rho > cn else "unstable")
                  + " (if balanced here: foot radius of curvature vs |c|, IJRR Sec. 3)"}
+    if note is not None:
+        out["note"] = note
     if int(ev.status[0]) & CURVATURE_STEP:
         left, right = one_sided(problem, qpos[None, :])
         out["one_sided"] = {

@@ -1,5 +1,6 @@
 """``make run``: the main job on the shipped models — the IJRR Fig. 8 maps of both triple-pendulum
-designs, sweeps, single-point gains and a closed-loop balance run — written to an output folder.
+designs, sweeps, Solo12 on two diagonal feet, single-point gains and a closed-loop balance run —
+written to an output folder.
 
 Usage: ``python -m velgain_cli.demo [OUT]`` (default ``out``).
 """
@@ -85,6 +86,13 @@ def run(out: Path) -> int:
     steps.append(["hyq", "--height", "0.40:0.70:13", "--imu-noise", "0.5deg",
                   "-o", str(out / "hyq_fig11.h5"), "--plot", str(out / "hyq_fig11.png"),
                   "--render", str(out / "hyq_configs.png")])
+    # Solo12 (example-robot-data) on two diagonal feet (FL, HR), standing legs held, the base
+    # levelled: the raised front-right leg's hip and knee
+    stand = ["-q", "FL_HFE=0.8", "-q", "FL_KFE=-1.6", "-q", "HR_HFE=-0.8", "-q", "HR_KFE=1.6",
+             "-q", "HL_HFE=-0.8", "-q", "HL_KFE=1.6"]
+    steps.append(["map", "-s", str(MODELS_DIR / "solo12_diagonal.yaml"), "--x", "FR_HFE=-1.5:1.5:61",
+                  "--y", "FR_KFE=-2.5:2.5:61", *stand, "-o", str(out / "solo12_diagonal_map.h5"),
+                  "--plot", str(out / "solo12_diagonal_map.png")])
     steps.append(["check", "triple_pendulum_improved", "--junit", str(out / "check.xml")])
     steps.append(["optimize", "-s", str(MODELS_DIR / "triple_pendulum_design.yaml"),
                   "--plot", str(out / "optimize_before_after.png"),

@@ -320,6 +320,9 @@ def fields(problem: Problem, ev: Evaluation, gains_wanted=PER_DIRECTION) -> dict
                 out[(grp, k)] = v
     if ev.T_c is not None:
         out[("T_c", "")] = ev.T_c
+    base = problem.mapping.base_qpos(ev.qpos)
+    if base is not None:  # the base pose the mapping chose (level / balanced)
+        out[("base_pose", "")] = np.ascontiguousarray(base)
     out[("status", "")] = r.status
     return out
 

@@ -9,6 +9,7 @@ and the metric.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import mujoco
@@ -47,14 +48,16 @@ def find_spec_for(model_path: Path) -> Path | None:
 
 
 def build_problem(model_arg: str | Path | None, spec_arg: str | Path | None,
-                  strict_inertia: bool = False) -> Problem:
+                  strict_inertia: bool = False, level: bool = False,
+                  balanced: bool = False) -> Problem:
     """Load the model and spec and bind them.
 
     The model comes from ``MODEL`` (a path or a shipped model's name), else from the spec's
     ``model:``. Without ``-s``, a spec beside the model (same name, ``.yaml``) is used, else the
     default: the root body's first joint is the contact and every other joint balances.
     ``strict_inertia`` (the CLI's ``--strict-inertia``; or the spec's ``strict_inertia: true``)
-    refuses inertias MuJoCo would refuse instead of repairing them.
+    refuses inertias MuJoCo would refuse instead of repairing them. ``level`` and ``balanced``
+    (``--level``, ``--balanced``) switch on the spec keys of the same names.
     """
     strict_inertia = strict_inertia or STRICT_INERTIA
     spec = load_spec(resolve_spec(spec_arg)) if spec_arg is not None else None
@@ -74,6 +77,8 @@ def build_problem(model_arg: str | Path | None, spec_arg: str | Path | None,
     if spec is None:
         found = find_spec_for(path)
         spec = load_spec(found) if found else Spec()
+    if level or balanced:
+        spec = dataclasses.replace(spec, level=True, balanced=spec.balanced or balanced)
     loaded = mdl.load_model(path, floating_base=spec.floating_base,
                             strict_inertia=strict_inertia or spec.strict_inertia)
     return bind(loaded, spec)

@@ -54,6 +54,7 @@ class Contact:
     support: tuple[str, str] | None = None  # stance: the two supporting feet
     torso: str | None = None  # stance: the torso body (default: the floating base)
     hips: tuple[tuple[str, tuple[float, float, float]], ...] | None = None  # stance hip points
+    stiffness_y: float | None = None  # area: K_y where stiffness was given as [K_x, K_y]
 
 
 @dataclass(frozen=True)
@@ -153,6 +154,8 @@ class Spec:
     optimize: Optimize | None = None
     stance: Stance | None = None
     strict_inertia: bool = False  # refuse, rather than repair, inertias MuJoCo would refuse
+    level: bool = False  # turn the floating base so the contact is level at every configuration
+    balanced: bool = False  # level, then turn about the contact until the CoM is above it
 
     def model_path(self) -> Path | None:
         """The spec's ``model:`` resolved relative to the spec file."""
@@ -245,7 +248,8 @@ def _t(v: Any) -> str:
 
 TOP_KEYS = (
     "schema", "model", "up", "floating_base", "g", "contact", "actuated", "virtual_joints",
-    "metric", "spinning", "parameters", "check", "optimize", "stance", "strict_inertia",
+    "metric", "spinning", "parameters", "check", "optimize", "stance", "strict_inertia", "level",
+    "balanced",
 )
 
 
@@ -297,6 +301,10 @@ def parse_spec(text: str, path: Path | None = None) -> Spec:
     strict = raw.get("strict_inertia", False)
     if not isinstance(strict, bool):
         raise ctx.err("strict_inertia", f"expected true or false, got {_t(strict)}")
+    level, balanced = raw.get("level", False), raw.get("balanced", False)
+    for key, val in (("level", level), ("balanced", balanced)):
+        if not isinstance(val, bool):
+            raise ctx.err(key, f"expected true or false, got {_t(val)}")
     g = ctx.number(raw.get("g", 9.81), "g", positive=True)
     contact = _contact(ctx, raw["contact"]) if "contact" in raw else None
     actuated = ctx.names(raw["actuated"], "actuated") if "actuated" in raw else None
@@ -322,7 +330,8 @@ def parse_spec(text: str, path: Path | None = None) -> Spec:
     opt = _optimize(ctx, raw["optimize"], params) if "optimize" in raw else None
     stance = _stance(ctx, raw["stance"]) if "stance" in raw else None
     return Spec(path, text, schema, model, up, fb, g, contact, actuated, vj, metric, spinning,
-                params, check, opt, stance, strict_inertia=strict)
+                params, check, opt, stance, strict_inertia=strict, level=level or balanced,
+                balanced=balanced)
 
 
 def _stance(ctx: _Ctx, raw: Any) -> Stance:
@@ -419,8 +428,15 @@ def _contact(ctx: _Ctx, raw: Any) -> Contact:
                 raise ctx.err(w, f"expected [body, [x, y, z]], got {_t(p)}")
             points.append((ctx.name(p[0], w), ctx.vector(p[1], w, 3)))
         points = tuple(points)
-    stiffness = ctx.number(raw["stiffness"], "contact.stiffness", positive=True) \
-        if "stiffness" in raw else None
+    stiffness = stiffness_y = None
+    if isinstance(raw.get("stiffness"), list):  # [K_x, K_y]: one per sole axis (3D area)
+        ks = raw["stiffness"]
+        if len(ks) != 2:
+            raise ctx.err("contact.stiffness", f"expected K or [K_x, K_y], got {len(ks)} values")
+        stiffness, stiffness_y = (ctx.number(k, f"contact.stiffness[{i}]", positive=True)
+                                  for i, k in enumerate(ks))
+    elif "stiffness" in raw:
+        stiffness = ctx.number(raw["stiffness"], "contact.stiffness", positive=True)
     gr = ctx.number(raw["ground_radius"], "contact.ground_radius", positive=True) \
         if "ground_radius" in raw else None
     support = None
@@ -440,7 +456,8 @@ def _contact(ctx: _Ctx, raw: Any) -> Contact:
                      _bad(ctx, f"contact.hips[{i}]", p) for i, p in enumerate(hp))
     if typ == "stance" and support is None:
         raise ctx.err("contact.support", "a stance needs support: [FOOT_A, FOOT_B]")
-    if typ != "stance" and not joints and body is None and points is None:
+    if typ != "stance" and not joints and body is None and points is None and \
+            not (typ == "area" and foot is not None):  # an area contact on a floating base
         raise ctx.err("contact", "name the passive contact joint(s) with joint: (or, for a "
                       "floating base, the standing body with body: and point:)")
     if typ in ("rolling", "area") and foot is None:
@@ -448,7 +465,8 @@ def _contact(ctx: _Ctx, raw: Any) -> Contact:
     if typ == "area" and stiffness is None:
         raise ctx.err("contact.stiffness", "an area contact needs the ground stiffness K [N/m]")
     g = ctx.number(raw["g"], "contact.g", positive=True) if "g" in raw else None
-    return Contact(typ, joints, foot, body, point, points, stiffness, gr, g, support, torso, hips)
+    return Contact(typ, joints, foot, body, point, points, stiffness, gr, g, support, torso, hips,
+                   stiffness_y)
 
 
 def _bad(ctx: _Ctx, where: str, v: Any) -> Any:

@@ -21,7 +21,8 @@ class Key:
 
     Attributes:
         type: ``number``, ``integer``, ``boolean``, ``string``, ``names`` (a name or a list of
-            names), ``vector3``, ``list``, ``mapping`` (fixed keys), ``map-of-numbers`` (free
+            names), ``vector3``, ``list``, ``number-or-pair`` (a number or two), ``mapping``
+            (fixed keys), ``map-of-numbers`` (free
             names → numbers), ``map-of-ranges`` (names → ``START:STOP:N``), ``map`` (free names
             → a described mapping).
         default: the value used when the key is absent (None: no default / optional).
@@ -49,6 +50,15 @@ KEYS: dict[str, Key] = {
                           "inequality broken, zero or negative moments, massless moving links) "
                           "instead of repairing them to the nearest valid ones with a warning.",
                           False),
+    "level": Key("boolean", "Floating base: at every configuration, turn the base so the contact "
+                 "is level (a point or one-body line contact: the contact body turned back to its "
+                 "orientation at the model's reference pose, i.e. a sole flat there stays flat; a "
+                 "line through two bodies: the foot line turned horizontal, along its reference "
+                 "direction, by the smallest rotation). The base pose used is reported "
+                 "(`base_pose`). Also `--level`.", False),
+    "balanced": Key("boolean", "Floating base: level (implies `level`), then turn the robot "
+                    "about the contact (the line, or a horizontal axis through the point) until "
+                    "the CoM is above it. Also `--balanced`.", False),
     "g": Key("number", "Gravity for Y1, Y2, T_c and the compliant-area radius.", 9.81, "m/s^2"),
     "contact": Key("mapping", "The passive contact with the ground. Default: the root body's "
                    "first joint (a hinge or ball) is a point contact."),
@@ -79,9 +89,13 @@ KEYS: dict[str, Key] = {
     "contact.point": Key("vector3", "Floating base: the contact point in contact.body's frame.",
                          unit="m"),
     "contact.points": Key("list", "Floating base, line contact: two [body, [x, y, z]] points "
-                          "(each in its body's frame) spanning the edge.", unit="m"),
-    "contact.stiffness": Key("number", "Area contact: ground stiffness K (equivalent foot radius "
-                             "K l^2/(m g), Sec. 3).", unit="N/m"),
+                          "(each in its body's frame) spanning the edge; two different bodies "
+                          "(two feet) hold the joints between them, the turn about the line is "
+                          "the passive freedom.",
+                          unit="m"),
+    "contact.stiffness": Key("number-or-pair", "Area contact: ground stiffness K (equivalent foot radius "
+                             "K l^2/(m g), Sec. 3); on a free base (3D sole) K or [K_x, K_y], one "
+                             "per sole axis.", unit="N/m"),
     "contact.g": Key("number", "Area contact: gravity for the equivalent radius (default: g).",
                      unit="m/s^2"),
     "contact.ground_radius": Key("number", "Planar rolling: radius of a convex ground under the "
@@ -181,6 +195,9 @@ _JSON_TYPES: dict[str, dict] = {
                                              "minItems": 1}]},
     "vector3": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
     "list": {"type": "array"},
+    "number-or-pair": {"oneOf": [{"type": "number"},
+                                 {"type": "array", "items": {"type": "number"}, "minItems": 2,
+                                  "maxItems": 2}]},
     "mapping": {"type": "object"},
     "map": {"type": "object"},
     "map-of-numbers": {"type": "object", "additionalProperties": {"type": "number"}},

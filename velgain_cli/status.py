@@ -28,6 +28,7 @@ CURVATURE_STEP = 4  #: step change of foot curvature at the contact.
 ZERO_GV = 8  #: G_v = 0 for a balancing direction: its Y1, Y2 (Eq. 46) undefined.
 LOW_COM = 16  #: the CoM is not above the contact (centre of curvature): T_c undefined.
 ZERO_INERTIA = 32  #: a balancing direction moves no mass: its G_m, G_o (and Y1, Y2) undefined.
+CONTACT_TILTED = 64  #: a floating base's contact line is not horizontal here: every gain undefined.
 
 REASONS = {
     ZERO_C: "|c| = 0: the CoM is at the contact point, so G_omega is undefined",
@@ -38,6 +39,8 @@ REASONS = {
              "the frozen robot does not topple, so T_c is undefined (Y1 = h/(H_pp G_v) is not)",
     ZERO_INERTIA: "a balancing direction moves no mass (zero effective inertia): its G_m, G_o, "
                   "Y1 and Y2 are undefined",
+    CONTACT_TILTED: "the contact line is not horizontal here: gains undefined (--level turns the "
+                    "floating base so that it is)",
 }
 
 #: A denominator below REL_TOL times its scale counts as zero.
@@ -52,4 +55,4 @@ def reasons(status: int) -> list[str]:
 
 
 __all__ = ["OK", "ZERO_C", "SINGULAR_HPP", "CURVATURE_STEP", "ZERO_GV", "LOW_COM", "ZERO_INERTIA",
-           "REASONS", "REL_TOL", "HPP_RCOND", "reasons"]
+           "CONTACT_TILTED", "REASONS", "REL_TOL", "HPP_RCOND", "reasons"]

@@ -64,6 +64,9 @@ def record(problem: Problem, ev: Evaluation, i: int = 0) -> dict:
         "metric": {"norm": problem.spec.metric.norm,
                    "weights": dict(zip(problem.actuated_names, map(float, problem.weights)))},
     }
+    pose = problem.mapping.base_pose(ev.qpos[i])
+    if pose is not None:  # the floating base as analysed (level / balanced turn it)
+        out["base_pose"] = pose
     if scalar:
         out["T_c"] = _num(ev.T_c[i])
     gains = {}
@@ -278,6 +281,18 @@ class _NothingWritten(Exception):
     pass
 
 
+def _base_attrs(f, problem: Problem, poses: np.ndarray) -> None:
+    """Root attributes of the base pose: how it was chosen, the free joint, and the pose itself
+    where every point shares it."""
+    info = problem.mapping.base_pose(problem.model.qpos0)
+    if info is not None:
+        f.attrs["base_joint"] = info["joint"]
+        f.attrs["base_level"] = bool(info["level"])
+        f.attrs["base_balanced"] = bool(info["balanced"])
+    if len(poses) and np.allclose(poses, poses[0], rtol=0, atol=1e-12):
+        f.attrs["base_pose"] = [float(x) for x in poses[0]]
+
+
 def write_h5(target: str | Path, problem: Problem, grid, command: str,
              zero: dict | None = None, position: dict | None = None,
              axis_labels: dict | None = None) -> None:
@@ -318,6 +333,12 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
                     ds = f.create_dataset("status", data=data)
                     ds.attrs["reasons"] = json.dumps({str(b): t for b, t in gm.REASONS.items()})
                     ds.attrs["meaning"] = "bitmask per point; 0 = all gains defined"
+                elif group == "base_pose":  # the floating base as levelled / balanced
+                    ds = f.create_dataset("base_pose", data=data)
+                    ds.attrs["columns"] = ["x", "y", "z", "qw", "qx", "qy", "qz"]
+                    ds.attrs["units"] = "m, quaternion"
+                    ds.attrs["meaning"] = "the floating base's pose used at each point"
+                    _base_attrs(f, problem, arr)
                 elif group == "T_c":
                     ds = f.create_dataset("T_c", data=data)
                     ds.attrs["units"] = UNITS["T_c"]

@@ -81,6 +81,8 @@ def _sim_model(problem: Problem, q: np.ndarray, hold: list[str], dt: float):
         spec.option.disableflags &= ~int(B.mjDSBL_CONTACT) & ~int(B.mjDSBL_GRAVITY)
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         spec.option.noslip_iterations = 100
+        spec.option.iterations, spec.option.tolerance = 1000, 1e-15  # a converged contact impulse
+        spec.option.noslip_tolerance = 1e-15
         for g in spec.geoms:
             g.contype, g.conaffinity = 0, 0
         g = spec.body(foot_name).add_geom()
@@ -152,8 +154,8 @@ def verify(problem: Problem, qpos: np.ndarray, dt: float = DT) -> list[Check]:
             v = v - _step(m, q, dof, 0.0)
         dc = PointDynamics(m, problem.root).com_velocity(q, v)
         if mr.contact_rate is not None:  # the contact point's own motion (Eqs. 40, 44)
-            pdofs = problem.mapping.passive_dofs(m0)
-            dc -= mr.contact_rate[0, :, :len(pdofs)] @ v[pdofs]
+            wp = problem.mapping.passive_velocity(m0, q, v)
+            dc -= mr.contact_rate[0, :, :len(wp)] @ wp
         dc /= v[dof]
         c = ev.result.c[0]
         gv, gw, _ = velocity_gains(problem.frame.relative(c)[None], dc[None, :, None],

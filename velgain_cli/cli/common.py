@@ -52,6 +52,11 @@ QOpt = Annotated[
                  "(R = Rz(c) Ry(b) Rx(a)). Free: x,y,z,w,qx,qy,qz or x,y,z,rpy:a,b,c. "
                  "'-q -' reads CSV rows from stdin."),
 ]
+LevelOpt = Annotated[bool, typer.Option("--level", help="Floating base: turn the base at every "
+                     "configuration so the contact is level (a foot back to its reference-pose "
+                     "orientation; two feet: the foot line horizontal); the pose is reported.")]
+BalancedOpt = Annotated[bool, typer.Option("--balanced", help="Floating base: level, then turn the "
+                        "robot about the contact until the CoM is above it.")]
 OutOpt = Annotated[Optional[Path], typer.Option("-o", "--output", help="HDF5 file to write "
                    "(design document §5 layout; written atomically).")]
 PlotOpt = Annotated[Optional[Path], typer.Option("--plot", help="Figure to write: .png, .svg "

@@ -11,7 +11,19 @@ import typer
 
 from ..errors import InputError
 from .app import app
-from .common import Format, Method, ModelArg, QOpt, SpecOpt, assignments, check_outputs, fmt, stdout_console
+from .common import (
+    BalancedOpt,
+    Format,
+    LevelOpt,
+    Method,
+    ModelArg,
+    QOpt,
+    SpecOpt,
+    assignments,
+    check_outputs,
+    fmt,
+    stdout_console,
+)
 
 
 @app.command()
@@ -19,6 +31,8 @@ def gains(
     model: ModelArg = None,
     spec: SpecOpt = None,
     q: QOpt = None,
+    level: LevelOpt = False,
+    balanced: BalancedOpt = False,
     format_: Annotated[Format, typer.Option("--format", "-f", help="Output format.")] = Format.table,
     method: Annotated[Method, typer.Option(help="Calculation method: CoM Jacobian (Eq. 22), "
                       "direct (Eq. 20) or augmented inertia (Eqs. 23-24).")] = Method.jacobian,
@@ -34,9 +48,9 @@ def gains(
     if q == ["-"]:
         if plot is not None:
             raise InputError("--plot: not with '-q -' (one figure per configuration)")
-        return _stream(model, spec, format_, method)
+        return _stream(model, spec, format_, method, level, balanced)
     check_outputs(None, plot)
-    problem = api.load(model, spec)
+    problem = api.load(model, spec, level=level, balanced=balanced)
     res = api.gains(problem, assignments(q), method=method.value, v=assignments(v, "-v") or None)
     if plot is not None:
         from ..plotting import velocity_set_figure
@@ -52,11 +66,12 @@ def gains(
         _table(problem, res.to_dict())
 
 
-def _stream(model: str | None, spec: Any, format_: Format, method: Method) -> None:
+def _stream(model: str | None, spec: Any, format_: Format, method: Method, level: bool,
+            balanced: bool) -> None:
     from .. import api
     from ..tables import stream_gains
 
-    problem = api.load(model, spec)
+    problem = api.load(model, spec, level=level, balanced=balanced)
     stream_gains(problem, sys.stdin, sys.stdout, "json" if format_ is Format.json else "csv",
                  method.value)
 
@@ -89,6 +104,11 @@ def _table(problem: Any, rec: dict) -> None:
     if "G_min" in rec:
         con.print(f"G_min (smallest |G_v| over horizontal directions): inf-norm "
                   f"{fmt(rec['G_min']['inf'])} m, 2-norm {fmt(rec['G_min']['2'])} m")
+    if "base_pose" in rec:
+        bp = rec["base_pose"]
+        how = "balanced" if bp["balanced"] else "level" if bp["level"] else "as given"
+        con.print(f"base '{bp['joint']}' ({how}): position {fmt(bp['position'])} m, quaternion "
+                  f"(w, x, y, z) {fmt(bp['quaternion'])}")
     for reason in rec["undefined"]:
         con.print(f"[yellow]undefined:[/] {reason}")
     if "equilibrium" in rec:

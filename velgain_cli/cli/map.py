@@ -11,6 +11,8 @@ import typer
 from ..errors import InputError
 from .app import app
 from .common import (
+    BalancedOpt,
+    LevelOpt,
     Method,
     ModelArg,
     OutOpt,
@@ -34,6 +36,8 @@ def map_cmd(
                                    "parameter; 'deg' allowed).")] = ...,  # type: ignore[assignment]
     y: Annotated[str, typer.Option("--y", help="Second axis NAME=START:STOP:N.")] = ...,  # type: ignore[assignment]
     q: QOpt = None,
+    level: LevelOpt = False,
+    balanced: BalancedOpt = False,
     output: OutOpt = None,
     plot: PlotOpt = None,
     format_: StreamOpt = None,
@@ -55,7 +59,7 @@ def map_cmd(
     if plot is not None and plot_gain not in wanted:
         raise InputError(f"--plot-gain {plot_gain}: not among --gains {','.join(wanted)}")
     check_outputs(output, plot)
-    problem = api.load(model, spec)
+    problem = api.load(model, spec, level=level, balanced=balanced)
     fixed = assignments(q)
     with progress_bar(_size(problem, x, y), f"map {x.split('=')[0]} x {y.split('=')[0]}") as tick:
         run = api.map(problem, x, y, wanted, fixed, method.value, tick, workers=None)

@@ -12,6 +12,8 @@ import typer
 from ..errors import InputError
 from .app import app
 from .common import (
+    BalancedOpt,
+    LevelOpt,
     Method,
     ModelArg,
     OutOpt,
@@ -38,6 +40,8 @@ def sweep(
                     "(header of joint names) to evaluate in order, with the position gain "
                     "along it.")] = None,
     q: QOpt = None,
+    level: LevelOpt = False,
+    balanced: BalancedOpt = False,
     output: OutOpt = None,
     plot: PlotOpt = None,
     format_: StreamOpt = None,
@@ -54,7 +58,7 @@ def sweep(
     if (param is None) == (path is None):
         raise InputError("--param: give exactly one of --param NAME=START:STOP:N or --path FILE")
     check_outputs(output, plot)
-    problem = api.load(model, spec)
+    problem = api.load(model, spec, level=level, balanced=balanced)
     fixed = assignments(q)
     if path is not None:
         if series is not None:

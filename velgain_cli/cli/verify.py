@@ -9,7 +9,17 @@ import typer
 
 from ..errors import InputError
 from .app import app
-from .common import Format, ModelArg, QOpt, SpecOpt, assignments, fmt, stdout_console
+from .common import (
+    BalancedOpt,
+    Format,
+    LevelOpt,
+    ModelArg,
+    QOpt,
+    SpecOpt,
+    assignments,
+    fmt,
+    stdout_console,
+)
 
 
 @app.command()
@@ -17,6 +27,8 @@ def verify(
     model: ModelArg = None,
     spec: SpecOpt = None,
     q: QOpt = None,
+    level: LevelOpt = False,
+    balanced: BalancedOpt = False,
     tol: Annotated[float, typer.Option("--tol", help="Largest relative difference allowed.")]
     = 1e-3,
     format_: Annotated[Format, typer.Option("--format", "-f", help="table or json.")] = Format.table,
@@ -27,7 +39,7 @@ def verify(
 
     if not tol > 0:
         raise InputError(f"--tol {tol}: must be > 0")
-    problem = api.load(model, spec)
+    problem = api.load(model, spec, level=level, balanced=balanced)
     checks = run_verify(problem, problem.configuration(assignments(q)))
     worst = max(c.rel for c in checks)
     if format_ is Format.json:

@@ -5,7 +5,7 @@ binder (spec → problem), registered in :mod:`.registry`; the gain code stays o
 Adding a contact kind: one module, one import line below, and its spec keys (spec.py).
 """
 
-from . import area, floating, point, rolling, rolling3d, stance  # noqa: F401  (each registers itself)
+from . import area, floating, point, rolling, rolling3d, sole3d, stance  # noqa: F401  (each registers itself)
 from .base import Mapping, MapResult, SimConstraints
 from .point import PointContact
 from .registry import REGISTRY, binder_for, contact_types

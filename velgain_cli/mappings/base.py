@@ -145,6 +145,27 @@ class Mapping(abc.ABC):
         motion in a simulated impulse; empty where the contact point is fixed."""
         return []
 
+    def passive_velocity(self, model: mujoco.MjModel, q: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        """θ̇_p (np,) of model velocities ``qvel`` (nv,) at ``q`` (for a simulated impulse):
+        by default the velocities of :meth:`passive_dofs`."""
+        return qvel[self.passive_dofs(model)]
+
+    def note(self) -> str | None:
+        """A remark on how the contact is modelled, for reports (e.g. an approximation)."""
+        return None
+
+    def base_qpos(self, qpos: np.ndarray) -> np.ndarray | None:
+        """(N, 7) the floating base's position and quaternion (w, x, y, z) at analysed
+        configurations (N, nq) where the mapping turns the base itself (``level``,
+        ``balanced``), else None."""
+        return None
+
+    def base_pose(self, q: np.ndarray) -> dict | None:
+        """The floating base's pose at the analysed configuration ``q`` (nq,) — ``{joint,
+        position, quaternion, level, balanced}`` — or None where the mapping does not place a
+        floating base."""
+        return None
+
     def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
         """The constraints a simulated impulse needs at configuration ``q`` (nq,)."""
         return SimConstraints()

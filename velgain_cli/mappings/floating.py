@@ -8,11 +8,25 @@ only by σ: J_C [base; joints] = [B σ; 0] with J_C the contact body's rotationa
 point-translational Jacobians (MuJoCo's mj_jac), solved for the 6 base velocities. The
 configuration's base position is computed so that the contact point lies at the world origin.
 Spec: ``floating_base: true`` and ``contact: {type: point, body: B, point: [x, y, z]}`` or
-``{type: line, points: [[B, p1], [B, p2]]}``.
+``{type: line, points: [[B, p1], [B2, p2]]}``. Two bodies (two feet) hold every joint on the path
+between them (a robot on two diagonal feet: the stance legs held, the base and stance legs turn
+as one body about the foot line); the joints elsewhere balance.
+
+A line contact is analysed about its direction at the reference pose made horizontal (n). At
+every configuration the robot is first turned about the vertical so that the line's horizontal
+part lies along n (a hip yaw: a symmetry, nothing physical changes); a line that is still not
+horizontal (a pitched ankle tilts a heel-toe line) is flagged
+:data:`~velgain_cli.status.CONTACT_TILTED` with NaN gains. ``level`` / ``balanced`` (spec keys,
+``--level`` / ``--balanced``) turn the base at every configuration instead (:meth:`pose`): the
+contact body of a point or one-body line back to its orientation at the reference pose (a sole
+that is flat there is flat again; for a line this also makes it horizontal along n), the line
+through two feet along n by the smallest rotation; ``balanced`` then turns the robot about the
+line (a point: about the horizontal axis c × up) until the CoM is above the contact.
 """
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -23,7 +37,9 @@ from .. import model as mdl
 from ..dynamics import robot_root
 from ..errors import SpecError
 from ..gainmath import Frame
+from ..status import CONTACT_TILTED
 from .base import Mapping, MapResult, SimConstraints
+from .pose import LINE_TOL, axis_angle, balance_rotation, rotation_between, turn_base
 from .registry import register
 
 if TYPE_CHECKING:
@@ -32,23 +48,29 @@ if TYPE_CHECKING:
 
 
 class FloatingContact(Mapping):
-    """The floating base standing on a body point (``point2`` None) or a line through two points of
-    one body.
+    """The floating base standing on a body point (``point2`` None) or a line through two
+    points — of one body, or of two (``body2``: two feet, the joints between them held).
 
     Args:
         model: the MuJoCo model (the robot's root has a free joint).
-        body: the contact body; point, point2: contact points in its frame [m].
+        body: the contact body; point, point2: contact points in its frame (point2 in
+            ``body2``'s frame when given) [m].
         actuated_dofs: model dofs of the actuated joints; robot_dofs: the robot's dofs (rows of G).
         names: θ names (the contact body's angular velocity components, then the joints).
+        body2: the second point's body (default: ``body``).
+        free: the free joint's id; up: world up; level, balanced: turn the base at every
+            configuration (see :mod:`.pose`).
     """
 
     def __init__(self, model, body: int, point, point2, actuated_dofs, robot_dofs,
-                 names) -> None:
+                 names, body2: int | None = None, free: int = 0, up=(0.0, 0.0, 1.0),
+                 level: bool = False, balanced: bool = False) -> None:
         npass = 1 if point2 is not None else 3
         super().__init__(names, np.arange(npass), np.arange(npass, npass + len(actuated_dofs)))
         self.model = model
         self.data = mujoco.MjData(model)
         self.body = body
+        self.body2 = body if body2 is None else body2
         self.point = np.asarray(point, float)  # in the contact body's frame
         self.point2 = None if point2 is None else np.asarray(point2, float)
         self.line = point2 is not None
@@ -56,110 +78,198 @@ class FloatingContact(Mapping):
         pos = {int(v): i for i, v in enumerate(robot_dofs)}
         self.rows_a = [pos[int(v)] for v in actuated_dofs]
         self.act_dofs = [int(v) for v in actuated_dofs]
-        #: the edge direction of the analysis frame (the reference pose's, see _place)
-        self.n0 = self.axis(model.qpos0) if self.line else None
+        self.free = free
+        self.qadr = int(model.jnt_qposadr[free])
+        self.root = int(model.jnt_bodyid[free])
+        da = int(model.jnt_dofadr[free])
+        self.base_dofs = list(range(da, da + 6))
+        self.base_rows = [pos[v] for v in self.base_dofs]
+        self.up = np.asarray(up, float)
+        self.level = level or balanced
+        self.balanced = balanced
+        d = self.data
+        d.qpos[:] = model.qpos0
+        mujoco.mj_kinematics(model, d)
+        self.R_ref = d.xmat[body].reshape(3, 3).copy()  # the contact body at the reference pose
+        self.n_ref: np.ndarray | None = None
+        if self.line:
+            v = self.axis(model.qpos0)
+            h = v - self.up * float(v @ self.up)
+            if np.linalg.norm(h) < 1e-6:
+                raise ValueError("the contact line is vertical at the reference pose")
+            self.n_ref = h / np.linalg.norm(h)  # the analysis axis n: horizontal
+
+    def _local(self, R: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """The contact point in the contact body's frame for its world orientation R, and the
+        support point's derivative with respect to the body-frame down direction (None: a
+        sharp point that does not move on the body)."""
+        return self.point, None
+
+    def _kin(self, q: np.ndarray) -> mujoco.MjData:
+        d = self.data
+        d.qpos[:] = q
+        mujoco.mj_kinematics(self.model, d)
+        return d
+
+    def _world(self, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray | None]:
+        R = d.xmat[self.body].reshape(3, 3)
+        p = d.xpos[self.body] + R @ self._local(R)[0]
+        if not self.line:
+            return p, None
+        assert self.point2 is not None
+        p2 = d.xpos[self.body2] + d.xmat[self.body2].reshape(3, 3) @ self.point2
+        return p, p2
 
     def _place(self, q: np.ndarray) -> np.ndarray:
-        """qpos with the base moved so that the contact point is at the world origin.
-
-        For a line contact the base is also turned (by the smallest rotation) so that the edge
-        lies along :attr:`n0`: the edge rests on the ground, and the analysis frame (x̂ = up × n)
-        is the reference pose's. Joint angles that turn the foot relative to the base (a hip yaw,
-        an ankle roll) thus turn the base instead of leaving the edge off the frame's axis.
-        """
-        m, d = self.model, self.data
+        """qpos with the base moved so that the contact point is at the world origin."""
         q = q.copy()
-        if self.n0 is not None:  # a line contact
-            e = self.axis(q)
-            Rf = _rotation_onto(e, self.n0)
-            if not np.allclose(Rf, np.eye(3), rtol=0.0, atol=1e-15):
-                quat = np.empty(4)
-                mujoco.mju_mat2Quat(quat, Rf.ravel())
-                out = np.empty(4)
-                mujoco.mju_mulQuat(out, quat, q[3:7])
-                q[3:7] = out / np.linalg.norm(out)
-                q[0:3] = Rf @ q[0:3]
-        d.qpos[:] = q
-        mujoco.mj_kinematics(m, d)
-        p = d.xpos[self.body] + d.xmat[self.body].reshape(3, 3) @ self.point
-        q[0:3] -= p
+        p, _ = self._world(self._kin(q))
+        q[self.qadr:self.qadr + 3] -= p
         return q
 
     def axis(self, q: np.ndarray) -> np.ndarray:
         """The contact line's world direction at q (line contact)."""
-        d = self.data
-        d.qpos[:] = q
-        mujoco.mj_kinematics(self.model, d)
-        R = d.xmat[self.body].reshape(3, 3)
-        v = R @ (self.point2 - self.point)
+        p, p2 = self._world(self._kin(q))
+        assert p2 is not None
+        v = p2 - p
         return v / np.linalg.norm(v)
+
+    def pose(self, q: np.ndarray) -> np.ndarray:
+        """The configuration analysed for the given one: the base turned as ``level`` and
+        ``balanced`` ask, then moved so that the contact lies at the world origin."""
+        if self.level:
+            if self.body2 == self.body:  # the contact body back to its reference orientation
+                R = self._kin(q).xmat[self.body].reshape(3, 3)
+                q = turn_base(q, self.qadr, self.R_ref @ R.T)
+            if self.n_ref is not None:  # the line along n by the smallest rotation
+                q = turn_base(q, self.qadr, rotation_between(self.axis(q), self.n_ref))
+        elif self.n_ref is not None:  # a turn about the vertical changes nothing physical: the
+            v = self.axis(q)          # line's horizontal part is turned onto n (a hip yaw)
+            h = v - self.up * float(v @ self.up)
+            if np.linalg.norm(h) > 1e-12:
+                yaw = math.atan2(float(self.up @ np.cross(h, self.n_ref)), float(h @ self.n_ref))
+                q = turn_base(q, self.qadr, axis_angle(self.up, yaw))
+        q = self._place(q)
+        if self.balanced:
+            d = self._kin(q)
+            mujoco.mj_comPos(self.model, d)
+            c = d.subtree_com[self.root] - self._world(d)[0]
+            q = self._place(turn_base(q, self.qadr, balance_rotation(c, self.up, self.n_ref)))
+        return q
+
+    def tilted(self, q: np.ndarray) -> bool:
+        """The contact line at the analysed q is not horizontal (to :data:`.pose.LINE_TOL`)."""
+        if self.n_ref is None:
+            return False
+        return bool(abs(float(self.axis(q) @ self.up)) > LINE_TOL)
 
     def apply(self, qpos: np.ndarray) -> MapResult:
         m, d = self.model, self.data
         N = qpos.shape[0]
         k = len(self.passive) + len(self.rows_a)
         G = np.zeros((N, self.nr, k))
+        P: np.ndarray | None = None
         out = np.empty_like(qpos)
+        status = np.zeros(N, np.uint8)
         jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
         for i in range(N):
-            q = self._place(qpos[i])
+            q = self.pose(qpos[i])
             out[i] = q
+            if self.tilted(q):
+                status[i] = CONTACT_TILTED
             d.qpos[:] = q
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
             R = d.xmat[self.body].reshape(3, 3)
-            pw = d.xpos[self.body] + R @ self.point
+            p_b, Js = self._local(R)
+            pw = d.xpos[self.body] + R @ p_b
             mujoco.mj_jac(m, d, jp, jr, pw, self.body)
             JC = np.vstack([jr, jp])  # (6, nv): body angular velocity, point velocity
-            Jb = JC[:, 0:6]
-            B = (R @ (self.point2 - self.point))[:, None] if self.line else np.eye(3)
-            B = B / np.linalg.norm(B, axis=0)
+            Jb = JC[:, self.base_dofs]
+            if self.line:  # the line as it is here (along n to LINE_TOL where not flagged)
+                B = self.axis(q)[:, None]
+            else:
+                B = np.eye(3)
             for col in range(B.shape[1]):
                 rhs = np.concatenate([B[:, col], np.zeros(3)])
-                G[i, 0:6, col] = np.linalg.solve(Jb, rhs)
+                G[i, self.base_rows, col] = np.linalg.solve(Jb, rhs)
             for c, (row, dof) in enumerate(zip(self.rows_a, self.act_dofs)):
                 col = len(self.passive) + c
-                G[i, 0:6, col] = -np.linalg.solve(Jb, JC[:, dof])
+                G[i, self.base_rows, col] = -np.linalg.solve(Jb, JC[:, dof])
                 G[i, row, col] = 1.0
+            if Js is not None:  # the contact point moves over the foot as it turns (Eq. 44)
+                if P is None:
+                    P = np.zeros((N, 3, k))
+                d_b = R.T @ (-self.up)
+                for j in range(B.shape[1]):
+                    P[i, :, j] = R @ (Js @ (-np.cross(R.T @ B[:, j], d_b)))
         contact = np.zeros((N, 3))
-        return MapResult(out, G, contact, None)
+        return MapResult(out, G, contact, P, status if status.any() else None)
+
+    def base_qpos(self, qpos: np.ndarray) -> np.ndarray | None:
+        return qpos[:, self.qadr:self.qadr + 7] if self.level else None
+
+    def base_pose(self, q: np.ndarray) -> dict:
+        a = self.qadr
+        return {"joint": self.model.joint(self.free).name, "position": [float(x) for x in q[a:a + 3]],
+                "quaternion": [float(x) for x in q[a + 3:a + 7]], "level": self.level,
+                "balanced": self.balanced}
 
     def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
-        pts = [self.point] + ([self.point2] if self.point2 is not None else [])
-        return SimConstraints(points=tuple((model.body(self.body).name, p) for p in pts))
+        pts = [(model.body(self.body).name, self.point)]
+        if self.point2 is not None:
+            pts.append((model.body(self.body2).name, self.point2))
+        return SimConstraints(points=tuple(pts))
+
+
+def path_joints(m: mujoco.MjModel, a: int, b: int) -> list[int]:
+    """Joint ids on the kinematic path between bodies a and b (through their nearest common
+    ancestor, whose own joints are not on it)."""
+    def chain(x: int) -> list[int]:
+        out = [x]
+        while x != 0:
+            x = int(m.body_parentid[x])
+            out.append(x)
+        return out
+    ca, cb = chain(a), chain(b)
+    common = next(x for x in ca if x in cb)
+    bodies = ca[:ca.index(common)] + cb[:cb.index(common)]
+    return [int(m.body_jntadr[x]) + k for x in bodies for k in range(int(m.body_jntnum[x]))]
 
 
 @register("point", "line", form="a body point of a floating base (body: B, point: [x, y, z]; "
-          "line: points: [[B, p1], [B, p2]])", applies=lambda contact, model: not contact.joints)
+          "line: points: [[B, p1], [B2, p2]])", applies=lambda contact, model: not contact.joints)
 def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) -> bd.Problem:
-    """A floating-base robot standing on a body point (point) or two points of a body (line)."""
+    """A floating-base robot standing on a body point (point) or on a line through two points of
+    one body or of two bodies (two feet: the joints between them are held)."""
     m = loaded.model
-    if contact.type not in ("point", "line"):
-        raise SpecError(f"{bd.key_path(spec, 'contact.type')}: a floating base stands on a point "
-                        "(body:, point:) or a line (points:)")
+    bname2 = None
     if contact.points is not None:
-        bodies = {b for b, _ in contact.points}
-        if len(bodies) != 1 or len(contact.points) != 2:
-            raise SpecError(f"{bd.key_path(spec, 'contact.points')}: a line contact takes two points "
-                            "of one body: [[body, [x, y, z]], [body, [x, y, z]]]")
-        bname = contact.points[0][0]
-        p1, p2 = (np.asarray(x, float) for _, x in contact.points)
-        if np.linalg.norm(p2 - p1) < 1e-9:
-            raise SpecError(f"{bd.key_path(spec, 'contact.points')}: the two points coincide")
+        if len(contact.points) != 2:
+            raise SpecError(f"{bd.key_path(spec, 'contact.points')}: a line contact takes two points: "
+                            "[[body, [x, y, z]], [body, [x, y, z]]]")
+        (bname, p1), (bname2, p2) = ((b, np.asarray(x, float)) for b, x in contact.points)
     else:
         if contact.body is None or contact.point is None:
             raise SpecError(f"{bd.key_path(spec, 'contact')}: a floating base needs body: and point: "
                             "(or points: for a line contact)")
         bname, p1, p2 = contact.body, np.asarray(contact.point, float), None
-    body = mdl.body_id(m, bname, bd.key_path(spec, "contact.body"))
-    for pt in (p1, p2):
+    body = mdl.body_id(m, bname, bd.key_path(spec, "contact.body" if p2 is None else
+                                             "contact.points[0]"))
+    body2 = body if bname2 is None else mdl.body_id(m, bname2, bd.key_path(spec, "contact.points[1]"))
+    for b, pt, w in ((body, p1, "contact.point"), (body2, p2, "contact.points[1]")):
         if pt is not None:
-            bd.on_body(m, body, pt, bd.key_path(spec, "contact.point"), "the contact point")
+            bd.on_body(m, b, pt, bd.key_path(spec, w), "the contact point")
+    if p2 is not None and body2 == body and np.linalg.norm(p2 - p1) < 1e-9:
+        raise SpecError(f"{bd.key_path(spec, 'contact.points')}: the two points coincide")
     root = robot_root(m, body)
     first = int(m.body_jntadr[root])
     if m.body_jntnum[root] < 1 or mdl.joint_kind(m, first) != "free":
         raise SpecError(f"{bd.key_path(spec, 'floating_base')}: the robot's root '{m.body(root).name}' "
                         "has no free joint; set floating_base: true (or give contact.joint)")
+    if robot_root(m, body2) != root:
+        raise SpecError(f"{bd.key_path(spec, 'contact.points')}: '{bname}' and '{bname2}' are not "
+                        "parts of one robot")
     if contact.type == "line" and p2 is None:
         raise SpecError(f"{bd.key_path(spec, 'contact.points')}: a line contact needs points: "
                         "[[body, p1], [body, p2]]")
@@ -168,36 +278,33 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
                         "(type: line)")
     robot_jids, _, robot_dofs = bd.robot(m, root)
     free = m.joint(first).name
-    act = bd.actuated_joints(m, spec, robot_jids, (free,))
+    held = [m.joint(j).name for j in path_joints(m, body, body2)]
+    for j in spec.actuated or ():
+        if j in held:
+            raise SpecError(f"{bd.key_path(spec, 'actuated')}: '{j}' lies between the two contact "
+                            f"bodies '{bname}' and '{bname2}': it is held (a closed chain through "
+                            "both feet cannot balance); actuate the other legs' joints")
+    act = bd.actuated_joints(m, spec, robot_jids, (free, *held))
     act_dofs = [int(mdl.joint_dofs(m, mdl.joint_id(m, j))[0]) for j in act]
     up = np.asarray(spec.up)
     if p2 is None:
         names = ["omega_x", "omega_y", "omega_z"] + act
-        mapping = FloatingContact(m, body, p1, None, act_dofs, robot_dofs, names)
+        mapping = FloatingContact(m, body, p1, None, act_dofs, robot_dofs, names, body2, first, up,
+                                  spec.level, spec.balanced)
         frame = Frame.spatial(up)
     else:
+        w1 = d.xpos[body] + d.xmat[body].reshape(3, 3) @ p1
+        w2 = d.xpos[body2] + d.xmat[body2].reshape(3, 3) @ p2
+        if np.linalg.norm(w2 - w1) < 1e-9:
+            raise SpecError(f"{bd.key_path(spec, 'contact.points')}: the two points coincide")
         names = ["omega_line"] + act
-        mapping = FloatingContact(m, body, p1, p2, act_dofs, robot_dofs, names)
-        n = mapping.axis(m.qpos0)
-        if abs(float(n @ up)) > 1e-6:
-            raise SpecError(f"{bd.key_path(spec, 'contact.points')}: the contact line "
-                            f"{np.round(n, 6).tolist()} is not horizontal at the reference pose")
-        frame = Frame.planar(up, n, kind="line")
-    return bd.make_problem(loaded, spec, mapping, frame, root, act, (bname,))
-
-
-def _rotation_onto(e: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking the unit vector e onto the unit vector n (3, 3); for
-    opposite vectors a half turn about the world z axis (or x, if e is vertical) made
-    perpendicular to e."""
-    v = np.cross(e, n)
-    s, c = float(np.linalg.norm(v)), float(e @ n)
-    if s < 1e-15:
-        if c > 0:
-            return np.eye(3)
-        a = np.array([0.0, 0.0, 1.0]) if abs(e[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-        a = a - (a @ e) * e
-        a /= np.linalg.norm(a)
-        return 2.0 * np.outer(a, a) - np.eye(3)
-    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]]) / s
-    return np.eye(3) + s * K + (1 - c) * K @ K
+        try:
+            mapping = FloatingContact(m, body, p1, p2, act_dofs, robot_dofs, names, body2, first, up,
+                                      spec.level, spec.balanced)
+        except ValueError:
+            raise SpecError(f"{bd.key_path(spec, 'contact.points')}: the contact line is vertical at "
+                            "the reference pose") from None
+        assert mapping.n_ref is not None
+        frame = Frame.planar(up, mapping.n_ref, kind="line")
+    names_c = (bname,) if bname2 is None or bname2 == bname else (bname, bname2)
+    return bd.make_problem(loaded, spec, mapping, frame, root, act, names_c)

@@ -69,6 +69,11 @@ class Rolling2D(Mapping):
         self.qz = int(model.jnt_qposadr[self.jz])
         self.nr = len(robot_dofs)
         self.side = "left"
+        # a slide may be written along -x̂ or -up: its velocity is then minus the component
+        d = self.data
+        mujoco.mj_kinematics(model, d)
+        self.sx = 1.0 if float(d.xaxis[self.jx] @ self.xhat) > 0 else -1.0
+        self.sz = 1.0 if float(d.xaxis[self.jz] @ self.up) > 0 else -1.0
 
     def contact_kinematics(self, q: np.ndarray):
         """(qpos with the slides set, contact point, X, Y, X + Ξ, step) at one configuration."""
@@ -93,11 +98,11 @@ class Rolling2D(Mapping):
             p = min(ends, key=lambda e: float(np.linalg.norm(e - near)))
         cw = d.xpos[self.foot] + p[0] * bx + p[1] * bz
         height = float(cw @ self.up)
-        q[self.qz] = -height
+        q[self.qz] = -height * self.sz
         cw = cw - height * self.up
         a = d.xanchor[self.roll] - height * self.up
         w = np.cross(self.n, cw - a)  # material velocity of the contact point per roll rate
-        X, Y = -float(w @ self.xhat), -float(w @ self.up)
+        X, Y = -float(w @ self.xhat) * self.sx, -float(w @ self.up) * self.sz  # slide rates
         rate = float((sup.dp[0] * bx + sup.dp[1] * bz) @ self.xhat) * dpsi
         if self.ground_radius is not None:
             # a convex ground of radius R_g under the contact: the contact travels by the

@@ -6,7 +6,6 @@ sphere | ellipsoid, ...}}``.
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -18,6 +17,7 @@ from ..errors import SpecError
 from ..gainmath import Frame
 from .base import Mapping, MapResult, SimConstraints
 from .registry import register
+from .shapes import ellipsoid_support
 
 if TYPE_CHECKING:
     from ..model import LoadedModel
@@ -68,10 +68,7 @@ class Rolling3D(Mapping):
                               impulse=1e-4, subtract_unforced=True)
 
     def _support(self, d_b: np.ndarray):
-        s = math.sqrt(float(d_b @ (self.A2 * d_b)))
-        p = self.center + self.A2 * d_b / s
-        Js = np.diag(self.A2) / s - np.outer(self.A2 * d_b, self.A2 * d_b) / s**3
-        return p, Js
+        return ellipsoid_support(self.A2, self.center, d_b)
 
     def apply(self, qpos: np.ndarray) -> MapResult:
         m, d = self.model, self.data

@@ -161,3 +161,13 @@ def make_shape(foot, where: str = "contact.foot"):
             return RoundedPolygon(foot.points, foot.rounding, c, where)
         return Spline(foot.points, c, where)
     raise SpecError(f"{where}.shape: '{foot.shape}' is not a 2-D shape (circle, ellipse, profile)")
+
+
+def ellipsoid_support(semi2: np.ndarray, center: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The point of an ellipsoid (squared semi-axes ``semi2`` (3,) along its body's axes, centre
+    ``center`` (3,)) farthest along the body-frame unit direction ``d`` (the contact point when d
+    points down), and its derivative (3, 3) with respect to d [m]."""
+    s = math.sqrt(float(d @ (semi2 * d)))
+    p = center + semi2 * d / s
+    Js = np.diag(semi2) / s - np.outer(semi2 * d, semi2 * d) / s**3
+    return p, Js
