@@ -126,6 +126,8 @@ def test_cli_level_and_balanced(legs):
     rec = json.loads(run.output)
     assert rec["status"] == 0 and rec["base_pose"]["balanced"]
     assert abs(rec["c"][1]) < 1e-9
+    run = CliRunner().invoke(app, ["verify", "-s", str(legs / "line.yaml"), "-q", "ankle=0.3"])
+    assert run.exit_code == 1  # the tilted line: undefined gains fail verify
     run = CliRunner().invoke(app, ["verify", "-s", str(legs / "line.yaml"), "-q", "ankle=0.3",
                                    "-q", "knee=-0.5", "--balanced", "-f", "json"])
     assert run.exit_code == 0, run.output

@@ -37,6 +37,8 @@ TALOS_LIKE = """<mujoco model="talos_like"><compiler angle="radian" inertiafromg
 #: the front edge of the sole, sideways (along the foot's y axis)
 EDGE = ("contact: {type: line, points: [[l_foot, [0.13, -0.06, -0.107]], "
         "[l_foot, [0.13, 0.06, -0.107]]]}\n")
+#: the hip roll in BENT tilts the edge: the base is levelled (level: true) to stand on it
+LEVEL_EDGE = "level: true\n" + EDGE
 BENT = {"l_knee": "0.5", "l_hip_y": "-0.3", "l_ankle_y": "-0.15", "l_hip_x": "0.05",
         "r_hip_y": "0.4", "r_knee": "0.9", "shoulder": "-0.3"}
 
@@ -84,9 +86,9 @@ def _impulse_gains(problem, qpos, edge_points):
 @pytest.mark.parametrize("extra", [{}, {"l_hip_z": "0.3", "l_ankle_x": "-0.1"}],
                          ids=["bent", "foot-yawed-and-rolled"])
 def test_talos_like_line_gains_equal_a_kkt_derivation(tmp_path, extra):
-    """The hip roll (and yaw, ankle roll) turn the foot relative to the torso: the placed
+    """The hip roll (and yaw, ankle roll) turn the foot relative to the torso: the levelled
     configuration turns the whole robot so that the edge lies along the frame's axis again."""
-    p = problem_from(TALOS_LIKE, EDGE, tmp_path)
+    p = problem_from(TALOS_LIKE, LEVEL_EDGE, tmp_path)
     ev = gains_at(p, p.configuration({**BENT, **extra}))
     n = p.mapping.axis(ev.qpos[0])
     np.testing.assert_allclose(n, p.frame.n, atol=1e-14)
@@ -99,7 +101,7 @@ def test_talos_like_line_gains_equal_a_kkt_derivation(tmp_path, extra):
 def test_verify_talos_like_line_contact_knee_bent(tmp_path):
     """Both edge points held by connect equalities at their own world positions (the second
     one used to be anchored at the first point, 0.12 m away: a 5e-3 false failure)."""
-    p = problem_from(TALOS_LIKE, EDGE, tmp_path)
+    p = problem_from(TALOS_LIKE, LEVEL_EDGE, tmp_path)
     checks = verify(p, p.configuration(BENT))
     assert len(checks) == 2 * len(p.actuated_names)
     assert max(c.rel for c in checks) < 1e-6
@@ -109,7 +111,7 @@ def test_verify_cli_passes_on_the_talos_like_edge(tmp_path, capsys):
     from velgain_cli.cli import main
 
     (tmp_path / "talos.xml").write_text(TALOS_LIKE)
-    (tmp_path / "talos.yaml").write_text(EDGE)
+    (tmp_path / "talos.yaml").write_text(LEVEL_EDGE)
     argv = ["verify", str(tmp_path / "talos.xml"), "-s", str(tmp_path / "talos.yaml"), "-f", "json"]
     for k, v in BENT.items():
         argv += ["-q", f"{k}={v}"]

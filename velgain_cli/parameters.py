@@ -130,5 +130,6 @@ def _with_spec_values(problem: Problem, values: dict[str, float], where: str) ->
         raise InputError(f"{where} stiffness: only an area contact has a stiffness")
     if not K > 0:
         raise InputError(f"{where} stiffness: {K:g} N/m must be > 0")
-    spec = dataclasses.replace(problem.spec, contact=dataclasses.replace(c, stiffness=K))
+    spec = dataclasses.replace(problem.spec,  # K on both sole axes
+                               contact=dataclasses.replace(c, stiffness=K, stiffness_y=None))
     return bind(problem.loaded, spec)

@@ -112,9 +112,12 @@ def _sim_model(problem: Problem, q: np.ndarray, hold: list[str], dt: float):
     # held joints and the rolling constraint rigid to ~1e-12 of the step instead of ~1e-3, and
     # the solver is run to convergence (its default tolerance 1e-8 stops ~1e-4 short on a
     # floating base with a dozen held joints).
-    m.dof_invweight0[:] *= 1e-12
-    m.body_invweight0[:] *= 1e-12
-    m.opt.tolerance = 1e-12
+    # A real rolling contact is solved best a little softer (1e-6: its impulse converges to
+    # ~1e-8 of the step; 1e-12 leaves the contact problem ill-conditioned, errors ~1e-3).
+    rolling = sc.rolling_ellipsoid is not None
+    m.dof_invweight0[:] *= 1e-6 if rolling else 1e-12
+    m.body_invweight0[:] *= 1e-6 if rolling else 1e-12
+    m.opt.tolerance = 1e-15 if rolling else 1e-12
     return m
 
 

@@ -63,5 +63,5 @@ def verify(
         con.print(t)
         con.print(f"worst relative difference {worst:.2e} ({'within' if worst <= tol else 'PAST'}"
                   f" the tolerance {tol:g})")
-    if worst > tol:
+    if not worst <= tol:  # NaN (an undefined gain) fails too
         raise typer.Exit(code=1)
