@@ -46,6 +46,12 @@ class Problem:
     S: np.ndarray
     weights: np.ndarray
     contact_joints: tuple[str, ...]
+    #: (na,) ±1 per actuated joint: the sign of its motion measured about n (planar and line
+    #: analyses; a hinge whose world axis is −n, or a slide along −x̂, has −1), all +1 for
+    #: spatial ones. The balancing directions S are per unit rotation about n (see make_problem).
+    axis_sign: np.ndarray = field(default_factory=lambda: np.ones(0))
+    #: joints between the contact and the world, held rigid as part of the ground
+    ground_joints: tuple[str, ...] = ()
     _point: PointDynamics | None = field(default=None, repr=False)
     _batch: BatchDynamics | None = field(default=None, repr=False)
 
@@ -165,10 +171,18 @@ def key_path(spec: Spec, key: str) -> str:
 
 
 def make_problem(loaded, spec: Spec, mapping, frame, root: int, act: list[str],
-             contact_names) -> Problem:
-    """The balancing directions (actuated joints, then virtual joints, Eq. 21) and metric."""
+                 contact_names, ground_joints: Sequence[str] = ()) -> Problem:
+    """The balancing directions (actuated joints, then virtual joints, Eq. 21) and metric.
+
+    In planar and line analyses each direction is a unit rotation about n (a slide: a unit
+    translation along x̂, or along up for a vertical slide): a joint whose axis is written the
+    other way (``axis="0 -1 0"`` where n = +y) gets the column −e_j, so every gain — and every
+    map and check verdict — is the same whichever way an axis is written. Virtual-joint
+    coefficients combine these sign-normalised joint motions.
+    """
     m = loaded.model
-    cols = [np.eye(len(act))[:, i] for i in range(len(act))]
+    sign = axis_signs(m, frame, act)
+    cols = [sign[i] * np.eye(len(act))[:, i] for i in range(len(act))]
     dnames = list(act)
     for vname, coeffs in spec.virtual_joints.items():
         if vname in dnames:
@@ -178,7 +192,7 @@ def make_problem(loaded, spec: Spec, mapping, frame, root: int, act: list[str],
         for j, cf in coeffs.items():
             if j not in act:
                 raise UnknownName("actuated joint", j, act, key_path(spec, f"virtual_joints.{vname}"))
-            s[act.index(j)] = cf
+            s[act.index(j)] = cf * sign[act.index(j)]
         cols.append(s)
         dnames.append(vname)
     w = np.ones(len(act))
@@ -190,7 +204,65 @@ def make_problem(loaded, spec: Spec, mapping, frame, root: int, act: list[str],
     if mass <= 0:
         raise ModelError(f"{loaded.path}: the robot has no mass")
     return Problem(loaded, spec, mapping, frame, root, mass, tuple(act), tuple(dnames),
-                   np.array(cols).T, w, tuple(contact_names))
+                   np.array(cols).T, w, tuple(contact_names), sign, tuple(ground_joints))
+
+
+#: |axis·n| (hinges) or |axis·x̂| (slides) below this does not fix a sign.
+AXIS_SIGN_TOL = 1e-6
+
+
+def axis_signs(m: mujoco.MjModel, frame: Frame, act: Sequence[str]) -> np.ndarray:
+    """(len(act),) ±1: how each actuated joint's positive motion relates to the analysis frame at
+    the model's reference pose (planar/line: a hinge's world axis along +n or −n; a slide's
+    along +x̂ or −x̂, or +up / −up if it is vertical); +1 for spatial analyses and for axes
+    that fix no sign (a line contact's hinge perpendicular to the edge)."""
+    out = np.ones(len(act))
+    if not frame.scalar:
+        return out
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    for i, j in enumerate(act):
+        jid = mdl.joint_id(m, j)
+        ax = d.xaxis[jid]
+        if mdl.joint_kind(m, jid) == "hinge":
+            refs = [frame.n]
+        else:
+            refs = [frame.xhat, frame.up]
+        for r in refs:
+            x = float(ax @ r)
+            if abs(x) > AXIS_SIGN_TOL:
+                out[i] = 1.0 if x > 0 else -1.0
+                break
+    return out
+
+
+def g_v_direction(frame: Frame) -> list:
+    """The world direction(s) G_v is measured along: x̂ = up × n (planar/line), or the two
+    horizontal world axes e1, e2 (spatial)."""
+    def vec(a: np.ndarray) -> list[float]:
+        return [float(v) + 0.0 for v in a]  # + 0.0: no "-0" components
+
+    if frame.scalar:
+        return vec(frame.xhat)
+    return [vec(frame.xhat), vec(frame.e2)]
+
+
+def contact_point(m: mujoco.MjModel, spec: Spec, contact) -> tuple[int, np.ndarray, str]:
+    """(body id, point in the body frame [m], body name) of a point contact given as
+    ``body:`` + ``point:`` or as ``site:`` (the site's position in its body)."""
+    if contact.site is not None:
+        sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, contact.site)
+        if sid < 0:
+            raise UnknownName("site", contact.site, [m.site(i).name for i in range(m.nsite)
+                                                     if m.site(i).name],
+                              key_path(spec, "contact.site"))
+        body = int(m.site_bodyid[sid])
+        return body, m.site_pos[sid].copy(), m.body(body).name
+    if contact.body is None or contact.point is None:
+        raise SpecError(f"{key_path(spec, 'contact')}: a floating base needs body: and point: "
+                        "(or site:, or points: for a line contact)")
+    body = mdl.body_id(m, contact.body, key_path(spec, "contact.body"))
+    return body, np.asarray(contact.point, float), contact.body
 
 
 def actuated_joints(m, spec: Spec, robot_jids, contact_names) -> list[str]:

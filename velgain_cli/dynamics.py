@@ -171,6 +171,16 @@ class BatchDynamics:
         self.mass = float(model.body_subtreemass[root])
         first = model.body_jntadr[root]
         self.free_root = bool(model.body_jntnum[root] > 0 and joint_kind(model, first) == "free")
+        # a root welded to the world through other bodies (a base link, a held cart): the copies
+        # hang from the world as the root hangs from its parent; their CoM and H0 rows are moved
+        # by the parent's world pose
+        self.welded = int(model.body_parentid[root]) != 0
+        self._pose_data = mujoco.MjData(model)
+        anc, b = [], int(model.body_parentid[root])
+        while b != 0:
+            anc.append(b)
+            b = int(model.body_parentid[b])
+        self._ground_moves = any(model.body_jntnum[a] > 0 for a in anc)
         self.off = 0 if self.free_root else 3
         self.nq_c = len(self.qidx) + self.off
         self.nv_c = len(self.dofs) + self.off
@@ -317,8 +327,28 @@ class BatchDynamics:
         else:
             H0 = Hc[:, 0:3, off:]
             H = np.ascontiguousarray(Hc[:, off:, off:])
+            if self.welded:  # the copies hang as the root hangs from its parent: move them
+                R, p = self._root_pose(qpos)
+                com = np.einsum("nij,nj->ni", R, com) + p
+                H0 = np.einsum("nij,njk->nik", R, H0)
         self._add_armature(qpos, H)
         return H, com, H0
+
+    def _root_pose(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World rotation (N, 3, 3) and position (N, 3) of a welded root's parent at each
+        configuration (computed once when no joint lies between it and the world)."""
+        m, d, N = self.model, self._pose_data, qpos.shape[0]
+        rows = range(N) if self._ground_moves else range(1)
+        R, p = np.empty((len(rows), 3, 3)), np.empty((len(rows), 3))
+        for i in rows:
+            d.qpos[:] = qpos[i]
+            mujoco.mj_kinematics(m, d)
+            parent = int(m.body_parentid[self.root])
+            R[i] = d.xmat[parent].reshape(3, 3)
+            p[i] = d.xpos[parent]
+        if not self._ground_moves:
+            R, p = np.broadcast_to(R, (N, 3, 3)), np.broadcast_to(p, (N, 3))
+        return R, p
 
     def _run(self, d: mujoco.MjData, starts, qr, Hc, com) -> None:
         bm, K, off = self.batch_model, self.K, self.off

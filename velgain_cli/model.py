@@ -597,11 +597,16 @@ def _add_free_joint(spec: mujoco.MjSpec, path: Path) -> None:
         raise ModelError(f"{path}: floating_base: the model has no body")
     first = root.first_joint()
     if first is not None:
-        if first.type == mujoco.mjtJoint.mjJNT_FREE:
-            return
+        J = mujoco.mjtJoint
+        kinds = sorted(int(j.type) for j in root.joints)
+        if first.type == J.mjJNT_FREE or kinds == sorted([int(J.mjJNT_SLIDE), int(J.mjJNT_SLIDE),
+                                                          int(J.mjJNT_HINGE)]):
+            return  # a free joint already, or a planar floating base (two slides and a hinge)
         raise ModelError(
-            f"{path}: floating_base: root body '{root.name}' already has joint '{first.name}'; "
-            "set floating_base: false or remove the joint"
+            f"{path}: floating_base: root body '{root.name}' already has joint '{first.name}', "
+            "which is neither a free joint nor part of a planar root (two slides and a hinge); "
+            "remove the joint, or stand the robot on a contact joint (contact.joint) with "
+            "floating_base: false"
         )
     root.add_freejoint(name="root")
 

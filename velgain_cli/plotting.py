@@ -17,8 +17,10 @@ if TYPE_CHECKING:
     from .balance import BalanceRun
 
 #: Contour bands of IJRR Fig. 8: white > 0, red 0..-0.06, orange -0.06..-0.1, then better.
+#: A positive G_omega is usable with the opposite joint motion ("reversed sign", the paper's
+#: white); only the zero crossing, where the gain vanishes, makes balancing impossible.
 BANDS = [
-    (0.0, math.inf, "white", "> 0 (wrong sign: cannot balance)"),
+    (0.0, math.inf, "white", "> 0 (reversed sign)"),
     (-0.06, 0.0, "#e0301e", "0 to -0.06 (bad)"),
     (-0.1, -0.06, "#ff8c1a", "-0.06 to -0.1 (poor)"),
     (-0.15, -0.1, "#ffe14d", "-0.1 to -0.15 (OK)"),
@@ -78,7 +80,7 @@ def _legend(fig):
     handles.append(Patch(facecolor="white", edgecolor="k", hatch="xxx", label="undefined"))
     from matplotlib.lines import Line2D
 
-    handles.append(Line2D([], [], color="k", lw=1.2, label="zero crossing"))
+    handles.append(Line2D([], [], color="k", lw=1.2, label="zero crossing (balancing impossible)"))
     fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False,
                title="G_omega bands (IJRR Fig. 8)", title_fontsize=8)
 

@@ -54,6 +54,7 @@ class Contact:
     support: tuple[str, str] | None = None  # stance: the two supporting feet
     torso: str | None = None  # stance: the torso body (default: the floating base)
     hips: tuple[tuple[str, tuple[float, float, float]], ...] | None = None  # stance hip points
+    site: str | None = None  # a contact point named by a model site (instead of body: + point:)
 
 
 @dataclass(frozen=True)
@@ -391,7 +392,7 @@ def _optimize(ctx: _Ctx, raw: Any, params: dict) -> Optimize:
 
 def _contact(ctx: _Ctx, raw: Any) -> Contact:
     keys = ("type", "joint", "joints", "foot", "body", "point", "points", "stiffness", "g",
-            "ground_radius", "support", "torso", "hips")
+            "ground_radius", "support", "torso", "hips", "site")
     raw = ctx.mapping(raw, "contact", keys)
     typ = raw.get("type")
     if typ not in CONTACT_TYPES:
@@ -440,15 +441,20 @@ def _contact(ctx: _Ctx, raw: Any) -> Contact:
                      _bad(ctx, f"contact.hips[{i}]", p) for i, p in enumerate(hp))
     if typ == "stance" and support is None:
         raise ctx.err("contact.support", "a stance needs support: [FOOT_A, FOOT_B]")
-    if typ != "stance" and not joints and body is None and points is None:
+    site = ctx.name(raw["site"], "contact.site") if "site" in raw else None
+    if site is not None and (body is not None or point is not None or points is not None):
+        raise ctx.err("contact.site", "give the contact point either as site: or as body: and "
+                      "point:, not both")
+    if typ != "stance" and not joints and body is None and points is None and site is None:
         raise ctx.err("contact", "name the passive contact joint(s) with joint: (or, for a "
-                      "floating base, the standing body with body: and point:)")
+                      "floating base, the standing body with body: and point:, or a site:)")
     if typ in ("rolling", "area") and foot is None:
         raise ctx.err("contact.foot", f"a {typ} contact needs foot: {{body: ..., shape: ...}}")
     if typ == "area" and stiffness is None:
         raise ctx.err("contact.stiffness", "an area contact needs the ground stiffness K [N/m]")
     g = ctx.number(raw["g"], "contact.g", positive=True) if "g" in raw else None
-    return Contact(typ, joints, foot, body, point, points, stiffness, gr, g, support, torso, hips)
+    return Contact(typ, joints, foot, body, point, points, stiffness, gr, g, support, torso, hips,
+                   site)
 
 
 def _bad(ctx: _Ctx, where: str, v: Any) -> Any:

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, TextIO
 import numpy as np
 
 from . import gainmath as gm
+from .binding import g_v_direction
 from .errors import InputError
 from .evaluate import Evaluation
 from .model import joint_kind, joint_qpos
@@ -64,6 +65,11 @@ def record(problem: Problem, ev: Evaluation, i: int = 0) -> dict:
         "metric": {"norm": problem.spec.metric.norm,
                    "weights": dict(zip(problem.actuated_names, map(float, problem.weights)))},
     }
+    if problem.ground_joints:
+        out["contact"]["ground_joints"] = list(problem.ground_joints)
+    out["G_v_direction"] = g_v_direction(problem.frame)
+    if scalar and len(problem.axis_sign):
+        out["axis_sign"] = {n: int(s) for n, s in zip(problem.actuated_names, problem.axis_sign)}
     if scalar:
         out["T_c"] = _num(ev.T_c[i])
     gains = {}

@@ -154,7 +154,9 @@ def verify(problem: Problem, qpos: np.ndarray, dt: float = DT) -> list[Check]:
         if mr.contact_rate is not None:  # the contact point's own motion (Eqs. 40, 44)
             pdofs = problem.mapping.passive_dofs(m0)
             dc -= mr.contact_rate[0, :, :len(pdofs)] @ v[pdofs]
-        dc /= v[dof]
+        # per unit step of the direction (a joint whose axis is written against n: −1 per rad)
+        sign = float(problem.axis_sign[k]) if len(problem.axis_sign) else 1.0
+        dc /= v[dof] * sign
         c = ev.result.c[0]
         gv, gw, _ = velocity_gains(problem.frame.relative(c)[None], dc[None, :, None],
                                    problem.frame)

@@ -81,6 +81,18 @@ def _table(problem: Any, rec: dict) -> None:
     for name, g in rec["gains"].items():
         t.add_row(name, *(fmt(g[c]) for c in cols))
     con.print(t)
+    gvd = rec.get("G_v_direction")
+    if gvd is not None:
+        if problem.frame.scalar:
+            con.print(f"G_v along x̂ = up × n = {fmt(gvd)}; gains per unit rotation about n = "
+                      f"{fmt(list(problem.frame.n))} (per unit translation along x̂ for slides)",
+                      markup=False)
+        else:
+            con.print(f"G_v components along e1 = {fmt(gvd[0])}, e2 = {fmt(gvd[1])}", markup=False)
+    flipped = [n for n, s in rec.get("axis_sign", {}).items() if s < 0]
+    if flipped:
+        con.print(f"axis written against n (gains per unit rotation about n, i.e. per -1 of the "
+                  f"joint's own q): {', '.join(flipped)}", markup=False)
     if "best" in rec:
         b = rec["best"]
         comb = ", ".join(f"{k}: {v:.4g}" for k, v in b["combination"].items())

@@ -5,7 +5,16 @@ binder (spec → problem), registered in :mod:`.registry`; the gain code stays o
 Adding a contact kind: one module, one import line below, and its spec keys (spec.py).
 """
 
-from . import area, floating, point, rolling, rolling3d, stance  # noqa: F401  (each registers itself)
+from . import (  # noqa: F401  (each registers itself)
+    area,
+    floating,
+    planar,
+    point,
+    rolling,
+    rolling3d,
+    stance,
+    welded,
+)
 from .base import Mapping, MapResult, SimConstraints
 from .point import PointContact
 from .registry import REGISTRY, binder_for, contact_types

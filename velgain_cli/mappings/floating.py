@@ -24,6 +24,7 @@ from ..dynamics import robot_root
 from ..errors import SpecError
 from ..gainmath import Frame
 from .base import Mapping, MapResult, SimConstraints
+from .planar import applies as planar_applies
 from .registry import register
 
 if TYPE_CHECKING:
@@ -130,7 +131,8 @@ class FloatingContact(Mapping):
 
 
 @register("point", "line", form="a body point of a floating base (body: B, point: [x, y, z]; "
-          "line: points: [[B, p1], [B, p2]])", applies=lambda contact, model: not contact.joints)
+          "line: points: [[B, p1], [B, p2]])",
+          applies=lambda contact, model: not contact.joints and not planar_applies(contact, model))
 def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) -> bd.Problem:
     """A floating-base robot standing on a body point (point) or two points of a body (line)."""
     m = loaded.model
@@ -147,10 +149,8 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
         if np.linalg.norm(p2 - p1) < 1e-9:
             raise SpecError(f"{bd.key_path(spec, 'contact.points')}: the two points coincide")
     else:
-        if contact.body is None or contact.point is None:
-            raise SpecError(f"{bd.key_path(spec, 'contact')}: a floating base needs body: and point: "
-                            "(or points: for a line contact)")
-        bname, p1, p2 = contact.body, np.asarray(contact.point, float), None
+        _, p1, bname = bd.contact_point(m, spec, contact)
+        p2 = None
     body = mdl.body_id(m, bname, bd.key_path(spec, "contact.body"))
     for pt in (p1, p2):
         if pt is not None:
@@ -159,7 +159,8 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
     first = int(m.body_jntadr[root])
     if m.body_jntnum[root] < 1 or mdl.joint_kind(m, first) != "free":
         raise SpecError(f"{bd.key_path(spec, 'floating_base')}: the robot's root '{m.body(root).name}' "
-                        "has no free joint; set floating_base: true (or give contact.joint)")
+                        "has neither a free joint nor a planar root (two slides and a hinge); "
+                        "set floating_base: true to add a free joint (or give contact.joint)")
     if contact.type == "line" and p2 is None:
         raise SpecError(f"{bd.key_path(spec, 'contact.points')}: a line contact needs points: "
                         "[[body, p1], [body, p2]]")

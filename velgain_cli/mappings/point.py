@@ -8,7 +8,7 @@ one ball joint or three hinges meeting in a point; line = one hinge, the 3D knif
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -37,7 +37,8 @@ class PointContact(Mapping):
         anchor: (3,) the contact point in the world [m].
     """
 
-    def __init__(self, names: Sequence[str], passive, actuated, dofs, anchor) -> None:
+    def __init__(self, names: Sequence[str], passive, actuated, dofs, anchor,
+                 frame: Frame | None = None) -> None:
         super().__init__(names, passive, actuated, dofs)
         self.anchor = np.asarray(anchor, float)
 
@@ -46,21 +47,41 @@ class PointContact(Mapping):
         return MapResult(qpos, None, contact, None)
 
 
+def _not_welded(contact: Contact, model: mujoco.MjModel) -> bool:
+    from .welded import applies as welded_applies
+
+    return not welded_applies(contact, model)
+
+
 @register("point", "line", form="a model joint (joint: NAME)",
-          applies=lambda contact, model: bool(contact.joints))
+          applies=lambda contact, model: bool(contact.joints) and _not_welded(contact, model))
 def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) -> bd.Problem:
     """A point or line contact that is a joint of the model, on a body attached to the world."""
     m = loaded.model
     key = "contact.joint"
     jids = [mdl.joint_id(m, j, bd.key_path(spec, key)) for j in contact.joints]
-    kinds = [mdl.joint_kind(m, j) for j in jids]
     first = int(m.body_jntadr[int(m.jnt_bodyid[jids[0]])])
     bodies = {int(m.jnt_bodyid[j]) for j in jids}
     if len(bodies) != 1 or m.body_parentid[bodies.pop()] != 0 or \
             [int(j) for j in jids] != list(range(first, first + len(jids))):
         raise SpecError(f"{bd.key_path(spec, key)}: the contact joint(s) must be the first joint(s) "
-                        "of a body attached to the world (the foot at a fixed point)")
+                        "of one body (the foot at a fixed point)")
     root = robot_root(m, int(m.jnt_bodyid[jids[0]]))
+    return bind_joints(loaded, spec, contact, d, root, PointContact)
+
+
+MakeMapping = Callable[..., Mapping]
+
+
+def bind_joints(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData, root: int,
+                make: MakeMapping, ground_joints: Sequence[str] = ()) -> bd.Problem:
+    """The contact joints' frame, the robot hanging from body ``root`` (the contact joints' body)
+    and its balancing joints; ``make(names, passive, actuated, dofs, anchor, frame)`` builds the
+    mapping."""
+    m = loaded.model
+    key = "contact.joint"
+    jids = [mdl.joint_id(m, j, bd.key_path(spec, key)) for j in contact.joints]
+    kinds = [mdl.joint_kind(m, j) for j in jids]
     up = np.asarray(spec.up)
     anchor = d.xanchor[jids[0]].copy()
     if contact.type == "point" and kinds == ["hinge"]:
@@ -96,6 +117,6 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
     theta_dofs = passive_dofs + act_dofs
     names = [bd.dof_name(m, v) for v in passive_dofs] + act
     npass = len(passive_dofs)
-    mapping = PointContact(names, np.arange(npass), np.arange(npass, len(theta_dofs)),
-                           [dof_pos[v] for v in theta_dofs], anchor)
-    return bd.make_problem(loaded, spec, mapping, frame, root, act, contact_names)
+    mapping = make(names, np.arange(npass), np.arange(npass, len(theta_dofs)),
+                   [dof_pos[v] for v in theta_dofs], anchor, frame)
+    return bd.make_problem(loaded, spec, mapping, frame, root, act, contact_names, ground_joints)
