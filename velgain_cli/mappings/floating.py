@@ -158,9 +158,15 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
     root = robot_root(m, body)
     first = int(m.body_jntadr[root])
     if m.body_jntnum[root] < 1 or mdl.joint_kind(m, first) != "free":
-        raise SpecError(f"{bd.key_path(spec, 'floating_base')}: the robot's root '{m.body(root).name}' "
-                        "has neither a free joint nor a planar root (two slides and a hinge); "
-                        "set floating_base: true to add a free joint (or give contact.joint)")
+        rname = m.body(root).name
+        if m.body_jntnum[root] < 1:
+            raise SpecError(f"{bd.key_path(spec, 'floating_base')}: the robot's root '{rname}' has no "
+                            "joint; set floating_base: true to give it a free joint (or give "
+                            "contact.joint)")
+        js = ", ".join(f"'{m.joint(j).name}'" for j in range(first, first + int(m.body_jntnum[root])))
+        raise SpecError(f"{bd.key_path(spec, 'contact')}: the robot's root '{rname}' has joint(s) {js}, "
+                        "neither a free joint nor a planar root (two slides and a hinge), so it "
+                        "cannot float; stand it on a contact joint (contact.joint: NAME)")
     if contact.type == "line" and p2 is None:
         raise SpecError(f"{bd.key_path(spec, 'contact.points')}: a line contact needs points: "
                         "[[body, p1], [body, p2]]")
