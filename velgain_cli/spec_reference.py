@@ -75,9 +75,12 @@ KEYS: dict[str, Key] = {
     "contact.joints": Key("names", "Same as joint (rolling/area: [x, z, roll] slides and hinge; "
                           "spatial rolling: [x, y, z, ball] or [free joint])."),
     "contact.foot": Key("mapping", "The rolling foot or the sole (rolling and area contacts)."),
-    "contact.body": Key("string", "Floating base: the body standing on the ground."),
+    "contact.body": Key("string", "Floating base (a free joint, or a planar root of two "
+                        "slides and a hinge): the body standing on the ground."),
     "contact.point": Key("vector3", "Floating base: the contact point in contact.body's frame.",
                          unit="m"),
+    "contact.site": Key("string", "Floating base: the contact point as a model site (instead of "
+                        "body: + point:)."),
     "contact.points": Key("list", "Floating base, line contact: two [body, [x, y, z]] points "
                           "(each in its body's frame) spanning the edge.", unit="m"),
     "contact.stiffness": Key("number", "Area contact: ground stiffness K (equivalent foot radius "
