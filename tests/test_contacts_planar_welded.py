@@ -445,3 +445,28 @@ def test_g_v_direction_reported(tmp_path):
                tmp_path, "sp")
     assert record(sp, gains_at(sp, sp.model.qpos0))["G_v_direction"] == [[1.0, 0.0, 0.0],
                                                                          [0.0, 1.0, 0.0]]
+
+
+def test_cli_table_json_and_hdf5_report_direction_and_signs(tmp_path, capsys):
+    import json
+
+    import h5py
+
+    from velgain_cli.cli import main
+
+    (tmp_path / "a.xml").write_text(acrobot_xml("0 -1 0"))
+    (tmp_path / "a.yaml").write_text("contact: {type: point, joint: shoulder}\n")
+    base = [str(tmp_path / "a.xml"), "-s", str(tmp_path / "a.yaml"), "-q", "elbow=0.3"]
+    assert main(["gains", *base]) == 0
+    out = " ".join(capsys.readouterr()[0].split())
+    assert "G_v along x̂ = up × n = [-1, 0, 0]" in out and "against n" in out and "elbow" in out
+    assert main(["gains", *base, "-f", "json"]) == 0
+    rec = json.loads(capsys.readouterr()[0])
+    assert rec["axis_sign"] == {"elbow": -1} and rec["G_v_direction"] == [-1.0, 0.0, 0.0]
+    h5 = tmp_path / "m.h5"
+    assert main(["map", str(tmp_path / "a.xml"), "-s", str(tmp_path / "a.yaml"),
+                 "--x", "shoulder=-0.2:0.2:3", "--y", "elbow=-0.2:0.2:3", "-o", str(h5)]) == 0
+    capsys.readouterr()
+    with h5py.File(h5) as f:
+        assert list(f.attrs["G_v_direction"]) == [-1.0, 0.0, 0.0]
+        assert json.loads(f.attrs["axis_sign"]) == {"elbow": -1}

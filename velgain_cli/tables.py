@@ -312,6 +312,10 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
             f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
             f.attrs["analysis"] = problem.frame.kind
             f.attrs["total_mass"] = problem.mass
+            f.attrs["G_v_direction"] = np.asarray(g_v_direction(problem.frame), float)
+            if problem.frame.scalar and len(problem.axis_sign):
+                f.attrs["axis_sign"] = json.dumps(
+                    {n: int(x) for n, x in zip(problem.actuated_names, problem.axis_sign)})
             for a in grid.axes:
                 ds = f.create_dataset(f"axes/{a.name}", data=a.values)
                 ds.attrs["units"] = a.units
