@@ -470,3 +470,22 @@ def test_cli_table_json_and_hdf5_report_direction_and_signs(tmp_path, capsys):
     with h5py.File(h5) as f:
         assert list(f.attrs["G_v_direction"]) == [-1.0, 0.0, 0.0]
         assert json.loads(f.attrs["axis_sign"]) == {"elbow": -1}
+
+
+def test_default_contact_skips_fixed_base_links_and_site_on_a_free_base(tmp_path):
+    pr = bind(load_model(_erd_urdf("double_pendulum.urdf")), parse_spec(""))
+    assert pr.contact_joints == ("joint1",) and pr.actuated_names == ("joint2",)
+    # a free-joint base takes the same site: form as a planar one
+    xml = """<mujoco><worldbody><body name="t" pos="0 0 1"><geom type="capsule" size=".05"
+      fromto="0 0 0 0 0 .4"/><body name="s" pos="0 0 0"><joint name="k" type="hinge" axis="0 1 0"/>
+      <geom type="capsule" fromto="0 0 0 .1 0 -1" size=".05"/><site name="toe" pos=".1 0 -1"/>
+      </body></body></worldbody></mujoco>"""
+    a = _load(xml, "floating_base: true\ncontact: {type: point, site: toe}\n", tmp_path, "a")
+    b = _load(xml, "floating_base: true\ncontact: {type: point, body: s, point: [.1, 0, -1]}\n",
+              tmp_path, "b")
+    assert a.frame.kind == "spatial"
+    ea, eb = gains_at(a, a.model.qpos0), gains_at(b, b.model.qpos0)
+    np.testing.assert_array_equal(ea.result.G_omega, eb.result.G_omega)
+    with pytest.raises(SpecError, match="planar floating base"):
+        _load(hopper_xml(), "contact: {type: line, points: [[foot, [0, 0, 0]], [foot, [.2, 0, 0]]]}\n",
+              tmp_path, "c")

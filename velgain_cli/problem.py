@@ -89,9 +89,21 @@ def bind(loaded: mdl.LoadedModel, spec: Spec) -> Problem:
     return binder_for(contact, m, where).bind(loaded, spec, contact, d)
 
 
+def _welded(m: mujoco.MjModel, b: int) -> bool:
+    """Body ``b`` hangs from the world through bodies without joints (or directly)."""
+    p = int(m.body_parentid[b])
+    while p != 0:
+        if m.body_jntnum[p] > 0:
+            return False
+        p = int(m.body_parentid[p])
+    return True
+
+
 def _default_contact(m: mujoco.MjModel) -> Contact:
+    """The first joint of the first jointed body welded to the world (a URDF's fixed base link
+    is ground), if it is a hinge or a ball joint."""
     for b in range(1, m.nbody):
-        if m.body_parentid[b] == 0 and m.body_jntnum[b] > 0:
+        if m.body_jntnum[b] > 0 and _welded(m, b):
             j = int(m.body_jntadr[b])
             kind = mdl.joint_kind(m, j)
             if kind in ("hinge", "ball"):

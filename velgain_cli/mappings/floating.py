@@ -25,6 +25,7 @@ from ..errors import SpecError
 from ..gainmath import Frame
 from .base import Mapping, MapResult, SimConstraints
 from .planar import applies as planar_applies
+from .planar import planar_root
 from .registry import register
 
 if TYPE_CHECKING:
@@ -156,6 +157,10 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
         if pt is not None:
             bd.on_body(m, body, pt, bd.key_path(spec, "contact.point"), "the contact point")
     root = robot_root(m, body)
+    if planar_root(m, root) is not None:
+        raise SpecError(f"{bd.key_path(spec, 'contact')}: the robot's root '{m.body(root).name}' is a "
+                        "planar floating base (two slides and a hinge): it stands on one point "
+                        "(type: point, body: + point: or site:)")
     first = int(m.body_jntadr[root])
     if m.body_jntnum[root] < 1 or mdl.joint_kind(m, first) != "free":
         rname = m.body(root).name
