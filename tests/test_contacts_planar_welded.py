@@ -489,3 +489,57 @@ def test_default_contact_skips_fixed_base_links_and_site_on_a_free_base(tmp_path
     with pytest.raises(SpecError, match="planar floating base"):
         _load(hopper_xml(), "contact: {type: line, points: [[foot, [0, 0, 0]], [foot, [.2, 0, 0]]]}\n",
               tmp_path, "c")
+
+
+# ---- a planar floating base on a rolling foot (optional part of item 3) ---------------------
+
+
+ROLL_SPEC = ("floating_base: true\ncontact: {type: rolling, foot: {body: foot, shape: circle, "
+             "radius: 0.1, center: [0.05, 0, -0.05]}}\n")
+
+
+def test_hopper_on_a_rolling_foot_matches_independent_derivation(tmp_path):
+    """The slides from the contact material point's zero velocity, Eq. 19, and Eq. 7 with the
+    CoM step taken relative to the contact point, which a circle of radius r moves by r per
+    radian of the foot's rotation about +y, along +x (v_centre = ω × (C − P))."""
+    xml = hopper_xml("0 -1 0").replace(
+        '<site name="touch_toe" pos="0.26 0 0"/>',
+        '<site name="touch_toe" pos="0.26 0 0"/><geom type="sphere" size=".1" pos=".05 0 -.05"/>')
+    pr = _load(xml, ROLL_SPEC, tmp_path)
+    q = pr.configuration({"rooty": 0.1, "thigh_joint": -0.3, "leg_joint": -0.5, "foot_joint": 0.2})
+    ev = gains_at(pr, q)
+    m, d = pr.model, mujoco.MjData(pr.model)
+    d.qpos[:] = ev.qpos[0]
+    mujoco.mj_forward(m, d)
+    foot = m.body("foot").id
+    centre = d.xpos[foot] + d.xmat[foot].reshape(3, 3) @ np.array([0.05, 0, -0.05])
+    P = centre - 0.1 * UP
+    assert abs(P[0]) < 1e-12 and abs(P[2]) < 1e-12  # placed at the origin, on the ground
+    jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    mujoco.mj_jac(m, d, jp, jr, P, foot)
+    act = list(pr.actuated_names)
+    slides = [m.joint("rootx").dofadr[0], m.joint("rootz").dofadr[0]]
+    cols = [m.joint("rooty").dofadr[0]] + [m.joint(j).dofadr[0] for j in act]
+    G = np.zeros((m.nv, len(cols)))
+    G[slides] = -np.linalg.solve(jp[[0, 2]][:, slides], jp[[0, 2]][:, cols])
+    G[cols, np.arange(len(cols))] = 1.0
+    H = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, H)
+    Hth = G.T @ H @ G
+    Jc = np.zeros((3, m.nv))
+    mujoco.mj_jacSubtreeCom(m, d, Jc, 1)
+    c = d.subtree_com[1] - P
+    s = _signs(m, act)
+    for k in range(len(act)):
+        dth = np.zeros(len(cols))
+        dth[k + 1] = 1.0
+        dth[0] = -Hth[0, k + 1] / Hth[0, 0]
+        dv = G @ dth
+        dc = Jc @ dv - 0.1 * (jr[1] @ dv) * np.array([1.0, 0, 0])
+        assert ev.result.G_v[0, k] == pytest.approx(-dc[0] * s[k], abs=1e-9)
+        assert ev.result.G_omega[0, k] == pytest.approx(np.cross(c, dc)[1] / (c @ c) * s[k], abs=1e-9)
+    ea = gains_at(pr, q, "augmented")
+    np.testing.assert_allclose(ea.result.G_omega, ev.result.G_omega, rtol=0, atol=1e-12)
+    assert pr.mapping.contact_radius(ev.qpos[0]) == pytest.approx(0.1)
+    checks = verify(pr, q)  # a real rolling contact in MuJoCo
+    assert max(c.rel for c in checks) < 1e-4

@@ -445,7 +445,8 @@ def _contact(ctx: _Ctx, raw: Any) -> Contact:
     if site is not None and (body is not None or point is not None or points is not None):
         raise ctx.err("contact.site", "give the contact point either as site: or as body: and "
                       "point:, not both")
-    if typ != "stance" and not joints and body is None and points is None and site is None:
+    if typ != "stance" and not joints and body is None and points is None and site is None and \
+            not (typ == "rolling" and foot is not None):  # a planar floating base's rolling foot
         raise ctx.err("contact", "name the passive contact joint(s) with joint: (or, for a "
                       "floating base, the standing body with body: and point:, or a site:)")
     if typ in ("rolling", "area") and foot is None:

@@ -74,7 +74,8 @@ KEYS: dict[str, Key] = {
                          "hinges meeting in a point; line = one hinge (3D knife edge)."),
     "contact.joints": Key("names", "Same as joint (rolling/area: [x, z, roll] slides and hinge; "
                           "spatial rolling: [x, y, z, ball] or [free joint])."),
-    "contact.foot": Key("mapping", "The rolling foot or the sole (rolling and area contacts)."),
+    "contact.foot": Key("mapping", "The rolling foot or the sole (rolling and area contacts); "
+                        "a planar floating base's rolling foot needs no joints:."),
     "contact.body": Key("string", "Floating base (a free joint, or a planar root of two "
                         "slides and a hinge): the body standing on the ground."),
     "contact.point": Key("vector3", "Floating base: the contact point in contact.body's frame.",

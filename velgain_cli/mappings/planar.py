@@ -15,6 +15,8 @@ the model has.
 
 from __future__ import annotations
 
+import copy
+import math
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -24,7 +26,7 @@ from .. import binding as bd
 from .. import model as mdl
 from ..dynamics import robot_root
 from ..errors import SpecError
-from ..gainmath import Frame
+from ..gainmath import CURVATURE_STEP, Frame
 from .base import Mapping, MapResult, SimConstraints
 from .registry import register
 
@@ -93,6 +95,7 @@ class PlanarFloating(Mapping):
         self.plane[0] /= np.linalg.norm(self.plane[0])
         pos = {int(v): i for i, v in enumerate(robot_dofs)}
         self.nr = len(robot_dofs)
+        self.robot_dof_list = np.asarray(robot_dofs, int)
         self.slide_dofs = [int(model.jnt_dofadr[j]) for j in slides]
         self.slide_q = [int(model.jnt_qposadr[j]) for j in slides]
         self.slide_rows = [pos[v] for v in self.slide_dofs]
@@ -114,27 +117,33 @@ class PlanarFloating(Mapping):
         q[self.slide_q] += np.linalg.solve(A, -(self.plane @ self._point_world()))
         return q
 
+    def _velocity_map(self, pw: np.ndarray, G: np.ndarray, jr: np.ndarray | None = None) -> None:
+        """Fill G (nr, k) at the current kinematics: the material point at ``pw`` (world) of the
+        contact body at rest in the plane; ``jr`` (3, nv) receives the body's rotational
+        Jacobian when given."""
+        m, d = self.model, self.data
+        k = len(self.col_dofs)
+        jp = np.zeros((3, m.nv))
+        mujoco.mj_jac(m, d, jp, jr, pw, self.body)
+        Jpl = self.plane @ jp  # (2, nv): the point's in-plane velocity
+        sol = np.linalg.solve(Jpl[:, self.slide_dofs], Jpl[:, self.col_dofs])  # (2, k)
+        G[np.array(self.slide_rows)[:, None], np.arange(k)[None, :]] = -sol
+        G[self.col_rows, np.arange(k)] = 1.0
+
     def apply(self, qpos: np.ndarray) -> MapResult:
         m, d = self.model, self.data
         N = qpos.shape[0]
-        k = len(self.col_dofs)
-        G = np.zeros((N, self.nr, k))
+        G = np.zeros((N, self.nr, len(self.col_dofs)))
         out = np.empty_like(qpos)
         contact = np.empty((N, 3))
-        jp = np.zeros((3, m.nv))
         for i in range(N):
             q = self._place(qpos[i])
             out[i] = q
             d.qpos[:] = q
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
-            pw = self._point_world()
-            contact[i] = pw
-            mujoco.mj_jac(m, d, jp, None, pw, self.body)
-            Jpl = self.plane @ jp  # (2, nv): the point's in-plane velocity
-            sol = np.linalg.solve(Jpl[:, self.slide_dofs], Jpl[:, self.col_dofs])  # (2, k)
-            G[i, np.array(self.slide_rows)[:, None], np.arange(k)[None, :]] = -sol
-            G[i, self.col_rows, np.arange(k)] = 1.0
+            contact[i] = self._point_world()
+            self._velocity_map(contact[i], G[i])
         return MapResult(out, G, contact, None)
 
     def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
@@ -150,6 +159,16 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
     body, point, bname = bd.contact_point(m, spec, contact)
     where = bd.key_path(spec, "contact.site" if contact.site is not None else "contact.point")
     bd.on_body(m, body, point, where, "the contact point")
+    root, (s1, s2, hinge), n, up, act, act_ids, robot_dofs = _planar_setup(m, spec, d, body)
+    mapping = PlanarFloating(m, body, point, (s1, s2), hinge, act_ids, robot_dofs, n, up,
+                             [m.joint(hinge).name, *act])
+    return bd.make_problem(loaded, spec, mapping, Frame.planar(up, n), root, act,
+                           (m.joint(hinge).name,))
+
+
+def _planar_setup(m: mujoco.MjModel, spec: Spec, d: mujoco.MjData, body: int):
+    """(root, (slide, slide, hinge), n, up, actuated names, their ids, robot dofs) of the
+    planar floating root that ``body`` hangs from, checked."""
     root = robot_root(m, body)
     found = planar_root(m, root)
     assert found is not None  # applies() checked it
@@ -174,7 +193,134 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
     act = bd.actuated_joints(m, spec, robot_jids, root_names)
     bd.planar_check(m, d, spec, act, n)
     act_ids = [mdl.joint_id(m, j) for j in act]
-    mapping = PlanarFloating(m, body, point, (s1, s2), hinge, act_ids, robot_dofs, n, up,
-                             [m.joint(hinge).name, *act])
+    return root, (s1, s2, hinge), n, up, act, act_ids, robot_dofs
+
+
+class PlanarRolling(PlanarFloating):
+    """A planar floating base on a rolling foot (IJRR Sec. 6 with the foot anywhere in the
+    chain): the contact is the foot shape's support point in the direction of the ground; the
+    slides put it at the origin of the plane and keep the contact *material* point at rest; the
+    contact point travels along x̂ by the local radius of curvature per radian of the foot's own
+    rotation about n (n·ω_foot, from the foot's rotational Jacobian through G).
+
+    Args:
+        as :class:`PlanarFloating` (``body`` is the foot body), plus shape (a 2-D shape of
+        :mod:`.shapes` in the foot's x-z plane) and ground_radius (a convex ground, or None).
+    """
+
+    def __init__(self, model: mujoco.MjModel, body: int, shape, slides: tuple[int, int],
+                 hinge: int, actuated: list[int], robot_dofs: np.ndarray, n: np.ndarray,
+                 up: np.ndarray, names: list[str], ground_radius: float | None = None) -> None:
+        super().__init__(model, body, np.zeros(3), slides, hinge, actuated, robot_dofs, n, up, names)
+        self.shape = shape
+        self.n, self.up = np.asarray(n, float), np.asarray(up, float)
+        self.ground_radius = ground_radius
+        self.side = "left"
+
+    def _support(self):
+        """(support point in the body frame (3,), its rate along x̂ per radian of foot
+        rotation about n, curvature step, radius) at the current kinematics."""
+        d = self.data
+        R = d.xmat[self.body].reshape(3, 3)
+        bx, bz = R[:, 0], R[:, 2]
+        down = -self.up
+        psi = math.atan2(float(down @ bz), float(down @ bx))
+        sup = self.shape.support(psi)
+        dpsi = -float(np.cross(bx, bz) @ self.n)  # the down direction turns the other way
+        p = sup.p
+        if sup.step:  # left: the limit as the foot angle decreases to here; right: increases
+            sgn = -1.0 if self.side == "left" else 1.0
+            near = self.shape.support(psi + sgn * dpsi * 1e-7).p
+            p = min((sup.p, sup.p_right), key=lambda e: float(np.linalg.norm(e - near)))
+        rate = float((sup.dp[0] * bx + sup.dp[1] * bz) @ self.plane[0]) * dpsi
+        if self.ground_radius is not None:  # the curvatures add (see rolling.Rolling2D)
+            rate *= self.ground_radius / (self.ground_radius + sup.radius)
+        return np.array([p[0], 0.0, p[1]]), rate, sup.step, sup.radius
+
+    def apply(self, qpos: np.ndarray) -> MapResult:
+        m, d = self.model, self.data
+        N, k = qpos.shape[0], len(self.col_dofs)
+        G = np.zeros((N, self.nr, k))
+        P = np.zeros((N, 3, k))
+        out = np.empty_like(qpos)
+        contact = np.empty((N, 3))
+        status = np.zeros(N, np.uint8)
+        jr = np.zeros((3, m.nv))
+        for i in range(N):
+            d.qpos[:] = qpos[i]
+            mujoco.mj_kinematics(m, d)
+            self.point, rate, step, _ = self._support()
+            q = self._place(qpos[i])  # translations: the support point stays the same
+            out[i] = q
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            contact[i] = self._point_world()
+            self._velocity_map(contact[i], G[i], jr)
+            spin = self.n @ jr[:, self.robot_dof_list] @ G[i]  # (k,) foot rotation about n
+            P[i] = rate * self.plane[0][:, None] * spin[None, :]
+            if step:
+                status[i] = CURVATURE_STEP
+        return MapResult(out, G, contact, P, status)
+
+    def with_side(self, side: str) -> PlanarRolling:
+        other = copy.copy(self)
+        other.data = mujoco.MjData(self.model)
+        other.side = side
+        return other
+
+    def contact_radius(self, q: np.ndarray) -> float:
+        d = self.data
+        d.qpos[:] = q
+        mujoco.mj_kinematics(self.model, d)
+        _, _, step, radius = self._support()
+        return math.inf if step else float(radius)
+
+    def passive_dofs(self, model: mujoco.MjModel) -> list[int]:
+        """The model dofs of every θ (the root hinge, then the actuated joints): here the foot
+        turns with the joints too, so the contact point's motion needs all of θ̇."""
+        return list(self.col_dofs)
+
+    def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
+        """A circle or ellipse foot rolls on a real plane contact (as a spatial rolling foot)."""
+        from ..errors import InputError
+        from .shapes import Circle, Ellipse
+
+        if isinstance(self.shape, Circle):
+            axes, c = np.full(3, self.shape.r), self.shape.c
+        elif isinstance(self.shape, Ellipse):
+            axes = np.array([self.shape.a, min(self.shape.a, self.shape.b), self.shape.b])
+            c = self.shape.c
+        else:
+            raise InputError("verify: a profile foot on a planar floating base has no MuJoCo "
+                             "geometry to roll on; verify a circle or an ellipse foot")
+        # an impulse of 1e-3 N m s: small enough to keep the contact loaded, large enough that
+        # the preloaded contact's own step (subtracted) stays ~1e-5 of the response
+        return SimConstraints(rolling_ellipsoid=(model.body(self.body).name, axes,
+                                                 np.array([c[0], 0.0, c[1]])),
+                              impulse=1e-3, subtract_unforced=True)
+
+
+def applies_rolling(contact: Contact, m: mujoco.MjModel) -> bool:
+    """A rolling foot given without joints on a planar floating root."""
+    if contact.joints or contact.type != "rolling" or contact.foot is None:
+        return False
+    b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, contact.foot.body)
+    return b > 0 and planar_root(m, robot_root(m, b)) is not None
+
+
+@register("rolling", form="a rolling foot of a planar floating base (no joints; foot: {body, "
+          "shape, ...})", applies=applies_rolling)
+def bind_rolling(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) -> bd.Problem:
+    """A planar floating-base robot (root: two slides and a hinge) on a rolling foot."""
+    from .shapes import make_shape
+
+    m = loaded.model
+    assert contact.foot is not None
+    body = mdl.body_id(m, contact.foot.body, bd.key_path(spec, "contact.foot.body"))
+    shape = make_shape(contact.foot, bd.key_path(spec, "contact.foot"))
+    root, (s1, s2, hinge), n, up, act, act_ids, robot_dofs = _planar_setup(m, spec, d, body)
+    mapping = PlanarRolling(m, body, shape, (s1, s2), hinge, act_ids, robot_dofs, n, up,
+                            [m.joint(hinge).name, *act], contact.ground_radius)
     return bd.make_problem(loaded, spec, mapping, Frame.planar(up, n), root, act,
                            (m.joint(hinge).name,))
