@@ -541,5 +541,5 @@ def test_hopper_on_a_rolling_foot_matches_independent_derivation(tmp_path):
     ea = gains_at(pr, q, "augmented")
     np.testing.assert_allclose(ea.result.G_omega, ev.result.G_omega, rtol=0, atol=1e-12)
     assert pr.mapping.contact_radius(ev.qpos[0]) == pytest.approx(0.1)
-    checks = verify(pr, q)  # a real rolling contact in MuJoCo
-    assert max(c.rel for c in checks) < 1e-4
+    checks = verify(pr, q)  # the slides tied by the linearised rolling constraint
+    assert max(c.rel for c in checks) < 1e-8

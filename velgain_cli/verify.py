@@ -3,7 +3,8 @@
 For each actuated joint: a copy of the model with gravity, contacts and passive forces off, the
 other actuated and spinning joints held by joint equality constraints, and — for a rolling foot
 — the slides tied to the roll angle by the rolling constraint linearised at the configuration
-(q̇_x = X q̇_roll, q̇_z = Y q̇_roll: exact for the velocity step). One Euler step of length dt
+(q̇_x = X q̇_roll, q̇_z = Y q̇_roll: exact for the velocity step; a planar floating base's
+slides, which follow several joints, by fixed tendons held constant). One Euler step of length dt
 with a torque 1/dt on the joint is an impulse of 1 N m s; the velocity step of the joint and of
 the CoM (relative to the contact point) give measured G_v and G_omega.
 A rolling ball or ellipsoid, which no joint equality can tie to its slides, rolls on a plane
@@ -67,6 +68,19 @@ def _sim_model(problem: Problem, q: np.ndarray, hold: list[str], dt: float):
     sc = problem.mapping.sim_constraints(m0, q)
     for j1, j2, a0, a1 in sc.joint_ties:  # e.g. a rolling foot's slides following the roll
         tie(j1, j2, a0, a1)
+    for k, terms in enumerate(sc.linear_ties):  # Σ c_j q_j held: a fixed tendon kept constant
+        t = spec.add_tendon()
+        t.name = f"velgain_tie{k}"
+        for jname, coef in terms:
+            t.wrap_joint(jname, float(coef))
+        e = spec.add_equality()
+        e.type = mujoco.mjtEq.mjEQ_TENDON
+        e.objtype = mujoco.mjtObj.mjOBJ_TENDON
+        e.name1 = t.name
+        e.data[:5] = [sum(float(c) * float(q[joint_qpos(m0, joint_id(m0, j))[0]]) for j, c in terms),
+                      0.0, 0.0, 0.0, 0.0]
+        e.solref = solref
+        e.solimp = solimp
     for body, pt in sc.points:  # e.g. a floating base's contact point(s) held to the world
         e = spec.add_equality()
         e.type = mujoco.mjtEq.mjEQ_CONNECT
@@ -112,6 +126,7 @@ def _sim_model(problem: Problem, q: np.ndarray, hold: list[str], dt: float):
     # floating base with a dozen held joints).
     m.dof_invweight0[:] *= 1e-12
     m.body_invweight0[:] *= 1e-12
+    m.tendon_invweight0[:] *= 1e-12  # the linear ties' tendons (see SimConstraints)
     m.opt.tolerance = 1e-12
     return m
 

@@ -45,6 +45,9 @@ class SimConstraints:
 
     Attributes:
         joint_ties: ``(joint, other joint or None, a0, a1)``: joint = a0 + a1 · other.
+        linear_ties: ``((joint, coefficient), ...)``: Σ coefficient · joint held at its value
+            (a fixed tendon kept constant: the velocity constraint Σ c_j q̇_j = 0 of a dependent
+            joint that follows several others).
         points: ``(body name, point in the body frame)`` held to where they are now.
         rolling_ellipsoid: ``(foot body name, semi-axes, centre)`` for a foot that rolls on a
             real plane contact (no joint equality can tie its slides to a ball).
@@ -56,6 +59,7 @@ class SimConstraints:
     """
 
     joint_ties: tuple[tuple[str, str | None, float, float], ...] = ()
+    linear_ties: tuple[tuple[tuple[str, float], ...], ...] = ()
     points: tuple[tuple[str, np.ndarray], ...] = ()
     rolling_ellipsoid: tuple[str, np.ndarray, np.ndarray] | None = None
     impulse: float = 1.0

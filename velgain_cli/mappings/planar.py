@@ -282,23 +282,18 @@ class PlanarRolling(PlanarFloating):
         return list(self.col_dofs)
 
     def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
-        """A circle or ellipse foot rolls on a real plane contact (as a spatial rolling foot)."""
-        from ..errors import InputError
-        from .shapes import Circle, Ellipse
-
-        if isinstance(self.shape, Circle):
-            axes, c = np.full(3, self.shape.r), self.shape.c
-        elif isinstance(self.shape, Ellipse):
-            axes = np.array([self.shape.a, min(self.shape.a, self.shape.b), self.shape.b])
-            c = self.shape.c
-        else:
-            raise InputError("verify: a profile foot on a planar floating base has no MuJoCo "
-                             "geometry to roll on; verify a circle or an ellipse foot")
-        # an impulse of 1e-3 N m s: small enough to keep the contact loaded, large enough that
-        # the preloaded contact's own step (subtracted) stays ~1e-5 of the response
-        return SimConstraints(rolling_ellipsoid=(model.body(self.body).name, axes,
-                                                 np.array([c[0], 0.0, c[1]])),
-                              impulse=1e-3, subtract_unforced=True)
+        """The rolling constraint linearised at ``q`` (exact for a velocity step): each slide
+        tied to every θ joint by G's row, q̇_s − Σ G_sj q̇_j = 0, as a fixed tendon held
+        constant (joints held in the simulation drop out)."""
+        mr = self.apply(np.asarray(q, float)[None, :])
+        G = mr.G[0]
+        cols = [model.joint(int(model.dof_jntid[v])).name for v in self.col_dofs]
+        ties = []
+        for row, sd in zip(self.slide_rows, self.slide_dofs):
+            terms = [(model.joint(int(model.dof_jntid[sd])).name, 1.0)]
+            terms += [(c, -float(G[row, k])) for k, c in enumerate(cols) if G[row, k] != 0.0]
+            ties.append(tuple(terms))
+        return SimConstraints(linear_ties=tuple(ties))
 
 
 def applies_rolling(contact: Contact, m: mujoco.MjModel) -> bool:
