@@ -286,6 +286,7 @@ class PlanarRolling(PlanarFloating):
         tied to every θ joint by G's row, q̇_s − Σ G_sj q̇_j = 0, as a fixed tendon held
         constant (joints held in the simulation drop out)."""
         mr = self.apply(np.asarray(q, float)[None, :])
+        assert mr.G is not None
         G = mr.G[0]
         cols = [model.joint(int(model.dof_jntid[v])).name for v in self.col_dofs]
         ties = []
