@@ -216,7 +216,11 @@ def test_verify_planar_floating(tmp_path):
     pr = _load(walker_xml("0 -1 0"), "floating_base: true\ncontact: {type: point, site: right_toe}\n",
                tmp_path)
     checks = verify(pr, pr.configuration(WALK_Q))
-    assert len(checks) == 12 and max(c.rel for c in checks) < 1e-6
+    assert len(checks) == 12 and max(c.rel for c in checks) < 1e-8
+    hop = _load(hopper_xml(), "floating_base: true\ncontact: {type: point, site: touch_toe}\n",
+                tmp_path, "hop")
+    checks = verify(hop, hop.configuration({"rooty": 0.1, "thigh_joint": -0.3, "leg_joint": 0.5}))
+    assert max(c.rel for c in checks) < 1e-8
 
 
 def test_planar_floating_advice_does_not_loop(tmp_path):

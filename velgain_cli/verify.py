@@ -126,7 +126,9 @@ def _sim_model(problem: Problem, q: np.ndarray, hold: list[str], dt: float):
     # floating base with a dozen held joints).
     m.dof_invweight0[:] *= 1e-12
     m.body_invweight0[:] *= 1e-12
-    m.tendon_invweight0[:] *= 1e-12  # the linear ties' tendons (see SimConstraints)
+    # the linear ties' tendons (see SimConstraints): 1e-9, not 1e-12 — at 1e-12 the solver's line
+    # search stalls on a planar floating base's ties (1e-2 off); 1e-9 leaves them rigid to ~1e-12
+    m.tendon_invweight0[:] *= 1e-9
     m.opt.tolerance = 1e-12
     return m
 

@@ -146,9 +146,30 @@ class PlanarFloating(Mapping):
             self._velocity_map(contact[i], G[i])
         return MapResult(out, G, contact, None)
 
+    def _plane_ties(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
+        """The contact material point held in the plane, linearised at ``q`` (exact for a velocity
+        step): its two in-plane rows of MuJoCo's point Jacobian, Σ_j J_rj q̇_j = 0, each a fixed
+        tendon held constant. (A connect equality would add a third, out-of-plane row with no
+        Jacobian, which the stiffened solver does not resolve to better than ~1e-3.)"""
+        m, d = self.model, self.data
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        jp = np.zeros((3, m.nv))
+        mujoco.mj_jac(m, d, jp, None, self._point_world(), self.body)
+        Jpl = self.plane @ jp
+        ties = []
+        for row in Jpl:
+            terms = []
+            for v in np.flatnonzero(np.abs(row) > 1e-15 * np.abs(row).max()):
+                jid = int(m.dof_jntid[v])
+                assert mdl.joint_kind(m, jid) in ("hinge", "slide")  # planar robots: 1-dof joints
+                terms.append((model.joint(jid).name, float(row[v])))
+            ties.append(tuple(terms))
+        return SimConstraints(linear_ties=tuple(ties))
+
     def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
-        """The contact point connected to the world (its out-of-plane row has no Jacobian)."""
-        return SimConstraints(points=((model.body(self.body).name, self.point),))
+        return self._plane_ties(model, q)
 
 
 @register("point", form="a body point or site of a planar floating base (two slides and a hinge: "
@@ -282,19 +303,13 @@ class PlanarRolling(PlanarFloating):
         return list(self.col_dofs)
 
     def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
-        """The rolling constraint linearised at ``q`` (exact for a velocity step): each slide
-        tied to every θ joint by G's row, q̇_s − Σ G_sj q̇_j = 0, as a fixed tendon held
-        constant (joints held in the simulation drop out)."""
-        mr = self.apply(np.asarray(q, float)[None, :])
-        assert mr.G is not None
-        G = mr.G[0]
-        cols = [model.joint(int(model.dof_jntid[v])).name for v in self.col_dofs]
-        ties = []
-        for row, sd in zip(self.slide_rows, self.slide_dofs):
-            terms = [(model.joint(int(model.dof_jntid[sd])).name, 1.0)]
-            terms += [(c, -float(G[row, k])) for k, c in enumerate(cols) if G[row, k] != 0.0]
-            ties.append(tuple(terms))
-        return SimConstraints(linear_ties=tuple(ties))
+        """The rolling constraint linearised at ``q`` (exact for a velocity step): the contact
+        material point at rest in the plane, as for a point foot."""
+        d = self.data
+        d.qpos[:] = q
+        mujoco.mj_kinematics(self.model, d)
+        self.point = self._support()[0]
+        return self._plane_ties(model, q)
 
 
 def applies_rolling(contact: Contact, m: mujoco.MjModel) -> bool:
