@@ -63,6 +63,17 @@ def independent(m: mujoco.MjModel, q: np.ndarray, feet, act) -> tuple[np.ndarray
     return np.array(gw), np.array(gv), n
 
 
+def _signs(m, act, n):
+    """±1 per hinge: its world axis at the model's reference pose along +n or −n."""
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    out = []
+    for j in act:
+        x = float(d.xaxis[m.joint(j).id] @ n)
+        out.append(1.0 if abs(x) < 1e-9 or x > 0 else -1.0)
+    return np.array(out)
+
+
 @pytest.mark.parametrize("robot", list(ROBOTS))
 def test_diagonal_feet_against_rigid_turn_about_the_foot_line(robot, tmp_path):
     feet, act, stance = ROBOTS[robot]
@@ -74,8 +85,11 @@ def test_diagonal_feet_against_rigid_turn_about_the_foot_line(robot, tmp_path):
     assert r.record["status"] == 0
     gw, gv, n = independent(p.model, r.qpos, feet, act)
     assert abs(n[2]) < 1e-12
-    np.testing.assert_allclose(r.evaluation.result.G_omega[0], gw, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(r.evaluation.result.G_v[0], gv, rtol=0, atol=1e-9)
+    # gains are reported per unit turn about n: a hinge whose axis points against the foot line
+    # at the reference pose counts negative (README: axis signs)
+    s = _signs(p.model, act, n)
+    np.testing.assert_allclose(r.evaluation.result.G_omega[0], gw * s, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r.evaluation.result.G_v[0], gv * s, rtol=0, atol=1e-9)
     assert np.abs(gw).max() > 1e-3  # not a vacuous comparison
 
     # bent stance legs tilt the foot line: flagged, NaN, a reason
@@ -90,8 +104,8 @@ def test_diagonal_feet_against_rigid_turn_about_the_foot_line(robot, tmp_path):
     assert lv.record["status"] == 0
     gw, gv, n = independent(p.model, lv.qpos, feet, act)
     assert abs(n[2]) < 1e-12 and np.allclose(n, p.frame.n, atol=1e-12)
-    np.testing.assert_allclose(lv.evaluation.result.G_omega[0], gw, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(lv.evaluation.result.G_v[0], gv, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(lv.evaluation.result.G_omega[0], gw * s, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(lv.evaluation.result.G_v[0], gv * s, rtol=0, atol=1e-9)
     pose = lv.record["base_pose"]
     assert pose["level"] and not pose["balanced"]
     assert np.allclose(pose["quaternion"], lv.qpos[3:7])
@@ -101,7 +115,7 @@ def test_diagonal_feet_against_rigid_turn_about_the_foot_line(robot, tmp_path):
     c = np.asarray(bl.record["c"])
     assert np.hypot(c[0], c[1]) < 1e-9 and c[2] > 0
     gw, gv, _ = independent(p.model, bl.qpos, feet, act)
-    np.testing.assert_allclose(bl.evaluation.result.G_omega[0], gw, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(bl.evaluation.result.G_omega[0], gw * s, rtol=0, atol=1e-9)
 
 
 def test_stance_joint_cannot_balance(tmp_path):

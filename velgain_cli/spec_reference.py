@@ -84,10 +84,14 @@ KEYS: dict[str, Key] = {
                          "hinges meeting in a point; line = one hinge (3D knife edge)."),
     "contact.joints": Key("names", "Same as joint (rolling/area: [x, z, roll] slides and hinge; "
                           "spatial rolling: [x, y, z, ball] or [free joint])."),
-    "contact.foot": Key("mapping", "The rolling foot or the sole (rolling and area contacts)."),
-    "contact.body": Key("string", "Floating base: the body standing on the ground."),
+    "contact.foot": Key("mapping", "The rolling foot or the sole (rolling and area contacts); "
+                        "a planar floating base's rolling foot needs no joints:."),
+    "contact.body": Key("string", "Floating base (a free joint, or a planar root of two "
+                        "slides and a hinge): the body standing on the ground."),
     "contact.point": Key("vector3", "Floating base: the contact point in contact.body's frame.",
                          unit="m"),
+    "contact.site": Key("string", "Floating base: the contact point as a model site (instead of "
+                        "body: + point:)."),
     "contact.points": Key("list", "Floating base, line contact: two [body, [x, y, z]] points "
                           "(each in its body's frame) spanning the edge; two different bodies "
                           "(two feet) hold the joints between them, the turn about the line is "

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, TextIO
 import numpy as np
 
 from . import gainmath as gm
+from .binding import g_v_direction
 from .errors import InputError
 from .evaluate import Evaluation
 from .model import joint_kind, joint_qpos
@@ -67,6 +68,11 @@ def record(problem: Problem, ev: Evaluation, i: int = 0) -> dict:
     pose = problem.mapping.base_pose(ev.qpos[i])
     if pose is not None:  # the floating base as analysed (level / balanced turn it)
         out["base_pose"] = pose
+    if problem.ground_joints:
+        out["contact"]["ground_joints"] = list(problem.ground_joints)
+    out["G_v_direction"] = g_v_direction(problem.frame)
+    if scalar and len(problem.axis_sign):
+        out["axis_sign"] = {n: int(s) for n, s in zip(problem.actuated_names, problem.axis_sign)}
     if scalar:
         out["T_c"] = _num(ev.T_c[i])
     gains = {}
@@ -321,6 +327,10 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
             f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
             f.attrs["analysis"] = problem.frame.kind
             f.attrs["total_mass"] = problem.mass
+            f.attrs["G_v_direction"] = np.asarray(g_v_direction(problem.frame), float)
+            if problem.frame.scalar and len(problem.axis_sign):
+                f.attrs["axis_sign"] = json.dumps(
+                    {n: int(x) for n, x in zip(problem.actuated_names, problem.axis_sign)})
             for a in grid.axes:
                 ds = f.create_dataset(f"axes/{a.name}", data=a.values)
                 ds.attrs["units"] = a.units

@@ -39,6 +39,8 @@ from ..errors import SpecError
 from ..gainmath import Frame
 from ..status import CONTACT_TILTED
 from .base import Mapping, MapResult, SimConstraints
+from .planar import applies as planar_applies
+from .planar import planar_root
 from .pose import LINE_TOL, axis_angle, balance_rotation, rotation_between, turn_base
 from .registry import register
 
@@ -238,7 +240,8 @@ def path_joints(m: mujoco.MjModel, a: int, b: int) -> list[int]:
 
 
 @register("point", "line", form="a body point of a floating base (body: B, point: [x, y, z]; "
-          "line: points: [[B, p1], [B2, p2]])", applies=lambda contact, model: not contact.joints)
+          "line: points: [[B, p1], [B2, p2]])",
+          applies=lambda contact, model: not contact.joints and not planar_applies(contact, model))
 def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) -> bd.Problem:
     """A floating-base robot standing on a body point (point) or on a line through two points of
     one body or of two bodies (two feet: the joints between them are held)."""
@@ -250,10 +253,8 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
                             "[[body, [x, y, z]], [body, [x, y, z]]]")
         (bname, p1), (bname2, p2) = ((b, np.asarray(x, float)) for b, x in contact.points)
     else:
-        if contact.body is None or contact.point is None:
-            raise SpecError(f"{bd.key_path(spec, 'contact')}: a floating base needs body: and point: "
-                            "(or points: for a line contact)")
-        bname, p1, p2 = contact.body, np.asarray(contact.point, float), None
+        _, p1, bname = bd.contact_point(m, spec, contact)
+        p2 = None
     body = mdl.body_id(m, bname, bd.key_path(spec, "contact.body" if p2 is None else
                                              "contact.points[0]"))
     body2 = body if bname2 is None else mdl.body_id(m, bname2, bd.key_path(spec, "contact.points[1]"))
@@ -263,10 +264,21 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
     if p2 is not None and body2 == body and np.linalg.norm(p2 - p1) < 1e-9:
         raise SpecError(f"{bd.key_path(spec, 'contact.points')}: the two points coincide")
     root = robot_root(m, body)
+    if planar_root(m, root) is not None:
+        raise SpecError(f"{bd.key_path(spec, 'contact')}: the robot's root '{m.body(root).name}' is a "
+                        "planar floating base (two slides and a hinge): it stands on one point "
+                        "(type: point, body: + point: or site:)")
     first = int(m.body_jntadr[root])
     if m.body_jntnum[root] < 1 or mdl.joint_kind(m, first) != "free":
-        raise SpecError(f"{bd.key_path(spec, 'floating_base')}: the robot's root '{m.body(root).name}' "
-                        "has no free joint; set floating_base: true (or give contact.joint)")
+        rname = m.body(root).name
+        if m.body_jntnum[root] < 1:
+            raise SpecError(f"{bd.key_path(spec, 'floating_base')}: the robot's root '{rname}' has no "
+                            "joint; set floating_base: true to give it a free joint (or give "
+                            "contact.joint)")
+        js = ", ".join(f"'{m.joint(j).name}'" for j in range(first, first + int(m.body_jntnum[root])))
+        raise SpecError(f"{bd.key_path(spec, 'contact')}: the robot's root '{rname}' has joint(s) {js}, "
+                        "neither a free joint nor a planar root (two slides and a hinge), so it "
+                        "cannot float; stand it on a contact joint (contact.joint: NAME)")
     if robot_root(m, body2) != root:
         raise SpecError(f"{bd.key_path(spec, 'contact.points')}: '{bname}' and '{bname2}' are not "
                         "parts of one robot")

@@ -1,0 +1,337 @@
+"""A planar floating base standing on a point of a foot (the dm_control / gymnasium hopper,
+walker, cheetah style: a root body whose joints are two slides and a hinge, in any order).
+
+θ = [q̇_h; q̇_a]: q̇_h is the root hinge's rate (the passive freedom; n = its world axis), q̇_a the
+joint rates. The two slides are dependent: their rates follow from the contact point's zero
+velocity in the plane, J_s q̇_s = −J_r [q̇_h; q̇_a] with J_s, J_r the x̂ and up rows of the contact
+point's Jacobian (MuJoCo's mj_jac) at the slide dofs and at the others. Turning the passive
+coordinate into the foot's own angle (θ_p' = θ_p + c·θ_a) changes neither the passive force
+condition nor the actuated steps, so the gains are those of the foot pivoting about the point.
+The slides' values put the contact point at the world origin in the plane (they are not inputs).
+Spec: ``floating_base: true`` and ``contact: {type: point, body: B, point: [x, y, z]}`` or
+``{type: point, site: S}`` — the same form as for a free-joint base; the binder sees which base
+the model has.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from .. import binding as bd
+from .. import model as mdl
+from ..dynamics import robot_root
+from ..errors import SpecError
+from ..gainmath import CURVATURE_STEP, Frame
+from .base import Mapping, MapResult, SimConstraints
+from .registry import register
+
+if TYPE_CHECKING:
+    from ..model import LoadedModel
+    from ..spec import Contact, Spec
+
+
+def planar_root(m: mujoco.MjModel, root: int) -> tuple[int, int, int] | None:
+    """(slide, slide, hinge) joint ids when the joints of body ``root`` are exactly two slides
+    and a hinge (in the model's order for the slides), else None."""
+    n = int(m.body_jntnum[root])
+    if n != 3:
+        return None
+    jids = list(range(int(m.body_jntadr[root]), int(m.body_jntadr[root]) + n))
+    kinds = [mdl.joint_kind(m, j) for j in jids]
+    if sorted(kinds) != ["hinge", "slide", "slide"]:
+        return None
+    s1, s2 = (j for j, k in zip(jids, kinds) if k == "slide")
+    return s1, s2, jids[kinds.index("hinge")]
+
+
+def _contact_body(contact: Contact, m: mujoco.MjModel) -> int:
+    """The contact's body id, or -1 when the spec's names do not resolve (the binder that
+    takes it reports that)."""
+    if contact.site is not None:
+        sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, contact.site)
+        return -1 if sid < 0 else int(m.site_bodyid[sid])
+    if contact.body is None:
+        return -1
+    return int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, contact.body))
+
+
+def applies(contact: Contact, m: mujoco.MjModel) -> bool:
+    """A point given by body/site (no contact joint) under a planar floating root."""
+    if contact.joints or contact.points is not None or contact.type != "point":
+        return False
+    b = _contact_body(contact, m)
+    return b > 0 and planar_root(m, robot_root(m, b)) is not None
+
+
+class PlanarFloating(Mapping):
+    """A planar floating base (two slides and a hinge) standing on a body point.
+
+    Args:
+        model: the MuJoCo model.
+        body: the contact body; point: the contact point in its frame [m].
+        slides: the two slide joint ids; hinge: the root hinge id.
+        actuated: actuated joint ids; robot_dofs: the robot's dofs (rows of G).
+        n, up: plane normal (the hinge's world axis) and world up.
+        names: θ names (the hinge, then the actuated joints).
+    """
+
+    def __init__(self, model: mujoco.MjModel, body: int, point: np.ndarray,
+                 slides: tuple[int, int], hinge: int, actuated: list[int],
+                 robot_dofs: np.ndarray, n: np.ndarray, up: np.ndarray, names: list[str]) -> None:
+        super().__init__(names, [0], np.arange(1, 1 + len(actuated)),
+                         dependent=tuple(model.joint(j).name for j in slides))
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.body = body
+        self.point = np.asarray(point, float)
+        self.slides = slides
+        self.hinge = hinge
+        self.plane = np.array([np.cross(up, n), up], float)  # (2, 3): x̂ and up rows
+        self.plane[0] /= np.linalg.norm(self.plane[0])
+        pos = {int(v): i for i, v in enumerate(robot_dofs)}
+        self.nr = len(robot_dofs)
+        self.robot_dof_list = np.asarray(robot_dofs, int)
+        self.slide_dofs = [int(model.jnt_dofadr[j]) for j in slides]
+        self.slide_q = [int(model.jnt_qposadr[j]) for j in slides]
+        self.slide_rows = [pos[v] for v in self.slide_dofs]
+        self.col_dofs = [int(model.jnt_dofadr[j]) for j in [hinge, *actuated]]
+        self.col_rows = [pos[v] for v in self.col_dofs]
+
+    def _point_world(self) -> np.ndarray:
+        d = self.data
+        return d.xpos[self.body] + d.xmat[self.body].reshape(3, 3) @ self.point
+
+    def _place(self, q: np.ndarray) -> np.ndarray:
+        """qpos with the slides set so that the contact point is at the origin of the plane
+        (translations: exact in one step)."""
+        m, d = self.model, self.data
+        q = q.copy()
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        A = self.plane @ np.array([d.xaxis[j] for j in self.slides]).T  # (2, 2)
+        q[self.slide_q] += np.linalg.solve(A, -(self.plane @ self._point_world()))
+        return q
+
+    def _velocity_map(self, pw: np.ndarray, G: np.ndarray, jr: np.ndarray | None = None) -> None:
+        """Fill G (nr, k) at the current kinematics: the material point at ``pw`` (world) of the
+        contact body at rest in the plane; ``jr`` (3, nv) receives the body's rotational
+        Jacobian when given."""
+        m, d = self.model, self.data
+        k = len(self.col_dofs)
+        jp = np.zeros((3, m.nv))
+        mujoco.mj_jac(m, d, jp, jr, pw, self.body)
+        Jpl = self.plane @ jp  # (2, nv): the point's in-plane velocity
+        sol = np.linalg.solve(Jpl[:, self.slide_dofs], Jpl[:, self.col_dofs])  # (2, k)
+        G[np.array(self.slide_rows)[:, None], np.arange(k)[None, :]] = -sol
+        G[self.col_rows, np.arange(k)] = 1.0
+
+    def apply(self, qpos: np.ndarray) -> MapResult:
+        m, d = self.model, self.data
+        N = qpos.shape[0]
+        G = np.zeros((N, self.nr, len(self.col_dofs)))
+        out = np.empty_like(qpos)
+        contact = np.empty((N, 3))
+        for i in range(N):
+            q = self._place(qpos[i])
+            out[i] = q
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            contact[i] = self._point_world()
+            self._velocity_map(contact[i], G[i])
+        return MapResult(out, G, contact, None)
+
+    def _plane_ties(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
+        """The contact material point held in the plane, linearised at ``q`` (exact for a velocity
+        step): its two in-plane rows of MuJoCo's point Jacobian, Σ_j J_rj q̇_j = 0, each a fixed
+        tendon held constant. (A connect equality would add a third, out-of-plane row with no
+        Jacobian, which the stiffened solver does not resolve to better than ~1e-3.)"""
+        m, d = self.model, self.data
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        jp = np.zeros((3, m.nv))
+        mujoco.mj_jac(m, d, jp, None, self._point_world(), self.body)
+        Jpl = self.plane @ jp
+        ties = []
+        for row in Jpl:
+            terms = []
+            for v in np.flatnonzero(np.abs(row) > 1e-15 * np.abs(row).max()):
+                jid = int(m.dof_jntid[v])
+                assert mdl.joint_kind(m, jid) in ("hinge", "slide")  # planar robots: 1-dof joints
+                terms.append((model.joint(jid).name, float(row[v])))
+            ties.append(tuple(terms))
+        return SimConstraints(linear_ties=tuple(ties))
+
+    def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
+        return self._plane_ties(model, q)
+
+
+@register("point", form="a body point or site of a planar floating base (two slides and a hinge: "
+          "body: B, point: [x, y, z] or site: S)", applies=applies)
+def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) -> bd.Problem:
+    """A planar floating-base robot (root: two slides and a hinge) standing on a body point."""
+    m = loaded.model
+    body, point, bname = bd.contact_point(m, spec, contact)
+    where = bd.key_path(spec, "contact.site" if contact.site is not None else "contact.point")
+    bd.on_body(m, body, point, where, "the contact point")
+    root, (s1, s2, hinge), n, up, act, act_ids, robot_dofs = _planar_setup(m, spec, d, body)
+    mapping = PlanarFloating(m, body, point, (s1, s2), hinge, act_ids, robot_dofs, n, up,
+                             [m.joint(hinge).name, *act])
+    return bd.make_problem(loaded, spec, mapping, Frame.planar(up, n), root, act,
+                           (m.joint(hinge).name,))
+
+
+def _planar_setup(m: mujoco.MjModel, spec: Spec, d: mujoco.MjData, body: int):
+    """(root, (slide, slide, hinge), n, up, actuated names, their ids, robot dofs) of the
+    planar floating root that ``body`` hangs from, checked."""
+    root = robot_root(m, body)
+    found = planar_root(m, root)
+    assert found is not None  # applies() checked it
+    s1, s2, hinge = found
+    up = np.asarray(spec.up, float)
+    n = d.xaxis[hinge].copy()
+    key = bd.key_path(spec, "contact")
+    if abs(float(n @ up)) > 1e-9:
+        raise SpecError(f"{key}: the planar root's hinge '{m.joint(hinge).name}' axis "
+                        f"{np.round(n, 6).tolist()} is not horizontal (up = {list(spec.up)})")
+    for s in (s1, s2):
+        if abs(float(d.xaxis[s] @ n)) > 1e-9:
+            raise SpecError(f"{key}: slide '{m.joint(s).name}' of the planar root moves out of the "
+                            f"plane of the hinge '{m.joint(hinge).name}'")
+    xhat = np.cross(up, n)
+    A = np.array([[d.xaxis[s] @ xhat, d.xaxis[s] @ up] for s in (s1, s2)])
+    if abs(np.linalg.det(A)) < 1e-6:
+        raise SpecError(f"{key}: the planar root's slides '{m.joint(s1).name}' and "
+                        f"'{m.joint(s2).name}' are parallel: they do not span the plane")
+    robot_jids, _, robot_dofs = bd.robot(m, root)
+    root_names = tuple(m.joint(j).name for j in (s1, s2, hinge))
+    act = bd.actuated_joints(m, spec, robot_jids, root_names)
+    bd.planar_check(m, d, spec, act, n)
+    act_ids = [mdl.joint_id(m, j) for j in act]
+    return root, (s1, s2, hinge), n, up, act, act_ids, robot_dofs
+
+
+class PlanarRolling(PlanarFloating):
+    """A planar floating base on a rolling foot (IJRR Sec. 6 with the foot anywhere in the
+    chain): the contact is the foot shape's support point in the direction of the ground; the
+    slides put it at the origin of the plane and keep the contact *material* point at rest; the
+    contact point travels along x̂ by the local radius of curvature per radian of the foot's own
+    rotation about n (n·ω_foot, from the foot's rotational Jacobian through G).
+
+    Args:
+        as :class:`PlanarFloating` (``body`` is the foot body), plus shape (a 2-D shape of
+        :mod:`.shapes` in the foot's x-z plane) and ground_radius (a convex ground, or None).
+    """
+
+    def __init__(self, model: mujoco.MjModel, body: int, shape, slides: tuple[int, int],
+                 hinge: int, actuated: list[int], robot_dofs: np.ndarray, n: np.ndarray,
+                 up: np.ndarray, names: list[str], ground_radius: float | None = None) -> None:
+        super().__init__(model, body, np.zeros(3), slides, hinge, actuated, robot_dofs, n, up, names)
+        self.shape = shape
+        self.n, self.up = np.asarray(n, float), np.asarray(up, float)
+        self.ground_radius = ground_radius
+        self.side = "left"
+
+    def _support(self):
+        """(support point in the body frame (3,), its rate along x̂ per radian of foot
+        rotation about n, curvature step, radius) at the current kinematics."""
+        d = self.data
+        R = d.xmat[self.body].reshape(3, 3)
+        bx, bz = R[:, 0], R[:, 2]
+        down = -self.up
+        psi = math.atan2(float(down @ bz), float(down @ bx))
+        sup = self.shape.support(psi)
+        dpsi = -float(np.cross(bx, bz) @ self.n)  # the down direction turns the other way
+        p = sup.p
+        if sup.step:  # left: the limit as the foot angle decreases to here; right: increases
+            sgn = -1.0 if self.side == "left" else 1.0
+            near = self.shape.support(psi + sgn * dpsi * 1e-7).p
+            p = min((sup.p, sup.p_right), key=lambda e: float(np.linalg.norm(e - near)))
+        rate = float((sup.dp[0] * bx + sup.dp[1] * bz) @ self.plane[0]) * dpsi
+        if self.ground_radius is not None:  # the curvatures add (see rolling.Rolling2D)
+            rate *= self.ground_radius / (self.ground_radius + sup.radius)
+        return np.array([p[0], 0.0, p[1]]), rate, sup.step, sup.radius
+
+    def apply(self, qpos: np.ndarray) -> MapResult:
+        m, d = self.model, self.data
+        N, k = qpos.shape[0], len(self.col_dofs)
+        G = np.zeros((N, self.nr, k))
+        P = np.zeros((N, 3, k))
+        out = np.empty_like(qpos)
+        contact = np.empty((N, 3))
+        status = np.zeros(N, np.uint8)
+        jr = np.zeros((3, m.nv))
+        for i in range(N):
+            d.qpos[:] = qpos[i]
+            mujoco.mj_kinematics(m, d)
+            self.point, rate, step, _ = self._support()
+            q = self._place(qpos[i])  # translations: the support point stays the same
+            out[i] = q
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            contact[i] = self._point_world()
+            self._velocity_map(contact[i], G[i], jr)
+            spin = self.n @ jr[:, self.robot_dof_list] @ G[i]  # (k,) foot rotation about n
+            P[i] = rate * self.plane[0][:, None] * spin[None, :]
+            if step:
+                status[i] = CURVATURE_STEP
+        return MapResult(out, G, contact, P, status)
+
+    def with_side(self, side: str) -> PlanarRolling:
+        other = copy.copy(self)
+        other.data = mujoco.MjData(self.model)
+        other.side = side
+        return other
+
+    def contact_radius(self, q: np.ndarray) -> float:
+        d = self.data
+        d.qpos[:] = q
+        mujoco.mj_kinematics(self.model, d)
+        _, _, step, radius = self._support()
+        return math.inf if step else float(radius)
+
+    def passive_dofs(self, model: mujoco.MjModel) -> list[int]:
+        """The model dofs of every θ (the root hinge, then the actuated joints): here the foot
+        turns with the joints too, so the contact point's motion needs all of θ̇."""
+        return list(self.col_dofs)
+
+    def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
+        """The rolling constraint linearised at ``q`` (exact for a velocity step): the contact
+        material point at rest in the plane, as for a point foot."""
+        d = self.data
+        d.qpos[:] = q
+        mujoco.mj_kinematics(self.model, d)
+        self.point = self._support()[0]
+        return self._plane_ties(model, q)
+
+
+def applies_rolling(contact: Contact, m: mujoco.MjModel) -> bool:
+    """A rolling foot given without joints on a planar floating root."""
+    if contact.joints or contact.type != "rolling" or contact.foot is None:
+        return False
+    b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, contact.foot.body)
+    return b > 0 and planar_root(m, robot_root(m, b)) is not None
+
+
+@register("rolling", form="a rolling foot of a planar floating base (no joints; foot: {body, "
+          "shape, ...})", applies=applies_rolling)
+def bind_rolling(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) -> bd.Problem:
+    """A planar floating-base robot (root: two slides and a hinge) on a rolling foot."""
+    from .shapes import make_shape
+
+    m = loaded.model
+    assert contact.foot is not None
+    body = mdl.body_id(m, contact.foot.body, bd.key_path(spec, "contact.foot.body"))
+    shape = make_shape(contact.foot, bd.key_path(spec, "contact.foot"))
+    root, (s1, s2, hinge), n, up, act, act_ids, robot_dofs = _planar_setup(m, spec, d, body)
+    mapping = PlanarRolling(m, body, shape, (s1, s2), hinge, act_ids, robot_dofs, n, up,
+                            [m.joint(hinge).name, *act], contact.ground_radius)
+    return bd.make_problem(loaded, spec, mapping, Frame.planar(up, n), root, act,
+                           (m.joint(hinge).name,))
