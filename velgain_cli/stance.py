@@ -237,12 +237,13 @@ def study(problem: Problem, configs: dict[str, dict[str, float]],
         part = [r for r in rows if r.config == c]
         for w in dict.fromkeys(limit_warnings(m, part[-1].qpos)):
             notes.append(f"config {c}: {w}")
-        for r in part:
-            below = mp.raised_feet_below_ground(r.qpos)  # type: ignore[attr-defined]
-            if below:
-                notes.append(f"config {c} at height {r.height:.3g} m: raised foot "
-                             f"{', '.join(below)} below the ground")
-                break
+        low = {r.height: mp.raised_feet_below_ground(r.qpos) for r in part}  # type: ignore
+        hit = [h for h, feet in low.items() if feet]
+        if hit:
+            feet = ", ".join(dict.fromkeys(f for h in hit for f in low[h]))
+            at = f"height {hit[0]:.3g} m" if len(hit) == 1 else \
+                f"{len(hit)} of {len(part)} heights ({min(hit):.3g} to {max(hit):.3g} m)"
+            notes.append(f"config {c}: raised foot {feet} below the ground at {at}")
     by = {c: np.array([r.G_omega for r in rows if r.config == c]) for c in configs}
     best = max(by, key=lambda c: float(np.mean(np.abs(by[c]))))
     worst = min(by, key=lambda c: float(np.mean(np.abs(by[c]))))
