@@ -8,13 +8,13 @@ stance:
   seed: {FR_hip_joint: 0, FR_thigh_joint: 0.8, FR_calf_joint: -1.6,
          RL_hip_joint: 0, RL_thigh_joint: 0.8, RL_calf_joint: -1.6}
   configs:
-    sideways: {FL_hip_joint: 45deg, FL_thigh_joint: 27.5deg, FL_calf_joint: -55deg,
-               RR_hip_joint: -45deg, RR_thigh_joint: 27.5deg, RR_calf_joint: -55deg}
+    sideways: {FL_hip_joint: 45deg, FL_thigh_joint: 45deg, FL_calf_joint: -90deg,
+               RR_hip_joint: -45deg, RR_thigh_joint: 45deg, RR_calf_joint: -90deg}
     tucked: {FL_hip_joint: 0deg, FL_thigh_joint: 75deg, FL_calf_joint: -150deg,
              RR_hip_joint: 0deg, RR_thigh_joint: 75deg, RR_calf_joint: -150deg}
     down: {FL_hip_joint: 0deg, FL_thigh_joint: 60deg, FL_calf_joint: -120deg,
            RR_hip_joint: 0deg, RR_thigh_joint: 60deg, RR_calf_joint: -120deg}
   describe:
-    sideways: legs extended, spread sideways (45 deg HAA, the outward limit)
+    sideways: legs spread sideways to the HAA outward limit (45 deg), knees bent 90 deg
     tucked: legs folded, feet under the hips (knees bent 150 deg)
     down: legs half retracted, pointing down (knees bent 120 deg, like Table 1 C)
