@@ -84,7 +84,8 @@ class Problem:
     def configuration(self, assignments: AbcMapping[str, JointValue] | None = None,
                       where: str = "-q") -> np.ndarray:
         """qpos (nq,) from ``{joint: value}`` (text, a number [rad, m] or a sequence for ball and
-        free joints); unset joints keep the model's reference value."""
+        free joints); unset joints keep the model's reference value; the mapping completes it
+        (:meth:`Mapping.complete`: a stance solves its supporting legs)."""
         assignments = assignments or {}
         q = self.model.qpos0.copy()
         tied = {c.dependent: c for c in self.loaded.couplings}
@@ -97,7 +98,7 @@ class Problem:
                                  f"({tied[name].describe()}), not given")
             jid = mdl.joint_id(self.model, name, where)
             q[mdl.joint_qpos(self.model, jid)] = joint_value(self.model, jid, text, f"{where} {name}")
-        return mdl.apply_couplings(self.model, self.loaded.couplings, q)
+        return self.mapping.complete(mdl.apply_couplings(self.model, self.loaded.couplings, q))
 
 
 def joint_value(model: mujoco.MjModel, jid: int, text: JointValue, where: str) -> np.ndarray:

@@ -112,15 +112,26 @@ def _sim_model(problem: Problem, q: np.ndarray, hold: list[str], dt: float):
             gg.friction = [1e4, 0.0, 0.0]
             gg.margin = 1e-3
             gg.solref, gg.solimp = solref, solimp
+    if sc.pendulum is not None:  # a stance: the torso on a virtual double pendulum
+        _add_pendulum(spec, sc.pendulum, problem.mass, solref, solimp)
     m = spec.compile()
-    if sc.points:  # connect: each point's world anchor where that point is now
+    if sc.points or sc.pendulum is not None:
         d = mujoco.MjData(m)
-        d.qpos[:] = q
+        d.qpos[:] = pad_qpos(m, q)
         mujoco.mj_kinematics(m, d)
         connects = [i for i in range(m.neq) if m.eq_type[i] == mujoco.mjtEq.mjEQ_CONNECT]
-        for i, (body, pt) in zip(connects, sc.points):
+        for i, (body, pt) in zip(connects, sc.points):  # each point's anchor where it is now
             b = m.body(body).id
             m.eq_data[i, 3:6] = d.xpos[b] + d.xmat[b].reshape(3, 3) @ np.asarray(pt, float)
+        for i in range(m.neq):  # a weld: body2 held at its present pose relative to body1
+            if m.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
+                b1, b2 = int(m.eq_obj1id[i]), int(m.eq_obj2id[i])
+                R1 = d.xmat[b1].reshape(3, 3)
+                m.eq_data[i, :3] = 0.0  # anchor: body2's origin (in body2's frame) ...
+                m.eq_data[i, 3:6] = R1.T @ (d.xpos[b2] - d.xpos[b1])  # ... in body1's frame
+                quat = np.zeros(4)
+                mujoco.mju_mat2Quat(quat, (R1.T @ d.xmat[b2].reshape(3, 3)).ravel())
+                m.eq_data[i, 6:10] = quat  # body2's orientation in body1's frame
     # MuJoCo regularises each constraint by R = (1-d)/d times an approximation of its inverse
     # inertia built from these weights, with d capped at 0.9999; shrinking the weights makes the
     # held joints and the rolling constraint rigid to ~1e-12 of the step instead of ~1e-3, and
@@ -138,9 +149,51 @@ def _sim_model(problem: Problem, q: np.ndarray, hold: list[str], dt: float):
     return m
 
 
+#: Mass of each virtual pendulum body, relative to the robot's (small enough not to matter,
+#: large enough for a well-conditioned solve).
+PENDULUM_MASS = 1e-8
+
+
+def _add_pendulum(spec: mujoco.MjSpec, pendulum: tuple[np.ndarray, np.ndarray, np.ndarray, str],
+                  mass: float, solref: list[float], solimp: list[float]) -> None:
+    """A stance's virtual double pendulum under the world: hinge ``theta1`` about the foot line
+    through the foot point, carrying hinge ``theta2`` about the parallel hip line through the
+    hip point, the torso welded to the second body (its relative pose is set after compiling).
+    Both bodies have a tiny mass and inertia."""
+    axis, foot, hip, torso = pendulum
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    mv = PENDULUM_MASS * mass
+    b1 = spec.worldbody.add_body()
+    b1.name, b1.pos = "velgain_theta1", np.asarray(foot, float)
+    b2 = b1.add_body()
+    b2.name, b2.pos = "velgain_theta2", np.asarray(hip, float) - np.asarray(foot, float)
+    for b, jn in ((b1, "theta1"), (b2, "theta2")):
+        b.mass = mv
+        b.inertia = [mv * 1e-2] * 3
+        b.explicitinertial = True
+        j = b.add_joint()
+        j.name, j.type, j.axis = jn, mujoco.mjtJoint.mjJNT_HINGE, axis
+    e = spec.add_equality()
+    e.type = mujoco.mjtEq.mjEQ_WELD
+    e.objtype = mujoco.mjtObj.mjOBJ_BODY
+    e.name1, e.name2 = "velgain_theta2", torso
+    e.data[10] = 1.0  # torquescale
+    e.solref, e.solimp = solref, solimp
+
+
+def pad_qpos(m: mujoco.MjModel, q: np.ndarray) -> np.ndarray:
+    """The robot's qpos padded to a simulation model with joints added after the robot's (the
+    virtual pendulum's hinges, at 0)."""
+    if len(q) == m.nq:
+        return q
+    out = np.zeros(m.nq)
+    out[:len(q)] = q
+    return out
+
+
 def _step(m, q, dof, torque) -> np.ndarray:
     d = mujoco.MjData(m)
-    d.qpos[:] = q
+    d.qpos[:] = pad_qpos(m, q)
     mujoco.mj_forward(m, d)
     d.qfrc_applied[dof] = torque
     mujoco.mj_step(m, d)
@@ -172,7 +225,7 @@ def verify(problem: Problem, qpos: np.ndarray, dt: float = DT) -> list[Check]:
         v = _step(m, q, dof, sc.impulse / dt)
         if sc.subtract_unforced:
             v = v - _step(m, q, dof, 0.0)
-        dc = PointDynamics(m, problem.root).com_velocity(q, v)
+        dc = PointDynamics(m, problem.root).com_velocity(pad_qpos(m, q), v)
         if mr.contact_rate is not None:  # the contact point's own motion (Eqs. 40, 44)
             wp = problem.mapping.passive_velocity(m0, q, v)
             dc -= mr.contact_rate[0, :, :len(wp)] @ wp

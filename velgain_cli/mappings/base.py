@@ -132,6 +132,11 @@ class Mapping(abc.ABC):
         """G (nr, nθ) at point ``i``, materialised."""
         return self.lift(mr, i, np.eye(len(self.names)), nr)
 
+    def complete(self, q: np.ndarray) -> np.ndarray:
+        """A configuration (nq,) meeting the mapping's own conditions, from one built from the
+        user's joint values (``Problem.configuration``); default: ``q`` unchanged."""
+        return q
+
     # ---- hooks for reports and verification ---------------------------------------------------
 
     def contact_radius(self, q: np.ndarray) -> float | None:

@@ -245,6 +245,31 @@ class Stance(Mapping):
         raise InputError(f"--height {height:g}: the supporting legs cannot reach their feet "
                          f"(inverse kinematics misses by {worst_best:.3g} m)")
 
+    def seed_height(self) -> float:
+        """The torso height [m] of the supporting legs at their IK seeds (a robot's standing
+        pose when the seeds are its knees as it stands)."""
+        m, d = self.model, self.data
+        q, _, _ = self.reference(0.0)
+        for leg in self.leg_joints:
+            for j in leg:
+                q[int(m.jnt_qposadr[j])] = self.seed.get(m.joint(j).name, q[int(m.jnt_qposadr[j])])
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        return float(d.xpos[self.torso][2] - d.xpos[self.support[0]][2])
+
+    def complete(self, q: np.ndarray) -> np.ndarray:
+        """The stance configuration (θ = 0) with the other joints' values of ``q``: the torso
+        origin at the height of ``q``'s free joint, or at :meth:`seed_height` where that is not
+        above the ground; the supporting legs solved."""
+        m = self.model
+        fj = int(m.body_jntadr[self.base])
+        dependent = {j for leg in self.leg_joints for j in leg}
+        values = {m.joint(j).name: float(q[int(m.jnt_qposadr[j])]) for j in range(m.njnt)
+                  if j != fj and j not in dependent and int(m.jnt_type[j]) in
+                  (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)}
+        h = float(q[int(m.jnt_qposadr[fj]) + 2])
+        return self.configuration(h if h > 0 else self.seed_height(), values)
+
     def raised_feet_below_ground(self, q: np.ndarray) -> list[str]:
         d = self.data
         d.qpos[:] = q
