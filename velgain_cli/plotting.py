@@ -531,7 +531,7 @@ def stance_render(res, height: float, target) -> None:  # type: ignore[no-untype
         half = 0.55 * float(max(hi - lo)) + 1e-3
         mid = 0.5 * (lo + hi)
         ax = fig.add_subplot(gs[0, k], projection="3d")
-        views = [(ax, None)]
+        views: list = [(ax, None)]
         for row, (u, label) in ((1, (np.array([1.0, 0, 0]), "x [m]")),
                                 (2, (xh, "across the foot line [m]"))):
             a2 = fig.add_subplot(gs[row, k])
