@@ -149,8 +149,8 @@ def scan_step(leg_length: float) -> float:
 
 def reachable_heights(problem: Problem, values: Mapping[str, float] | None = None) -> list[float]:
     """Torso heights [m] at which the supporting legs reach their feet within their joint
-    limits, scanned in steps of :func:`scan_step` from the hip points at the ground to the legs
-    stretched."""
+    limits and with their knees bent the way the seeds bend them, scanned in steps of
+    :func:`scan_step` from the hip points at the ground to the legs stretched."""
     from .model import limit_warnings
 
     mp = problem.mapping
@@ -169,7 +169,8 @@ def reachable_heights(problem: Problem, values: Mapping[str, float] | None = Non
             if ok:
                 break  # the range is an interval: past its top
             continue
-        if not any(any(f"'{n}'" in w for n in legs) for w in limit_warnings(problem.model, q)):
+        if not any(any(f"'{n}'" in w for n in legs) for w in limit_warnings(problem.model, q)) \
+                and not mp.knees_reversed(q):  # type: ignore[attr-defined]
             ok.append(h)
             prev = q  # warm starts only from a solution within the limits (the right branch)
         elif ok:
@@ -237,6 +238,11 @@ def study(problem: Problem, configs: dict[str, dict[str, float]],
         part = [r for r in rows if r.config == c]
         for w in dict.fromkeys(limit_warnings(m, part[-1].qpos)):
             notes.append(f"config {c}: {w}")
+        rev = [r.height for r in part if mp.knees_reversed(r.qpos)]  # type: ignore[attr-defined]
+        if rev:
+            notes.append(f"config {c}: a supporting knee bent the other way than its seed (the "
+                         f"other IK branch) at {len(rev)} of {len(part)} heights ({min(rev):.3g} "
+                         f"to {max(rev):.3g} m)")
         low = {r.height: mp.raised_feet_below_ground(r.qpos) for r in part}  # type: ignore
         hit = [h for h, feet in low.items() if feet]
         if hit:
@@ -286,7 +292,11 @@ def write_h5(target: str | Path, res: StanceStudy, command: str) -> None:
 
 @dataclass(frozen=True)
 class Comparison:
-    """Robots side by side: per robot the best and worst configuration's |G_ω| over height."""
+    """Robots side by side: per robot the best and worst configuration's |G_ω| over height.
+
+    Attributes:
+        relative: heights read as fractions of each robot's leg length (the figure's axis).
+    """
 
     robots: dict[str, StanceStudy]
     relative: bool
@@ -324,4 +334,4 @@ def compare(robots: Sequence[str], heights: np.ndarray | None = None, relative: 
         out[r] = study(p, configurations(p), heights, imu_noise, relative=relative)
         if progress is not None:
             progress(len(out))
-    return Comparison(out, relative and heights is not None)
+    return Comparison(out, relative)

@@ -270,6 +270,18 @@ class Stance(Mapping):
         h = float(q[int(m.jnt_qposadr[fj]) + 2])
         return self.configuration(h if h > 0 else self.seed_height(), values)
 
+    def knees_reversed(self, q: np.ndarray) -> list[str]:
+        """Supporting legs' knees (each leg's last joint) bent the other way than their IK seeds
+        bend them (the other IK branch), by name."""
+        m = self.model
+        out = []
+        for leg in self.leg_joints:
+            name = m.joint(leg[-1]).name
+            s = self.seed.get(name, 0.0)
+            if s != 0.0 and float(q[int(m.jnt_qposadr[leg[-1]])]) * s <= 0.0:
+                out.append(name)
+        return out
+
     def raised_feet_below_ground(self, q: np.ndarray) -> list[str]:
         d = self.data
         d.qpos[:] = q
