@@ -1,0 +1,208 @@
+"""``velgain stance`` and ``velgain compare`` (IJRR Sec. 7.2 on any legged robot): the stance
+conditions of every row, θ2's gains against an independent calculation from MuJoCo's mass
+matrix and CoM Jacobian, a simulated impulse on a virtual double pendulum, HyQ as a preset, and
+the example-robot-data quadrupeds side by side."""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import mujoco
+import numpy as np
+import pytest
+
+from velgain_cli import stance as S
+from velgain_cli.cli import main
+from velgain_cli.model import MODELS_DIR, limit_warnings
+
+QUADRUPEDS = ("hyq", "anymal_b", "anymal_c", "solo12", "go1", "go2", "a1", "b1", "laikago")
+
+
+def _load(name: str):  # noqa: ANN202
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the URDFs' inertia repairs
+        return S.load(name)
+
+
+@pytest.fixture(scope="module", params=["solo12", "go1"])
+def studied(request):  # noqa: ANN001, ANN201
+    p = _load(request.param)
+    return p, S.study(p, S.configurations(p))
+
+
+def _leg_first_joint(m: mujoco.MjModel, foot: int) -> int:
+    """The joint nearest the torso on the torso → foot path (walked up from the foot)."""
+    first, b = -1, foot
+    while m.body_parentid[b] != 0:
+        if m.body_jntnum[b] > 0:
+            first = int(m.body_jntadr[b])
+        b = int(m.body_parentid[b])
+    return first
+
+
+def _free_body(m: mujoco.MjModel) -> int:
+    return int(m.jnt_bodyid[next(j for j in range(m.njnt)
+                                 if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE)])
+
+
+def test_rows_meet_the_stance_conditions(studied):
+    """Every row: torso level, supporting feet at the ground directly below their hip-line
+    points (the origins of each leg's first joint), the torso origin at the asked height above
+    the feet — to 1e-9 m; every seeded knee bent the seed's way, every joint in its range."""
+    p, res = studied
+    m = p.model
+    d = mujoco.MjData(m)
+    feet = [m.body(f).id for f in p.spec.contact.support]
+    torso = _free_body(m)
+    assert len(res.rows) == len(res.configs) * len(res.heights) > 30
+    for r in res.rows:
+        d.qpos[:] = r.qpos
+        mujoco.mj_kinematics(m, d)
+        np.testing.assert_allclose(d.xmat[torso].reshape(3, 3), np.eye(3), atol=1e-9)
+        for f in feet:
+            hip = d.xanchor[_leg_first_joint(m, f)]
+            assert abs(d.xpos[f][2]) < 1e-9
+            np.testing.assert_allclose(d.xpos[f][:2], hip[:2], atol=1e-9)
+            assert abs(d.xpos[torso][2] - d.xpos[f][2] - r.height) < 1e-9
+        assert limit_warnings(m, r.qpos) == []
+        for name, seed in p.spec.stance.seed.items():
+            if name.endswith(("KFE", "calf_joint")):
+                assert r.qpos[m.joint(name).qposadr[0]] * seed > 0, (r.config, r.height, name)
+
+
+def _independent_gains(m: mujoco.MjModel, q: np.ndarray, feet: list[int]) -> tuple[float, float]:
+    """θ2's G_ω and G_v from first principles at configuration q.
+
+    θ1 turns the whole robot rigidly about the foot line through foot A; θ2 turns the torso
+    about the parallel line through leg A's hip point, the supporting legs' joint rates keeping
+    their feet still (from each foot's Jacobian), the raised legs with the torso. Eq. 19:
+    Δθ1 = −H11⁻¹ H12 per unit Δθ2 with H_θ = GᵀHG; Δċ = J_c G Δθ; then the line-contact form of
+    Eq. 7: G_v = x̂·Δċ, G_ω = n·(c × Δċ)/|c|² with c the CoM's offset from the foot line.
+    """
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_forward(m, d)
+    torso = _free_body(m)
+    fa, fb = d.xpos[feet[0]].copy(), d.xpos[feet[1]].copy()
+    n = (fb - fa) / np.linalg.norm(fb - fa)
+    hip = d.xanchor[_leg_first_joint(m, feet[0])].copy()
+    R = d.xmat[torso].reshape(3, 3)
+    x0 = d.xpos[torso]
+    G = np.zeros((m.nv, 2))
+    for col, point in ((0, fa), (1, hip)):
+        G[0:3, col] = np.cross(n, x0 - point)  # free joint: origin velocity (world) ...
+        G[3:6, col] = R.T @ n  # ... and angular velocity (body frame)
+    jac = np.zeros((3, m.nv))
+    for f in feet:
+        mujoco.mj_jacBody(m, d, jac, None, f)
+        b, dofs = f, []
+        while b != torso:
+            dofs += list(range(m.body_dofadr[b], m.body_dofadr[b] + m.body_dofnum[b]))
+            b = m.body_parentid[b]
+        dofs = sorted(dofs)
+        assert len(dofs) == 3
+        G[dofs, 1] = np.linalg.solve(jac[:, dofs], -jac[:, 0:6] @ G[0:6, 1])
+    H = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, H)
+    Jc = np.zeros((3, m.nv))
+    mujoco.mj_jacSubtreeCom(m, d, Jc, torso)
+    Ht = G.T @ H @ G
+    dtheta = np.array([-Ht[0, 1] / Ht[0, 0], 1.0])
+    dc = Jc @ G @ dtheta
+    com = d.subtree_com[torso]
+    c = com - fa - n * ((com - fa) @ n)
+    xhat = np.cross([0.0, 0.0, 1.0], n)
+    return float(n @ np.cross(c, dc) / (c @ c)), float(xhat @ dc)
+
+
+def test_theta2_gains_independent(studied):
+    p, res = studied
+    feet = [p.model.body(f).id for f in p.spec.contact.support]
+    for r in res.rows:
+        gw, gv = _independent_gains(p.model, r.qpos, feet)
+        assert abs(r.G_omega - gw) < 1e-9 and abs(r.G_v - gv) < 1e-9, (r.config, r.height)
+    # the paper's trend holds on these robots too: lower is better, every configuration
+    by = res.by_config()
+    assert all(np.all(np.diff(np.abs(v)) < 0) for v in by.values())
+
+
+def test_verify_on_stance_rows(studied):
+    """The torso on a simulated virtual double pendulum (hinges θ1, θ2, feet connected, raised
+    legs held): an impulse on θ2 gives the rows' G_ω and G_v."""
+    from velgain_cli.verify import verify
+
+    p, res = studied
+    for r in res.rows[:: len(res.rows) // 5]:
+        checks = verify(p, r.qpos)
+        got = {c.gain: c for c in checks}
+        assert set(got) == {"G_v", "G_omega"}
+        assert float(got["G_omega"].computed[0]) == pytest.approx(r.G_omega, abs=1e-12)
+        assert float(got["G_omega"].simulated[0]) == pytest.approx(r.G_omega, rel=1e-5)
+        assert float(got["G_v"].simulated[0]) == pytest.approx(r.G_v, rel=1e-5)
+
+
+def test_verify_cli_on_a_stance_preset(capsys):
+    """``velgain verify`` with a stance spec verifies a stance configuration: the supporting
+    legs solved (the torso at the seeds' standing height) for the -q values of the others."""
+    spec = str(MODELS_DIR / "stance" / "go1.yaml")
+    code = main(["verify", "go1", "-s", spec, "-q", "FL_hip_joint=0.3", "-f", "json"])
+    rep = json.loads(capsys.readouterr().out)
+    assert code == 0 and rep["passed"]
+    assert max(c["relative"] for c in rep["checks"]) < 1e-5
+    p = _load("go1")
+    q = p.configuration({"FL_hip_joint": "0.3"})
+    assert q[p.model.joint("FL_hip_joint").qposadr[0]] == 0.3
+    feet = [p.model.body(f).id for f in p.spec.contact.support]
+    gw, gv = _independent_gains(p.model, q, feet)
+    omega = next(c for c in rep["checks"] if c["gain"] == "G_omega")
+    assert omega["computed"][0] == pytest.approx(gw, abs=1e-9)
+
+
+def _rows(argv: list[str], capsys) -> dict:  # noqa: ANN001
+    assert main(argv + ["-f", "json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_stance_hyq_is_velgain_hyq(capsys):
+    a = _rows(["stance", "hyq"], capsys)
+    b = _rows(["hyq"], capsys)
+    assert [(r["config"], r["height"]) for r in a["rows"]] == \
+        [(r["config"], r["height"]) for r in b["rows"]]
+    for ra, rb in zip(a["rows"], b["rows"]):
+        assert ra["G_omega"] == pytest.approx(rb["G_omega"], abs=1e-15)
+        assert ra["G_v"] == pytest.approx(rb["G_v"], abs=1e-15)
+        np.testing.assert_allclose(ra["qpos"], rb["qpos"], atol=1e-15)
+    for k in ("best_config", "worst_config"):
+        assert a[k] == b[k]
+
+
+@pytest.mark.slow
+def test_compare_covers_the_quadrupeds(capsys, tmp_path):
+    """Every shipped preset compared without error; the HyQ row is ``velgain hyq``'s summary."""
+    assert set(QUADRUPEDS) <= set(S.presets())
+    fig = tmp_path / "cmp.png"
+    rep = _rows(["compare", "--plot", str(fig)], capsys)
+    assert fig.stat().st_size > 10_000
+    rows = {r["robot"]: r for r in rep["robots"]}
+    assert set(rows) == set(S.presets())
+    for r in rows.values():
+        assert 0 < r["worst_abs_G_omega"] <= r["worst_mean_abs_G_omega"] <= r["best_mean_abs_G_omega"]
+    h = _rows(["hyq"], capsys)
+    hy = rows["hyq"]
+    assert (hy["best_config"], hy["worst_config"]) == (h["best_config"], h["worst_config"])
+    assert hy["worst_abs_G_omega"] == h["worst_abs_G_omega"]
+    best = [abs(r["G_omega"]) for r in h["rows"] if r["config"] == h["best_config"]]
+    assert hy["best_mean_abs_G_omega"] == pytest.approx(float(np.mean(best)), rel=1e-15)
+    assert hy["heights"] == [h["rows"][0]["height"], h["rows"][-1]["height"]]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [q for q in QUADRUPEDS if q != "hyq"])
+def test_presets_stand_within_their_limits(name):
+    """Each preset's default study: no joint-limit warning (HyQ's Table 1 HAA = -90 deg is the
+    one the paper needs), every supporting knee on its seed's branch."""
+    p = _load(name)
+    res = S.study(p, S.configurations(p))
+    assert not [w for w in res.warnings if "outside its range" in w or "other way" in w]
+    assert len(res.configs) == 3 and set(p.spec.stance.describe) == set(res.configs)
