@@ -150,9 +150,39 @@ def main() -> None:
     t_in = best_of(lambda: run_grid(p, axes, p.model.qpos0, ("G_omega",)), a.repeat)
     rows.append(("  in-process grid evaluation only (shipped spec, G_omega)",
                  f"{t_in:.2f} s ({t_in / (N * N) * 1e6:.2f} us per point)"))
+    rows += stance_rows(a.repeat)
     w = max(len(r[0]) for r in rows)
     for k, v in rows:
         print(f"{k:<{w}}  {v}")
+
+
+def stance_rows(repeat: int) -> list[tuple[str, str]]:
+    """``velgain stance`` / ``compare`` (issue 11.4): HyQ's three Table 1 configurations over 61
+    torso heights and the comparison of every shipped preset, whole process (target <= 1 s and
+    <= 20 s), and the in-process parts: model load and the study itself."""
+    import warnings
+
+    from velgain_cli import stance as S
+
+    rows = []
+    t, _ = proc(["stance", "hyq", "--height", "0.35:0.75:61", "-f", "csv"], repeat)
+    rows.append(("velgain stance hyq, 3 configurations x 61 heights (whole process)",
+                 f"{t:.2f} s"))
+    names = list(S.presets())
+    t, _ = proc(["compare", "-f", "csv"], 1)
+    rows.append((f"velgain compare, {len(names)} robots x 3 configurations x 31 heights "
+                 "(whole process)", f"{t:.2f} s"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        t0 = time.perf_counter()
+        p = S.load("hyq")
+        load = time.perf_counter() - t0
+        cf = S.configurations(p)
+        heights = np.linspace(0.35, 0.75, 61)
+        study = best_of(lambda: S.study(p, cf, heights), repeat)
+    rows.append(("  in-process: hyq model load / stance study (3 x 61)",
+                 f"{load:.2f} s / {study * 1e3:.0f} ms"))
+    return rows
 
 
 if __name__ == "__main__":
