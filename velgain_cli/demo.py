@@ -1,6 +1,6 @@
 """``make run``: the main job on the shipped models — the IJRR Fig. 8 maps of both triple-pendulum
-designs, sweeps, Solo12 on two diagonal feet, single-point gains and a closed-loop balance run —
-written to an output folder.
+designs, sweeps, Solo12 on two diagonal feet, HyQ and Go1 balancing on two feet, the quadrupeds
+compared, single-point gains and a closed-loop balance run — written to an output folder.
 
 Usage: ``python -m velgain_cli.demo [OUT]`` (default ``out``).
 """
@@ -93,6 +93,9 @@ def run(out: Path) -> int:
     steps.append(["map", "-s", str(MODELS_DIR / "solo12_diagonal.yaml"), "--x", "FR_HFE=-1.5:1.5:61",
                   "--y", "FR_KFE=-2.5:2.5:61", *stand, "-o", str(out / "solo12_diagonal_map.h5"),
                   "--plot", str(out / "solo12_diagonal_map.png")])
+    steps.append(["stance", "go1", "--imu-noise", "0.5deg", "--plot", str(out / "go1_stance.png"),
+                  "--render", str(out / "go1_configs.png")])
+    steps.append(["compare", "--imu-noise", "0.5deg", "--plot", str(out / "compare_quadrupeds.png")])
     steps.append(["check", "triple_pendulum_improved", "--junit", str(out / "check.xml")])
     steps.append(["optimize", "-s", str(MODELS_DIR / "triple_pendulum_design.yaml"),
                   "--plot", str(out / "optimize_before_after.png"),
