@@ -46,25 +46,31 @@ def _free_body(m: mujoco.MjModel) -> int:
                                  if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE)])
 
 
+def _assert_stance(m: mujoco.MjModel, q: np.ndarray, support: tuple[str, str],
+                   height: float) -> None:
+    """Torso level, the supporting feet at the ground directly below their hip-line points,
+    the torso origin ``height`` above them — to 1e-9 m."""
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_kinematics(m, d)
+    torso = _free_body(m)
+    np.testing.assert_allclose(d.xmat[torso].reshape(3, 3), np.eye(3), atol=1e-9)
+    for f in (m.body(name).id for name in support):
+        hip = d.xanchor[_leg_first_joint(m, f)]
+        assert abs(d.xpos[f][2]) < 1e-9
+        np.testing.assert_allclose(d.xpos[f][:2], hip[:2], atol=1e-9)
+        assert abs(d.xpos[torso][2] - d.xpos[f][2] - height) < 1e-9
+
+
 def test_rows_meet_the_stance_conditions(studied):
     """Every row: torso level, supporting feet at the ground directly below their hip-line
     points (the origins of each leg's first joint), the torso origin at the asked height above
     the feet — to 1e-9 m; every seeded knee bent the seed's way, every joint in its range."""
     p, res = studied
     m = p.model
-    d = mujoco.MjData(m)
-    feet = [m.body(f).id for f in p.spec.contact.support]
-    torso = _free_body(m)
     assert len(res.rows) == len(res.configs) * len(res.heights) > 30
     for r in res.rows:
-        d.qpos[:] = r.qpos
-        mujoco.mj_kinematics(m, d)
-        np.testing.assert_allclose(d.xmat[torso].reshape(3, 3), np.eye(3), atol=1e-9)
-        for f in feet:
-            hip = d.xanchor[_leg_first_joint(m, f)]
-            assert abs(d.xpos[f][2]) < 1e-9
-            np.testing.assert_allclose(d.xpos[f][:2], hip[:2], atol=1e-9)
-            assert abs(d.xpos[torso][2] - d.xpos[f][2] - r.height) < 1e-9
+        _assert_stance(m, r.qpos, p.spec.contact.support, r.height)
         assert limit_warnings(m, r.qpos) == []
         for name, seed in p.spec.stance.seed.items():
             if name.endswith(("KFE", "calf_joint")):
@@ -153,6 +159,16 @@ def test_verify_cli_on_a_stance_preset(capsys):
     p = _load("go1")
     q = p.configuration({"FL_hip_joint": "0.3"})
     assert q[p.model.joint("FL_hip_joint").qposadr[0]] == 0.3
+    # the seeds' standing height: the supporting legs at their seed angles, torso level
+    m, d = p.model, mujoco.MjData(p.model)
+    d.qpos[:] = m.qpos0
+    for name, v in p.spec.stance.seed.items():
+        d.qpos[m.joint(name).qposadr[0]] = v
+    mujoco.mj_kinematics(m, d)
+    stand = d.xpos[_free_body(m)][2] - d.xpos[m.body(p.spec.contact.support[0]).id][2]
+    _assert_stance(m, q, p.spec.contact.support, stand)
+    for name in ("FR_calf_joint", "RL_calf_joint"):  # the knees on the seeds' branch
+        assert q[m.joint(name).qposadr[0]] < 0
     feet = [p.model.body(f).id for f in p.spec.contact.support]
     gw, gv = _independent_gains(p.model, q, feet)
     omega = next(c for c in rep["checks"] if c["gain"] == "G_omega")
