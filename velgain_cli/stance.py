@@ -149,7 +149,7 @@ def scan_step(leg_length: float) -> float:
 
 def reachable_heights(problem: Problem, values: Mapping[str, float] | None = None) -> list[float]:
     """Torso heights [m] at which the supporting legs reach their feet within their joint
-    limits and with their knees bent the way the seeds bend them, scanned in steps of
+    limits and on the seeds' IK branch (``Stance.off_branch``), scanned in steps of
     :func:`scan_step` from the hip points at the ground to the legs stretched."""
     from .model import limit_warnings
 
@@ -170,7 +170,7 @@ def reachable_heights(problem: Problem, values: Mapping[str, float] | None = Non
                 break  # the range is an interval: past its top
             continue
         if not any(any(f"'{n}'" in w for n in legs) for w in limit_warnings(problem.model, q)) \
-                and not mp.knees_reversed(q):  # type: ignore[attr-defined]
+                and not mp.off_branch(q):  # type: ignore[attr-defined]
             ok.append(h)
             prev = q  # warm starts only from a solution within the limits (the right branch)
         elif ok:
@@ -238,11 +238,13 @@ def study(problem: Problem, configs: dict[str, dict[str, float]],
         part = [r for r in rows if r.config == c]
         for w in dict.fromkeys(limit_warnings(m, part[-1].qpos)):
             notes.append(f"config {c}: {w}")
-        rev = [r.height for r in part if mp.knees_reversed(r.qpos)]  # type: ignore[attr-defined]
+        off = {r.height: mp.off_branch(r.qpos) for r in part}  # type: ignore[attr-defined]
+        rev = [h for h, names in off.items() if names]
         if rev:
-            notes.append(f"config {c}: a supporting knee bent the other way than its seed (the "
-                         f"other IK branch) at {len(rev)} of {len(part)} heights ({min(rev):.3g} "
-                         f"to {max(rev):.3g} m)")
+            names = ", ".join(dict.fromkeys(n for h in rev for n in off[h]))
+            notes.append(f"config {c}: supporting-leg joint {names} off the seeds' IK branch "
+                         f"(flipped, or a knee reversed or folded flat) at {len(rev)} of "
+                         f"{len(part)} heights ({min(rev):.3g} to {max(rev):.3g} m)")
         low = {r.height: mp.raised_feet_below_ground(r.qpos) for r in part}  # type: ignore
         hit = [h for h, feet in low.items() if feet]
         if hit:

@@ -40,6 +40,12 @@ IK_TOL = 1e-13
 IK_ITERS = 80
 #: IK that misses its foot target by more than this [m] is a failure.
 IK_MISS = 1e-9
+#: A supporting-leg joint further than this from its seed [rad] is on another IK branch (a leg
+#: flipped over an unlimited joint).
+BRANCH_SPAN = math.pi / 2
+#: A knee folded further than this [rad] from the straight leg has its shank on its thigh (for
+#: legs whose URDF does not limit it).
+KNEE_FOLD = math.radians(160.0)
 
 
 def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -270,16 +276,21 @@ class Stance(Mapping):
         h = float(q[int(m.jnt_qposadr[fj]) + 2])
         return self.configuration(h if h > 0 else self.seed_height(), values)
 
-    def knees_reversed(self, q: np.ndarray) -> list[str]:
-        """Supporting legs' knees (each leg's last joint) bent the other way than their IK seeds
-        bend them (the other IK branch), by name."""
+    def off_branch(self, q: np.ndarray) -> list[str]:
+        """Supporting-leg joints off the IK branch the seeds choose, by name: a joint more than
+        :data:`BRANCH_SPAN` from its seed, or a knee (each leg's last joint) bent the other way
+        than its seed bends it, or folded past :data:`KNEE_FOLD` (its shank on its thigh)."""
         m = self.model
         out = []
         for leg in self.leg_joints:
-            name = m.joint(leg[-1]).name
-            s = self.seed.get(name, 0.0)
-            if s != 0.0 and float(q[int(m.jnt_qposadr[leg[-1]])]) * s <= 0.0:
-                out.append(name)
+            for j in leg:
+                name = m.joint(j).name
+                if name not in self.seed:
+                    continue
+                s, v = self.seed[name], float(q[int(m.jnt_qposadr[j])])
+                knee = j == leg[-1] and s != 0.0
+                if abs(v - s) > BRANCH_SPAN or (knee and (v * s <= 0.0 or abs(v) > KNEE_FOLD)):
+                    out.append(name)
         return out
 
     def raised_feet_below_ground(self, q: np.ndarray) -> list[str]:
