@@ -131,11 +131,12 @@ class Stance(Mapping):
         return [d.xanchor[leg[0]].copy() for leg in self.leg_joints]
 
     def leg_length(self) -> float:
-        """The first supporting leg's length [m]: hip point to foot along its links, straight."""
+        """The first supporting leg's length [m]: from its first joint's origin to the foot
+        along its links, straight (whatever hip points the spec gives)."""
         m, d = self.model, self.data
         d.qpos[:] = m.qpos0
         mujoco.mj_kinematics(m, d)
-        pts = [self.hip_points(d)[0]]
+        pts = [d.xanchor[self.leg_joints[0][0]].copy()]
         for b in reversed(self._chain(self.support[0])):
             if int(m.body_jntnum[b]) > 0 or b == self.support[0]:
                 pts.append(d.xpos[b].copy())
