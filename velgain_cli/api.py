@@ -27,7 +27,7 @@ from .binding import JointValue, Problem
 from .errors import InputError, UnknownName
 from .evaluate import Evaluation, evaluate, gyroscopic, one_sided
 from .grid import Axis, GridResult, make_axis, position_gain, run_grid, zero_crossings_1d, zero_crossings_2d
-from .names import MAP_GAINS, POINT_THRESHOLD, ZERO_TOL
+from .names import MAP_GAINS, POINT_THRESHOLD, ZERO_TOL, field_key
 from .status import CURVATURE_STEP
 
 #: Axis values as users give them: ``"NAME=START:STOP:N"`` or ``(name, values)``.
@@ -149,6 +149,10 @@ def _num_or_list(x: np.ndarray, scalar: bool) -> float | list[float] | None:
     return [float(t) for t in a] if np.all(np.isfinite(a)) else None
 
 
+#: Largest |-v| joint velocity [rad/s, m/s]: the gyroscopic gains keep ~1e-9 relative accuracy.
+MAX_VELOCITY = 1e6
+
+
 def _add_gyroscopic(problem: Problem, qpos: np.ndarray, rec: dict,
                     v: Mapping[str, float | str]) -> None:
     """G_gv, G_gomega per direction (Sec. 8) into a gains record."""
@@ -161,6 +165,10 @@ def _add_gyroscopic(problem: Problem, qpos: np.ndarray, rec: dict,
         qvel[name] = parse_number(val, f"-v {name}") if isinstance(val, str) else float(val)
         if not math.isfinite(qvel[name]):
             raise InputError(f"-v {name}: {val!r} is not a finite velocity")
+        if abs(qvel[name]) > MAX_VELOCITY:
+            raise InputError(f"-v {name}: {qvel[name]:g} rad/s is beyond {MAX_VELOCITY:g}: the "
+                             "unit velocity step is lost in round-off against it (relative error "
+                             "~ 2e-16 x |v|), so the gyroscopic gains would be noise or exactly 0")
     gv, gw = gyroscopic(problem, qpos, qvel)
     scalar = problem.frame.scalar
     for k, name in enumerate(problem.direction_names):
@@ -299,9 +307,9 @@ def sweep(problem: Problem, param: AxisSpec, series: AxisSpec | None = None,
     position = {}
     if ax.kind == "joint" and ax.name in problem.actuated_names and series is None:
         for gain in ("G_omega", "G_v"):
-            if (ax.name, gain) in grid.fields:
-                position[(ax.name, gain)] = position_gain(ax.values[:, None],
-                                                          grid.get(ax.name, gain)[:, None])
+            if (field_key(ax.name), gain) in grid.fields:
+                position[(field_key(ax.name), gain)] = position_gain(
+                    ax.values[:, None], grid.get(field_key(ax.name), gain)[:, None])
     return GridRun(problem, grid, wanted, zero=_series_points(grid, zs), zero_series=zs,
                    position=position)
 

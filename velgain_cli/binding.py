@@ -101,6 +101,10 @@ class Problem:
         return self.mapping.complete(mdl.apply_couplings(self.model, self.loaded.couplings, q))
 
 
+#: Largest |value| of a hinge [rad] or slide [m] joint: products of positions stay finite.
+MAX_COORDINATE = 1e9
+
+
 def joint_value(model: mujoco.MjModel, jid: int, text: JointValue, where: str) -> np.ndarray:
     """One joint's qpos from text — a number (``deg`` allowed) for hinge/slide, ``w,x,y,z`` or
     ``rpy:a,b,c`` for a ball, ``x,y,z,w,qx,qy,qz`` or ``x,y,z,rpy:a,b,c`` for a free joint — or
@@ -113,6 +117,10 @@ def joint_value(model: mujoco.MjModel, jid: int, text: JointValue, where: str) -
         v = parse_number(text, where)
         if kind == "slide" and text.lower().endswith("deg"):
             raise InputError(f"{where}: a slide joint takes metres, not degrees")
+        if abs(v) > MAX_COORDINATE:
+            unit = "m" if kind == "slide" else "rad"
+            raise InputError(f"{where}: {v:g} {unit} is beyond {MAX_COORDINATE:g} {unit}: "
+                             "positions and inertias computed from it would overflow")
         return np.array([v])
     if kind == "ball":
         return _quat(text, where)

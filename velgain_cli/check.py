@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import SpecError, UnknownName
-from .grid import make_axis, run_grid, zero_crossings_1d
+from .grid import check_size, make_axis, run_grid, zero_crossings_1d
 from .problem import Problem
 from .spec import CheckRule
 from .values import parse_range
@@ -55,13 +55,21 @@ def run_rule(problem: Problem, i: int, rule: CheckRule, base_qpos: np.ndarray) -
     if rule.gain == "G_min":
         if problem.frame.scalar:
             raise SpecError(f"{where}.gain: G_min is defined for spatial robots only")
+        if rule.norm not in ("inf", "2"):
+            raise SpecError(f"{where}.norm: G_min is computed with the inf-norm or the 2-norm "
+                            f"(norm: inf or norm: 2), not the {rule.norm}-norm")
     elif rule.joint not in groups:
         raise UnknownName("balancing joint", rule.joint, groups, f"{where}.joint")
+    if rule.joint == "best" and "best" not in problem.direction_names and \
+            rule.gain not in ("G_omega", "G_v"):
+        raise SpecError(f"{where}.gain: the best combination has G_omega and G_v only, not "
+                        f"{rule.gain}")
     if problem.frame.kind == "spatial" and rule.gain != "G_min":
         raise SpecError(f"{where}.gain: a spatial robot's {rule.gain} is a vector; check G_min")
     axes = [make_axis(problem, name, parse_range(text, f"{where}.over.{name}").values(),
                       f"{where}.over") for name, text in rule.over]
     gains = ("G_omega", "G_v") if rule.gain == "G_min" else (rule.gain,)
+    check_size(problem, axes, gains, where=where)
     if not axes:
         from .grid import Axis
 
@@ -70,14 +78,17 @@ def run_rule(problem: Problem, i: int, rule: CheckRule, base_qpos: np.ndarray) -
         from .evaluate import evaluate, fields
 
         f = fields(problem, evaluate(problem, qs), gains)
-        vals = f[("G_min", rule.norm) if rule.gain == "G_min" else (rule.joint, rule.gain)]
-        coords: list[dict] = [{}]
+        vals = f[("G_min", rule.norm) if rule.gain == "G_min" else (_key(problem, rule), rule.gain)]
+        def coords(i: int) -> dict[str, float]:
+            return {}
     else:
         grid = run_grid(problem, axes, base_qpos, gains)
-        key = ("G_min", rule.norm) if rule.gain == "G_min" else (rule.joint, rule.gain)
+        key = ("G_min", rule.norm) if rule.gain == "G_min" else (_key(problem, rule), rule.gain)
         vals = grid.fields[key]
-        idx = np.indices(grid.shape).reshape(len(axes), -1).T
-        coords = [{a.name: float(a.values[j]) for a, j in zip(axes, row)} for row in idx]
+        shape = grid.shape
+
+        def coords(i: int) -> dict[str, float]:  # only the reported point (not one dict each)
+            return {a.name: float(a.values[j]) for a, j in zip(axes, np.unravel_index(i, shape))}
     N = len(vals)
     undefined = ~np.isfinite(vals)
     good = vals[~undefined]
@@ -105,7 +116,7 @@ def run_rule(problem: Problem, i: int, rule: CheckRule, base_qpos: np.ndarray) -
     if undefined.any():
         worst_i = int(np.argmax(undefined))
     v = float(vals[worst_i]) if np.isfinite(vals[worst_i]) else None
-    pt = coords[worst_i]
+    pt = coords(worst_i)
     at = ", ".join(f"{k}={x:.6g}" for k, x in pt.items()) or "the reference configuration"
     if undefined.any():
         msg = f"undefined at {int(undefined.sum())} of {N} points (first at {at})"
@@ -120,15 +131,37 @@ def run_rule(problem: Problem, i: int, rule: CheckRule, base_qpos: np.ndarray) -
     return RuleResult(rule_name(i, rule), bool(ok), " and ".join(checks), v, pt, N, msg)
 
 
+def _key(problem: Problem, rule: CheckRule) -> str:
+    """The result key of the rule's joint (a balancing direction named like a reserved group
+    is keyed ``%NAME``; ``best`` is the best combination unless a direction has that name)."""
+    from .names import field_key
+
+    return field_key(rule.joint) if rule.joint in problem.direction_names else rule.joint
+
+
 def run_checks(problem: Problem, base_qpos: np.ndarray) -> list[RuleResult]:
     if not problem.spec.check:
         raise SpecError(f"{problem.spec.path or 'spec'}: check: the spec has no rules to check")
     return [run_rule(problem, i, r, base_qpos) for i, r in enumerate(problem.spec.check)]
 
 
+def _xml_text(s: str) -> str:
+    """``s`` with the characters XML 1.0 cannot hold (control characters, lone surrogates)
+    written as ``\\xNN`` / ``\\uNNNN`` escapes."""
+    out = []
+    for ch in s:
+        c = ord(ch)
+        ok = c in (0x9, 0xA, 0xD) or 0x20 <= c <= 0xD7FF or 0xE000 <= c <= 0xFFFD or c >= 0x10000
+        out.append(ch if ok else (f"\\x{c:02x}" if c < 0x100 else f"\\u{c:04x}"))
+    return "".join(out)
+
+
 def junit_xml(results: list[RuleResult], suite: str) -> str:
-    """A JUnit XML report: one test case per rule."""
-    from xml.sax.saxutils import quoteattr
+    """A JUnit XML report: one test case per rule (names and messages made valid XML)."""
+    from xml.sax.saxutils import quoteattr as _qa
+
+    def quoteattr(s: str) -> str:
+        return _qa(_xml_text(s), {"\n": "&#10;", "\r": "&#13;", "\t": "&#9;"})
 
     fails = sum(not r.passed for r in results)
     out = ['<?xml version="1.0" encoding="UTF-8"?>',
@@ -149,4 +182,4 @@ def junit_xml(results: list[RuleResult], suite: str) -> str:
 def _esc(s: str) -> str:
     from xml.sax.saxutils import escape
 
-    return escape(s)
+    return escape(_xml_text(s))

@@ -38,9 +38,10 @@ class UnknownName(VelgainError):
     def __init__(self, what: str, name: str, valid: Iterable[str], where: str = "") -> None:
         valid = list(valid)
         self.name, self.valid = name, valid
+        shown_name = clip(name)
         msg = f"{where}: " if where else ""
-        msg += f"unknown {what} '{name}'"
-        close = difflib.get_close_matches(name, valid, n=3, cutoff=0.5)
+        msg += f"unknown {what} '{shown_name}'"
+        close = difflib.get_close_matches(name[:200], valid, n=3, cutoff=0.5)
         if close:
             msg += f"; did you mean {' or '.join(repr(c) for c in close)}?"
         elif valid:
@@ -51,7 +52,13 @@ class UnknownName(VelgainError):
         super().__init__(msg)
 
 
+def clip(text: object, n: int = 80) -> str:
+    """``text`` cut to ``n`` characters (messages never print unbounded values)."""
+    s = str(text)
+    return s if len(s) <= n else s[: n - 1] + "…"
+
+
 def suggest(name: str, valid: Iterable[str]) -> str:
     """A ``"; did you mean 'x'?"`` suffix, or an empty string."""
-    close = difflib.get_close_matches(name, list(valid), n=3, cutoff=0.5)
+    close = difflib.get_close_matches(str(name)[:200], list(valid), n=3, cutoff=0.5)
     return f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""

@@ -9,8 +9,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
+import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -18,8 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import gainmath as gm
-from .names import PER_DIRECTION, POINT_THRESHOLD
+from .errors import VelgainError
+from .names import PER_DIRECTION, POINT_THRESHOLD, field_key
 from .problem import Problem
+from .signals import checkpoint, child_after_fork, test_pause
 
 METHODS = ("augmented", "jacobian", "direct")
 CHUNK = 16384
@@ -90,6 +94,7 @@ def evaluate(
         raise ValueError(f"method must be one of {METHODS}")
     out = None
     for s in range(0, N, CHUNK):
+        checkpoint()
         ev = _chunk(problem, qpos[s:s + CHUNK], method)
         if not steps:
             ev = _drop_steps(ev)
@@ -299,14 +304,15 @@ def fields(problem: Problem, ev: Evaluation, gains_wanted=PER_DIRECTION) -> dict
     r = ev.result
     out: dict[tuple[str, str], np.ndarray] = {}
     for k, name in enumerate(ev.names):
+        key = field_key(name)  # a joint named 'best' or 'status' must not collide
         for g in (g for g in gains_wanted if g in PER_DIRECTION):
             if g in ("Y1", "Y2"):
                 a = getattr(ev, g)
                 if a is None:
                     continue
-                out[(name, g)] = a[:, k]
+                out[(key, g)] = a[:, k]
             else:
-                out[(name, g)] = getattr(r, g)[:, k]
+                out[(key, g)] = getattr(r, g)[:, k]
     if ev.best is not None:  # the best combination: its G_omega, and on request its G_v and s
         out[("best", "G_omega")] = ev.best
         if "G_v" in gains_wanted:
@@ -370,20 +376,26 @@ def evaluate_fields(
     if pid == 0:  # the worker: the second half, straight into the shared arrays
         code = 0
         try:
+            child_after_fork()  # dies with its parent
             _fill(problem, qpos_of, mid, N, gains_wanted, method, out, None, pipeline=False)
         except BaseException:
             code = 1
         os._exit(code)
+    status: int | None = None
     try:
         tick = None if progress is None else (lambda e: progress(min(N, e0 + 2 * (e - e0))))
-        _fill(problem, qpos_of, e0, mid, gains_wanted, method, out, tick, pipeline=False)
-        _, status = os.waitpid(pid, 0)
+        worker = _Worker(pid)
+        _fill(problem, qpos_of, e0, mid, gains_wanted, method, out, tick, pipeline=False,
+              watch=worker)
+        status = worker.wait()
     except BaseException:
-        os.kill(pid, 9)
-        os.waitpid(pid, 0)
+        if status is None:
+            with contextlib.suppress(OSError):
+                os.kill(pid, 9)
+                os.waitpid(pid, 0)
         raise
     if status != 0:
-        raise RuntimeError("the worker process failed while evaluating the grid")
+        raise WorkerFailed(_describe(status))
     if progress is not None:
         progress(N)
     return out
@@ -398,11 +410,57 @@ def _shared(shape, dtype) -> np.ndarray:
     return np.frombuffer(buf, dtype=dtype, count=count).reshape(shape)
 
 
+class WorkerFailed(VelgainError):
+    """The forked worker process died (killed, out of memory): the run stops."""
+
+
+def _describe(status: int) -> str:
+    if os.WIFSIGNALED(status):
+        import signal
+
+        cause = f"was killed by {signal.Signals(os.WTERMSIG(status)).name}"
+    else:
+        cause = f"failed (exit status {os.WEXITSTATUS(status)})"
+    return f"the worker process evaluating the grid {cause}; no output was written"
+
+
+class _Worker:
+    """A forked worker the parent watches between its own chunks."""
+
+    def __init__(self, pid: int) -> None:
+        self.pid = pid
+        self.status: int | None = None
+
+    def poll(self) -> None:
+        if self.status is None:
+            p, st = os.waitpid(self.pid, os.WNOHANG)
+            if p:
+                self.status = st
+        if self.status is not None and self.status != 0:
+            raise WorkerFailed(_describe(self.status))
+
+    def wait(self) -> int:
+        while self.status is None:
+            p, st = os.waitpid(self.pid, os.WNOHANG)
+            if p:
+                self.status = st
+                break
+            checkpoint()
+            time.sleep(0.002)
+        return int(self.status)
+
+
 def _fill(problem, qpos_of, start, stop, gains_wanted, method, out, progress,
-          pipeline: bool) -> None:
-    """Evaluate points [start, stop) chunk by chunk into ``out``."""
+          pipeline: bool, watch: _Worker | None = None) -> None:
+    """Evaluate points [start, stop) chunk by chunk into ``out``; between chunks, act on a
+    signal and on the death of the worker being ``watch``ed."""
     if start >= stop:
         return
+
+    def between():
+        checkpoint()
+        if watch is not None:
+            watch.poll()
 
     def put(s, e, dyn):
         ev = _drop_steps(_math(problem, method, *dyn, need=gains_wanted))
@@ -415,6 +473,9 @@ def _fill(problem, qpos_of, start, stop, gains_wanted, method, out, progress,
         for s in range(start, stop, CHUNK):
             e = min(stop, s + CHUNK)
             put(s, e, _dynamics(problem, qpos_of(s, e), method))
+            between()
+            if s == start and watch is not None:
+                test_pause("compute", watch.poll)
         return
     with ThreadPoolExecutor(1) as ex:
         nxt = ex.submit(_dynamics, problem, qpos_of(start, min(stop, start + CHUNK)), method)
@@ -424,6 +485,9 @@ def _fill(problem, qpos_of, start, stop, gains_wanted, method, out, progress,
             if e < stop:
                 nxt = ex.submit(_dynamics, problem, qpos_of(e, min(stop, e + CHUNK)), method)
             put(s, e, dyn)
+            between()
+            if s == start:
+                test_pause("compute")
 
 
 def gyroscopic(problem: Problem, qpos: np.ndarray, qvel: dict[str, float] | None = None,

@@ -7,6 +7,7 @@ An axis is a joint (its values go into qpos) or a spec parameter (each value reb
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -15,7 +16,7 @@ import numpy as np
 from .errors import InputError, UnknownName
 from .evaluate import evaluate_fields
 from .model import joint_id, joint_kind
-from .names import PER_DIRECTION, POINT_THRESHOLD, ZERO_TOL
+from .names import MEMORY_BUDGET, PER_DIRECTION, POINT_THRESHOLD, ZERO_TOL
 from .parameters import UNITS, with_values
 from .problem import Problem
 
@@ -46,6 +47,12 @@ def make_axis(problem: Problem, name: str, values: np.ndarray, where: str) -> Ax
     kind = joint_kind(m, joint_id(m, name))
     if kind not in ("hinge", "slide"):
         raise InputError(f"{where} {name}: a {kind} joint cannot be an axis (hinge or slide only)")
+    from .binding import MAX_COORDINATE
+
+    if values.size and float(np.max(np.abs(values))) > MAX_COORDINATE:
+        raise InputError(f"{where} {name}: values beyond {MAX_COORDINATE:g} "
+                         f"{'rad' if kind == 'hinge' else 'm'}: positions and inertias computed "
+                         "from them would overflow")
     return Axis(name, values, "joint", "rad" if kind == "hinge" else "m")
 
 
@@ -67,6 +74,55 @@ class GridResult:
         return a.reshape(self.shape + a.shape[1:])
 
 
+def memory_budget() -> int:
+    """The memory budget [bytes]: ``VELGAIN_MEMORY`` if set, else
+    :data:`~velgain_cli.names.MEMORY_BUDGET`."""
+    import os
+
+    text = os.environ.get("VELGAIN_MEMORY", "").strip()
+    if not text:
+        return MEMORY_BUDGET
+    try:
+        v = float(text)
+    except ValueError:
+        raise InputError(f"VELGAIN_MEMORY: '{text[:40]}' is not a number of bytes") from None
+    if not (v > 0 and math.isfinite(v)):
+        raise InputError(f"VELGAIN_MEMORY: {text[:40]} must be a positive number of bytes")
+    return int(v)
+
+
+def _bytes(n: float) -> str:
+    for unit, k in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= k:
+            return f"{n / k:.3g} {unit}"
+    return f"{n:.0f} B"
+
+
+def check_size(problem: Problem, axes: list[Axis] | tuple[Axis, ...], gains_wanted=PER_DIRECTION,
+               budget: int | None = None, where: str = "") -> int:
+    """Refuse, before anything is allocated, a grid whose result arrays would not fit the
+    memory budget. Returns the number of points (the product of the axes' lengths).
+
+    The estimate: per point, 8 bytes for each scalar result (each wanted gain of each direction,
+    times 2 or 3 components for spatial robots), the best combination, G_min, T_c and the status
+    and point indices, plus one evaluation chunk.
+    """
+    N = 1
+    for a in axes:
+        N *= len(a.values)  # Python integers: no overflow
+    comps = 1 if problem.frame.scalar else 3
+    per = sum(1 for g in gains_wanted if g in PER_DIRECTION) or 1
+    scalars = len(problem.direction_names) * per * comps + len(problem.actuated_names) + 8
+    need = N * (8 * scalars + 8 * len(axes) + 8)
+    budget = memory_budget() if budget is None else budget
+    if need > budget:
+        dims = " x ".join(str(len(a.values)) for a in axes)
+        raise InputError(f"{where + ': ' if where else ''}{dims} = {N:.4g} points need about "
+                         f"{_bytes(need)} for their results, more than the memory budget of "
+                         f"{_bytes(budget)} (fewer points, fewer --gains, or VELGAIN_MEMORY)")
+    return N
+
+
 def run_grid(
     problem: Problem,
     axes: list[Axis],
@@ -82,6 +138,7 @@ def run_grid(
         workers: processes to split a large joint grid between (None: up to 2 on a machine with
             ``os.fork``; 1: this process only).
     """
+    check_size(problem, axes, gains_wanted)
     shape = tuple(len(a.values) for a in axes)
     N = int(np.prod(shape))
     joint_axes = [i for i, a in enumerate(axes) if a.kind == "joint"]

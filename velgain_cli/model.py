@@ -44,6 +44,23 @@ class ModelWarning(UserWarning):
     """Something about the model the user should know, that does not stop the analysis."""
 
 
+class MujocoWarning(UserWarning):
+    """A warning MuJoCo raised (shown as a velgain warning; no MUJOCO_LOG.TXT is written)."""
+
+
+def _mujoco_warning(message: str) -> None:
+    """MuJoCo's warning hook: a Python warning instead of a raw ``WARNING:`` line on stderr and
+    a ``MUJOCO_LOG.TXT`` in the current directory."""
+    try:
+        warnings.warn(f"MuJoCo: {' '.join(str(message).split())[:300]}", MujocoWarning,
+                      stacklevel=2)
+    except Exception:  # never raise into MuJoCo's C code (e.g. warnings turned into errors)
+        pass
+
+
+mujoco.set_mju_user_warning(_mujoco_warning)
+
+
 @dataclass(frozen=True)
 class LoadedModel:
     """A compiled model and where it came from.
@@ -499,6 +516,7 @@ def load_model(path: str | Path, floating_base: bool = False,
             spec = mujoco.MjSpec.from_file(str(path))
         except Exception as e:  # mujoco raises ValueError with the element and line
             raise ModelError(f"{path}: not a valid MJCF model: {_first_line_mujoco(e)}") from e
+    _finite_inertias(spec, path)
     if floating_base:
         _add_free_joint(spec, path)
     repairs: list[InertiaRepair] = []
@@ -589,6 +607,19 @@ def _range_notes(model: mujoco.MjModel, path: Path) -> list[str]:
     if not odd:
         return []
     return [f"{path.name}: inverted joint ranges (lower > upper) are ignored: {', '.join(odd)}"]
+
+
+def _finite_inertias(spec: mujoco.MjSpec, path: Path) -> None:
+    """A NaN or infinite mass, inertia or CoM is named as such (MuJoCo reports it as a mass below
+    mjMINVAL, and eigenvalues of NaN are garbage)."""
+    for b in spec.bodies[1:]:  # the world has no inertia
+        for what in ("mass", "inertia", "fullinertia", "ipos"):
+            v = np.asarray(getattr(b, what, 0.0), float).reshape(-1)
+            if what in ("fullinertia", "ipos") and v.size and np.isnan(v[0]):
+                v = v[1:]  # a leading NaN is MuJoCo's "not given"
+            if not np.all(np.isfinite(v)):
+                raise ModelError(f"{path}: body '{b.name or '(unnamed)'}': its {what} is "
+                                 f"{'NaN' if np.isnan(v).any() else 'infinite'}")
 
 
 def _add_free_joint(spec: mujoco.MjSpec, path: Path) -> None:

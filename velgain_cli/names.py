@@ -43,3 +43,26 @@ POINT_THRESHOLD = 16
 #: qpos and dof sizes of MuJoCo joint kinds.
 JOINT_NQ: dict[str, int] = {"free": 7, "ball": 4, "slide": 1, "hinge": 1}
 JOINT_NV: dict[str, int] = {"free": 6, "ball": 3, "slide": 1, "hinge": 1}
+
+#: Memory a run may plan to use for its result arrays [bytes] (checked before anything is
+#: allocated; ``VELGAIN_MEMORY`` overrides it, e.g. ``8e9``).
+MEMORY_BUDGET = 4 * 1024**3
+
+#: Result groups that are not balancing directions. A direction (joint or virtual joint) with one
+#: of these names — or a name starting with ``%`` — is keyed ``%NAME`` in result fields, CSV
+#: columns and HDF5 groups (the HDF5 group keeps the real name in its ``name`` attribute).
+RESERVED_GROUPS: tuple[str, ...] = ("best", "status", "T_c", "G_min", "G_min_omega")
+
+
+def field_key(direction: str) -> str:
+    """The key of a balancing direction's results: its name, or ``%`` + name where the name
+    would collide with a :data:`RESERVED_GROUPS` entry (or starts with ``%``)."""
+    return "%" + direction if direction in RESERVED_GROUPS or direction.startswith("%") \
+        else direction
+
+
+def h5_name(key: str) -> str:
+    """An HDF5 link name for ``key``: ``%``, ``/`` and a leading ``.`` percent-encoded (so that
+    ``left/knee`` stays one group)."""
+    out = key.replace("%", "%25").replace("/", "%2F")
+    return "%2E" + out[1:] if out.startswith(".") else out

@@ -18,9 +18,10 @@ import numpy as np
 
 from .errors import InputError, SpecError, UnknownName
 from .evaluate import evaluate
-from .grid import make_axis
+from .grid import check_size, make_axis
 from .parameters import current_value, with_values
 from .problem import Problem
+from .signals import checkpoint, test_pause
 from .values import parse_range
 
 
@@ -52,11 +53,9 @@ class Design:
                                   f"{where}.joints")
         self.cols = [problem.direction_names.index(j) for j in opt.joints]
         self.params = dict(problem.spec.parameters)
-        dependent = {of[-1]: (of, total) for of, total in opt.sums}
-        self.dependent = dependent
-        self.free = [n for n in self.params if n not in dependent]
+        self._solve_sums(opt.sums, where)
         #: every parameter in :meth:`full`'s order: the free ones, then those solved for by sums
-        self.names = self.free + list(dependent)
+        self.names = self.free + list(self.dependent)
         self.bounds = np.array([self.params[n].bounds for n in self.free])
         self.regions = []
         for i, r in enumerate(opt.regions):
@@ -65,13 +64,56 @@ class Design:
             for a in axes:
                 if a.kind != "joint":
                     raise SpecError(f"{where}.regions[{i}].over.{a.name}: regions span joints")
+            check_size(problem, axes, ("G_omega",), where=f"{where}.regions[{i}]")
             grids = np.meshgrid(*[a.values for a in axes], indexing="ij")
             self.regions.append(([a.name for a in axes], [g.ravel() for g in grids], r.weight))
         self.evaluations = 0
 
+    def _solve_sums(self, sums: tuple, where: str) -> None:
+        """Sums are linear equalities: pick one parameter per sum to solve for (the last one
+        named where possible, else another whose choice keeps the sums independent), then order
+        the sums so that each is solved from values already known. Sums that repeat or
+        contradict each other, sums that solve for each other's parameter in a circle, and sums
+        that leave nothing free are refused naming the parameters."""
+        names = list(self.params)
+        A = np.zeros((len(sums), len(names)))
+        for i, (of, _) in enumerate(sums):
+            for n in of:
+                A[i, names.index(n)] += 1.0
+        dep: list[int] = []
+        for i, (of, _) in enumerate(sums):
+            order = [names.index(n) for n in reversed(of)]
+            for j in order:
+                if j not in dep and \
+                        np.linalg.matrix_rank(A[: i + 1][:, dep + [j]]) == len(dep) + 1:
+                    dep.append(j)
+                    break
+            else:
+                raise SpecError(f"{where}.sums[{i}]: the sum of {', '.join(of)} repeats or "
+                                "contradicts the sums before it (no parameter left to solve for)")
+        solved = {names[j]: i for i, j in enumerate(dep)}
+        ordered: dict[str, tuple[tuple[str, ...], float]] = {}
+        pending = list(range(len(sums)))
+        while pending:  # each sum once every other parameter of it is known
+            ready = [i for i in pending if all(n not in solved or n == names[dep[i]] or
+                                               n in ordered for n in sums[i][0])]
+            if not ready:
+                circle = ", ".join(names[dep[i]] for i in pending)
+                raise SpecError(f"{where}.sums: the sums solve for each other's parameters "
+                                f"({circle}) in a circle; list each parameter solved for last "
+                                "in its sum and in no later sum")
+            for i in ready:
+                ordered[names[dep[i]]] = (tuple(sums[i][0]), float(sums[i][1]))
+                pending.remove(i)
+        self.dependent = ordered
+        self.free = [n for n in names if n not in ordered]
+        if not self.free:
+            raise SpecError(f"{where}.sums: every parameter ({', '.join(names)}) is fixed by the "
+                            "sums; nothing is left to optimise")
+
     def full(self, x: np.ndarray) -> dict[str, float]:
         vals = dict(zip(self.free, map(float, x)))
-        for name, (of, total) in self.dependent.items():
+        for name, (of, total) in self.dependent.items():  # in solving order
             vals[name] = total - sum(vals[n] for n in of if n != name)
         return vals
 
@@ -149,6 +191,9 @@ def optimize(problem: Problem, progress: Callable[[int, float], None] | None = N
         if s > best_s[0]:
             best_s[0], best_x[0] = s, np.array(x)
         history.append(best_s[0])
+        checkpoint()
+        if len(history) == 2:
+            test_pause("optimize")
         if progress is not None:
             progress(len(history), best_s[0])
         return 1e6 if not np.isfinite(s) else -s

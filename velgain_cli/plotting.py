@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from .names import UNITS
+from .names import UNITS, field_key
 from .problem import Problem
 from .tables import atomic_path
 
@@ -44,9 +44,13 @@ def _plt():
 
 
 def _save(fig, target: str | Path) -> None:
+    from .signals import checkpoint, test_pause
+
     target = Path(target)
     with atomic_path(target, "--plot") as tmp:
+        test_pause("plot")
         fig.savefig(tmp, format=target.suffix.lstrip(".").lower(), dpi=130, bbox_inches="tight")
+        checkpoint()
 
 
 def band_plot(ax, x, y, Z, title: str, xlabel: str, ylabel: str):
@@ -93,7 +97,7 @@ def map_figure(problem: Problem, grid, gain: str, target, marks=None, title: str
     """
     plt = _plt()
     ax_x, ax_y = grid.axes
-    groups = [g for g in problem.direction_names if (g, gain) in grid.fields]
+    groups = [field_key(g) for g in problem.direction_names if (field_key(g), gain) in grid.fields]
     if ("best", gain) in grid.fields:
         groups.append("best")
     n = len(groups)
@@ -228,7 +232,8 @@ def sweep_figure(problem: Problem, grid, gains: list[str], target, position=None
     plt = _plt()
     ax0 = grid.axes[0]
     series = grid.axes[1] if len(grid.axes) > 1 else None
-    groups = [g for g in problem.direction_names if (g, gains[0]) in grid.fields]
+    groups = [field_key(g) for g in problem.direction_names
+              if (field_key(g), gains[0]) in grid.fields]
     if ("best", gains[0]) in grid.fields:
         groups.append("best")
 

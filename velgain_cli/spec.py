@@ -9,6 +9,7 @@ the spec is bound to it (:mod:`velgain_cli.problem`).
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +22,8 @@ CONTACT_TYPES = ("point", "line", "rolling", "area", "stance")
 NORMS = ("1", "2", "inf")
 SHAPES_2D = ("circle", "ellipse", "profile")
 SHAPES_3D = ("sphere", "ellipsoid")
+#: Allowed metric weights (relative to the default weight 1).
+WEIGHT_RANGE = (1e-12, 1e12)
 PARAM_FIELDS = ("pos", "mass", "inertia", "ipos", "quat", "length")
 
 
@@ -183,9 +186,10 @@ class _Ctx:
             raise self.err(where, f"expected a mapping with keys {', '.join(allowed)}, got {_t(v)}")
         for k in v:
             if not isinstance(k, str) or k not in allowed:
+                k = str(k)[:60]
                 raise self.err(
-                    f"{where}.{k}" if where else str(k),
-                    f"unknown key{suggest(str(k), allowed)} (valid: {', '.join(allowed)})",
+                    f"{where}.{k}" if where else k,
+                    f"unknown key{suggest(k, allowed)} (valid: {', '.join(allowed)})",
                 )
         return v
 
@@ -227,6 +231,8 @@ class _Ctx:
     def name(self, v: Any, where: str) -> str:
         if not isinstance(v, str) or not v:
             raise self.err(where, f"expected a name, got {_t(v)}")
+        if len(v) > 1000:
+            raise self.err(where, f"a name of {len(v)} characters ({_short(v)})")
         return v
 
     def names(self, v: Any, where: str) -> tuple[str, ...]:
@@ -234,7 +240,11 @@ class _Ctx:
             return (v,)
         if not isinstance(v, (list, tuple)) or not v:
             raise self.err(where, f"expected a name or a list of names, got {_t(v)}")
-        return tuple(self.name(x, f"{where}[{i}]") for i, x in enumerate(v))
+        out = tuple(self.name(x, f"{where}[{i}]") for i, x in enumerate(v))
+        for i, x in enumerate(out):
+            if x in out[:i]:
+                raise self.err(f"{where}[{i}]", f"{_short(x)} is listed twice")
+        return out
 
 
 def _t(v: Any) -> str:
@@ -244,7 +254,17 @@ def _t(v: Any) -> str:
         return f"a list of {len(v)}"
     if isinstance(v, dict):
         return "a mapping"
-    return f"{type(v).__name__} {v!r}"
+    return f"{type(v).__name__} {_short(v)}"
+
+
+def _short(v: Any, n: int = 60) -> str:
+    """``repr(v)`` cut to ``n`` characters (error messages never print unbounded values)."""
+    if isinstance(v, (list, tuple, dict)):
+        return f"a {type(v).__name__} of {len(v)}"
+    r = repr(v) if isinstance(v, str) and len(v) <= n else None
+    if r is None:
+        r = repr(v[: n + 1]) if isinstance(v, str) else repr(v)
+    return r if len(r) <= n else r[: n - 1] + "…"
 
 
 TOP_KEYS = (
@@ -260,23 +280,98 @@ def load_spec(path: str | Path) -> Spec:
     Raises:
         SpecError: unreadable file, YAML syntax error, unknown keys or ill-shaped values.
     """
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise SpecError(f"{path}: cannot read spec: {e.strerror}") from e
-    except UnicodeDecodeError:
-        raise SpecError(f"{path}: spec is not UTF-8 text") from None
-    return parse_spec(text, path)
+    from .stream import read_bounded
+
+    text = read_bounded(path, "spec", error=SpecError)
+    if str(path) == "-":
+        return parse_spec(text, None, "<stdin>")
+    return parse_spec(text, Path(path))
 
 
-def parse_spec(text: str, path: Path | None = None) -> Spec:
+#: Most YAML nodes a spec may hold once its aliases are expanded (a spec is a few hundred).
+MAX_NODES = 100_000
+
+
+def _loader(source: str):  # type: ignore[no-untyped-def]
+    """A safe YAML loader that refuses duplicate keys and alias expansion past :data:`MAX_NODES`
+    (an alias bomb is refused after composing, before anything walks the expanded tree)."""
     import yaml
 
-    source = str(path) if path else "<spec>"
+    class Loader(yaml.SafeLoader):
+        def construct_mapping(self, node, deep=False):  # type: ignore[no-untyped-def]
+            seen: dict = {}
+            for k, _ in node.value:
+                key = self.construct_object(k, deep=True)
+                try:
+                    dup = key in seen
+                except TypeError:
+                    dup = False
+                if dup:
+                    raise SpecError(f"{source}: line {k.start_mark.line + 1}: duplicate key "
+                                    f"{_short(key)} (first at line {seen[key] + 1})")
+                with contextlib.suppress(TypeError):
+                    seen[key] = k.start_mark.line
+            return super().construct_mapping(node, deep)
+
+    return Loader
+
+
+def _expanded_size(node, memo: dict, active: set, limit: int) -> int:  # type: ignore[no-untyped-def]
+    """Nodes of the tree below ``node`` with every alias expanded (memoised per node)."""
+    import yaml
+
+    key = id(node)
+    if key in memo:
+        return memo[key]
+    if key in active:
+        raise ValueError("recursive")
+    active.add(key)
+    n = 1
+    if isinstance(node, yaml.SequenceNode):
+        for c in node.value:
+            n += _expanded_size(c, memo, active, limit)
+            if n > limit:
+                break
+    elif isinstance(node, yaml.MappingNode):
+        for k, v in node.value:
+            n += _expanded_size(k, memo, active, limit) + _expanded_size(v, memo, active, limit)
+            if n > limit:
+                break
+    active.discard(key)
+    memo[key] = n
+    return n
+
+
+def _load_yaml(text: str, source: str) -> Any:
+    loader = _loader(source)(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        try:
+            size = _expanded_size(node, {}, set(), MAX_NODES)
+        except ValueError:
+            raise SpecError(f"{source}: an alias refers to its own anchor (a recursive "
+                            "structure); a spec is a tree") from None
+        except RecursionError:
+            raise SpecError(f"{source}: nested too deeply") from None
+        if size > MAX_NODES:
+            raise SpecError(f"{source}: anchors and aliases expand to more than {MAX_NODES} "
+                            "values; a spec is a few hundred (an alias bomb?)")
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
+def parse_spec(text: str, path: Path | None = None, source: str | None = None) -> Spec:
+    import yaml
+
+    source = source or (str(path) if path else "<spec>")
     ctx = _Ctx(source)
     try:
-        raw = yaml.safe_load(text)
+        raw = _load_yaml(text, source)
+    except RecursionError:
+        raise SpecError(f"{source}: nested too deeply") from None
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
@@ -287,7 +382,8 @@ def parse_spec(text: str, path: Path | None = None) -> Spec:
     raw = ctx.mapping(raw, "", TOP_KEYS)
     schema = raw.get("schema", SCHEMA)
     if schema != SCHEMA:
-        raise ctx.err("schema", f"{schema!r} is not a supported schema version (valid: {SCHEMA})")
+        raise ctx.err("schema", f"{_short(schema)} is not a supported schema version "
+                      f"(valid: {SCHEMA})")
     model = raw.get("model")
     if model is not None:
         model = ctx.name(model, "model")
@@ -370,7 +466,7 @@ def _optimize(ctx: _Ctx, raw: Any, params: dict) -> Optimize:
                               ctx.number(r.get("weight", 1.0), f"{w}.weight", positive=True)))
     objective = raw.get("objective", "mean")
     if objective not in ("mean", "worst"):
-        raise ctx.err("optimize.objective", f"{objective!r} is not an objective (valid: mean, "
+        raise ctx.err("optimize.objective", f"{_short(objective)} is not an objective (valid: mean, "
                       "worst)")
     sums = []
     for i, sm in enumerate(raw.get("sums", []) or []):
@@ -387,7 +483,8 @@ def _optimize(ctx: _Ctx, raw: Any, params: dict) -> Optimize:
                           "parameter")
     method = raw.get("method", "nelder-mead")
     if method not in ("nelder-mead", "differential-evolution"):
-        raise ctx.err("optimize.method", f"{method!r} (valid: nelder-mead, differential-evolution)")
+        raise ctx.err("optimize.method", f"{_short(method)} (valid: nelder-mead, "
+                      "differential-evolution)")
     seed = raw.get("seed", 0)
     maxiter = raw.get("maxiter", 200)
     for k, v in (("seed", seed), ("maxiter", maxiter)):
@@ -405,7 +502,8 @@ def _contact(ctx: _Ctx, raw: Any) -> Contact:
     raw = ctx.mapping(raw, "contact", keys)
     typ = raw.get("type")
     if typ not in CONTACT_TYPES:
-        raise ctx.err("contact.type", f"{typ!r} is not a contact type{suggest(str(typ), CONTACT_TYPES)}"
+        raise ctx.err("contact.type", f"{_short(typ)} is not a contact type"
+                      f"{suggest(str(typ)[:100], CONTACT_TYPES)}"
                       f" (valid: {', '.join(CONTACT_TYPES)})")
     if "joint" in raw and "joints" in raw:
         raise ctx.err("contact", "give either joint or joints, not both")
@@ -485,7 +583,8 @@ def _foot(ctx: _Ctx, raw: Any) -> Foot:
     shapes = SHAPES_2D + SHAPES_3D + ("flat",)
     shape = raw.get("shape", "flat" if "size" in raw else None)
     if shape not in shapes:
-        raise ctx.err("contact.foot.shape", f"{shape!r} is not a foot shape{suggest(str(shape), shapes)}"
+        raise ctx.err("contact.foot.shape", f"{_short(shape)} is not a foot shape"
+                      f"{suggest(str(shape)[:100], shapes)}"
                       f" (valid: {', '.join(shapes)})")
     radius = ctx.number(raw["radius"], "contact.foot.radius", positive=True) \
         if "radius" in raw else None
@@ -515,12 +614,17 @@ def _metric(ctx: _Ctx, raw: Any) -> Metric:
     raw = ctx.mapping(raw, "metric", ("norm", "weights"))
     norm = str(raw.get("norm", "inf")).lower()
     if norm not in NORMS:
-        raise ctx.err("metric.norm", f"{raw.get('norm')!r} is not a norm (valid: 1, 2, inf)")
+        raise ctx.err("metric.norm", f"{_short(raw.get('norm'))} is not a norm (valid: 1, 2, inf)")
     w = raw.get("weights", {}) or {}
     if not isinstance(w, dict):
         raise ctx.err("metric.weights", f"expected a mapping joint: weight, got {_t(w)}")
     weights = {ctx.name(j, "metric.weights"): ctx.number(x, f"metric.weights.{j}", positive=True)
                for j, x in w.items()}
+    for j, x in weights.items():
+        if not WEIGHT_RANGE[0] <= x <= WEIGHT_RANGE[1]:
+            raise ctx.err(f"metric.weights.{j}", f"{x:g} is outside [{WEIGHT_RANGE[0]:g}, "
+                          f"{WEIGHT_RANGE[1]:g}]: weights are relative to the default 1, and "
+                          "one this far from it makes the combination's arithmetic meaningless")
     return Metric(norm, weights)
 
 
@@ -533,7 +637,8 @@ def _parameter(ctx: _Ctx, name: str, raw: Any) -> Parameter:
     el = elems[0]
     fld = raw.get("field")
     if fld not in PARAM_FIELDS:
-        raise ctx.err(f"{where}.field", f"{fld!r} is not a parameter field{suggest(str(fld), PARAM_FIELDS)}"
+        raise ctx.err(f"{where}.field", f"{_short(fld)} is not a parameter field"
+                      f"{suggest(str(fld)[:100], PARAM_FIELDS)}"
                       f" (valid: {', '.join(PARAM_FIELDS)})")
     index = raw.get("index")
     if index is not None and (isinstance(index, bool) or not isinstance(index, int) or index < 0):
@@ -563,7 +668,7 @@ def _rule(ctx: _Ctx, i: int, raw: Any) -> CheckRule:
     joint = ctx.name(raw.get("joint", "-" if gain == "G_min" else None), f"{where}.joint")
     norm = str(raw.get("norm", "inf"))
     if norm not in NORMS:
-        raise ctx.err(f"{where}.norm", f"{norm!r} is not a norm (valid: 1, 2, inf)")
+        raise ctx.err(f"{where}.norm", f"{_short(norm)} is not a norm (valid: 1, 2, inf)")
     over = raw.get("over", {}) or {}
     if not isinstance(over, dict):
         raise ctx.err(f"{where}.over", f"expected a mapping NAME: 'START:STOP:N', got {_t(over)}")

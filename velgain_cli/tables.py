@@ -4,9 +4,8 @@ a temporary file beside the target, renamed into place only when complete."""
 from __future__ import annotations
 
 import contextlib
+import io
 import math
-import os
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
@@ -18,7 +17,8 @@ from .binding import g_v_direction
 from .errors import InputError
 from .evaluate import Evaluation
 from .model import joint_kind, joint_qpos
-from .names import GAIN_FIELDS, POINT_THRESHOLD, UNITS
+from .names import GAIN_FIELDS, UNITS, field_key, h5_name
+from .outputs import atomic_path
 from .problem import Problem
 
 if TYPE_CHECKING:
@@ -107,7 +107,8 @@ def csv_columns(problem: Problem, ev: Evaluation) -> list[str]:
     """Gain column names ``<direction>.<gain>`` (vector gains get ``[i]`` suffixes)."""
     cols = []
     scalar = problem.frame.scalar
-    for name in ev.names:
+    for direction in ev.names:
+        name = field_key(direction)  # 'best' the joint is '%best', 'best' the combination
         for f in GAIN_FIELDS:
             if scalar:
                 cols.append(f"{name}.{f}")
@@ -180,22 +181,73 @@ def csv_quote(text: str) -> str:
     return text
 
 
-def stream_gains(problem: Problem, inp: TextIO, out: TextIO, fmt: str, method: str) -> None:
-    """``velgain gains -q -``: CSV configurations on ``inp`` → one output row each (``csv`` or
-    ``json`` lines) on ``out``."""
+def stream_gains(problem: Problem, inp: TextIO, out: TextIO, fmt: str, method: str,
+                 where: str = "stdin") -> None:
+    """``velgain gains -q -``: CSV configurations on ``inp`` → one output row each on ``out``,
+    answered as they arrive (each block of lines available is evaluated and flushed before more
+    input is read; constant memory).
+
+    Formats: ``csv`` (a header, then rows), ``json`` (one object per line), ``table`` (the csv
+    columns, aligned in fixed-width text columns; a header line, then one line per row). A bad
+    row stops the stream with an error naming its line; the rows before it are already written.
+    """
     import json
 
     from .evaluate import evaluate
-    from .stream import read_configurations
+    from .stream import Configurations, _header_and_rows, blocks
 
-    names, qpos = read_configurations(problem, inp)
-    m = "augmented" if method == "jacobian" and len(qpos) > POINT_THRESHOLD else method
-    ev = evaluate(problem, qpos, method=m)
-    if fmt == "json":
-        for i in range(len(ev)):
-            out.write(json.dumps(record(problem, ev, i)) + "\n")
-    else:
-        write_csv(out, problem, ev, axes=(names, qpos))
+    conf: Configurations | None = None
+    widths: list[int] | None = None
+    total = 0
+    for block in blocks(inp, where):
+        records = list(_header_and_rows(block, where))
+        if conf is None:
+            if not records:
+                continue
+            conf = Configurations(problem, records.pop(0)[1], where)
+        rows: list[np.ndarray] = []
+        error: Exception | None = None
+        for n, cells in records:
+            try:
+                rows.append(conf.row(n, cells))
+            except InputError as e:
+                error = e
+                break
+        if rows:
+            qpos = np.array(rows)
+            ev = evaluate(problem, qpos, method=method)
+            if fmt == "json":
+                for i in range(len(ev)):
+                    out.write(json.dumps(record(problem, ev, i)) + "\n")
+            elif fmt == "table":
+                widths = _table_rows(out, problem, ev, conf.header, qpos, widths)
+            else:
+                write_csv(out, problem, ev, axes=(conf.header, qpos), header=total == 0)
+            total += len(rows)
+            out.flush()
+        if error is not None:
+            raise error
+    if conf is None:
+        raise InputError(f"{where}: no CSV header (joint names) and no rows")
+    if total == 0:
+        raise InputError(f"{where}: a header but no rows")
+
+
+def _table_rows(out: TextIO, problem: Problem, ev: Evaluation, names: list[str],
+                qpos: np.ndarray, widths: list[int] | None) -> list[int]:
+    """Rows of the streamed ``table`` format: fixed-width columns, 6 significant digits."""
+    m = problem.model
+    cols = [*names, *csv_columns(problem, ev)]
+    if widths is None:
+        widths = [max(len(c), 12) for c in cols]
+        out.write("  ".join(c.rjust(w) for c, w in zip(cols, widths)).rstrip() + "\n")
+    adr = [int(m.jnt_qposadr[m.joint(n).id]) for n in names]
+    M = np.hstack([qpos[:, adr], csv_matrix(problem, ev)])
+    for row in M:
+        cells = [f"{x:.6g}" if math.isfinite(x) else "nan" for x in row]
+        cells[-1] = str(int(row[-1]))
+        out.write("  ".join(c.rjust(w) for c, w in zip(cells, widths)).rstrip() + "\n")
+    return widths
 
 
 def stream_grid(out: TextIO, grid, fmt: str) -> None:
@@ -235,56 +287,24 @@ def stream_grid(out: TextIO, grid, fmt: str) -> None:
 
 
 @contextlib.contextmanager
-def atomic_path(target: str | Path, where: str = "-o"):
-    """Yield a temporary path beside ``target``; rename it into place if the block succeeds."""
-    target = Path(target)
-    parent = target.parent if str(target.parent) else Path(".")
-    if not parent.is_dir():
-        raise InputError(f"{where} {target}: directory {parent} does not exist")
-    if target.is_dir():
-        raise InputError(f"{where} {target}: is a directory")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=parent)
-    except OSError as e:
-        raise InputError(f"{where} {target}: cannot write there: {e.strerror}") from None
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp made it 0600; a new file gets the umask's mode
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-@contextlib.contextmanager
 def atomic_paths(items: list[tuple[str | Path | None, str]]):
-    """One output transaction over several files: yield a temporary path (or None) per
-    ``(target, where)``; all are renamed into place only if the whole block succeeds."""
-    with contextlib.ExitStack() as stack:
-        yield [None if t is None else stack.enter_context(atomic_path(t, w)) for t, w in items]
+    """One output transaction over several files (velgain_cli.outputs): yield a temporary path
+    (or None) per ``(target, where)``; all are renamed into place only if the whole block
+    succeeds."""
+    from .outputs import Outputs
+
+    tx = Outputs(force=True)
+    for t, w in items:
+        tx.add(w, t)
+    with tx:
+        yield [None if t is None else tx.temp(w) for t, w in items]
 
 
 def probe_writable(target: str | Path | None, where: str) -> None:
     """Fail early (before long work) if ``target`` cannot be written; writes nothing there."""
-    if target is None:
-        return
-    try:
-        with atomic_path(target, where):
-            raise _NothingWritten  # atomic_path removes its temporary file, renames nothing
-    except _NothingWritten:
-        pass
+    from .outputs import Outputs
 
-
-class _NothingWritten(Exception):
-    pass
+    Outputs(force=True).add(where, target)
 
 
 def _base_attrs(f, problem: Problem, poses: np.ndarray) -> None:
@@ -317,8 +337,10 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
     from . import __version__
 
     axes = [a.name for a in grid.axes]
+    image = io.BytesIO()  # HDF5 defers its writes (a full disk would surface in destructors)
     with atomic_path(target) as tmp:
-        with h5py.File(tmp, "w") as f:
+        with h5py.File(image, "w") as f:
+            put = _chunked_writer(f)
             f.attrs["velgain_version"] = __version__
             f.attrs["model"] = f"{problem.loaded.path} sha256:{problem.loaded.sha256}"
             f.attrs["model_sha256"] = problem.loaded.sha256
@@ -332,7 +354,8 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
                 f.attrs["axis_sign"] = json.dumps(
                     {n: int(x) for n, x in zip(problem.actuated_names, problem.axis_sign)})
             for a in grid.axes:
-                ds = f.create_dataset(f"axes/{a.name}", data=a.values)
+                ds = f.create_dataset(f"axes/{h5_name(a.name)}", data=a.values)
+                ds.attrs["name"] = a.name
                 ds.attrs["units"] = a.units
                 ds.attrs["kind"] = a.kind
                 if axis_labels and a.name in axis_labels:
@@ -340,7 +363,7 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
             for (group, gain), arr in grid.fields.items():
                 data = arr.reshape(grid.shape + arr.shape[1:])
                 if group == "status":
-                    ds = f.create_dataset("status", data=data)
+                    ds = put("status", data)
                     ds.attrs["reasons"] = json.dumps({str(b): t for b, t in gm.REASONS.items()})
                     ds.attrs["meaning"] = "bitmask per point; 0 = all gains defined"
                 elif group == "base_pose":  # the floating base as levelled / balanced
@@ -350,26 +373,59 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
                     ds.attrs["meaning"] = "the floating base's pose used at each point"
                     _base_attrs(f, problem, arr)
                 elif group == "T_c":
-                    ds = f.create_dataset("T_c", data=data)
+                    ds = put("T_c", data)
                     ds.attrs["units"] = UNITS["T_c"]
                 elif group in ("G_min", "G_min_omega"):
-                    ds = f.create_dataset(f"{group}/{gain}", data=data)
+                    ds = put(f"{group}/{gain}", data)
                     ds.attrs["units"] = UNITS[group]
                 else:
-                    ds = f.create_dataset(f"gains/{group}/{gain}", data=data)
+                    ds = put(f"gains/{h5_name(group)}/{gain}", data)
+                    _name_group(f[f"gains/{h5_name(group)}"], group, problem)
                     ds.attrs["units"] = UNITS.get(gain, "")
                     if gain == "combination":
                         ds.attrs["joints"] = list(problem.actuated_names)
                 ds.attrs["axes"] = axes
             for (group, gain), pts in (zero or {}).items():
-                ds = f.create_dataset(f"zero_crossings/{group}/{gain}", data=pts)
+                ds = f.create_dataset(f"zero_crossings/{h5_name(group)}/{gain}", data=pts)
+                _name_group(f[f"zero_crossings/{h5_name(group)}"], group, problem)
                 ds.attrs["axes"] = axes
                 ds.attrs["meaning"] = "points where the gain changes sign (balancing impossible)"
             for (group, gain), arr in (position or {}).items():
-                ds = f.create_dataset(f"position_gain/{group}/{gain}", data=arr)
+                ds = f.create_dataset(f"position_gain/{h5_name(group)}/{gain}", data=arr)
+                _name_group(f[f"position_gain/{h5_name(group)}"], group, problem)
                 ds.attrs["axes"] = axes
                 ds.attrs["total"] = arr[-1] if arr.ndim == 1 else arr[-1].tolist()
                 ds.attrs["meaning"] = "cumulative integral of the velocity gain along the axis"
+        _write_image(tmp, image)
+
+
+def _name_group(g, key: str, problem: Problem) -> None:  # type: ignore[no-untyped-def]
+    """The real name of an (escaped) result group, and what it is."""
+    if "name" in g.attrs:
+        return
+    directions = {field_key(d): d for d in problem.direction_names}
+    if key in directions:
+        g.attrs["name"] = directions[key]
+        g.attrs["kind"] = "virtual joint" if directions[key] in problem.spec.virtual_joints \
+            else "joint"
+    else:
+        g.attrs["name"] = key
+        g.attrs["kind"] = "best combination" if key == "best" else "result"
+
+
+def _write_image(tmp: Path, image: io.BytesIO) -> None:
+    """The finished file image to disk in blocks: a full disk or a size limit is an OSError
+    here, a signal is acted on between blocks."""
+    from .signals import checkpoint
+
+    view = image.getbuffer()
+    try:
+        with open(tmp, "wb") as fh:
+            for s in range(0, len(view), 1 << 24):
+                fh.write(view[s:s + (1 << 24)])
+                checkpoint()
+    finally:
+        view.release()
 
 
 # ---- velgain balance ---------------------------------------------------------------------------
@@ -438,7 +494,8 @@ def write_balance_h5(path: str | Path, problem: Problem, run: BalanceRun, comman
 
     rec = balance_record(problem, run)
     units = "rad" if joint_kind(problem.model, problem.model.joint(run.joint).id) == "hinge" else "m"
-    with h5py.File(path, "w") as f:
+    image = io.BytesIO()  # written to ``path`` in blocks once complete (see write_h5)
+    with h5py.File(image, "w") as f:
         f.attrs["velgain_version"] = __version__
         f.attrs["model"] = f"{problem.loaded.path} sha256:{problem.loaded.sha256}"
         f.attrs["model_sha256"] = problem.loaded.sha256
@@ -476,3 +533,28 @@ def write_balance_h5(path: str | Path, problem: Problem, run: BalanceRun, comman
                     g.attrs[k] = math.nan if v is None else v
         f.attrs["q_start"] = json.dumps(rec["q_start"])
         f.attrs["q_target"] = json.dumps(rec["q_target"])
+    _write_image(Path(path), image)
+
+
+def _chunked_writer(f):  # type: ignore[no-untyped-def]
+    """``put(name, data)``: a dataset written in blocks of rows, a signal checkpoint between
+    blocks (h5py may swallow the exception a signal raises inside it; the flag is not lost)."""
+    from .signals import checkpoint, test_pause
+
+    count = [0]
+
+    def put(name: str, data: np.ndarray):  # type: ignore[no-untyped-def]
+        data = np.asarray(data)
+        ds = f.create_dataset(name, shape=data.shape, dtype=data.dtype)
+        if data.ndim == 0 or data.size == 0:
+            ds[()] = data
+        else:
+            step = max(1, (1 << 22) // max(1, data[0].size))
+            for s in range(0, data.shape[0], step):
+                ds[s:s + step] = data[s:s + step]
+                checkpoint()
+        count[0] += 1
+        if count[0] == 1:
+            test_pause("h5")
+        return ds
+    return put

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, clip
 
 
 def parse_number(text: str, where: str) -> float:
@@ -23,9 +23,9 @@ def parse_number(text: str, where: str) -> float:
     try:
         v = float(s)
     except ValueError:
-        raise InputError(f"{where}: '{text}' is not a number (e.g. 0.5, -1e-3, 30deg)") from None
+        raise InputError(f"{where}: '{clip(text)}' is not a number (e.g. 0.5, -1e-3, 30deg)") from None
     if not math.isfinite(v):
-        raise InputError(f"{where}: '{text}' is not a finite number")
+        raise InputError(f"{where}: '{clip(text)}' is not a finite number")
     return v * scale
 
 
@@ -45,29 +45,38 @@ def parse_range(text: str, where: str, allow_single: bool = False) -> Range:
     """``START:STOP:N`` (values may carry ``deg``); ``N`` >= 2 unless ``allow_single``."""
     parts = str(text).split(":")
     if len(parts) != 3:
-        raise InputError(f"{where}: '{text}' is not START:STOP:N (e.g. 0:3.1416:101 or 0:180deg:91)")
+        raise InputError(f"{where}: '{clip(text)}' is not START:STOP:N (e.g. 0:3.1416:101 or 0:180deg:91)")
     a = parse_number(parts[0], where)
     b = parse_number(parts[1], where)
     try:
         n = int(parts[2])
     except ValueError:
-        raise InputError(f"{where}: N in '{text}' must be a whole number of points") from None
+        raise InputError(f"{where}: N in '{clip(text)}' must be a whole number of points") from None
     lo = 1 if allow_single else 2
     if n < lo:
-        raise InputError(f"{where}: N = {n} in '{text}': a range needs at least {lo} points")
+        raise InputError(f"{where}: N = {n} in '{clip(text)}': a range needs at least {lo} points")
     if n > 1 and a == b:
-        raise InputError(f"{where}: '{text}' has START = STOP: the range is empty")
+        raise InputError(f"{where}: '{clip(text)}' has START = STOP: the range is empty")
     if n > 20_000_000:
         raise InputError(f"{where}: N = {n} is more points than velgain will hold in memory")
-    return Range(a, b, n)
+    if not math.isfinite(b - a):
+        raise InputError(f"{where}: '{clip(text)}': STOP - START overflows (|STOP - START| must be "
+                         "below 1.8e308)")
+    r = Range(a, b, n)
+    if n > 1:
+        v = r.values()
+        if not np.all(np.isfinite(v)) or np.any(np.diff(v) == 0):
+            raise InputError(f"{where}: '{clip(text)}': {n} points between {a:g} and {b:g} are not "
+                             "distinct floating-point numbers (a wider range or fewer points)")
+    return r
 
 
 def split_assignment(text: str, where: str) -> tuple[str, str]:
     """``NAME=VALUE`` → (name, value)."""
     if "=" not in text:
-        raise InputError(f"{where}: '{text}' is not NAME=VALUE (e.g. q2=30deg)")
+        raise InputError(f"{where}: '{clip(text)}' is not NAME=VALUE (e.g. q2=30deg)")
     name, _, value = text.partition("=")
     name = name.strip()
     if not name:
-        raise InputError(f"{where}: '{text}' has no name before '='")
+        raise InputError(f"{where}: '{clip(text)}' has no name before '='")
     return name, value.strip()

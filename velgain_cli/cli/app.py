@@ -1,15 +1,23 @@
 """The Typer application and the entry point: one place turns every failure into one line.
 
-A :class:`~velgain_cli.errors.VelgainError` or a usage error → one line on stderr, exit 2; an
-unexpected internal error → ``velgain: internal error: …``, exit 70 (the traceback only with
-``VELGAIN_DEBUG=1``); SIGINT → exit 130.
+Exit codes (design document §3):
+
+* 0 success; also when the reader of stdout goes away (a broken pipe ends the run quietly, as
+  ``head`` expects, so ``set -o pipefail`` pipelines do not fail);
+* 1 a rule, tolerance or balance failed (``check``, ``verify``);
+* 2 bad input, or an I/O fault (a full disk, a file-size limit, an I/O error, a closed stdin or
+  stdout): one line ``velgain: error: …`` naming the file or stream and the cause;
+* 70 an internal error (one line; the traceback only with ``VELGAIN_DEBUG=1``);
+* 130 / 143 interrupted by SIGINT / SIGTERM (every output as it was, no temporaries left).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import warnings
+from typing import Any
 
 import typer
 
@@ -50,15 +58,27 @@ def one_line(msg: object) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI and return its exit code (see the module docstring)."""
-    try:  # typer >= 0.20 vendors click
-        from typer._click import exceptions as click
-    except ImportError:  # pragma: no cover - older typer
-        import click.exceptions as click  # type: ignore[no-redef]
 
     def _warn(message, category, filename, lineno, file=None, line=None):  # type: ignore[no-untyped-def]
         sys.stderr.write(f"velgain: warning: {one_line(message)}\n")
 
     warnings.showwarning = _warn
+    from .. import signals
+
+    restore = signals.install()
+    try:
+        return _main(argv, signals)
+    finally:
+        restore()
+
+
+def _main(argv: list[str] | None, signals: Any) -> int:
+    try:  # typer >= 0.20 vendors click
+        from typer._click import exceptions as click
+    except ImportError:  # pragma: no cover - older typer
+        import click.exceptions as click  # type: ignore[no-redef]
+
+    _guard_std_streams()
     ARGV[:] = list(sys.argv[1:] if argv is None else argv)
     cmd = typer.main.get_command(app)
     try:
@@ -77,14 +97,25 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except typer.Exit as e:
         return int(getattr(e, "exit_code", 0) or 0)
-    except typer.Abort:
-        sys.stderr.write("velgain: interrupted\n")
-        return 130
-    except KeyboardInterrupt:
-        sys.stderr.write("velgain: interrupted; no output file was written\n")
+    except signals.Interrupted as e:
+        what = "every output was written first" if e.committed else "no output file was changed"
+        sys.stderr.write(f"velgain: {e}; {what}\n")
+        return e.exit_code
+    except (typer.Abort, KeyboardInterrupt):
+        sys.stderr.write("velgain: interrupted by SIGINT; no output file was changed\n")
         return 130
     except BrokenPipeError:
+        _quiet_stdout()
         return 0
+    except SystemExit as e:  # click turns a broken pipe into exit(1) behind a flush wrapper
+        if type(sys.stdout).__name__ == "PacifyFlushWrapper":
+            _quiet_stdout()
+            return 0
+        return e.code if isinstance(e.code, int) else 2
+    except OSError as e:  # an I/O fault outside an output transaction: stdout, mostly
+        where = getattr(e, "filename", None) or "standard output"
+        sys.stderr.write(f"velgain: error: {where}: {one_line(e.strerror or e)[:300]}\n")
+        return 2
     except Exception as e:  # the last resort: one line, not a traceback
         if os.environ.get("VELGAIN_DEBUG") == "1":
             import traceback
@@ -95,13 +126,77 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INTERNAL
 
 
+class _Closed:
+    """Stands for a standard stream that was closed when velgain started."""
+
+    encoding = "utf-8"
+    errors = "strict"
+    closed = False
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def _fail(self, *args: object, **kw: object) -> None:
+        import errno
+
+        raise OSError(errno.EBADF, f"standard {self.name} is closed")
+
+    write = read = readline = flush = fileno = _fail
+
+    def isatty(self) -> bool:
+        return False
+
+    def __iter__(self) -> _Closed:
+        self._fail()
+        return self
+
+
+def _guard_std_streams() -> None:
+    """A closed fd 0/1/2 gets /dev/null underneath (so that no file opened later — an output's
+    temporary — takes its number and receives stray writes), and the Python stream a stand-in
+    that fails with one clear line when used."""
+    for fd, mode in ((0, os.O_RDONLY), (1, os.O_WRONLY), (2, os.O_WRONLY)):
+        try:
+            os.fstat(fd)
+        except OSError:
+            nul = os.open(os.devnull, mode)
+            if nul != fd:
+                os.dup2(nul, fd)
+                os.close(nul)
+            if fd == 0:
+                sys.stdin = _Closed("input")  # type: ignore[assignment]
+            elif fd == 1:
+                sys.stdout = _Closed("output")  # type: ignore[assignment]
+            elif fd == 2:
+                sys.stderr = open(os.devnull, "w")  # noqa: SIM115
+    if sys.stdin is None:
+        sys.stdin = _Closed("input")  # type: ignore[assignment]
+    if sys.stdout is None:
+        sys.stdout = _Closed("output")  # type: ignore[assignment]
+
+
+def _quiet_stdout() -> None:
+    """After a broken pipe: nothing more reaches stdout, and the final flush does not fail."""
+    try:
+        nul = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(nul, sys.stdout.fileno())
+        os.close(nul)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
 def run() -> None:
     """Console entry point. Exits without the interpreter's teardown (freeing every array and
     module of a large map takes a noticeable part of a second); output is flushed first."""
     code = main()
     try:
         sys.stdout.flush()
-        sys.stderr.flush()
     except BrokenPipeError:
         pass
+    except OSError as e:  # e.g. a full disk behind a redirected stdout
+        if code == 0:
+            sys.stderr.write(f"velgain: error: standard output: {e.strerror or e}\n")
+            code = 2
+    with contextlib.suppress(OSError, ValueError):
+        sys.stderr.flush()
     os._exit(code)

@@ -10,13 +10,15 @@ import typer
 
 from .app import app
 from .common import (
+    ForceOpt,
     ModelArg,
     OutOpt,
     PlotOpt,
     QOpt,
     SpecOpt,
     assignments,
-    check_outputs,
+    begin_outputs,
+    bind_inputs,
     command_line,
     fmt,
     stderr_console,
@@ -62,6 +64,7 @@ def balance_cmd(
     output: OutOpt = None,
     plot: PlotOpt = None,
     format_: Annotated[Format, typer.Option("--format", "-f", help="table or json.")] = Format.table,
+    force: ForceOpt = False,
 ) -> None:
     """A balance controller from Y1, Y2 and a time constant (IJRR Fig. 12), run in MuJoCo; exit 1
     when the robot falls or does not settle at the target."""
@@ -70,10 +73,11 @@ def balance_cmd(
     from ..binding import joint_value
     from ..errors import UnknownName
     from ..progress import progress_bar
-    from ..tables import atomic_paths, balance_record, write_balance_h5
+    from ..tables import balance_record, write_balance_h5
 
-    check_outputs(output, plot)
+    tx = begin_outputs([("-o", output), ("--plot", plot)], model, spec, force)
     problem = api.load(model, spec)
+    bind_inputs(tx, problem)
     if joint not in problem.actuated_names:
         raise UnknownName("actuated joint", joint, problem.actuated_names, "--joint")
     m = problem.model
@@ -84,13 +88,14 @@ def balance_cmd(
                       tol_com=tol_com, tol_joint=tol_joint, max_speed=max_speed, progress=tick)
     for w in run.warnings:
         stderr_console().print(f"velgain: warning: {w}", markup=False)
-    if output is not None or plot is not None:
-        from ..plotting import balance_figure
-
-        with atomic_paths([(output, "-o"), (plot, "--plot")]) as (h5, fig):
-            if h5 is not None:
+    with tx:
+        if output is not None:
+            with tx.writing("-o") as h5:
                 write_balance_h5(h5, problem, run, command_line())
-            if fig is not None and plot is not None:
+        if plot is not None:
+            from ..plotting import balance_figure
+
+            with tx.writing("--plot") as fig:
                 balance_figure(problem, run, fig, plot.suffix.lstrip(".").lower())
     rec = balance_record(problem, run)
     if format_ is Format.json:

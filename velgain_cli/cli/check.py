@@ -11,7 +11,17 @@ from typing import Annotated, Optional
 import typer
 
 from .app import app
-from .common import Format, ModelArg, QOpt, SpecOpt, assignments, stdout_console
+from .common import (
+    ForceOpt,
+    Format,
+    ModelArg,
+    QOpt,
+    SpecOpt,
+    assignments,
+    begin_outputs,
+    bind_inputs,
+    stdout_console,
+)
 
 
 @app.command()
@@ -23,19 +33,21 @@ def check(
                        "per rule).")] = Format.table,
     junit: Annotated[Optional[Path], typer.Option("--junit", help="Also write a JUnit XML "
                      "report (one test case per rule).")] = None,
+    force: ForceOpt = False,
 ) -> None:
     """CI gate: evaluate the spec's check: rules. Exit 0 if all pass, 1 if any fails."""
     from .. import api
     from ..check import junit_xml, run_checks
-    from ..tables import atomic_path, probe_writable
 
-    probe_writable(junit, "--junit")
+    tx = begin_outputs([("--junit", junit)], model, spec, force)
     problem = api.load(model, spec)
+    bind_inputs(tx, problem)
     results = run_checks(problem, problem.configuration(assignments(q)))
     suite = f"velgain check {problem.loaded.path.name}"
-    if junit is not None:
-        with atomic_path(junit, "--junit") as tmp:
-            tmp.write_text(junit_xml(results, suite))
+    with tx:
+        if junit is not None:
+            with tx.writing("--junit") as tmp:
+                tmp.write_text(junit_xml(results, suite), encoding="utf-8")
     failed = [r for r in results if not r.passed]
     if format_ is Format.json:
         typer.echo(json.dumps({"model": str(problem.loaded.path), "passed": not failed,

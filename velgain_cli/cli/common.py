@@ -17,6 +17,8 @@ from .app import ARGV
 if TYPE_CHECKING:
     from rich.console import Console
 
+    from ..outputs import Outputs
+
 
 class Format(str, enum.Enum):
     table = "table"
@@ -109,18 +111,42 @@ def fmt(x: Any, digits: int = 6) -> str:
     return "NaN" if not math.isfinite(x) else f"{x:.{digits}g}"
 
 
-def check_outputs(out: Path | None, plot: Path | None, plot_where: str = "--plot") -> None:
-    """Fail before long work when outputs cannot be written or clash."""
-    from ..plotting import FORMATS
-    from ..tables import probe_writable
+ForceOpt = Annotated[bool, typer.Option("--force", help="Replace output files even when they "
+                     "are read-only.")]
 
-    if plot is not None and plot.suffix.lower() not in FORMATS:
-        raise InputError(f"{plot_where} {plot}: unknown figure format '{plot.suffix}' "
-                         f"(valid: {', '.join(FORMATS)})")
-    if out is not None and plot is not None and out.resolve() == plot.resolve():
-        raise InputError(f"-o and {plot_where} name the same file")
-    probe_writable(out, "-o")
-    probe_writable(plot, plot_where)
+
+def begin_outputs(items: Sequence[tuple[str, Path | None]], model: str | Path | None = None,
+                  spec: str | Path | None = None, force: bool = False,
+                  inputs: Sequence[tuple[str, Path | None]] = ()) -> Outputs:
+    """The run's output transaction (velgain_cli.outputs): every output checked now, before long
+    work — writable, not read-only (unless ``force``), not an input of the run, not another
+    output; figures must have a known format."""
+    from ..outputs import Outputs
+    from ..plotting import FORMATS
+
+    for where, p in items:
+        if p is not None and where in ("--plot", "--render") and p.suffix.lower() not in FORMATS:
+            raise InputError(f"{where} {p}: unknown figure format '{p.suffix}' "
+                             f"(valid: {', '.join(FORMATS)})")
+    given: list[tuple[str, Path | None]] = [("-s", Path(spec) if spec is not None else None)]
+    if model is not None and Path(model).exists():
+        given.insert(0, ("MODEL", Path(model)))
+    tx = Outputs(force, [*given, *inputs])
+    for where, p in items:
+        tx.add(where, p)
+    return tx
+
+
+def bind_inputs(tx: Outputs, problem: Any) -> None:
+    """The model and spec files the problem was read from are inputs too (a spec found beside
+    the model, a model named by the spec)."""
+    tx.add_input("model", problem.loaded.path)
+    tx.add_input("spec", problem.spec.path)
+
+
+def check_outputs(out: Path | None, plot: Path | None, plot_where: str = "--plot") -> None:
+    """Fail before long work when outputs cannot be written or clash (no transaction)."""
+    begin_outputs([("-o", out), (plot_where, plot)])
 
 
 def command_line() -> str:

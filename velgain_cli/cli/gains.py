@@ -13,6 +13,7 @@ from ..errors import InputError
 from .app import app
 from .common import (
     BalancedOpt,
+    ForceOpt,
     Format,
     LevelOpt,
     Method,
@@ -20,7 +21,8 @@ from .common import (
     QOpt,
     SpecOpt,
     assignments,
-    check_outputs,
+    begin_outputs,
+    bind_inputs,
     fmt,
     stdout_console,
 )
@@ -41,6 +43,7 @@ def gains(
     plot: Annotated[Optional[Path], typer.Option("--plot", help="Figure: for spatial robots the "
                     "achievable CoM velocity steps (IJRR Fig. 6: inf-norm zonotope, 2-norm "
                     "ellipse, G_min marked); planar: the gains per direction.")] = None,
+    force: ForceOpt = False,
 ) -> None:
     """All gains at one configuration, or one row per stdin row with '-q -'."""
     from .. import api
@@ -49,13 +52,16 @@ def gains(
         if plot is not None:
             raise InputError("--plot: not with '-q -' (one figure per configuration)")
         return _stream(model, spec, format_, method, level, balanced)
-    check_outputs(None, plot)
+    tx = begin_outputs([("--plot", plot)], model, spec, force)
     problem = api.load(model, spec, level=level, balanced=balanced)
+    bind_inputs(tx, problem)
     res = api.gains(problem, assignments(q), method=method.value, v=assignments(v, "-v") or None)
-    if plot is not None:
-        from ..plotting import velocity_set_figure
+    with tx:
+        if plot is not None:
+            from ..plotting import velocity_set_figure
 
-        velocity_set_figure(problem, res.to_dict(), plot)
+            with tx.writing("--plot") as tmp:
+                velocity_set_figure(problem, res.to_dict(), tmp)
     if format_ is Format.json:
         typer.echo(json.dumps(res.to_dict(), indent=2))
     elif format_ is Format.csv:
@@ -71,9 +77,10 @@ def _stream(model: str | None, spec: Any, format_: Format, method: Method, level
     from .. import api
     from ..tables import stream_gains
 
+    if spec is not None and str(spec) == "-":
+        raise InputError("-s -: not with '-q -' (both would read standard input)")
     problem = api.load(model, spec, level=level, balanced=balanced)
-    stream_gains(problem, sys.stdin, sys.stdout, "json" if format_ is Format.json else "csv",
-                 method.value)
+    stream_gains(problem, sys.stdin, sys.stdout, format_.value, method.value)
 
 
 def _table(problem: Any, rec: dict) -> None:

@@ -9,10 +9,11 @@ import typer
 
 from .app import app
 from .common import (
+    ForceOpt,
     Format,
     OutOpt,
     PlotOpt,
-    check_outputs,
+    begin_outputs,
 )
 
 
@@ -38,16 +39,15 @@ def hyq(
                          "0.5deg; a bare number is in degrees): the minimum correction "
                          "noise/|G_omega| at the worst point, and the 2-3x wobble of IJRR Sec. 7.2 "
                          "against the 30 deg torso limit.")] = None,
+    force: ForceOpt = False,
 ) -> None:
     """HyQ balancing on two diagonal feet: G_omega and G_v of the virtual double pendulum
     versus torso height (IJRR Section 7.2, Table 1, Figure 11)."""
     from .. import hyq as H
     from .stance import heights_value, imu_noise_value, render_study
 
-    check_outputs(output, plot)
-    if render is not None:
-        check_outputs(None, render, "--render")
+    tx = begin_outputs([("-o", output), ("--plot", plot), ("--render", render)], force=force)
     sup = H.parse_support(support)
     configs = H.parse_configs(config, raised, H.legs_of(sup))
     res = H.study(sup, configs, heights_value(height), imu_noise_value(imu_noise))
-    render_study(res, format_, output, plot, render, f"HyQ on {sup[0].upper()}+{sup[1].upper()}")
+    render_study(tx, res, format_, output, plot, render, f"HyQ on {sup[0].upper()}+{sup[1].upper()}")

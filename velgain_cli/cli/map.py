@@ -12,6 +12,7 @@ from ..errors import InputError
 from .app import app
 from .common import (
     BalancedOpt,
+    ForceOpt,
     LevelOpt,
     Method,
     ModelArg,
@@ -21,7 +22,8 @@ from .common import (
     SpecOpt,
     StreamOpt,
     assignments,
-    check_outputs,
+    begin_outputs,
+    bind_inputs,
     command_line,
     stdout_console,
     wrote,
@@ -49,6 +51,7 @@ def map_cmd(
     mark: Annotated[Optional[list[str]], typer.Option("--mark", help="Mark a configuration "
                     "LABEL=X:Y on the figure, with a stick drawing (repeatable).")] = None,
     method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
+    force: ForceOpt = False,
 ) -> None:
     """2-D maps of the gains over two joints or parameters (IJRR Figure 8), one per balancing
     joint, virtual joint and the best combination."""
@@ -58,20 +61,24 @@ def map_cmd(
     wanted = api.parse_gains(gains_)
     if plot is not None and plot_gain not in wanted:
         raise InputError(f"--plot-gain {plot_gain}: not among --gains {','.join(wanted)}")
-    check_outputs(output, plot)
+    tx = begin_outputs([("-o", output), ("--plot", plot)], model, spec, force)
     problem = api.load(model, spec, level=level, balanced=balanced)
+    bind_inputs(tx, problem)
     fixed = assignments(q)
     with progress_bar(_size(problem, x, y), f"map {x.split('=')[0]} x {y.split('=')[0]}") as tick:
         run = api.map(problem, x, y, wanted, fixed, method.value, tick, workers=None)
     marks = _marks(problem, run, mark, fixed)
-    if output is not None:
-        from ..tables import write_h5
+    with tx:
+        if output is not None:
+            from ..tables import write_h5
 
-        write_h5(output, problem, run.grid, command_line(), zero=run.zero)
-    if plot is not None:
-        from ..plotting import map_figure
+            with tx.writing("-o") as tmp:
+                write_h5(tmp, problem, run.grid, command_line(), zero=run.zero)
+        if plot is not None:
+            from ..plotting import map_figure
 
-        map_figure(problem, run.grid, plot_gain, plot, marks)
+            with tx.writing("--plot") as tmp:
+                map_figure(problem, run.grid, plot_gain, tmp, marks)
     if format_ is not None:
         from ..tables import stream_grid
 

@@ -11,13 +11,15 @@ import typer
 from ..errors import InputError
 from .app import app
 from .common import (
+    ForceOpt,
     Format,
     ModelArg,
     PlotOpt,
     SchedulerOpt,
     SpecOpt,
     WorkersOpt,
-    check_outputs,
+    begin_outputs,
+    bind_inputs,
     stdout_console,
     wrote,
 )
@@ -33,6 +35,7 @@ def optimize(
     format_: Annotated[Format, typer.Option("--format", "-f", help="table or json.")] = Format.table,
     workers: WorkersOpt = 1,
     scheduler: SchedulerOpt = None,
+    force: ForceOpt = False,
 ) -> None:
     """Design optimisation over the spec's parameters (the spec's optimize: section). With
     differential evolution, --workers or --scheduler score each population on Dask."""
@@ -40,13 +43,10 @@ def optimize(
     from ..optimize import optimize as run_opt
     from ..parameters import model_xml, with_values
     from ..progress import progress_bar
-    from ..tables import atomic_path, probe_writable
 
-    check_outputs(None, plot)
-    probe_writable(output_model, "--output-model")
-    if output_model is not None and plot is not None and output_model.resolve() == plot.resolve():
-        raise InputError("--output-model and --plot name the same file")
+    tx = begin_outputs([("--output-model", output_model), ("--plot", plot)], model, spec, force)
     problem = api.load(model, spec)
+    bind_inputs(tx, problem)
     if problem.spec.optimize is None:
         raise InputError(f"{problem.spec.path or 'spec'}: optimize: the spec has no optimize: "
                          "section")
@@ -55,13 +55,15 @@ def optimize(
         res = run_opt(problem, None if tick is None else (lambda n, s: tick(min(n, total))),
                       workers=workers, scheduler=scheduler)
     best = with_values(problem, res.values, "optimize")
-    if output_model is not None:
-        with atomic_path(output_model, "--output-model") as tmp:
-            tmp.write_text(model_xml(best.loaded.spec))
-    if plot is not None:
-        from ..plotting import before_after_figure
+    with tx:
+        if output_model is not None:
+            with tx.writing("--output-model") as tmp:
+                tmp.write_text(model_xml(best.loaded.spec), encoding="utf-8")
+        if plot is not None:
+            from ..plotting import before_after_figure
 
-        before_after_figure(problem, best, plot)
+            with tx.writing("--plot") as tmp:
+                before_after_figure(problem, best, tmp)
     if format_ is Format.json:
         typer.echo(json.dumps({"score": res.score, "start_score": res.start_score,
                                "values": res.values, "start_values": res.start_values,

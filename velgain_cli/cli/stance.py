@@ -13,6 +13,7 @@ import typer
 from ..errors import InputError
 from .app import app
 from .common import (
+    ForceOpt,
     Format,
     ModelArg,
     OutOpt,
@@ -20,7 +21,8 @@ from .common import (
     QOpt,
     SpecOpt,
     assignments,
-    check_outputs,
+    begin_outputs,
+    bind_inputs,
     command_line,
     stderr_console,
     stdout_console,
@@ -44,9 +46,13 @@ def imu_noise_value(text: str | None) -> float | None:
     if text is None:
         return None
     t = text.strip()
-    v = parse_number(t if t.lower().endswith("deg") else t + "deg", "--imu-noise")
+    try:
+        v = parse_number(t if t.lower().endswith("deg") else t + "deg", "--imu-noise")
+    except InputError:
+        raise InputError(f"--imu-noise: '{t[:40]}' is not an angle (e.g. 0.5 or 0.5deg; a bare "
+                         "number is in degrees)") from None
     if not v > 0:
-        raise InputError(f"--imu-noise {text}: must be > 0")
+        raise InputError(f"--imu-noise {t[:40]}: must be > 0")
     return v
 
 
@@ -75,43 +81,50 @@ def stance(
     render: Annotated[Optional[Path], typer.Option("--render", help="3-D stick drawing of each "
                       "configuration at the middle height, with foot and hip lines.")] = None,
     imu_noise: ImuOpt = None,
+    force: ForceOpt = False,
 ) -> None:
     """A robot balancing on two feet (IJRR Sec. 7.2 on any legged robot): G_omega and G_v of
     the virtual double pendulum versus torso height, per configuration."""
     from .. import stance as S
 
-    check_outputs(output, plot)
-    if render is not None:
-        check_outputs(None, render, "--render")
+    tx = begin_outputs([("-o", output), ("--plot", plot), ("--render", render)], model, spec,
+                       force)
     sup = None
     if support is not None:
         sup = [s.strip() for s in support.split(",") if s.strip()]
         if len(sup) != 2:
             raise InputError(f"--support {support}: two supporting feet FOOT,FOOT")
     problem = S.load(model, spec, sup, torso)
+    bind_inputs(tx, problem)
     configs = S.configurations(problem, config, assignments(q))
     res = S.study(problem, configs, heights_value(height), imu_noise_value(imu_noise), relative)
-    render_study(res, format_, output, plot, render, f"{problem.loaded.path.stem} on "
+    render_study(tx, res, format_, output, plot, render, f"{problem.loaded.path.stem} on "
                  f"{' + '.join(problem.contact_joints)}")
 
 
-def render_study(res: Any, format_: Format, output: Path | None, plot: Path | None,
+def render_study(tx: Any, res: Any, format_: Format, output: Path | None, plot: Path | None,
                  render: Path | None, title: str) -> None:
-    """Warnings, files and the table / CSV / JSON of a stance study (shared with hyq)."""
+    """Warnings, files (one output transaction ``tx``) and the table / CSV / JSON of a stance
+    study (shared with hyq)."""
     from .. import stance as S
+    from ..tables import csv_quote
 
     for w in res.warnings:
         stderr_console().print(f"velgain: warning: {w}", markup=False)
-    if output is not None:
-        S.write_h5(output, res, command_line())
-    if plot is not None:
-        from ..plotting import stance_figure
+    with tx:
+        if output is not None:
+            with tx.writing("-o") as tmp:
+                S.write_h5(tmp, res, command_line())
+        if plot is not None:
+            from ..plotting import stance_figure
 
-        stance_figure(res, plot)
-    if render is not None:
-        from ..plotting import stance_render
+            with tx.writing("--plot") as tmp:
+                stance_figure(res, tmp)
+        if render is not None:
+            from ..plotting import stance_render
 
-        stance_render(res, float(res.heights[len(res.heights) // 2]), render)
+            with tx.writing("--render") as tmp:
+                stance_render(res, float(res.heights[len(res.heights) // 2]), tmp)
     if format_ is Format.json:
         typer.echo(json.dumps({"model": str(res.problem.loaded.path), "rows": [
             {"config": r.config, "height": r.height, "G_omega": _n(r.G_omega), "G_v": _n(r.G_v),
@@ -122,7 +135,7 @@ def render_study(res: Any, format_: Format, output: Path | None, plot: Path | No
     if format_ is Format.csv:
         typer.echo("config,height,G_omega,G_v,abs_G_omega,T_c")
         for r in res.rows:
-            typer.echo(f"{r.config},{r.height!r},{r.G_omega!r},{r.G_v!r},{abs(r.G_omega)!r},"
+            typer.echo(f"{csv_quote(r.config)},{r.height!r},{r.G_omega!r},{r.G_v!r},{abs(r.G_omega)!r},"
                        f"{r.T_c!r}")
         return
     from rich.table import Table
@@ -169,22 +182,25 @@ def compare(
     imu_noise: ImuOpt = None,
     format_: Annotated[Format, typer.Option("--format", "-f", help="Output format.")] = Format.table,
     plot: PlotOpt = None,
+    force: ForceOpt = False,
 ) -> None:
     """Stance results of several robots side by side: the best and worst configuration's
     |G_omega| over height, with the IMU-noise consequence (IJRR Sec. 7.2)."""
     from .. import stance as S
     from ..progress import progress_bar
 
-    check_outputs(None, plot)
+    tx = begin_outputs([("--plot", plot)], force=force)
     names = list(robots or S.presets())
     with progress_bar(len(names), "compare") as tick:
         cmp = S.compare(names, heights_value(height), relative, imu_noise_value(imu_noise),
                         progress=tick)
     rows = cmp.rows()
-    if plot is not None:
-        from ..plotting import compare_figure
+    with tx:
+        if plot is not None:
+            from ..plotting import compare_figure
 
-        compare_figure(cmp, plot)
+            with tx.writing("--plot") as tmp:
+                compare_figure(cmp, tmp)
     if format_ is Format.json:
         typer.echo(json.dumps({"relative_heights": cmp.relative, "robots": rows}, indent=2))
         return

@@ -13,13 +13,15 @@ import typer
 
 from .app import app
 from .common import (
+    ForceOpt,
     ModelArg,
     OutOpt,
     PlotOpt,
     SchedulerOpt,
     SpecOpt,
     WorkersOpt,
-    check_outputs,
+    begin_outputs,
+    bind_inputs,
     command_line,
     stderr_console,
     stdout_console,
@@ -59,6 +61,7 @@ def study(
     plot: PlotOpt = None,
     format_: Annotated[SummaryFormat, typer.Option("--format", "-f", help="table or json.")]
     = SummaryFormat.table,
+    force: ForceOpt = False,
 ) -> None:
     """A sampled design study: the optimize score of many designs, on Dask. Samples the spec's
     parameters within their bounds (and sums), scores each design with the spec's optimize:
@@ -69,8 +72,11 @@ def study(
     from ..progress import progress_bar
     from ..study import run_study, sensitivity
 
-    check_outputs(output, plot)
+    # -o is the study's own resumable file (rewritten whole as batches finish); the figure is
+    # an output transaction of its own
+    tx = begin_outputs([("-o", output), ("--plot", plot)], model, spec, force)
     problem = api.load(model, spec)
+    bind_inputs(tx, problem)
     try:
         with progress_bar(samples, "study") as tick:
             res = run_study(problem, samples, seed, method.value, workers, scheduler, output,
@@ -91,8 +97,9 @@ def study(
         else:
             from ..plotting import study_figure
 
-            study_figure(problem, with_values(problem, res.best_values(), "study"), res, sens,
-                         plot)
+            with tx, tx.writing("--plot") as tmp:
+                study_figure(problem, with_values(problem, res.best_values(), "study"), res,
+                             sens, tmp)
     done = int(res.done.sum())
     rate = res.computed / res.seconds if res.computed and res.seconds > 0 else None
     if format_ is SummaryFormat.json:

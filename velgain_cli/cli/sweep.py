@@ -13,6 +13,7 @@ from ..errors import InputError
 from .app import app
 from .common import (
     BalancedOpt,
+    ForceOpt,
     LevelOpt,
     Method,
     ModelArg,
@@ -22,7 +23,8 @@ from .common import (
     SpecOpt,
     StreamOpt,
     assignments,
-    check_outputs,
+    begin_outputs,
+    bind_inputs,
     command_line,
 )
 from .map import _size, summary
@@ -47,6 +49,7 @@ def sweep(
     format_: StreamOpt = None,
     gains_: Annotated[str, typer.Option("--gains", help="Gains: comma list or all.")] = "all",
     method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
+    force: ForceOpt = False,
 ) -> None:
     """Gains along one joint or model parameter, or along a path (IJRR Figure 11 style), with
     the position gain (integral of the velocity gain) along joint sweeps and paths."""
@@ -57,8 +60,10 @@ def sweep(
     wanted = api.parse_gains(gains_)
     if (param is None) == (path is None):
         raise InputError("--param: give exactly one of --param NAME=START:STOP:N or --path FILE")
-    check_outputs(output, plot)
+    tx = begin_outputs([("-o", output), ("--plot", plot)], model, spec, force,
+                       inputs=[("--path", path)])
     problem = api.load(model, spec, level=level, balanced=balanced)
+    bind_inputs(tx, problem)
     fixed = assignments(q)
     if path is not None:
         if series is not None:
@@ -77,15 +82,20 @@ def sweep(
             run = api.sweep(problem, param, ser, wanted, fixed, method.value, tick, workers=None)
         ax = run.axes[0]
         label = f"of {{g}} ({{gain}}) over {ax.name} = {ax.values[0]:.4g}..{ax.values[-1]:.4g}"
-    if output is not None:
-        from ..tables import write_h5
+    with tx:
+        if output is not None:
+            from ..tables import write_h5
 
-        write_h5(output, problem, run.grid, command_line(), zero=run.zero, position=run.position)
-    if plot is not None:
-        from ..plotting import sweep_figure
+            with tx.writing("-o") as tmp:
+                write_h5(tmp, problem, run.grid, command_line(), zero=run.zero,
+                         position=run.position)
+        if plot is not None:
+            from ..plotting import sweep_figure
 
-        shown: list[str] = [g for g in ("G_omega", "G_v") if g in wanted] or list(wanted[:1])
-        sweep_figure(problem, run.grid, shown, plot, position=run.position, zero=run.zero_series)
+            shown: list[str] = [g for g in ("G_omega", "G_v") if g in wanted] or list(wanted[:1])
+            with tx.writing("--plot") as tmp:
+                sweep_figure(problem, run.grid, shown, tmp, position=run.position,
+                             zero=run.zero_series)
     if format_ is not None:
         from ..tables import stream_grid
 
@@ -101,13 +111,10 @@ def sweep(
 def _read_path(problem, path: Path, fixed: dict) -> np.ndarray:  # type: ignore[no-untyped-def]
     from ..model import joint_id, joint_qpos
     from ..problem import joint_value
-    from ..stream import read_configurations
+    from ..stream import open_bounded, read_configurations
 
-    try:
-        with open(path) as fh:
-            _, qpos = read_configurations(problem, fh, str(path))
-    except OSError as e:
-        raise InputError(f"--path {path}: cannot read: {e.strerror}") from None
+    with open_bounded(path, "--path") as fh:
+        _, qpos = read_configurations(problem, fh, f"--path {path}")
     for n, v in fixed.items():
         jid = joint_id(problem.model, n, "-q")
         qpos[:, joint_qpos(problem.model, jid)] = joint_value(problem.model, jid, v, f"-q {n}")

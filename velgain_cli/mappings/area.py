@@ -20,6 +20,10 @@ if TYPE_CHECKING:
     from ..spec import Contact, Spec
 
 
+#: Largest equivalent foot radius [m]: squares and products of it must stay finite.
+MAX_RADIUS = 1e12
+
+
 def equivalent_radius(stiffness: float, length: float, mass: float, g: float) -> float:
     """ρ = K l²/(m g) [m] (Sec. 3) for ground stiffness K [N/m], sole length l [m], mass m [kg]."""
     return stiffness * length * length / (mass * g)
@@ -33,6 +37,13 @@ def _circle(loaded: LoadedModel, spec: Spec, contact: Contact, foot: int, root: 
     bd.on_body(m, foot, sole.center, bd.key_path(spec, "contact.foot.center"), "the sole centre")
     g = contact.g if contact.g is not None else spec.g
     rho = equivalent_radius(contact.stiffness, sole.size[0], float(m.body_subtreemass[root]), g)
+    if not rho <= MAX_RADIUS:
+        from ..errors import SpecError
+
+        raise SpecError(f"{bd.key_path(spec, 'contact.stiffness')}: stiffness {contact.stiffness:g} "
+                        f"N/m gives an equivalent foot radius K l^2/(m g) = {rho:.3g} m; beyond "
+                        f"{MAX_RADIUS:g} m the gain arithmetic overflows (a rigid flat sole is "
+                        "a line or point contact)")
     cx, cz = sole.center[0], sole.center[2]
     return Circle(rho, (cx, cz + rho))  # lowest point at the sole centre
 
