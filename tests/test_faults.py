@@ -140,7 +140,9 @@ def _interrupt(args: list[str], stage: str, sig: int, tmp_path: Path, outputs: t
         assert not alive(k), f"worker {k} outlived its parent"
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["INT", "TERM"])
+@pytest.mark.parametrize("sig", [signal.SIGINT, pytest.param(signal.SIGTERM,
+                                                              marks=pytest.mark.slow)],
+                         ids=["INT", "TERM"])
 def test_map_interrupted_in_hdf5_write(tmp_path, sig):
     args = [*MAP_ARGS[:4], "--x", "q2=0:2:30", "--y", "q3=-1:1:30", "-o", "out.h5",
             "--plot", "out.png"]
@@ -287,7 +289,8 @@ BOMB = "\n".join([f"{chr(97 + i)}: &{chr(97 + i)} [" + ",".join(
     [f"*{chr(96 + i)}"] * 9 if i else ['"x"'] * 9) + "]" for i in range(9)]) + "\n"
 
 
-@pytest.mark.parametrize("case", ["fifo", "dev_zero", "bomb", "duplicate key", "big"])
+@pytest.mark.parametrize("case", ["fifo", "bomb", *(pytest.param(c, marks=pytest.mark.slow)
+                                                   for c in ("dev_zero", "duplicate key", "big"))])
 def test_hostile_spec(tmp_path, case):
     if case == "fifo":
         spec = tmp_path / "spec.fifo"
@@ -313,6 +316,7 @@ def test_hostile_spec(tmp_path, case):
     one_line(r.stderr, expect)
 
 
+@pytest.mark.slow
 def test_fifo_and_dev_zero_as_path_and_stdin(tmp_path):
     fifo = tmp_path / "path.fifo"
     os.mkfifo(fifo)
@@ -326,6 +330,7 @@ def test_fifo_and_dev_zero_as_path_and_stdin(tmp_path):
     one_line(r.stderr, "stdin line 1", "longer than")
 
 
+@pytest.mark.slow
 def test_csv_bom_crlf_quotes(tmp_path):
     r = velgain(["gains", str(TRIPLE), "-q", "-", "-f", "json"], tmp_path,
                 input=b'\xef\xbb\xbf"q2",q3\r\n"0.1",0.2\r\n')
@@ -366,6 +371,7 @@ def _clash_cases(tmp: Path) -> list[tuple[list[str], Path, str]]:
     ]
 
 
+@pytest.mark.slow
 def test_output_clashes(tmp_path):
     for args, victim, expect in _clash_cases(tmp_path):
         before = victim.read_bytes() if victim.exists() else None
@@ -416,6 +422,7 @@ def test_outputs_rules(tmp_path):
     assert not gone.exists() and Path(os.devnull).is_char_device()
 
 
+@pytest.mark.slow
 def test_read_only_output_and_force(tmp_path):
     ro = tmp_path / "ro.h5"
     ro.write_bytes(OLD)
@@ -487,6 +494,7 @@ def test_stdin_rows_answered_as_they_arrive(tmp_path):
     assert len(rest.decode().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_stdin_table_format(tmp_path):
     r = velgain(["gains", str(TRIPLE), "-q", "-"], tmp_path, input=b"q2,q3\n0.1,0.2\n")
     assert r.returncode == 0
@@ -495,6 +503,7 @@ def test_stdin_table_format(tmp_path):
     assert lines[1].split()[:2] == ["0.1", "0.2"]
 
 
+@pytest.mark.slow
 def test_mujoco_writes_no_log_file(tmp_path):
     xml = tmp_path / "slide.xml"
     xml.write_text('<mujoco><worldbody><body><joint name="s" type="slide"/><geom size="0.1"/>'
@@ -525,6 +534,7 @@ def colliding_xml() -> str:
             f"{body}</body></worldbody></mujoco>")
 
 
+@pytest.mark.slow
 def test_joint_names_that_collide_with_outputs(tmp_path):
     import csv
     import io

@@ -124,3 +124,22 @@ def test_spatial_map_csv_keeps_vector_gains(capsys):
     for c in ("hx.G_v[0]", "hx.G_v[1]", "hx.G_omega[2]", "hy.G_v[0]"):
         assert c in header
     assert len(out.splitlines()) == 10
+
+
+def test_output_clashes_in_process(tmp_path, capsys, monkeypatch):
+    """The common clashes (the subprocess suite in test_faults runs them all)."""
+    monkeypatch.chdir(tmp_path)
+    model = tmp_path / "m.xml"
+    model.write_text(Path(TRIPLE).read_text())
+    sp = tmp_path / "m.yaml"  # found beside the model
+    sp.write_text(PT + "actuated: [q2, q3]\n")
+    grid = ["--x", "q2=0:1:3", "--y", "q3=0:1:3"]
+    for argv, expect in ((["map", str(model), *grid, "-o", str(model)], "is the MODEL input"),
+                         (["map", str(model), *grid, "-o", str(sp)], "is the spec input"),
+                         (["map", str(model), *grid, "-o", "a.png", "--plot", "./a.png"],
+                          "name the same file")):
+        before = model.read_bytes(), sp.read_bytes()
+        code, _, err = run(argv, capsys)
+        assert code == 2 and expect in err and len(err.strip().splitlines()) == 1
+        assert (model.read_bytes(), sp.read_bytes()) == before
+    assert not list(tmp_path.glob(".*part*"))

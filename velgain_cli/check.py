@@ -66,10 +66,10 @@ def run_rule(problem: Problem, i: int, rule: CheckRule, base_qpos: np.ndarray) -
                         f"{rule.gain}")
     if problem.frame.kind == "spatial" and rule.gain != "G_min":
         raise SpecError(f"{where}.gain: a spatial robot's {rule.gain} is a vector; check G_min")
-    axes = [make_axis(problem, name, parse_range(text, f"{where}.over.{name}").values(),
-                      f"{where}.over") for name, text in rule.over]
+    ranges = [(name, parse_range(text, f"{where}.over.{name}")) for name, text in rule.over]
     gains = ("G_omega", "G_v") if rule.gain == "G_min" else (rule.gain,)
-    check_size(problem, axes, gains, where=where)
+    check_size(problem, None, gains, where=where, sizes=[r.n for _, r in ranges])
+    axes = [make_axis(problem, name, r.values(), f"{where}.over") for name, r in ranges]
     if not axes:
         from .grid import Axis
 

@@ -98,8 +98,9 @@ def _bytes(n: float) -> str:
     return f"{n:.0f} B"
 
 
-def check_size(problem: Problem, axes: list[Axis] | tuple[Axis, ...], gains_wanted=PER_DIRECTION,
-               budget: int | None = None, where: str = "") -> int:
+def check_size(problem: Problem, axes: list[Axis] | tuple[Axis, ...] | None,
+               gains_wanted=PER_DIRECTION, budget: int | None = None, where: str = "",
+               sizes: list[int] | None = None) -> int:
     """Refuse, before anything is allocated, a grid whose result arrays would not fit the
     memory budget. Returns the number of points (the product of the axes' lengths).
 
@@ -107,16 +108,17 @@ def check_size(problem: Problem, axes: list[Axis] | tuple[Axis, ...], gains_want
     times 2 or 3 components for spatial robots), the best combination, G_min, T_c and the status
     and point indices, plus one evaluation chunk.
     """
+    sizes = [len(a.values) for a in axes or ()] if sizes is None else list(sizes)
     N = 1
-    for a in axes:
-        N *= len(a.values)  # Python integers: no overflow
+    for n in sizes:
+        N *= n  # Python integers: no overflow
     comps = 1 if problem.frame.scalar else 3
     per = sum(1 for g in gains_wanted if g in PER_DIRECTION) or 1
     scalars = len(problem.direction_names) * per * comps + len(problem.actuated_names) + 8
-    need = N * (8 * scalars + 8 * len(axes) + 8)
+    need = N * (8 * scalars + 8 * len(sizes) + 8)
     budget = memory_budget() if budget is None else budget
     if need > budget:
-        dims = " x ".join(str(len(a.values)) for a in axes)
+        dims = " x ".join(str(n) for n in sizes)
         raise InputError(f"{where + ': ' if where else ''}{dims} = {N:.4g} points need about "
                          f"{_bytes(need)} for their results, more than the memory budget of "
                          f"{_bytes(budget)} (fewer points, fewer --gains, or VELGAIN_MEMORY)")

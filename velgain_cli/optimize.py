@@ -59,12 +59,14 @@ class Design:
         self.bounds = np.array([self.params[n].bounds for n in self.free])
         self.regions = []
         for i, r in enumerate(opt.regions):
-            axes = [make_axis(problem, n, parse_range(t, f"{where}.regions[{i}].over.{n}")
-                              .values(), f"{where}.regions[{i}].over") for n, t in r.over]
+            ranges = [(n, parse_range(t, f"{where}.regions[{i}].over.{n}")) for n, t in r.over]
+            check_size(problem, None, ("G_omega",), where=f"{where}.regions[{i}]",
+                       sizes=[g.n for _, g in ranges])
+            axes = [make_axis(problem, n, g.values(), f"{where}.regions[{i}].over")
+                    for n, g in ranges]
             for a in axes:
                 if a.kind != "joint":
                     raise SpecError(f"{where}.regions[{i}].over.{a.name}: regions span joints")
-            check_size(problem, axes, ("G_omega",), where=f"{where}.regions[{i}]")
             grids = np.meshgrid(*[a.values for a in axes], indexing="ij")
             self.regions.append(([a.name for a in axes], [g.ravel() for g in grids], r.weight))
         self.evaluations = 0
