@@ -35,9 +35,9 @@ class Foot:
     shape: str
     radius: float | None = None
     semi_axes: tuple[float, ...] | None = None
-    points: tuple[tuple[float, float], ...] | None = None
-    center: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    size: tuple[float, float] | None = None
+    points: tuple[tuple[float, ...], ...] | None = None  # lengths checked when parsed
+    center: tuple[float, ...] = (0.0, 0.0, 0.0)
+    size: tuple[float, ...] | None = None
     rounding: float | None = None
 
 
@@ -49,14 +49,14 @@ class Contact:
     joints: tuple[str, ...] = ()
     foot: Foot | None = None
     body: str | None = None
-    point: tuple[float, float, float] | None = None
-    points: tuple[tuple[str, tuple[float, float, float]], ...] | None = None
+    point: tuple[float, ...] | None = None  # (3,), checked when parsed
+    points: tuple[tuple[str, tuple[float, ...]], ...] | None = None
     stiffness: float | None = None
     ground_radius: float | None = None
     g: float | None = None  # gravity for an area contact's equivalent radius (default: spec g)
     support: tuple[str, str] | None = None  # stance: the two supporting feet
     torso: str | None = None  # stance: the torso body (default: the floating base)
-    hips: tuple[tuple[str, tuple[float, float, float]], ...] | None = None  # stance hip points
+    hips: tuple[tuple[str, tuple[float, ...]], ...] | None = None  # stance hip points
     stiffness_y: float | None = None  # area: K_y where stiffness was given as [K_x, K_y]
     site: str | None = None  # a contact point named by a model site (instead of body: + point:)
 
@@ -95,7 +95,7 @@ class Parameter:
     target: str
     field: str
     index: int | None = None
-    bounds: tuple[float, float] | None = None
+    bounds: tuple[float, ...] | None = None  # (lo, hi), checked when parsed
     also: tuple[tuple[str, str, str, int | None], ...] = ()  # (element, target, field, index)
 
 
@@ -145,7 +145,7 @@ class Spec:
     text: str = ""
     schema: int = SCHEMA
     model: str | None = None
-    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    up: tuple[float, ...] = (0.0, 0.0, 1.0)  # (3,), unit
     floating_base: bool = False
     g: float = 9.81
     contact: Contact | None = None
@@ -520,13 +520,13 @@ def _contact(ctx: _Ctx, raw: Any) -> Contact:
         pts = raw["points"]
         if not isinstance(pts, list) or len(pts) < 2:
             raise ctx.err("contact.points", "expected a list of at least two [body, [x, y, z]]")
-        points = []
+        plist = []
         for i, p in enumerate(pts):
             w = f"contact.points[{i}]"
             if not isinstance(p, (list, tuple)) or len(p) != 2:
                 raise ctx.err(w, f"expected [body, [x, y, z]], got {_t(p)}")
-            points.append((ctx.name(p[0], w), ctx.vector(p[1], w, 3)))
-        points = tuple(points)
+            plist.append((ctx.name(p[0], w), ctx.vector(p[1], w, 3)))
+        points = tuple(plist)
     stiffness = stiffness_y = None
     if isinstance(raw.get("stiffness"), list):  # [K_x, K_y]: one per sole axis (3D area)
         ks = raw["stiffness"]
