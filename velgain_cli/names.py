@@ -17,7 +17,7 @@ MAP_GAINS: tuple[str, ...] = ("G_omega", "G_v", "G_m", "G_o", "Y1", "Y2", "combi
 UNITS: dict[str, str] = {
     "G_omega": "1 (per rad)",
     "G_v": "m (per rad)",
-    "G_m": "1/(kg m) (per unit impulse)",
+    "G_m": "1/m (per unit angular impulse)",
     "G_o": "1 (dimensionless)",
     "Y1": "1/(N m s^2)",
     "Y2": "1/(N m)",
@@ -29,7 +29,7 @@ UNITS: dict[str, str] = {
     "G_gomega": "1/s",
 }
 #: Short units for table column headers.
-SHORT_UNITS: dict[str, str] = {"G_omega": "[-]", "G_v": "[m]", "G_m": "", "G_o": "[-]",
+SHORT_UNITS: dict[str, str] = {"G_omega": "[-]", "G_v": "[m]", "G_m": "[1/m]", "G_o": "[-]",
                                "Y1": "", "Y2": "", "G_gomega": "[1/s]", "G_gv": "[m/s]"}
 
 #: |gain| at or below this counts as zero for sign changes (zero crossings, check rules, the

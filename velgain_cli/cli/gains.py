@@ -84,6 +84,7 @@ def _stream(model: str | None, spec: Any, format_: Format, method: Method, level
 
 
 def _table(problem: Any, rec: dict) -> None:
+    from rich.markup import escape
     from rich.table import Table
 
     from ..names import SHORT_UNITS
@@ -99,7 +100,7 @@ def _table(problem: Any, rec: dict) -> None:
     if "spinning" in rec:
         cols += ["G_gomega", "G_gv"]
     for c in cols:
-        t.add_column(f"{c} {SHORT_UNITS.get(c, '')}".strip(), justify="right")
+        t.add_column(escape(f"{c} {SHORT_UNITS.get(c, '')}".strip()), justify="right")
     for name, g in rec["gains"].items():
         t.add_row(name, *(fmt(g[c]) for c in cols))
     con.print(t)
