@@ -91,7 +91,17 @@ def bind(loaded: mdl.LoadedModel, spec: Spec) -> Problem:
     mujoco.mj_kinematics(m, d)
     contact = spec.contact if spec.contact is not None else _default_contact(m)
     where = f"{spec.path}: contact" if spec.path else "contact"
-    return binder_for(contact, m, where).bind(loaded, spec, contact, d)
+    if spec.contact is not None:
+        return binder_for(contact, m, where).bind(loaded, spec, contact, d)
+    try:
+        return binder_for(contact, m, where).bind(loaded, spec, contact, d)
+    except SpecError as e:
+        j = m.joint(contact.joints[0])
+        raise SpecError(
+            f"{e} [no spec given: the default contact is joint '{j.name}', the first joint of "
+            f"body '{m.body(int(m.jnt_bodyid[j.id])).name}', welded to the world; a robot standing on its "
+            "feet needs a spec (-s) with floating_base: true and contact: body + point or "
+            "points (velgain spec --reference), or velgain stance]") from None
 
 
 def _welded(m: mujoco.MjModel, b: int) -> bool:

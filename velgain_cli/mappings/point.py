@@ -84,6 +84,10 @@ def bind_joints(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjD
     kinds = [mdl.joint_kind(m, j) for j in jids]
     up = np.asarray(spec.up)
     anchor = d.xanchor[jids[0]].copy()
+    if kinds == ["hinge"] and abs(float(d.xaxis[jids[0]] @ up) / np.linalg.norm(up)) > 1 - 1e-12:
+        raise SpecError(f"{bd.key_path(spec, key)}: the contact hinge axis "
+                        f"{np.round(d.xaxis[jids[0]], 6).tolist()} is vertical (up = "
+                        f"{list(spec.up)}): a hinge about the vertical cannot topple")
     if contact.type == "point" and kinds == ["hinge"]:
         frame = Frame.planar(up, d.xaxis[jids[0]])
     elif contact.type == "line" and kinds == ["hinge"]:
