@@ -3,11 +3,15 @@ the undefined-value lines of the gains table and the map/sweep summary."""
 
 from __future__ import annotations
 
+import math
 import warnings
 
+import numpy as np
 import pytest
-from conftest import problem_from
+from conftest import problem_from, two_r_xml
 
+import velgain_cli as vg
+from velgain_cli.cli import main
 from velgain_cli.errors import SpecError
 from velgain_cli.model import load_model
 from velgain_cli.problem import bind
@@ -47,3 +51,32 @@ def test_default_contact_error_says_which_joint_and_what_to_do(tmp_path):
     msg = str(e.value)
     assert "default contact is joint 'haa'" in msg and "body 'hip'" in msg
     assert "floating_base: true" in msg and "\n" not in msg
+
+
+def test_sweep_summary_counts_undefined_values_by_reason(tmp_path, capsys):
+    """T_c is undefined where the CoM is not above the contact: c_z = (m1 c1 + m2 (l + c2 cos q2))
+    / (m1 + m2) ≤ 0 ⇔ cos q2 ≤ −0.5 for these masses, i.e. q2 ≥ 2π/3 (10 of the 31 points)."""
+    from velgain_cli.status import LOW_COM
+
+    (tmp_path / "p.xml").write_text(two_r_xml(1.0, 0.05, 0.1, 0.0, 2.0, 0.05, 0.5, 0.2))
+    (tmp_path / "p.yaml").write_text("contact: {type: point, joint: q1}\nactuated: [q2]\n")
+    assert main(["sweep", str(tmp_path / "p.xml"), "--param", "q2=0:3:31"]) == 0
+    out = capsys.readouterr().out
+    low = sum(1 for k in range(31) if math.cos(0.1 * k) <= -0.5)
+    assert f"{low} point(s) with an undefined value" in out
+    assert f"{low} point(s), status {LOW_COM}:" in out
+
+
+def test_summary_share_columns_only_where_they_mean_something(tmp_path):
+    """'share <= -0.1' is G_omega's band; 'reversed sign' a positive G_omega (or G_o, which has
+    its sign); a positive G_v or G_m is not reversed."""
+    (tmp_path / "p.xml").write_text(two_r_xml(1.0, 0.05, 0.1, 0.0, 2.0, 0.05, 0.5, 0.2))
+    (tmp_path / "p.yaml").write_text("contact: {type: point, joint: q1}\nactuated: [q2]\n")
+    s = vg.sweep(vg.load(str(tmp_path / "p.xml")), param="q2=0:1:11", gains="all")
+    rows, _ = s.summary()
+    by = {r[1]: r for r in rows if r[0] == "q2"}
+    g = s.gain("q2", "G_omega")
+    assert by["G_omega"][4] == f"{np.mean(g <= -0.1):.1%}" and by["G_omega"][5] != ""
+    assert by["G_o"][5] != "" and by["G_o"][4] == ""
+    for gain in ("G_v", "G_m", "Y1", "Y2"):
+        assert by[gain][4] == by[gain][5] == ""

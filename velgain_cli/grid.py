@@ -282,8 +282,9 @@ def position_gain(q: np.ndarray, G: np.ndarray) -> np.ndarray:
 def summary_rows(grid: GridResult, wanted, zero: dict) -> tuple[list[tuple[str, ...]], int]:
     """The summary table of a map or sweep: per direction and gain (vector gains as their norm
     ``|G_v|``; ``G_min`` per norm where spatial) the minimum, maximum, the share of points at or
-    below -0.1, the share with the reversed sign (> 0), and the zero-crossing count; plus the
-    number of points with any undefined gain."""
+    below -0.1 (G_omega, the paper's bands), the share with the reversed sign (> 0: G_omega and
+    G_o, which shares its sign; blank for gains whose positive sign is not "reversed"), and the
+    zero-crossing count; plus the number of points with any undefined value."""
     rows: list[tuple[str, ...]] = []
     for (g, gain), arr in grid.fields.items():
         if g in ("status", "T_c"):
@@ -303,7 +304,7 @@ def summary_rows(grid: GridResult, wanted, zero: dict) -> tuple[list[tuple[str, 
         v = a[ok]
         signed = arr.ndim == 1 and g not in ("G_min", "G_min_omega")
         rows.append((g, label, f"{v.min():.4g}", f"{v.max():.4g}",
-                     f"{np.mean(v <= -0.1):.1%}" if signed else "",
-                     f"{np.mean(v > ZERO_TOL):.1%}" if signed else "",
+                     f"{np.mean(v <= -0.1):.1%}" if signed and gain == "G_omega" else "",
+                     f"{np.mean(v > ZERO_TOL):.1%}" if signed and gain in ("G_omega", "G_o") else "",
                      str(len(zero.get((g, gain), []))) if signed else ""))
     return rows, int(np.count_nonzero(grid.fields[("status", "")]))

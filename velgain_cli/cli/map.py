@@ -133,7 +133,17 @@ def summary(problem: Any, run: Any, output: Path | None, plot: Path | None) -> N
         t.add_row(*r)
     con.print(t)
     if bad:
-        con.print(f"[yellow]{bad} point(s) with undefined gains (NaN; reason codes in /status)[/]")
+        import numpy as np
+
+        from ..status import REASONS
+
+        st = np.asarray(run.status, int)
+        where = f"bits per point in {output}:/status" if output else "-o FILE writes /status per point"
+        con.print(f"[yellow]{bad} point(s) with an undefined value (NaN; {where}):[/]")
+        for bit, reason in REASONS.items():
+            k = int(np.count_nonzero(st & bit))
+            if k:
+                con.print(f"  {k} point(s), status {bit}: {reason}", markup=False)
     wrote(con, [("HDF5", output), ("figure", plot)])
 
 
