@@ -80,3 +80,11 @@ def test_summary_share_columns_only_where_they_mean_something(tmp_path):
     assert by["G_o"][5] != "" and by["G_o"][4] == ""
     for gain in ("G_v", "G_m", "Y1", "Y2"):
         assert by[gain][4] == by[gain][5] == ""
+
+
+def test_gains_table_says_g_v_zero_once(capsys):
+    """The impossible balancer (IJRR Sec. 3.2) has G_v = 0: one line says why Y1, Y2 are
+    undefined, naming the joint, not a generic line and a specific one."""
+    assert main(["gains", "impossible_balancer"]) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if "G_v = 0" in ln]
+    assert len(lines) == 1 and "'q2'" in lines[0]

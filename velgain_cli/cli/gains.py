@@ -129,8 +129,13 @@ def _table(problem: Any, rec: dict) -> None:
         how = "balanced" if bp["balanced"] else "level" if bp["level"] else "as given"
         con.print(f"base '{bp['joint']}' ({how}): position {fmt(bp['position'])} m, quaternion "
                   f"(w, x, y, z) {fmt(bp['quaternion'])}")
-    for reason in rec["undefined"]:
-        con.print(f"[yellow]undefined:[/] {reason}")
+    from ..status import REASONS, ZERO_GV
+
+    reasons = rec["undefined"]
+    if any(r.startswith("G_v = 0 for '") for r in reasons):  # per direction: the generic line repeats
+        reasons = [r for r in reasons if r != REASONS[ZERO_GV]]
+    for reason in reasons:
+        con.print(f"[yellow]undefined:[/] {escape(reason)}")
     if "equilibrium" in rec:
         con.print(f"contact radius of curvature {fmt(rec['contact_radius'])} m, |c| "
                   f"{fmt(float(sum(x * x for x in rec['c'])) ** 0.5)} m: {rec['equilibrium']}")
