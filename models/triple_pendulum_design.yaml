@@ -1,6 +1,6 @@
 # Automated design of the triple pendulum (IJRR 2016 Sec. 7.1): start from the initial design,
 # free link lengths and masses with the total length (0.9 m) and total mass (1.5 kg) fixed.
-#   velgain optimize -s models/triple_pendulum_design.yaml --plot before_after.png
+#   velgain optimize -s triple_pendulum_design --plot before_after.png
 schema: 1
 model: triple_pendulum_initial.xml
 contact: {type: point, joint: q1}

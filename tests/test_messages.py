@@ -88,3 +88,19 @@ def test_gains_table_says_g_v_zero_once(capsys):
     assert main(["gains", "impossible_balancer"]) == 0
     lines = [ln for ln in capsys.readouterr().out.splitlines() if "G_v = 0" in ln]
     assert len(lines) == 1 and "'q2'" in lines[0]
+
+
+def test_models_lists_every_shipped_spec_and_robot(capsys):
+    """Every spec in the models directory is reachable from `velgain models` (a model's own spec
+    beside it, or a spec of its own usable as -s NAME from any directory), and every robot name."""
+    from velgain_cli.model import MODELS_DIR, ROBOTS
+    from velgain_cli.problem import resolve_spec
+
+    assert main(["models"]) == 0
+    rows = [ln.split("\t") for ln in capsys.readouterr().out.splitlines()]
+    listed = {r[1] for r in rows if r[1] != "-"}
+    assert listed == {p.name for p in MODELS_DIR.glob("*.yaml")}
+    for name, spec, _ in rows:
+        if name.startswith("-s "):
+            assert resolve_spec(name[3:]) == MODELS_DIR / spec
+    assert set(ROBOTS) <= {r[0] for r in rows}

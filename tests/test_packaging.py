@@ -127,7 +127,12 @@ def _check_installed(py: Path, package: Path, models: Path, away: Path) -> None:
     rows = [line.split("\t") for line in _run([velgain, "models"], cwd=away).splitlines()]
     listed = {r[0]: r[1] for r in rows}
     stems = {p.stem for p in MODELS.iterdir() if p.suffix in (".xml", ".urdf")}
-    assert set(listed) == stems | {"hyq"}
+    from velgain_cli.model import ROBOTS
+
+    assert {k for k in listed if not k.startswith("-s ")} == stems | set(ROBOTS)
+    for name, spec in listed.items():  # specs of their own travel too (-s NAME from anywhere)
+        if name.startswith("-s "):
+            assert (models / spec).is_file()
     for name in stems:  # each model's spec travels beside it
         spec = MODELS / f"{name}.yaml"
         assert listed[name] == (spec.name if spec.is_file() else "-")
