@@ -548,7 +548,8 @@ def load_model(path: str | Path, floating_base: bool = False,
                 if added > 0 else "no mass added")
         notes.append(
             f"{path.name}: repaired the inertia of {len(repairs)} link(s) that MuJoCo would refuse "
-            f"(nearest valid inertia): {shown}; {mass}. Set strict_inertia: true to refuse instead."
+            f"(nearest valid inertia): {shown}; {mass}. Refuse instead with velgain "
+            "--strict-inertia (or the spec's strict_inertia: true)."
         )
     for n in notes:
         warnings.warn(n, ModelWarning, stacklevel=2)
