@@ -22,6 +22,8 @@ from .outputs import atomic_path
 from .problem import Problem
 
 if TYPE_CHECKING:
+    import h5py
+
     from .balance import BalanceRun
 
 
@@ -319,6 +321,23 @@ def _base_attrs(f, problem: Problem, poses: np.ndarray) -> None:
         f.attrs["base_pose"] = [float(x) for x in poses[0]]
 
 
+def _provenance(f: h5py.File, problem: Problem, command: str) -> None:
+    """The root attributes every velgain HDF5 file carries: version, model and its SHA-256,
+    spec text, command line, creation time, analysis kind and total mass."""
+    import datetime
+
+    from . import __version__
+
+    f.attrs["velgain_version"] = __version__
+    f.attrs["model"] = f"{problem.loaded.path} sha256:{problem.loaded.sha256}"
+    f.attrs["model_sha256"] = problem.loaded.sha256
+    f.attrs["spec"] = problem.spec.text or "# default spec (no file)"
+    f.attrs["command"] = command
+    f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
+    f.attrs["analysis"] = problem.frame.kind
+    f.attrs["total_mass"] = problem.mass
+
+
 def write_h5(target: str | Path, problem: Problem, grid, command: str,
              zero: dict | None = None, position: dict | None = None,
              axis_labels: dict | None = None) -> None:
@@ -329,26 +348,17 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
         zero: ``{(group, gain): (K, n_axes) points}`` where the gain changes sign.
         position: ``{(group, gain): cumulative position gain}`` (sweeps).
     """
-    import datetime
     import json
 
     import h5py
 
-    from . import __version__
 
     axes = [a.name for a in grid.axes]
     image = io.BytesIO()  # HDF5 defers its writes (a full disk would surface in destructors)
     with atomic_path(target) as tmp:
         with h5py.File(image, "w") as f:
             put = _chunked_writer(f)
-            f.attrs["velgain_version"] = __version__
-            f.attrs["model"] = f"{problem.loaded.path} sha256:{problem.loaded.sha256}"
-            f.attrs["model_sha256"] = problem.loaded.sha256
-            f.attrs["spec"] = problem.spec.text or "# default spec (no file)"
-            f.attrs["command"] = command
-            f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
-            f.attrs["analysis"] = problem.frame.kind
-            f.attrs["total_mass"] = problem.mass
+            _provenance(f, problem, command)
             f.attrs["G_v_direction"] = np.asarray(g_v_direction(problem.frame), float)
             if problem.frame.scalar and len(problem.axis_sign):
                 f.attrs["axis_sign"] = json.dumps(
@@ -485,25 +495,16 @@ def write_balance_h5(path: str | Path, problem: Problem, run: BalanceRun, comman
     ``/L``, ``/command`` (J's velocity command), ``/reference``, ``/com_offset``; the design and
     the outcome as attributes of the groups ``/design``, ``/outcome`` and ``/servo`` (NaN where
     the JSON record has null: an undefined value, or no speed limit)."""
-    import datetime
     import json
 
     import h5py
 
-    from . import __version__
 
     rec = balance_record(problem, run)
     units = "rad" if joint_kind(problem.model, problem.model.joint(run.joint).id) == "hinge" else "m"
     image = io.BytesIO()  # written to ``path`` in blocks once complete (see write_h5)
     with h5py.File(image, "w") as f:
-        f.attrs["velgain_version"] = __version__
-        f.attrs["model"] = f"{problem.loaded.path} sha256:{problem.loaded.sha256}"
-        f.attrs["model_sha256"] = problem.loaded.sha256
-        f.attrs["spec"] = problem.spec.text or "# default spec (no file)"
-        f.attrs["command"] = command
-        f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
-        f.attrs["analysis"] = problem.frame.kind
-        f.attrs["total_mass"] = problem.mass
+        _provenance(f, problem, command)
         f.attrs["joint"] = run.joint
         f.attrs["passive"] = run.passive
         f.attrs["target"] = run.target
