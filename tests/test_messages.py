@@ -104,3 +104,26 @@ def test_models_lists_every_shipped_spec_and_robot(capsys):
         if name.startswith("-s "):
             assert resolve_spec(name[3:]) == MODELS_DIR / spec
     assert set(ROBOTS) <= {r[0] for r in rows}
+
+
+def test_foot_body_must_be_welded_to_the_rolling_body(tmp_path):
+    """A foot body is the rolling joint's body or hangs from it through joint-free bodies."""
+    from velgain_cli import binding as bd
+
+    xml = """<mujoco><compiler angle="radian" inertiafromgeom="false"/><worldbody>
+<body name="wheel"><joint name="roll" axis="0 1 0"/>
+ <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+ <body name="rim"><inertial pos="0 0 0" mass="0.1" diaginertia="0.001 0.001 0.001"/>
+  <body name="tyre"><inertial pos="0 0 0" mass="0.1" diaginertia="0.001 0.001 0.001"/></body></body>
+ <body name="arm"><joint name="hinge" axis="0 1 0"/>
+  <inertial pos="0 0 0.2" mass="1" diaginertia="0.01 0.01 0.01"/></body>
+</body></worldbody></mujoco>"""
+    p = tmp_path / "w.xml"
+    p.write_text(xml)
+    m = load_model(p).model
+    wheel = m.body("wheel").id
+    assert bd.welded_to(m, m.body("tyre").id, wheel) and bd.welded_to(m, wheel, wheel)
+    assert not bd.welded_to(m, m.body("arm").id, wheel)
+    assert bd.foot_body(m, Spec(), "tyre", wheel) == m.body("tyre").id
+    with pytest.raises(SpecError, match="'arm' must be the rolling joint's body 'wheel'"):
+        bd.foot_body(m, Spec(), "arm", wheel)

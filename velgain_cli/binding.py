@@ -344,16 +344,22 @@ def on_body(m, body: int, point, where: str, what: str) -> None:
                     "geom of the body reaches it); give a point on the foot")
 
 
+def welded_to(m, b: int, body: int) -> bool:
+    """Body ``b`` is ``body`` or hangs from it through bodies without joints."""
+    while b != body:
+        if m.body_jntnum[b] > 0 or b == 0:
+            return False
+        b = int(m.body_parentid[b])
+    return True
+
+
 def foot_body(m, spec: Spec, name: str, body: int) -> int:
     """The foot body: the rolling joint's body or a body welded to it."""
     where = key_path(spec, "contact.foot.body")
     fb = mdl.body_id(m, name, where)
-    b = fb
-    while b != body:
-        if m.body_jntnum[b] > 0 or b == 0:
-            raise SpecError(f"{where}: '{name}' must be the rolling joint's body "
-                            f"'{m.body(body).name}' or welded to it")
-        b = int(m.body_parentid[b])
+    if not welded_to(m, fb, body):
+        raise SpecError(f"{where}: '{name}' must be the rolling joint's body "
+                        f"'{m.body(body).name}' or welded to it")
     return fb
 
 

@@ -369,12 +369,9 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
                         f"'{m.body(root).name}' has no free joint; set floating_base: true")
     torso = mdl.body_id(m, contact.torso, bd.key_path(spec, "contact.torso")) \
         if contact.torso else root
-    b = torso
-    while b != root:
-        if m.body_jntnum[b] > 0 or b == 0:
-            raise SpecError(f"{bd.key_path(spec, 'contact.torso')}: '{contact.torso}' must be the "
-                            f"floating-base body '{m.body(root).name}' or welded to it")
-        b = int(m.body_parentid[b])
+    if not bd.welded_to(m, torso, root):
+        raise SpecError(f"{bd.key_path(spec, 'contact.torso')}: '{contact.torso}' must be the "
+                        f"floating-base body '{m.body(root).name}' or welded to it")
     for f in feet:
         if robot_root(m, f) != root:
             raise SpecError(f"{where}: the feet must belong to one robot")
