@@ -127,3 +127,24 @@ def test_foot_body_must_be_welded_to_the_rolling_body(tmp_path):
     assert bd.foot_body(m, Spec(), "tyre", wheel) == m.body("tyre").id
     with pytest.raises(SpecError, match="'arm' must be the rolling joint's body 'wheel'"):
         bd.foot_body(m, Spec(), "arm", wheel)
+
+
+def test_hinge_value_past_a_full_turn_warns_once(tmp_path):
+    """q2=30 is 30 rad (4.8 turns): almost surely meant as 30deg. One warning per joint; a value
+    written in degrees or within a turn is silent."""
+    from velgain_cli import binding as bd
+    from velgain_cli.model import ModelWarning
+
+    xml = two_r_xml(1.0, 0.05, 0.1, 0.0, 2.0, 0.05, 0.5, 0.2).replace('"q2"', '"turn_probe"')
+    p = tmp_path / "t.xml"
+    p.write_text(xml)
+    m = load_model(p).model
+    j = m.joint("turn_probe").id
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        assert bd.joint_value(m, j, "30deg", "-q")[0] == pytest.approx(math.radians(30))
+        assert bd.joint_value(m, j, "6.2", "-q")[0] == 6.2
+        assert not w
+        assert bd.joint_value(m, j, "30", "-q")[0] == 30.0
+        bd.joint_value(m, j, "31", "-q")
+    assert len(w) == 1 and issubclass(w[0].category, ModelWarning) and "30deg" in str(w[0].message)

@@ -103,6 +103,8 @@ class Problem:
 
 #: Largest |value| of a hinge [rad] or slide [m] joint: products of positions stay finite.
 MAX_COORDINATE = 1e9
+#: Hinges already warned about a value of more than a full turn written without 'deg'.
+_TURN_WARNED: set[str] = set()
 
 
 def joint_value(model: mujoco.MjModel, jid: int, text: JointValue, where: str) -> np.ndarray:
@@ -121,6 +123,13 @@ def joint_value(model: mujoco.MjModel, jid: int, text: JointValue, where: str) -
             unit = "m" if kind == "slide" else "rad"
             raise InputError(f"{where}: {v:g} {unit} is beyond {MAX_COORDINATE:g} {unit}: "
                              "positions and inertias computed from it would overflow")
+        if (kind == "hinge" and abs(v) > 2 * math.pi and not text.lower().endswith("deg")
+                and model.joint(jid).name not in _TURN_WARNED):  # once per joint and process
+            import warnings
+
+            _TURN_WARNED.add(model.joint(jid).name)
+            warnings.warn(f"{where}: {text} rad is more than a full turn ({math.degrees(v):.4g} "
+                          f"deg); for degrees write {text}deg", mdl.ModelWarning, stacklevel=2)
         return np.array([v])
     if kind == "ball":
         return _quat(text, where)
