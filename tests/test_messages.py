@@ -148,3 +148,15 @@ def test_hinge_value_past_a_full_turn_warns_once(tmp_path):
         assert bd.joint_value(m, j, "30", "-q")[0] == 30.0
         bd.joint_value(m, j, "31", "-q")
     assert len(w) == 1 and issubclass(w[0].category, ModelWarning) and "30deg" in str(w[0].message)
+
+
+def test_gains_plot_says_what_it_wrote(tmp_path, capsys):
+    """Like map, sweep and hyq, gains --plot names the figure it wrote (table output only: JSON
+    stays parseable)."""
+    import json
+
+    png = tmp_path / "g.png"
+    assert main(["gains", "triple_pendulum_initial", "--plot", str(png)]) == 0
+    assert f"wrote figure: {png}" in capsys.readouterr().out and png.stat().st_size > 0
+    assert main(["gains", "triple_pendulum_initial", "--plot", str(png), "-f", "json"]) == 0
+    json.loads(capsys.readouterr().out)

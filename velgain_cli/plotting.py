@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from .names import UNITS, field_key
+from .names import SHORT_UNITS, UNITS, field_key
 from .problem import Problem
 from .tables import atomic_path
 
@@ -328,8 +328,11 @@ def velocity_set_figure(problem: Problem, rec: dict, target) -> None:
             a.bar(dirs, [np.nan if v is None else v for v in vals], color="#2c7fb8")
             a.axhline(0, color="k", lw=0.8)
             a.set_title(f"{gain} per balancing direction")
+            a.set_ylabel(f"{gain} {SHORT_UNITS[gain]}")
             a.grid(alpha=0.3, axis="y")
-        fig.suptitle(f"{problem.loaded.path.name}: {rec['analysis']} analysis")
+        q = ", ".join(f"{k} = {v:.4g}" for k, v in rec.get("q", {}).items())
+        fig.suptitle(f"{problem.loaded.path.name}: {rec['analysis']} analysis" + (f" at {q}" if q else ""),
+                     fontsize=11)
         fig.tight_layout()
         _save(fig, target)
         plt.close(fig)

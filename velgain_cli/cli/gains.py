@@ -25,6 +25,7 @@ from .common import (
     bind_inputs,
     fmt,
     stdout_console,
+    wrote,
 )
 
 
@@ -70,6 +71,7 @@ def gains(
         write_csv(sys.stdout, problem, res.evaluation)
     else:
         _table(problem, res.to_dict())
+        wrote(stdout_console(), [("figure", plot)])
 
 
 def _stream(model: str | None, spec: Any, format_: Format, method: Method, level: bool,
