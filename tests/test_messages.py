@@ -160,3 +160,9 @@ def test_gains_plot_says_what_it_wrote(tmp_path, capsys):
     assert f"wrote figure: {png}" in capsys.readouterr().out and png.stat().st_size > 0
     assert main(["gains", "triple_pendulum_initial", "--plot", str(png), "-f", "json"]) == 0
     json.loads(capsys.readouterr().out)
+
+
+def test_fmt_prints_no_negative_zero():
+    from velgain_cli.cli.common import fmt
+
+    assert fmt([-0.0, 0.0, -1e-300 * 0.0, -2.5]) == "[0, 0, 0, -2.5]" and fmt(None) == "undefined"

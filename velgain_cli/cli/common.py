@@ -108,7 +108,7 @@ def fmt(x: Any, digits: int = 6) -> str:
         return "undefined"
     if isinstance(x, (list, tuple)):
         return "[" + ", ".join(fmt(v, digits) for v in x) + "]"
-    return "NaN" if not math.isfinite(x) else f"{x:.{digits}g}"
+    return "NaN" if not math.isfinite(x) else f"{x + 0.0:.{digits}g}"  # + 0.0: no "-0"
 
 
 ForceOpt = Annotated[bool, typer.Option("--force", help="Replace output files even when they "
