@@ -166,3 +166,17 @@ def test_fmt_prints_no_negative_zero():
     from velgain_cli.cli.common import fmt
 
     assert fmt([-0.0, 0.0, -1e-300 * 0.0, -2.5]) == "[0, 0, 0, -2.5]" and fmt(None) == "undefined"
+
+
+def test_stance_summary_names_the_smallest_gain_over_every_row(capsys):
+    """The summary line's |G_omega| is the smallest of any configuration and height (not the
+    best configuration's): the minimum over the JSON rows."""
+    import json
+
+    argv = ["hyq", "--height", "0.5:0.6:3"]
+    assert main([*argv, "-f", "json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    smallest = min(abs(r["G_omega"]) for r in rows)
+    assert main(argv) == 0
+    line = next(ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("best config"))
+    assert line.endswith(f"smallest |G_omega| of any configuration and height {smallest:.4f}")

@@ -160,9 +160,10 @@ def render_study(tx: Any, res: Any, format_: Format, output: Path | None, plot: 
     desc = res.problem.spec.stance.describe if res.problem.spec.stance else {}
     con.print(f"best configuration: {s['best_config']}"
               + (f" ({desc[s['best_config']]})" if s["best_config"] in desc else "")
-              + f"; worst |G_omega| {s['worst_abs_G_omega']:.4f}", markup=False)
+              + f"; smallest |G_omega| of any configuration and height "
+              f"{s['worst_abs_G_omega']:.4f}", markup=False)
     if "imu_noise_deg" in s:
-        con.print(f"IMU noise {s['imu_noise_deg']:.3g} deg at |G_omega| "
+        con.print(f"IMU noise {s['imu_noise_deg']:.3g} deg at that |G_omega| "
                   f"{s['worst_abs_G_omega']:.4f}: minimum correction "
                   f"{s['min_correction_deg']:.3g} deg; typical wobble {s['wobble_deg'][0]:.3g}-"
                   f"{s['wobble_deg'][1]:.3g} deg against the 30 deg torso limit")
