@@ -180,3 +180,33 @@ def test_stance_summary_names_the_smallest_gain_over_every_row(capsys):
     assert main(argv) == 0
     line = next(ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("best config"))
     assert line.endswith(f"smallest |G_omega| of any configuration and height {smallest:.4f}")
+
+
+@pytest.mark.parametrize("mx, my", [(0.1, 0.1), (2.9, 2.9), (2.9, -2.9), (0.1, 2.9), (1.5, 0.0)])
+def test_map_mark_drawing_never_hides_its_mark(mx, my):
+    """The stick drawing of a --mark sits beside the mark, inside the axes, titled with its
+    label — also for marks near an edge or corner."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from velgain_cli.plotting import _inset_stick
+
+    p = vg.load("triple_pendulum_improved")
+    q = p.configuration({"q2": mx, "q3": my})
+    xs, ys = np.linspace(0, 3, 31), np.linspace(-3, 3, 61)
+    fig, ax = plt.subplots()
+    _inset_stick(ax, p, q, mx, my, xs, ys, "A")
+    ax.set_xlim(0, 3)
+    ax.set_ylim(-3, 3)
+    fig.canvas.draw()
+    (ins,) = ax.child_axes
+    a, b = ax.get_position(), ins.get_position()  # figure fractions, after layout
+    x0, y0 = (b.x0 - a.x0) / a.width, (b.y0 - a.y0) / a.height
+    w, h = b.width / a.width, b.height / a.height
+    fx, fy = mx / 3, (my + 3) / 6
+    assert 0 <= x0 and x0 + w <= 1 and 0 <= y0 and y0 + h <= 1
+    assert not (x0 <= fx <= x0 + w and y0 <= fy <= y0 + h)
+    assert ins.get_title().startswith("A:")
+    plt.close(fig)

@@ -125,7 +125,7 @@ def map_figure(problem: Problem, grid, gain: str, target, marks=None, title: str
             a.annotate(lab, (mx, my), textcoords="offset points", xytext=(5, 5), fontsize=9,
                        fontweight="bold")
             if q is not None:
-                _inset_stick(a, problem, q, mx, my, ax_x.values, ax_y.values)
+                _inset_stick(a, problem, q, mx, my, ax_x.values, ax_y.values, lab)
     for a in axs.flat[n:]:
         a.axis("off")
     fig.suptitle(title or f"{problem.loaded.path.name}: {gain}", fontsize=11)
@@ -177,14 +177,20 @@ def signed_plot(ax, x, y, Z, title: str, xlabel: str, ylabel: str, unit: str = "
     ax.set_ylabel(ylabel)
 
 
-def _inset_stick(ax, problem, q, mx, my, xs, ys) -> None:
+def _inset_stick(ax, problem, q, mx, my, xs, ys, label: str = "") -> None:
+    """The robot at a marked configuration, drawn beside its mark (titled with the mark's label;
+    the white dot is the CoM)."""
     w = 0.22
     fx = (mx - xs.min()) / (np.ptp(xs) or 1)
     fy = (my - ys.min()) / (np.ptp(ys) or 1)
-    x0 = min(max(fx + 0.03, 0.0), 1 - w)
-    y0 = min(max(fy + 0.03, 0.0), 1 - w)
+    # up and right of the mark, or on the other side where that would leave the axes (so the
+    # drawing never hides its own mark)
+    x0 = fx + 0.03 if fx + 0.03 + w <= 1 else fx - 0.03 - w
+    y0 = fy + 0.03 if fy + 0.03 + w <= 0.95 else fy - 0.03 - w
+    x0, y0 = min(max(x0, 0.0), 1 - w), min(max(y0, 0.0), 0.95 - w)
     ins = ax.inset_axes([x0, y0, w, w])
     stick(ins, problem, q)
+    ins.set_title(f"{label}: robot, ○ CoM" if label else "robot, ○ CoM", fontsize=6, pad=1.5)
     ins.patch.set_alpha(0.75)
 
 
