@@ -343,3 +343,17 @@ def test_readme_python_example_runs():
     exec(compile(block, "README.md", "exec"), ns)
     assert ns["Z"].shape == (301, 301)
     assert ns["r"]["q2"]["G_omega"] == ns["r"].to_dict()["gains"]["q2"]["G_omega"]
+
+
+def test_best_combination_switch_is_not_a_zero_crossing():
+    """Where the best joint mix switches (the triple pendulum near q2 = 2.97) its G_v jumps
+    through zero: that is no zero crossing (balancing stays possible there), while the joints'
+    own sign changes are still found."""
+    p = vg.load("triple_pendulum_improved")
+    s = vg.sweep(p, ("q2", np.linspace(0, 3.1, 311)), gains=("G_omega", "G_v", "combination"))
+    comb = s.gain("best", "combination")
+    switches = np.nonzero(np.any(np.sign(comb[1:]) != np.sign(comb[:-1]), axis=1))[0]
+    gv = s.gain("best", "G_v")
+    assert len(switches) and np.any(np.sign(gv[switches]) != np.sign(gv[switches + 1]))
+    assert ("best", "G_v") not in s.zero and not any(k[:2] == ("best", "G_v") for k in s.zero_series)
+    assert ("q2", "G_omega") in s.zero  # the joints' own sign changes are still found

@@ -333,14 +333,23 @@ def sweep_path(problem: Problem, qpos: np.ndarray, gains: str | Sequence[str] = 
     return GridRun(problem, grid, wanted, position=position)
 
 
+def _crossable(group: str, gain: str) -> bool:
+    """Whether a field's sign changes are zero crossings. Not for the status, T_c and G_min
+    fields, nor for the best combination's other gains: the best joint mix switches
+    discontinuously where another combination becomes better, so its G_v jumps through zero
+    without the robot losing the ability to balance (its G_omega, signed negative, is kept)."""
+    if group in ("status", "T_c", "G_min", "G_min_omega"):
+        return False
+    return not (group == "best" and gain != "G_omega")
+
+
 def zero_crossings(grid: GridResult, gains: Iterable[str]) -> dict:
     """``{(group, gain): (K, n_axes)}``: where each scalar gain of ``gains`` changes sign
     (|gain| <= :data:`~velgain_cli.names.ZERO_TOL` counts as zero)."""
     out = {}
-    skip = ("status", "T_c", "G_min", "G_min_omega")
     xs = [a.values for a in grid.axes]
     for (g, gain), arr in grid.fields.items():
-        if g in skip or gain not in gains or arr.ndim != 1:
+        if not _crossable(g, gain) or gain not in gains or arr.ndim != 1:
             continue
         Z = grid.get(g, gain)
         if Z.ndim == 2:
@@ -355,7 +364,7 @@ def zero_crossings_series(grid: GridResult, gains: Iterable[str]) -> dict:
     out = {}
     x = grid.axes[0].values
     for (g, gain), arr in grid.fields.items():
-        if g in ("status", "T_c") or gain not in gains or arr.ndim != 1:
+        if not _crossable(g, gain) or gain not in gains or arr.ndim != 1:
             continue
         Z = grid.get(g, gain)
         cols = [Z] if Z.ndim == 1 else [Z[:, j] for j in range(Z.shape[1])]
