@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from . import model as mdl
-from .dynamics import BatchDynamics, PointDynamics, subtree_joints
+from .dynamics import BatchDynamics, PointDynamics, shared_batch, subtree_joints
 from .errors import InputError, ModelError, SpecError, UnknownName
 from .gainmath import Frame
 from .spec import Spec
@@ -72,7 +72,7 @@ class Problem:
     @property
     def batch_dynamics(self) -> BatchDynamics:
         if self._batch is None:
-            self._batch = BatchDynamics(self.model, self.root)
+            self._batch = shared_batch(self.model, self.root)
         return self._batch
 
     def input_joints(self) -> list[str]:

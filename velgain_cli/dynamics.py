@@ -23,6 +23,7 @@ from the user's model.
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -160,6 +161,45 @@ def _v(a) -> str:
     return " ".join(_f(x) for x in a)
 
 
+@dataclass(frozen=True)
+class Kinematics:
+    """Forward kinematics of N configurations (:meth:`BatchDynamics.kinematics`).
+
+    Attributes:
+        xpos: (N, nb, 3) world positions of the requested bodies [m].
+        xmat: (N, nb, 3, 3) their world orientations.
+        xanchor: (N, nj, 3) world anchors of the requested joints [m].
+        xaxis: (N, nj, 3) their world axes (hinge and slide joints).
+        cdof: (N, nr, 6) MuJoCo's com-based motion axes of the robot's dofs (rotation, then
+            translation at ``com_ref``), or None.
+        com_ref: (N, 3) the point the translations of ``cdof`` refer to [m], or None.
+    """
+
+    xpos: np.ndarray
+    xmat: np.ndarray
+    xanchor: np.ndarray
+    xaxis: np.ndarray
+    cdof: np.ndarray | None
+    com_ref: np.ndarray | None
+
+
+_SHARED: dict[tuple[int, int], tuple[mujoco.MjModel, BatchDynamics]] = {}
+
+
+def shared_batch(model: mujoco.MjModel, root: int) -> BatchDynamics:
+    """One :class:`BatchDynamics` per (model, root), shared by a problem and its mapping (the
+    multi-copy model is compiled once)."""
+    key = (id(model), int(root))
+    hit = _SHARED.get(key)
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    if len(_SHARED) > 16:
+        _SHARED.clear()
+    bdyn = BatchDynamics(model, root)
+    _SHARED[key] = (model, bdyn)
+    return bdyn
+
+
 class BatchDynamics:
     """H, CoM and ``m J`` for many configurations per MuJoCo call (see module docstring)."""
 
@@ -215,6 +255,80 @@ class BatchDynamics:
             raise RuntimeError("MuJoCo's sparse inertia layout is not the one velgain assumes")
         self._roots = np.array([mujoco.mj_name2id(bm, mujoco.mjtObj.mjOBJ_BODY, f"c{k}_0")
                                 for k in range(self.K)])
+        self._rank = {int(b): i for i, b in enumerate(self.bodies)}
+        self._cdof_ref = bm.body_rootid[self._roots]
+        self._kdata: mujoco.MjData | None = None
+
+    # ---- batched kinematics (for the mappings) ------------------------------------------------
+
+    def _copy_ids(self, kind: mujoco.mjtObj, names: list[str]) -> np.ndarray:
+        """(K, len(names)) ids of the named objects in every copy ({k} in the names)."""
+        bm = self.batch_model
+        return np.array([[mujoco.mj_name2id(bm, kind, n.format(k=k)) for n in names]
+                         for k in range(self.K)], np.intp).reshape(self.K, len(names))
+
+    def kinematics(self, qpos: np.ndarray, bodies=(), joints=(), cdof: bool = False) -> Kinematics:
+        """Body frames, joint anchors and (optionally) the dofs' motion axes at N configurations,
+        K per MuJoCo call (``mj_kinematics``, plus ``mj_comPos`` for ``cdof``).
+
+        Args:
+            qpos: (N, nq) full model configurations.
+            bodies, joints: ids (in the user's model) of robot bodies and joints to report.
+        """
+        bodies, joints = [int(b) for b in bodies], [int(j) for j in joints]
+        bid = self._copy_ids(mujoco.mjtObj.mjOBJ_BODY, [f"c{{k}}_{self._rank[b]}" for b in bodies])
+        jid = self._copy_ids(mujoco.mjtObj.mjOBJ_JOINT, [f"j{{k}}_{j}" for j in joints])
+        N, K, off = qpos.shape[0], self.K, self.off
+        bm = self.batch_model
+        if self._kdata is None:  # its own data: compute() may run in another thread meanwhile
+            self._kdata = mujoco.MjData(bm)
+        d = self._kdata
+        xpos = np.empty((N, len(bodies), 3))
+        xmat = np.empty((N, len(bodies), 9))
+        xanchor = np.empty((N, len(joints), 3))
+        xaxis = np.empty((N, len(joints), 3))
+        cd = np.empty((N, len(self.dofs), 6)) if cdof else None
+        ref = np.empty((N, 3)) if cdof else None
+        qr = qpos[:, self.qidx]
+        qp = d.qpos.reshape(K, self.nq_c)
+        qp[:, :off] = 0.0
+        for s in range(0, N, K):
+            e = min(N, s + K)
+            k = e - s
+            qp[:k, off:] = qr[s:e]
+            mujoco.mj_kinematics(bm, d)
+            xpos[s:e] = d.xpos[bid[:k]]
+            xmat[s:e] = d.xmat[bid[:k]]
+            xanchor[s:e] = d.xanchor[jid[:k]]
+            xaxis[s:e] = d.xaxis[jid[:k]]
+            if cd is not None and ref is not None:
+                mujoco.mj_comPos(bm, d)
+                cd[s:e] = d.cdof.reshape(K, self.nv_c, 6)[:k, off:]
+                ref[s:e] = d.subtree_com[self._cdof_ref[:k]]
+        return Kinematics(xpos, xmat.reshape(N, len(bodies), 3, 3), xanchor, xaxis, cd, ref)
+
+    def chain(self, body: int, dofs=None) -> np.ndarray:
+        """1.0 where a dof (default: each robot dof; else these model dofs) moves ``body`` (the
+        dof's body is it or an ancestor), else 0.0."""
+        m = self.model
+        up = set()
+        b = int(body)
+        while b > 0:
+            up.add(b)
+            b = int(m.body_parentid[b])
+        dofs = self.dofs if dofs is None else dofs
+        return np.array([1.0 if int(m.dof_bodyid[v]) in up else 0.0 for v in dofs])
+
+    def point_jacobian(self, kin: Kinematics, chain: np.ndarray,
+                       point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rotational and translational Jacobians (N, 3, nr) of a point (N, 3) [m] fixed in the
+        body whose :meth:`chain` is given — MuJoCo's ``mj_jac`` from ``cdof``."""
+        assert kin.cdof is not None and kin.com_ref is not None
+        ang = kin.cdof[:, :, 0:3] * chain[None, :, None]
+        lin = kin.cdof[:, :, 3:6] * chain[None, :, None]
+        off = point - kin.com_ref
+        jp = lin + np.cross(ang, off[:, None, :])
+        return np.swapaxes(ang, 1, 2), np.swapaxes(jp, 1, 2)
 
     def _armature(self, model: mujoco.MjModel) -> None:
         """What ``mj_makeM`` adds to the rigid-body inertia over the robot's dofs: the dofs'

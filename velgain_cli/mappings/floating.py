@@ -166,6 +166,71 @@ class FloatingContact(Mapping):
         return bool(abs(float(self.axis(q) @ self.up)) > LINE_TOL)
 
     def apply(self, qpos: np.ndarray) -> MapResult:
+        """Batched over the points: one multi-copy kinematics pass (after the per-point base
+        turns of a line contact or of ``level``/``balanced``), the contact Jacobian's columns
+        from the joint axes (as ``mj_jac``: ω = axis, v = axis × (p − anchor); the free joint's
+        rotations about the base's own axes), one batched 6×6 solve for the base.
+
+        A point contact without base turns is only translated so that the contact point is at
+        the origin; the Jacobians, being differences of positions, are those of the placed
+        configuration. Contact points that move over the foot (a ``_local`` with a support
+        derivative) go point by point."""
+        from ..dynamics import kinematics
+
+        if type(self)._local is not FloatingContact._local:
+            return self._apply_points(qpos)
+        chain, slide, act_jids = self._chain()
+        N = qpos.shape[0]
+        npass, na = len(self.passive), len(self.rows_a)
+        k = npass + na
+        turned = self.level or self.n_ref is not None
+        out = np.array([self.pose(q) for q in qpos]).reshape(qpos.shape) if turned \
+            else qpos.copy()
+        bodies = (self.body, self.root, self.body2)
+        kin = kinematics(self.model, self.root, out, bodies=bodies, joints=act_jids)
+        R, Rb = kin.xmat[:, 0], kin.xmat[:, 1]
+        pw = kin.xpos[:, 0] + R @ self.point
+        if not turned:
+            out[:, self.qadr:self.qadr + 3] -= pw
+        status = np.zeros(N, np.uint8)
+        Jb = np.zeros((N, 6, 6))  # rows: body angular velocity, point velocity; cols: base dofs
+        Jb[:, 3:6, 0:3] = np.eye(3)
+        Jb[:, 0:3, 3:6] = Rb
+        Jb[:, 3:6, 3:6] = _cross(Rb, (pw - kin.xpos[:, 1])[:, :, None])
+        rhs = np.zeros((N, 6, k))
+        if self.line:
+            assert self.point2 is not None
+            v = kin.xpos[:, 2] + kin.xmat[:, 2] @ self.point2 - pw
+            B = v / np.linalg.norm(v, axis=1, keepdims=True)
+            rhs[:, 0:3, 0] = B
+            status[np.abs(B @ self.up) > LINE_TOL] = CONTACT_TILTED
+        else:
+            rhs[:, 0:3, 0:3] = np.eye(3)
+        ax = np.swapaxes(kin.xaxis, 1, 2) * chain  # (N, 3, na)
+        arm = np.swapaxes(pw[:, None, :] - kin.xanchor, 1, 2)
+        rhs[:, 0:3, npass:] = -np.where(slide, 0.0, ax)
+        rhs[:, 3:6, npass:] = -np.where(slide, ax, _cross(ax, arm))
+        G = np.zeros((N, self.nr, k))
+        G[:, self.base_rows, :] = np.linalg.solve(Jb, rhs)
+        G[:, self.rows_a, np.arange(npass, k)] = 1.0
+        return MapResult(out, G, np.zeros((N, 3)), None, status if status.any() else None)
+
+    def _chain(self):
+        """(which actuated dofs move the contact body, which are slides, their joints), built
+        once."""
+        cached = getattr(self, "_chain_cache", None)
+        if cached is None:
+            from ..dynamics import dof_chain
+
+            m = self.model
+            jids = [int(m.dof_jntid[v]) for v in self.act_dofs]
+            slide = np.array([m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE for j in jids])
+            cached = (dof_chain(m, self.body, self.act_dofs), slide, jids)
+            self._chain_cache = cached
+        return cached
+
+    def _apply_points(self, qpos: np.ndarray) -> MapResult:
+        """Point by point (MuJoCo's mj_jac): contact points that move over the foot."""
         m, d = self.model, self.data
         N = qpos.shape[0]
         k = len(self.passive) + len(self.rows_a)
@@ -222,6 +287,13 @@ class FloatingContact(Mapping):
         if self.point2 is not None:
             pts.append((model.body(self.body2).name, self.point2))
         return SimConstraints(points=tuple(pts))
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b along axis 1 of (N, 3, ...) arrays (broadcasting)."""
+    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+                     a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
 
 
 def path_joints(m: mujoco.MjModel, a: int, b: int) -> list[int]:
