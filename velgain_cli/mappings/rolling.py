@@ -142,26 +142,84 @@ class Rolling2D(Mapping):
         return math.inf if sup.step else float(sup.radius)
 
     def apply(self, qpos: np.ndarray) -> MapResult:
+        """Batched: one multi-copy kinematics pass and vectorised support points; points whose
+        support needs the scalar path (a curvature step, a spline) go through
+        :meth:`contact_kinematics` one by one."""
+        bdyn = self._batch()
         N = qpos.shape[0]
         k = 1 + len(self.rows_a)
-        G = np.zeros((N, self.nr, k))
-        P = np.zeros((N, 3, k))
-        contact = np.zeros((N, 3))
-        status = np.zeros(N, np.uint8)
         out = qpos.copy()
-        for i in range(N):
-            q, cw, X, Y, rate, step = self.contact_kinematics(qpos[i])
-            out[i] = q
-            contact[i] = cw
-            G[i, self.row_x, 0] = X
-            G[i, self.row_z, 0] = Y
-            G[i, self.row_r, 0] = 1.0
-            for c, r in enumerate(self.rows_a, start=1):
-                G[i, r, c] = 1.0
-            P[i, :, 0] = rate * self.xhat
+        out[:, self.qx] = 0.0
+        out[:, self.qz] = 0.0
+        kin = bdyn.kinematics(out, bodies=(self.foot,), joints=(self.roll,))
+        R = kin.xmat[:, 0]
+        bx, bz = R[:, :, 0], R[:, :, 2]
+        down = -self.up
+        psi = np.arctan2(bz @ down, bx @ down)
+        dpsi = -(np.cross(bx, bz) @ self.n)
+        p, dp, radius, scalar = _support_many(self.shape, psi)
+        cw = kin.xpos[:, 0] + p[:, :1] * bx + p[:, 1:] * bz
+        height = cw @ self.up
+        out[:, self.qz] = -height
+        cw = cw - height[:, None] * self.up
+        a = kin.xanchor[:, 0] - height[:, None] * self.up
+        w = np.cross(self.n, cw - a)
+        X, Y = -(w @ self.xhat), -(w @ self.up)
+        rate = ((dp[:, :1] * bx + dp[:, 1:] * bz) @ self.xhat) * dpsi
+        if self.ground_radius is not None:
+            rate = rate * (self.ground_radius / (self.ground_radius + radius))
+        status = np.zeros(N, np.uint8)
+        for i in np.nonzero(scalar)[0]:
+            out[i], cw[i], X[i], Y[i], rate[i], step = self.contact_kinematics(qpos[i])
             if step:
                 status[i] = CURVATURE_STEP
-        return MapResult(out, G, contact, P, status)
+        G = np.zeros((N, self.nr, k))
+        G[:, self.row_x, 0] = X
+        G[:, self.row_z, 0] = Y
+        G[:, self.row_r, 0] = 1.0
+        G[:, self.rows_a, np.arange(1, k)] = 1.0
+        P = np.zeros((N, 3, k))
+        P[:, :, 0] = rate[:, None] * self.xhat
+        return MapResult(out, G, cw, P, status)
+
+    def _batch(self):
+        """The shared multi-copy model of the robot (built once)."""
+        cached = getattr(self, "_batch_cache", None)
+        if cached is None:
+            from ..dynamics import robot_root, shared_batch
+
+            cached = shared_batch(self.model, robot_root(self.model, self.foot))
+            self._batch_cache = cached
+        return cached
+
+
+def _support_many(shape, psi: np.ndarray):
+    """Support points (N, 2), their derivatives (N, 2), radii (N,) of a shape for N directions,
+    vectorised for circles, ellipses and rounded polygons away from their flat sides; ``scalar``
+    (N,) marks the points left to the shape's own ``support`` (steps, splines, other shapes)."""
+    from .shapes import Circle, Ellipse, RoundedPolygon
+
+    c, s = np.cos(psi), np.sin(psi)
+    u = np.stack([c, s], axis=1)
+    du = np.stack([-s, c], axis=1)
+    N = len(psi)
+    scalar = np.zeros(N, bool)
+    if isinstance(shape, Circle):
+        return shape.c + shape.r * u, shape.r * du, np.full(N, shape.r), scalar
+    if isinstance(shape, Ellipse):
+        a2, b2 = shape.a ** 2, shape.b ** 2
+        w = np.sqrt(a2 * c * c + b2 * s * s)
+        p = np.stack([a2 * c, b2 * s], axis=1) / w[:, None]
+        dw = (b2 - a2) * s * c / w
+        dp = np.stack([-a2 * s, b2 * c], axis=1) / w[:, None] - p * (dw / w)[:, None]
+        return shape.c + p, dp, (a2 * b2) / w ** 3, scalar
+    if isinstance(shape, RoundedPolygon):
+        h = u @ shape.v.T  # (N, nv)
+        kk = np.argmax(h, axis=1)
+        hk = h[np.arange(N), kk]
+        ties = (h >= (hk - 1e-12 * np.maximum(1.0, np.abs(hk)))[:, None]).sum(axis=1)
+        return (shape.v[kk] + shape.r * u, shape.r * du, np.full(N, shape.r), ties > 1)
+    return np.zeros((N, 2)), np.zeros((N, 2)), np.zeros(N), np.ones(N, bool)
 
 
 ShapeOf = Callable[["LoadedModel", "Spec", "Contact", int, int], object]

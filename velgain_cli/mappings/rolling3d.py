@@ -71,38 +71,49 @@ class Rolling3D(Mapping):
         return ellipsoid_support(self.A2, self.center, d_b)
 
     def apply(self, qpos: np.ndarray) -> MapResult:
-        m, d = self.model, self.data
+        """Batched: one multi-copy kinematics pass, the support point and its derivative
+        vectorised over the points."""
+        bdyn = self._batch()
+        m = self.model
         N = qpos.shape[0]
         k = 3 + len(self.rows_a)
+        out = qpos.copy()
+        out[:, self.lin_qadr] = 0.0
+        kin = bdyn.kinematics(out, bodies=(self.foot, int(m.jnt_bodyid[self.ball])),
+                              joints=(self.ball,))
+        R, Rb = kin.xmat[:, 0], kin.xmat[:, 1]
+        d_b = np.einsum("nji,j->ni", R, -self.up)  # Rᵀ(−up)
+        sq = np.sqrt(np.einsum("ni,ni->n", d_b, self.A2 * d_b))
+        Ad = self.A2 * d_b
+        p_b = self.center + Ad / sq[:, None]
+        Js = np.eye(3) * (self.A2 / sq[:, None])[:, None, :] \
+            - Ad[:, :, None] * Ad[:, None, :] / (sq ** 3)[:, None, None]
+        cw = kin.xpos[:, 0] + np.einsum("nij,nj->ni", R, p_b)
+        h = cw @ self.up
+        out[:, self.lin_qadr[2]] = -h
+        cw = cw - h[:, None] * self.up
+        a = kin.xanchor[:, 0] - h[:, None] * self.up
         G = np.zeros((N, self.nr, k))
         P = np.zeros((N, 3, k))
-        contact = np.zeros((N, 3))
-        out = qpos.copy()
-        for i in range(N):
-            q = qpos[i].copy()
-            q[self.lin_qadr] = 0.0
-            d.qpos[:] = q
-            mujoco.mj_kinematics(m, d)
-            R = d.xmat[self.foot].reshape(3, 3)
-            d_b = R.T @ (-self.up)
-            p_b, Js = self._support(d_b)
-            cw = d.xpos[self.foot] + R @ p_b
-            h = float(cw @ self.up)
-            q[self.lin_qadr[2]] = -h  # the z slide (or the free joint's z) moves along up
-            out[i] = q
-            cw = cw - h * self.up
-            a = d.xanchor[self.ball] - h * self.up
-            Rb = d.xmat[int(m.jnt_bodyid[self.ball])].reshape(3, 3)
-            contact[i] = cw
-            for j in range(3):
-                w = Rb[:, j]  # world angular velocity per unit body-frame component j
-                G[i, self.rows_lin, j] = -np.cross(w, cw - a)
-                G[i, self.rows_rot[j], j] = 1.0
-                wf = R.T @ w  # the same rotation in the foot body's frame
-                P[i, :, j] = R @ (Js @ (-np.cross(wf, d_b)))
-            for c, r in enumerate(self.rows_a, start=3):
-                G[i, r, c] = 1.0
-        return MapResult(out, G, contact, P)
+        for j in range(3):
+            w = Rb[:, :, j]  # world angular velocity per unit body-frame component j
+            G[:, self.rows_lin, j] = -np.cross(w, cw - a)
+            G[:, self.rows_rot[j], j] = 1.0
+            wf = np.einsum("nji,nj->ni", R, w)  # the same rotation in the foot body's frame
+            P[:, :, j] = np.einsum("nij,nj->ni", R, np.einsum("nij,nj->ni", Js,
+                                                              -np.cross(wf, d_b)))
+        G[:, self.rows_a, np.arange(3, k)] = 1.0
+        return MapResult(out, G, cw, P)
+
+    def _batch(self):
+        """The shared multi-copy model of the robot (built once)."""
+        cached = getattr(self, "_batch_cache", None)
+        if cached is None:
+            from ..dynamics import robot_root, shared_batch
+
+            cached = shared_batch(self.model, robot_root(self.model, self.foot))
+            self._batch_cache = cached
+        return cached
 
 
 @register("rolling", form="a spatial rolling foot (joints: [x, y, z, ball] or [free joint], foot: "
