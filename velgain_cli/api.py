@@ -267,9 +267,23 @@ def _base(problem: Problem, q: Mapping[str, JointValue] | None, axes: Sequence[A
     return problem.configuration(fixed)
 
 
+def _plan(problem: Problem, axes: Sequence[Axis], wanted: tuple[str, ...],
+          memory: int | str | None) -> int:
+    """The chunk size within the memory budget; grids too large for it are refused here, before
+    any point is computed."""
+    from .evaluate import plan_chunks
+    from .values import parse_size
+
+    budget = None if memory is None else parse_size(memory)
+    n = math.prod(len(a.values) for a in axes)
+    shape = " x ".join(str(len(a.values)) for a in axes)
+    return plan_chunks(problem, n, wanted, budget, what=f"the {shape} grid")
+
+
 def map(problem: Problem, x: AxisSpec, y: AxisSpec, gains: str | Sequence[str] = ("G_omega",),
         q: Mapping[str, JointValue] | None = None, method: str = "augmented",
-        progress: Callable[[int], None] | None = None, workers: int | None = 1) -> GridRun:
+        progress: Callable[[int], None] | None = None, workers: int | None = 1,
+        memory: int | str | None = None) -> GridRun:
     """2-D maps of the gains over two joints or spec parameters (IJRR Fig. 8).
 
     Args:
@@ -278,22 +292,28 @@ def map(problem: Problem, x: AxisSpec, y: AxisSpec, gains: str | Sequence[str] =
         q: values of the other joints.
         workers: processes to split a large grid between (fork; 1 = this process only, None =
             up to 2 where ``os.fork`` exists).
+        memory: the memory budget (bytes, or text such as ``"512M"``; default
+            :data:`~velgain_cli.evaluate.DEFAULT_MEMORY`): chunk sizes follow from it, and a grid
+            whose results do not fit is refused (:class:`~velgain_cli.errors.BudgetError`).
     """
     wanted = parse_gains(gains)
     ax_x, ax_y = _axis(problem, x, "--x"), _axis(problem, y, "--y")
     if ax_x.name == ax_y.name:
         raise InputError(f"--x and --y both vary '{ax_x.name}'")
     base = _base(problem, q, (ax_x, ax_y))
-    grid = run_grid(problem, [ax_x, ax_y], base, wanted, method, progress, workers=workers)
+    chunk = _plan(problem, (ax_x, ax_y), wanted, memory)
+    grid = run_grid(problem, [ax_x, ax_y], base, wanted, method, progress, workers=workers,
+                    chunk=chunk)
     return GridRun(problem, grid, wanted, zero=zero_crossings(grid, wanted))
 
 
 def sweep(problem: Problem, param: AxisSpec, series: AxisSpec | None = None,
           gains: str | Sequence[str] = MAP_GAINS, q: Mapping[str, JointValue] | None = None,
           method: str = "augmented", progress: Callable[[int], None] | None = None,
-          workers: int | None = 1) -> GridRun:
+          workers: int | None = 1, memory: int | str | None = None) -> GridRun:
     """Gains along one joint or spec parameter (IJRR Fig. 11 style), optionally one curve per
-    value of a second one (``series``), with the position gain along a joint sweep."""
+    value of a second one (``series``), with the position gain along a joint sweep.
+    ``memory``: the memory budget, as for :func:`map`."""
     wanted = parse_gains(gains)
     ax = _axis(problem, param, "--param")
     axes = [ax]
@@ -302,7 +322,8 @@ def sweep(problem: Problem, param: AxisSpec, series: AxisSpec | None = None,
         if axes[1].name == ax.name:
             raise InputError(f"--series {ax.name}: the same name as --param")
     base = _base(problem, q, axes)
-    grid = run_grid(problem, axes, base, wanted, method, progress, workers=workers)
+    chunk = _plan(problem, axes, wanted, memory)
+    grid = run_grid(problem, axes, base, wanted, method, progress, workers=workers, chunk=chunk)
     zs = zero_crossings_series(grid, wanted)
     position = {}
     if ax.kind == "joint" and ax.name in problem.actuated_names and series is None:

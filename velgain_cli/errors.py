@@ -62,3 +62,7 @@ def suggest(name: str, valid: Iterable[str]) -> str:
     """A ``"; did you mean 'x'?"`` suffix, or an empty string."""
     close = difflib.get_close_matches(str(name)[:200], list(valid), n=3, cutoff=0.5)
     return f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+
+
+class BudgetError(InputError):
+    """A run whose results cannot be held within the memory budget (``--memory``)."""

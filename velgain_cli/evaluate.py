@@ -26,7 +26,11 @@ from .problem import Problem
 from .signals import checkpoint, child_after_fork, test_pause
 
 METHODS = ("augmented", "jacobian", "direct")
-CHUNK = 16384
+CHUNK = 16384  #: the largest chunk of points evaluated together
+DEFAULT_MEMORY = 512 * 2**20  #: the default memory budget of maps and sweeps [bytes]
+#: bytes per point the whole-grid passes after the evaluation need beside the results (zero
+#: crossings' masks, the summary's norms)
+_GRID_TRANSIENT = 32
 
 
 @dataclass(frozen=True)
@@ -93,19 +97,63 @@ def evaluate(
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}")
     out = None
-    for s in range(0, N, CHUNK):
+    step = min(CHUNK, max(1, DEFAULT_MEMORY // 4 // _work_bytes(problem)))
+    for s in range(0, N, step):
         checkpoint()
-        ev = _chunk(problem, qpos[s:s + CHUNK], method)
+        ev = _chunk(problem, qpos[s:s + step], method)
         if not steps:
             ev = _drop_steps(ev)
         if out is None:
-            if N <= CHUNK:
+            if N <= step:
                 return _report(progress, N, ev)
             out = _Collector(ev, N)
         out.put(s, ev)
         if progress is not None:
-            progress(min(N, s + CHUNK))
+            progress(min(N, s + step))
     return out.result()
+
+
+def plan_chunks(problem: Problem, n_points: int, wanted=PER_DIRECTION,
+                budget: int | None = None, what: str = "the grid") -> int:
+    """The chunk size of a run of ``n_points`` keeping the results of ``wanted`` within a
+    memory ``budget`` [bytes] (default :data:`DEFAULT_MEMORY`).
+
+    The results kept for every point (measured on one evaluated point) and the whole-grid
+    passes after the evaluation must fit; what is left is working memory for two chunks in
+    flight (the pipeline, or two worker processes), each point of a chunk costing about the
+    robot's inertia blocks and velocity maps (n², n·nθ) — so a long chain gets small chunks.
+
+    Raises:
+        BudgetError: the results alone (or one point's working memory) exceed the budget;
+            the message gives both sizes.
+    """
+    from .errors import BudgetError
+    from .values import format_size
+
+    budget = DEFAULT_MEMORY if budget is None else int(budget)
+    one = fields(problem, _drop_steps(_math(problem, "jacobian", *_dynamics(
+        problem, problem.model.qpos0[None, :], "jacobian"), need=wanted)), wanted)
+    per_point = sum(v.nbytes for v in one.values()) + _GRID_TRANSIENT
+    results = per_point * n_points
+    work = _work_bytes(problem)
+    if results + 2 * work > budget:
+        raise BudgetError(
+            f"--memory: {what} ({n_points:,} points) needs {format_size(results)} for its "
+            f"results ({format_size(per_point)} per point) plus {format_size(2 * work)} of working "
+            f"memory, more than the memory budget of {format_size(budget)}; raise it "
+            "(--memory SIZE, e.g. --memory 4G) or compute fewer points")
+    return int(min(CHUNK, max(1, (budget - results) // (2 * work))))
+
+
+def _work_bytes(problem: Problem) -> int:
+    """Working memory of one point in a chunk [bytes]: the batch's inertia block, the velocity
+    map and its products, the configurations (with a margin for numpy's temporaries)."""
+    m = problem.model
+    nr = len(problem.point_dynamics.dofs)
+    n = nr + 3  # the batch's block: the robot's dofs and three slides
+    k = len(problem.mapping.names)
+    floats = 2 * n * n + 4 * nr * k + 12 * k * k + 6 * m.nq + 12 * nr + 256
+    return int(8 * floats * 1.5)
 
 
 def _report(progress, n, ev):
@@ -341,6 +389,7 @@ def evaluate_fields(
     method: str = "auto",
     progress: Callable[[int], None] | None = None,
     workers: int | None = None,
+    chunk: int = CHUNK,
 ) -> dict:
     """Like :func:`fields` of :func:`evaluate`, streaming: only the wanted arrays are kept.
 
@@ -352,16 +401,18 @@ def evaluate_fields(
     Args:
         qpos_of: ``qpos_of(start, stop)`` → (stop - start, nq) configurations of those points.
         N: number of points.
+        chunk: points per chunk (:func:`plan_chunks`).
     """
+    chunk = max(1, int(chunk))
     if method == "auto":
         method = "jacobian" if N <= POINT_THRESHOLD else "augmented"
     if N == 0:
         return {}
-    e0 = min(N, CHUNK)  # the first chunk tells the shapes of the outputs
+    e0 = min(N, chunk)  # the first chunk tells the shapes of the outputs
     first = fields(problem, _drop_steps(_math(problem, method, *_dynamics(
         problem, qpos_of(0, e0), method), need=gains_wanted)), gains_wanted)
     workers = workers or min(2, os.cpu_count() or 1)
-    split = N - e0 >= 4 * CHUNK and workers > 1 and hasattr(os, "fork")
+    split = N - e0 >= 4 * max(chunk, 1024) and workers > 1 and hasattr(os, "fork")
     make = _shared if split else np.empty
     out = {k: make((N,) + v.shape[1:], v.dtype) for k, v in first.items()}
     for k, v in first.items():
@@ -369,15 +420,17 @@ def evaluate_fields(
     if progress is not None:
         progress(e0)
     if not split:
-        _fill(problem, qpos_of, e0, N, gains_wanted, method, out, progress, pipeline=True)
+        _fill(problem, qpos_of, e0, N, gains_wanted, method, out, progress, pipeline=True,
+              chunk=chunk)
         return out
-    mid = e0 + ((N - e0) // CHUNK // 2) * CHUNK
+    mid = e0 + ((N - e0) // chunk // 2) * chunk
     pid = os.fork()
     if pid == 0:  # the worker: the second half, straight into the shared arrays
         code = 0
         try:
             child_after_fork()  # dies with its parent
-            _fill(problem, qpos_of, mid, N, gains_wanted, method, out, None, pipeline=False)
+            _fill(problem, qpos_of, mid, N, gains_wanted, method, out, None, pipeline=False,
+                  chunk=chunk)
         except BaseException:
             code = 1
         os._exit(code)
@@ -386,7 +439,7 @@ def evaluate_fields(
         tick = None if progress is None else (lambda e: progress(min(N, e0 + 2 * (e - e0))))
         worker = _Worker(pid)
         _fill(problem, qpos_of, e0, mid, gains_wanted, method, out, tick, pipeline=False,
-              watch=worker)
+              watch=worker, chunk=chunk)
         status = worker.wait()
     except BaseException:
         if status is None:
@@ -451,7 +504,7 @@ class _Worker:
 
 
 def _fill(problem, qpos_of, start, stop, gains_wanted, method, out, progress,
-          pipeline: bool, watch: _Worker | None = None) -> None:
+          pipeline: bool, watch: _Worker | None = None, chunk: int = CHUNK) -> None:
     """Evaluate points [start, stop) chunk by chunk into ``out``; between chunks, act on a
     signal and on the death of the worker being ``watch``ed."""
     if start >= stop:
@@ -470,20 +523,20 @@ def _fill(problem, qpos_of, start, stop, gains_wanted, method, out, progress,
             progress(e)
 
     if not pipeline:
-        for s in range(start, stop, CHUNK):
-            e = min(stop, s + CHUNK)
+        for s in range(start, stop, chunk):
+            e = min(stop, s + chunk)
             put(s, e, _dynamics(problem, qpos_of(s, e), method))
             between()
             if s == start and watch is not None:
                 test_pause("compute", watch.poll)
         return
     with ThreadPoolExecutor(1) as ex:
-        nxt = ex.submit(_dynamics, problem, qpos_of(start, min(stop, start + CHUNK)), method)
-        for s in range(start, stop, CHUNK):
-            e = min(stop, s + CHUNK)
+        nxt = ex.submit(_dynamics, problem, qpos_of(start, min(stop, start + chunk)), method)
+        for s in range(start, stop, chunk):
+            e = min(stop, s + chunk)
             dyn = nxt.result()
             if e < stop:
-                nxt = ex.submit(_dynamics, problem, qpos_of(e, min(stop, e + CHUNK)), method)
+                nxt = ex.submit(_dynamics, problem, qpos_of(e, min(stop, e + chunk)), method)
             put(s, e, dyn)
             between()
             if s == start:

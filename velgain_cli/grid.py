@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError, UnknownName
-from .evaluate import evaluate_fields
+from .evaluate import CHUNK, evaluate_fields
 from .model import joint_id, joint_kind
 from .names import MEMORY_BUDGET, PER_DIRECTION, POINT_THRESHOLD, ZERO_TOL
 from .parameters import UNITS, with_values
@@ -133,12 +133,14 @@ def run_grid(
     method: str = "auto",
     progress: Callable[[int], None] | None = None,
     workers: int | None = 1,
+    chunk: int = CHUNK,
 ) -> GridResult:
     """Gains at every point of the grid spanned by ``axes`` (C order: last axis fastest).
 
     Args:
         workers: processes to split a large joint grid between (None: up to 2 on a machine with
             ``os.fork``; 1: this process only).
+        chunk: points evaluated together (:func:`~velgain_cli.evaluate.plan_chunks`).
     """
     check_size(problem, axes, gains_wanted)
     shape = tuple(len(a.values) for a in axes)
@@ -151,7 +153,7 @@ def run_grid(
         cols = [(int(m.jnt_qposadr[joint_id(m, axes[i].name)]), i) for i in joint_axes]
 
         def qpos_of(s, e):
-            idx = np.unravel_index(points[s:e], shape)
+            idx = np.unravel_index(np.arange(s, e) if points is None else points[s:e], shape)
             q = np.tile(base_qpos, (e - s, 1))
             for adr, i in cols:
                 q[:, adr] = axes[i].values[idx[i]]
@@ -159,8 +161,8 @@ def run_grid(
         return qpos_of
 
     if not par_axes:
-        f = evaluate_fields(problem, filler(problem, np.arange(N)), N, gains_wanted, method,
-                            progress, workers=workers)
+        f = evaluate_fields(problem, filler(problem, None), N, gains_wanted, method,
+                            progress, workers=workers, chunk=chunk)
         return GridResult(tuple(axes), f, problem.direction_names)
     idx = np.indices(shape).reshape(len(axes), -1).T
     out: dict | None = None
@@ -170,7 +172,8 @@ def run_grid(
         values = {axes[i].name: float(axes[i].values[c]) for i, c in zip(par_axes, combo)}
         sub = with_values(problem, values)
         f = evaluate_fields(sub, filler(sub, pts), len(pts), gains_wanted,
-                            method if len(pts) > POINT_THRESHOLD else "jacobian", workers=workers)
+                            method if len(pts) > POINT_THRESHOLD else "jacobian", workers=workers,
+                            chunk=chunk)
         if out is None:
             out = {k: np.empty((N,) + v.shape[1:], v.dtype) for k, v in f.items()}
         for k, v in f.items():

@@ -80,3 +80,37 @@ def split_assignment(text: str, where: str) -> tuple[str, str]:
     if not name:
         raise InputError(f"{where}: '{clip(text)}' has no name before '='")
     return name, value.strip()
+
+
+_SIZE_UNITS = {"": 1, "b": 1, "k": 2**10, "kb": 2**10, "m": 2**20, "mb": 2**20, "g": 2**30,
+               "gb": 2**30, "t": 2**40, "tb": 2**40}
+
+
+def parse_size(text: str | int | float, where: str = "--memory") -> int:
+    """A memory size in bytes from ``512M``, ``1.5G``, ``800MB``, ``2e9`` (K/M/G/T are powers
+    of 1024)."""
+    import re
+
+    if not isinstance(text, str):
+        v = float(text)
+        unit = ""
+    else:
+        mt = re.fullmatch(r"\s*([0-9.eE+]+)\s*([A-Za-z]*)\s*", text)
+        if mt is None or mt.group(2).lower() not in _SIZE_UNITS:
+            raise InputError(f"{where} {text}: expected a size such as 512M, 2G or 800MB")
+        try:
+            v = float(mt.group(1))
+        except ValueError:
+            raise InputError(f"{where} {text}: expected a size such as 512M, 2G or 800MB") from None
+        unit = mt.group(2).lower()
+    if not math.isfinite(v) or v <= 0:
+        raise InputError(f"{where} {text}: the size must be positive")
+    return int(v * _SIZE_UNITS[unit])
+
+
+def format_size(n: float) -> str:
+    """Bytes as ``12.3 MB`` / ``1.50 GB`` (powers of 1024, as :func:`parse_size`)."""
+    for unit, f in (("TB", 2**40), ("GB", 2**30), ("MB", 2**20), ("kB", 2**10)):
+        if n >= f:
+            return f"{n / f:.3g} {unit}"
+    return f"{int(n)} B"

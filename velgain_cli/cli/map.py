@@ -30,6 +30,11 @@ from .common import (
 )
 
 
+MemoryOpt = Annotated[Optional[str], typer.Option(
+    "--memory", metavar="SIZE", help="Memory budget (e.g. 512M, 2G; default 512M): chunk sizes "
+    "follow from it; a grid whose results do not fit is refused before it starts.")]
+
+
 @app.command("map")
 def map_cmd(
     model: ModelArg = None,
@@ -52,6 +57,7 @@ def map_cmd(
                     "LABEL=X:Y on the figure, with a stick drawing (repeatable).")] = None,
     method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
     force: ForceOpt = False,
+    memory: MemoryOpt = None,
 ) -> None:
     """2-D maps of the gains over two joints or parameters (IJRR Figure 8), one per balancing
     joint, virtual joint and the best combination."""
@@ -66,7 +72,8 @@ def map_cmd(
     bind_inputs(tx, problem)
     fixed = assignments(q)
     with progress_bar(_size(problem, x, y), f"map {x.split('=')[0]} x {y.split('=')[0]}") as tick:
-        run = api.map(problem, x, y, wanted, fixed, method.value, tick, workers=None)
+        run = api.map(problem, x, y, wanted, fixed, method.value, tick, workers=None,
+                          memory=memory)
     marks = _marks(problem, run, mark, fixed)
     with tx:
         if output is not None:

@@ -27,7 +27,7 @@ from .common import (
     bind_inputs,
     command_line,
 )
-from .map import _size, summary
+from .map import MemoryOpt, _size, summary
 
 
 @app.command()
@@ -50,6 +50,7 @@ def sweep(
     gains_: Annotated[str, typer.Option("--gains", help="Gains: comma list or all.")] = "all",
     method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
     force: ForceOpt = False,
+    memory: MemoryOpt = None,
 ) -> None:
     """Gains along one joint or model parameter, or along a path (IJRR Figure 11 style), with
     the position gain (integral of the velocity gain) along joint sweeps and paths."""
@@ -79,7 +80,8 @@ def sweep(
             ser = (name, np.array([parse_number(v, f"--series {name}") for v in vals.split(",")]))
         n = _size(problem, param) * (len(ser[1]) if ser is not None else 1)
         with progress_bar(n, f"sweep {param.split('=')[0]}") as tick:
-            run = api.sweep(problem, param, ser, wanted, fixed, method.value, tick, workers=None)
+            run = api.sweep(problem, param, ser, wanted, fixed, method.value, tick, workers=None,
+                            memory=memory)
         ax = run.axes[0]
         label = f"of {{g}} ({{gain}}) over {ax.name} = {ax.values[0]:.4g}..{ax.values[-1]:.4g}"
     with tx:

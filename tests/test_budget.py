@@ -1,0 +1,78 @@
+"""Memory budget: chunk sizes from the model's size, refusal of grids that cannot fit, and
+streamed output equal to the in-memory one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import problem_from
+
+import velgain_cli as vg
+from velgain_cli.errors import BudgetError, InputError
+from velgain_cli.evaluate import _work_bytes, evaluate, plan_chunks
+from velgain_cli.values import format_size, parse_size
+
+
+def chain_xml(n: int) -> str:
+    """A planar chain of n unit links (hinges about -y), each 1 kg at its middle."""
+    body = ""
+    for i in range(n):
+        pos = "0 0 0" if i == 0 else "0 0 0.1"
+        body += (f'<body name="l{i}" pos="{pos}"><joint name="q{i}" axis="0 -1 0"/>'
+                 f'<inertial pos="0 0 0.05" mass="1" diaginertia="0.001 0.001 0.001"/>')
+    body += "</body>" * n
+    return (f'<mujoco><compiler angle="radian" inertiafromgeom="false"/><worldbody>{body}'
+            "</worldbody></mujoco>")
+
+
+@pytest.mark.parametrize("text,expected", [("512M", 512 * 2**20), ("2G", 2 * 2**30),
+                                           ("800MB", 800 * 2**20), ("1.5k", 1536),
+                                           ("1000", 1000), (2e9, 2_000_000_000)])
+def test_parse_size(text, expected):
+    assert parse_size(text) == expected
+
+
+@pytest.mark.parametrize("text", ["lots", "12Q", "-5M", "0"])
+def test_parse_size_refuses(text):
+    with pytest.raises(InputError, match="--memory"):
+        parse_size(text)
+
+
+def test_budget_refusal_message():
+    p = vg.load("triple_pendulum_initial")
+    with pytest.raises(BudgetError) as e:
+        vg.map(p, "q2=0:3:400", "q3=-3:3:500", gains="G_omega", memory="1M")
+    msg = str(e.value)
+    assert "the 400 x 500 grid (200,000 points)" in msg
+    assert "memory budget of 1 MB" in msg and "--memory" in msg
+    # the results' size in the message is what the arrays really take (one G_omega per
+    # direction, the best combination, T_c, status) plus the whole-grid passes' share
+    small = vg.map(p, "q2=0:3:4", "q3=-3:3:5", gains="G_omega")
+    per_point = sum(a.nbytes for a in small.grid.fields.values()) / 20 + 32
+    assert format_size(per_point * 200_000) in msg
+
+
+def test_budget_refusal_on_the_command_line(capsys):
+    from velgain_cli.cli import main
+
+    code = main(["map", "triple_pendulum_initial", "--x", "q2=0:3:20000", "--y", "q3=-3:3:20000"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1
+    assert "400,000,000 points" in err[0] and "512 MB" in err[0]
+
+
+def test_long_chain_gets_small_chunks(tmp_path):
+    """A 200-link chain: the chunk shrinks with n² so two chunks' working memory stay within
+    the budget; the batched map equals per-point gains."""
+    p = problem_from(chain_xml(200), "contact: {type: point, joint: q0}\nactuated: [q1, q2]\n",
+                     tmp_path)
+    budget = 64 * 2**20
+    chunk = plan_chunks(p, 100, ("G_omega",), budget)
+    assert 1 <= chunk < 16384
+    assert 2 * chunk * _work_bytes(p) <= budget
+    assert _work_bytes(p) > 8 * 203 * 203  # at least one inertia block per point
+    run = vg.map(p, ("q1", np.linspace(-0.2, 0.2, 3)), ("q2", np.linspace(-0.1, 0.1, 4)),
+                 gains="G_omega", memory=budget)
+    q = p.configuration({"q1": -0.2, "q2": 0.1})
+    one = evaluate(p, q[None, :], method="jacobian")
+    assert run.gain("q1", "G_omega")[0, 3] == pytest.approx(one.result.G_omega[0, 0], rel=1e-10)
