@@ -1,0 +1,72 @@
+"""The HDF5 files as labelled data: xarray (h5netcdf) and plain h5py read the same arrays."""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+import pytest
+
+import velgain_cli as vg
+from velgain_cli.tables import write_h5
+
+xr = pytest.importorskip("xarray")
+pytest.importorskip("h5netcdf")
+
+
+@pytest.mark.parametrize("compression", ["lzf", "gzip", "none"])
+def test_xarray_round_trip_of_a_map(tmp_path, compression):
+    p = vg.load("triple_pendulum_initial")
+    run = vg.map(p, ("q2", np.linspace(0, 3, 13)), ("q3", np.linspace(-3, 3, 17)),
+                 gains="G_omega,G_v,Y1")
+    h5 = tmp_path / "m.h5"
+    write_h5(h5, p, run.grid, "test", zero=run.zero, compression=compression)
+    ds = xr.open_dataset(h5, engine="h5netcdf", group="gains/q2")
+    G = ds["G_omega"]
+    assert G.dims == ("q2", "q3")
+    np.testing.assert_array_equal(G.coords["q2"].values, np.linspace(0, 3, 13))
+    np.testing.assert_array_equal(G.coords["q3"].values, np.linspace(-3, 3, 17))
+    np.testing.assert_array_equal(G.values, run.gain("q2", "G_omega"))
+    np.testing.assert_array_equal(ds["Y1"].values, run.gain("q2", "Y1"))
+    from velgain_cli.names import UNITS
+
+    assert G.attrs["units"] == UNITS["G_omega"]
+    # selection by value, as labelled data allows
+    assert float(G.sel(q2=1.5, q3=0.0)) == run.gain("q2", "G_omega")[6, 8]
+    root = xr.open_dataset(h5, engine="h5netcdf")
+    assert root["status"].dims == ("q2", "q3") and root["T_c"].dims == ("q2", "q3")
+    # plain h5py: the documented layout, chunked and (unless none) compressed
+    with h5py.File(h5) as f:
+        np.testing.assert_array_equal(f["axes/q2"][()], np.linspace(0, 3, 13))
+        d = f["gains/q2/G_omega"]
+        np.testing.assert_array_equal(d[()], run.gain("q2", "G_omega"))
+        assert d.chunks is not None and list(d.attrs["axes"]) == ["q2", "q3"]
+        assert d.compression == {"lzf": "lzf", "gzip": "gzip", "none": None}[compression]
+        assert d.dims[0][0] == f["axes/q2"]  # the axis is the dimension scale
+        np.testing.assert_array_equal(f["status"][()], run.status)
+
+
+def test_xarray_vector_gains_have_a_component_dimension(tmp_path):
+    p = vg.load("spatial_double_pendulum")
+    run = vg.map(p, ("hx", np.linspace(-0.5, 0.5, 5)), ("hy", np.linspace(-0.4, 0.4, 6)),
+                 gains="G_omega,G_v")
+    h5 = tmp_path / "s.h5"
+    write_h5(h5, p, run.grid, "test", zero=run.zero)
+    ds = xr.open_dataset(h5, engine="h5netcdf", group="gains/hx")
+    G = ds["G_omega"]
+    assert G.dims == ("hx", "hy", "G_omega_component")
+    np.testing.assert_array_equal(G.values, run.gain("hx", "G_omega"))
+    assert ds["G_v"].dims[:2] == ("hx", "hy")
+    gm = xr.open_dataset(h5, engine="h5netcdf", group="G_min")
+    np.testing.assert_array_equal(gm["2"].values, run.grid.get("G_min", "2"))
+
+
+def test_xarray_reads_a_sweep(tmp_path):
+    p = vg.load("triple_pendulum_initial")
+    run = vg.sweep(p, ("q2", np.linspace(0, 3, 25)), gains="G_omega")
+    h5 = tmp_path / "w.h5"
+    write_h5(h5, p, run.grid, "test", zero=run.zero, position=run.position)
+    ds = xr.open_dataset(h5, engine="h5netcdf", group="gains/q3")
+    assert ds["G_omega"].dims == ("q2",)
+    np.testing.assert_array_equal(ds["G_omega"].values, run.gain("q3", "G_omega"))
+    pg = xr.open_dataset(h5, engine="h5netcdf", group="position_gain/q2")
+    np.testing.assert_array_equal(pg["G_omega"].values, run.position[("q2", "G_omega")])
