@@ -131,8 +131,9 @@ def plan_chunks(problem: Problem, n_points: int, wanted=PER_DIRECTION,
     from .values import format_size
 
     budget = DEFAULT_MEMORY if budget is None else int(budget)
-    one = fields(problem, _drop_steps(_math(problem, "jacobian", *_dynamics(
-        problem, problem.model.qpos0[None, :], "jacobian"), need=wanted)), wanted)
+    mr, H, com, J = _dynamics(problem, problem.model.qpos0[None, :], "jacobian")
+    one = fields(problem, _drop_steps(_math(problem, "jacobian", mr, H, com, J, need=wanted)),
+                 wanted)
     per_point = sum(v.nbytes for v in one.values()) + _GRID_TRANSIENT
     results = per_point * n_points
     work = _work_bytes(problem)

@@ -29,7 +29,6 @@ from .common import (
     wrote,
 )
 
-
 MemoryOpt = Annotated[Optional[str], typer.Option(
     "--memory", metavar="SIZE", help="Memory budget (e.g. 512M, 2G; default 512M): chunk sizes "
     "follow from it; a grid whose results do not fit is refused before it starts.")]
