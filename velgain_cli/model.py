@@ -510,7 +510,7 @@ def load_model(path: str | Path, floating_base: bool = False,
     notes: list[str] = []
     file_mass = None
     if kind == "urdf":
-        spec, file_mass = _urdf_spec(path, notes)
+        spec, file_mass = _urdf_spec(path, notes, sha)
     else:
         try:
             spec = mujoco.MjSpec.from_file(str(path))
@@ -642,9 +642,91 @@ def _add_free_joint(spec: mujoco.MjSpec, path: Path) -> None:
     root.add_freejoint(name="root")
 
 
-def _urdf_spec(path: Path, notes: list[str]) -> tuple[mujoco.MjSpec, float]:
+#: bump when the URDF → MJCF translation changes without a velgain version change
+_CACHE_FORMAT = 1
+
+
+def cache_dir() -> Path | None:
+    """Where translated URDFs are cached (``$XDG_CACHE_HOME/velgain``, else ``~/.cache/velgain``),
+    or None when ``VELGAIN_NO_CACHE`` is set (to anything but empty or 0)."""
+    import os
+
+    if os.environ.get("VELGAIN_NO_CACHE", "") not in ("", "0"):
+        return None
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "velgain"
+
+
+def _cache_key(sha: str, name: str) -> str:
+    from . import __version__
+
+    text = f"{sha} {name} velgain {__version__} mujoco {mujoco.__version__} format {_CACHE_FORMAT}"
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _urdf_spec(path: Path, notes: list[str], sha: str | None = None) -> tuple[mujoco.MjSpec, float]:
     """The URDF as an MjSpec without geometry (its ``<mimic>`` joints as joint equalities, which
-    yourdfpy would drop), and the file's total mass."""
+    yourdfpy would drop), and the file's total mass.
+
+    From the cache when this file (by content and name), this velgain and this MuJoCo
+    translated it before — never stale: the cache keeps the exact text MuJoCo parsed and the
+    couplings added to it, so a hit builds the same model as a miss without importing and
+    running the URDF reader. Entries are written atomically (a temporary file renamed into
+    place), so concurrent runs are safe; an unreadable entry is ignored and rewritten."""
+    import json
+    import os
+    import tempfile
+
+    where = cache_dir()
+    entry = None
+    if where is not None:
+        sha = sha or hashlib.sha256(path.read_bytes()).hexdigest()
+        entry = where / f"{_cache_key(sha, path.name)}.json"
+        try:
+            rec = json.loads(entry.read_text())
+            mimics = [(d, s, tuple(c)) for d, s, c in rec["mimics"]]
+            spec = _spec_of(rec["xml"], mimics, path)
+            notes.extend(rec["notes"])
+            return spec, float(rec["mass"])
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+    mark = len(notes)
+    xml, mimics, total = _urdf_source(path, notes)
+    spec = _spec_of(xml, mimics, path)
+    if entry is not None:
+        try:
+            entry.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=".entry.", suffix=".part", dir=entry.parent)
+            with os.fdopen(fd, "w") as fh:
+                json.dump({"xml": xml, "mimics": mimics, "mass": total, "notes": notes[mark:],
+                           "source": str(path)}, fh)
+            os.replace(tmp, entry)
+        except OSError:  # a read-only or full cache directory: work without it
+            pass
+    return spec, total
+
+
+def _spec_of(xml: str, mimics, path: Path) -> mujoco.MjSpec:
+    """MuJoCo's spec of the translated URDF text, its ``<mimic>`` couplings added."""
+    try:
+        spec = mujoco.MjSpec.from_string(xml)
+    except Exception as e:
+        raise ModelError(f"{path}: MuJoCo cannot read the URDF: {_first_line_mujoco(e)}") from e
+    for dep, src, coef in mimics:  # as MuJoCo's own URDF import does: a joint equality
+        eq = spec.add_equality()
+        eq.name = MIMIC_PREFIX + dep
+        eq.type = mujoco.mjtEq.mjEQ_JOINT
+        eq.objtype = mujoco.mjtObj.mjOBJ_JOINT
+        eq.name1 = dep
+        if src is not None:
+            eq.name2 = src
+        eq.data[:5] = coef
+    return spec
+
+
+def _urdf_source(path: Path, notes: list[str]):
+    """(the URDF stripped of geometry with MuJoCo's compiler options — the text MuJoCo parses —,
+    its ``<mimic>`` couplings, the file's total mass)."""
     import logging
     import xml.etree.ElementTree as ET
 
@@ -711,21 +793,7 @@ def _urdf_spec(path: Path, notes: list[str]) -> tuple[mujoco.MjSpec, float]:
     marker = "<mujoco><compiler fusestatic=\"false\" discardvisual=\"true\" " \
         "balanceinertia=\"false\" strippath=\"true\"/></mujoco>"
     i = xml.index(">", xml.index("<robot")) + 1
-    xml = xml[:i] + marker + xml[i:]
-    try:
-        spec = mujoco.MjSpec.from_string(xml)
-    except Exception as e:
-        raise ModelError(f"{path}: MuJoCo cannot read the URDF: {_first_line_mujoco(e)}") from e
-    for dep, src, coef in mimics:  # as MuJoCo's own URDF import does: a joint equality
-        eq = spec.add_equality()
-        eq.name = MIMIC_PREFIX + dep
-        eq.type = mujoco.mjtEq.mjEQ_JOINT
-        eq.objtype = mujoco.mjtObj.mjOBJ_JOINT
-        eq.name1 = dep
-        if src is not None:
-            eq.name2 = src
-        eq.data[:5] = coef
-    return spec, total
+    return xml[:i] + marker + xml[i:], mimics, total
 
 
 MOVABLE = ("revolute", "continuous", "prismatic")

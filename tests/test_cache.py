@@ -1,0 +1,79 @@
+"""The URDF translation cache: a hit builds the same model without the URDF reader; keyed by
+the file's content; off with VELGAIN_NO_CACHE; robust to a broken entry."""
+
+from __future__ import annotations
+
+import builtins
+import warnings
+
+import numpy as np
+import pytest
+
+from velgain_cli import model as mdl
+from velgain_cli.model import ModelWarning, hyq_urdf, load_model
+
+
+@pytest.fixture()
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.delenv("VELGAIN_NO_CACHE", raising=False)
+    return tmp_path / "cache" / "velgain"
+
+
+def _load(path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ModelWarning)
+        return load_model(path, floating_base=True)
+
+
+def _same(a, b):
+    for f in ("body_mass", "body_inertia", "body_pos", "body_quat", "body_ipos", "jnt_axis",
+              "qpos0", "dof_armature"):
+        np.testing.assert_array_equal(getattr(a.model, f), getattr(b.model, f))
+    assert a.notes == b.notes and a.file_mass == b.file_mass
+
+
+def test_hit_builds_the_same_model_without_the_reader(cache, monkeypatch, tmp_path):
+    src = tmp_path / "robot.urdf"
+    src.write_bytes(hyq_urdf().read_bytes())
+    first = _load(src)
+    entries = list(cache.glob("*.json"))
+    assert len(entries) == 1 and not list(cache.glob("*.part"))
+    real_import = builtins.__import__
+
+    def no_reader(name, *a, **k):
+        if name == "yourdfpy":
+            raise AssertionError("the URDF reader ran on a cache hit")
+        return real_import(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_reader)
+    second = _load(src)
+    _same(first, second)
+
+
+def test_changed_file_misses(cache, tmp_path):
+    src = tmp_path / "robot.urdf"
+    text = hyq_urdf().read_text()
+    src.write_text(text)
+    a = _load(src)
+    assert '<mass value="60.96"/>' in text
+    src.write_text(text.replace('<mass value="60.96"/>', '<mass value="61.96"/>'))  # a heavier trunk
+    b = _load(src)
+    assert len(list(cache.glob("*.json"))) == 2
+    assert b.file_mass == pytest.approx(a.file_mass + 1.0)
+    assert float(b.model.body_subtreemass[0]) == pytest.approx(b.file_mass)
+
+
+def test_no_cache_and_broken_entries(cache, monkeypatch, tmp_path):
+    src = tmp_path / "robot.urdf"
+    src.write_bytes(hyq_urdf().read_bytes())
+    monkeypatch.setenv("VELGAIN_NO_CACHE", "1")
+    a = _load(src)
+    assert mdl.cache_dir() is None and not cache.exists()
+    monkeypatch.delenv("VELGAIN_NO_CACHE")
+    _load(src)
+    (entry,) = cache.glob("*.json")
+    entry.write_text("{not json")  # e.g. a disk that filled up mid-write elsewhere
+    b = _load(src)
+    _same(a, b)
+    assert entry.read_text().startswith("{\"xml\"")  # rewritten
