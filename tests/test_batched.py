@@ -246,3 +246,27 @@ def test_hyq_stance_batched_equals_mj_jacbody():
         fa = d.xpos[mp.foot[mp.support[0]]]
         _close(mr.contact[i], fa)
     _gains_match(p, q[:3])
+
+
+@pytest.mark.parametrize("name", ["wheel_pendulum", "sphere_balancer", "free_point"])
+def test_few_points_on_the_users_model_equal_the_batch(name, monkeypatch, tmp_path):
+    """Up to FEW_POINTS configurations the mappings' kinematics run on the user's model (no
+    multi-copy model compiled); the results equal the batched ones."""
+    from velgain_cli import dynamics
+
+    if name == "free_point":
+        lm = _free(tmp_path, "spatial_double_pendulum", '<joint name="contact" type="ball"/>',
+                   '<freejoint name="root"/>')
+        p = bind(lm, parse_spec("contact: {type: point, body: link1, point: [0, 0, 0.02]}\n"
+                                "actuated: [hx, hy]\n"))
+    else:
+        p = build_problem(name, None)
+    monkeypatch.setattr(dynamics, "_SHARED", {})
+    q = _random_q(p, 30, seed=7)
+    few = p.mapping.apply(q[:5])
+    assert not dynamics._SHARED  # nothing compiled for five points
+    many = p.mapping.apply(q)
+    assert dynamics._SHARED
+    for f in ("qpos", "G", "contact", "contact_rate"):
+        if getattr(few, f) is not None:
+            _close(getattr(few, f), getattr(many, f)[:5])

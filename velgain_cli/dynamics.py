@@ -200,6 +200,49 @@ def shared_batch(model: mujoco.MjModel, root: int) -> BatchDynamics:
     return bdyn
 
 
+_POINT_DATA: dict[int, tuple[mujoco.MjModel, mujoco.MjData]] = {}
+#: up to this many points, :func:`kinematics` runs on the user's model (no multi-copy model to
+#: compile for a single configuration)
+FEW_POINTS = 16
+
+
+def kinematics(model: mujoco.MjModel, root: int, qpos: np.ndarray, bodies=(),
+               joints=()) -> Kinematics:
+    """Body frames and joint anchors and axes (:class:`Kinematics`, no ``cdof``) at N
+    configurations: batched through :func:`shared_batch` for many points (or once it exists),
+    one ``mj_kinematics`` per point on the user's model for a few."""
+    hit = _SHARED.get((id(model), int(root)))
+    if qpos.shape[0] > FEW_POINTS or (hit is not None and hit[0] is model):
+        return shared_batch(model, root).kinematics(qpos, bodies, joints)
+    pd = _POINT_DATA.get(id(model))
+    if pd is None or pd[0] is not model:
+        if len(_POINT_DATA) > 16:
+            _POINT_DATA.clear()
+        pd = (model, mujoco.MjData(model))
+        _POINT_DATA[id(model)] = pd
+    d = pd[1]
+    b, j = [int(x) for x in bodies], [int(x) for x in joints]
+    N = qpos.shape[0]
+    xpos, xmat = np.empty((N, len(b), 3)), np.empty((N, len(b), 9))
+    xanchor, xaxis = np.empty((N, len(j), 3)), np.empty((N, len(j), 3))
+    for i in range(N):
+        d.qpos[:] = qpos[i]
+        mujoco.mj_kinematics(model, d)
+        xpos[i], xmat[i] = d.xpos[b], d.xmat[b]
+        xanchor[i], xaxis[i] = d.xanchor[j], d.xaxis[j]
+    return Kinematics(xpos, xmat.reshape(N, len(b), 3, 3), xanchor, xaxis, None, None)
+
+
+def dof_chain(model: mujoco.MjModel, body: int, dofs) -> np.ndarray:
+    """1.0 where a model dof of ``dofs`` moves ``body`` (the dof's body is it or an ancestor)."""
+    up = set()
+    b = int(body)
+    while b > 0:
+        up.add(b)
+        b = int(model.body_parentid[b])
+    return np.array([1.0 if int(model.dof_bodyid[v]) in up else 0.0 for v in dofs])
+
+
 class BatchDynamics:
     """H, CoM and ``m J`` for many configurations per MuJoCo call (see module docstring)."""
 
@@ -307,17 +350,9 @@ class BatchDynamics:
                 ref[s:e] = d.subtree_com[self._cdof_ref[:k]]
         return Kinematics(xpos, xmat.reshape(N, len(bodies), 3, 3), xanchor, xaxis, cd, ref)
 
-    def chain(self, body: int, dofs=None) -> np.ndarray:
-        """1.0 where a dof (default: each robot dof; else these model dofs) moves ``body`` (the
-        dof's body is it or an ancestor), else 0.0."""
-        m = self.model
-        up = set()
-        b = int(body)
-        while b > 0:
-            up.add(b)
-            b = int(m.body_parentid[b])
-        dofs = self.dofs if dofs is None else dofs
-        return np.array([1.0 if int(m.dof_bodyid[v]) in up else 0.0 for v in dofs])
+    def chain(self, body: int) -> np.ndarray:
+        """(nr,) 1.0 where a robot dof moves ``body`` (see :func:`dof_chain`)."""
+        return dof_chain(self.model, body, self.dofs)
 
     def point_jacobian(self, kin: Kinematics, chain: np.ndarray,
                        point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

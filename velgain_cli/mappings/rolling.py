@@ -145,13 +145,15 @@ class Rolling2D(Mapping):
         """Batched: one multi-copy kinematics pass and vectorised support points; points whose
         support needs the scalar path (a curvature step, a spline) go through
         :meth:`contact_kinematics` one by one."""
-        bdyn = self._batch()
+        from ..dynamics import kinematics, robot_root
+
         N = qpos.shape[0]
         k = 1 + len(self.rows_a)
         out = qpos.copy()
         out[:, self.qx] = 0.0
         out[:, self.qz] = 0.0
-        kin = bdyn.kinematics(out, bodies=(self.foot,), joints=(self.roll,))
+        kin = kinematics(self.model, robot_root(self.model, self.foot), out, bodies=(self.foot,),
+                         joints=(self.roll,))
         R = kin.xmat[:, 0]
         bx, bz = R[:, :, 0], R[:, :, 2]
         down = -self.up
@@ -181,17 +183,6 @@ class Rolling2D(Mapping):
         P = np.zeros((N, 3, k))
         P[:, :, 0] = rate[:, None] * self.xhat
         return MapResult(out, G, cw, P, status)
-
-    def _batch(self):
-        """The shared multi-copy model of the robot (built once)."""
-        cached = getattr(self, "_batch_cache", None)
-        if cached is None:
-            from ..dynamics import robot_root, shared_batch
-
-            cached = shared_batch(self.model, robot_root(self.model, self.foot))
-            self._batch_cache = cached
-        return cached
-
 
 def _support_many(shape, psi: np.ndarray):
     """Support points (N, 2), their derivatives (N, 2), radii (N,) of a shape for N directions,

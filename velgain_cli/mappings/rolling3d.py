@@ -73,14 +73,15 @@ class Rolling3D(Mapping):
     def apply(self, qpos: np.ndarray) -> MapResult:
         """Batched: one multi-copy kinematics pass, the support point and its derivative
         vectorised over the points."""
-        bdyn = self._batch()
+        from ..dynamics import kinematics, robot_root
+
         m = self.model
         N = qpos.shape[0]
         k = 3 + len(self.rows_a)
         out = qpos.copy()
         out[:, self.lin_qadr] = 0.0
-        kin = bdyn.kinematics(out, bodies=(self.foot, int(m.jnt_bodyid[self.ball])),
-                              joints=(self.ball,))
+        kin = kinematics(m, robot_root(m, self.foot), out,
+                         bodies=(self.foot, int(m.jnt_bodyid[self.ball])), joints=(self.ball,))
         R, Rb = kin.xmat[:, 0], kin.xmat[:, 1]
         d_b = np.einsum("nji,j->ni", R, -self.up)  # Rᵀ(−up)
         sq = np.sqrt(np.einsum("ni,ni->n", d_b, self.A2 * d_b))
@@ -104,17 +105,6 @@ class Rolling3D(Mapping):
                                                               -np.cross(wf, d_b)))
         G[:, self.rows_a, np.arange(3, k)] = 1.0
         return MapResult(out, G, cw, P)
-
-    def _batch(self):
-        """The shared multi-copy model of the robot (built once)."""
-        cached = getattr(self, "_batch_cache", None)
-        if cached is None:
-            from ..dynamics import robot_root, shared_batch
-
-            cached = shared_batch(self.model, robot_root(self.model, self.foot))
-            self._batch_cache = cached
-        return cached
-
 
 @register("rolling", form="a spatial rolling foot (joints: [x, y, z, ball] or [free joint], foot: "
           "{body, shape: sphere | ellipsoid})",
