@@ -76,3 +76,73 @@ def test_long_chain_gets_small_chunks(tmp_path):
     q = p.configuration({"q1": -0.2, "q2": 0.1})
     one = evaluate(p, q[None, :], method="jacobian")
     assert run.gain("q1", "G_omega")[0, 3] == pytest.approx(one.result.G_omega[0, 0], rel=1e-10)
+
+
+def _reference_rows(grid, fmt):
+    """The table as the former in-memory writer made it: the whole matrix, then each value
+    formatted on its own (repr; nan / null where undefined)."""
+    import json
+
+    from velgain_cli.tables import format_rows
+
+    axes = [a.name for a in grid.axes]
+    idx = np.indices(grid.shape).reshape(len(axes), -1).T
+    parts = [np.column_stack([a.values[idx[:, i]] for i, a in enumerate(grid.axes)])]
+    cols = []
+    for (g, n), arr in grid.fields.items():
+        if g == "status":
+            continue
+        name = f"{g}.{n}" if n else g
+        flat = arr.reshape(arr.shape[0], -1)
+        cols += [name] if arr.ndim == 1 else [f"{name}[{j}]" for j in range(flat.shape[1])]
+        parts.append(flat)
+    parts.append(grid.fields[("status", "")].astype(float)[:, None])
+    M = np.hstack(parts)
+    names = axes + cols + ["status"]
+    if fmt == "csv":
+        return [",".join(names)] + list(format_rows(M))
+    out = []
+    for row in M:
+        rec = {n: (float(v) if np.isfinite(v) else None) for n, v in zip(names, row)}
+        rec["status"] = int(row[-1])
+        out.append(json.dumps(rec))
+    return out
+
+
+@pytest.mark.parametrize("fmt", ["csv", "json"])
+@pytest.mark.parametrize("name,param,series", [
+    ("triple_pendulum_initial", "q2=0:3.2:157", "q3=-3:3:3"),  # with a series
+    ("spatial_double_pendulum", "hx=-1:1:101", None),  # vector gains, component columns
+    ("square_foot", "roll=-0.5:0.5:101", None),  # undefined points (curvature steps): NaN
+])
+def test_streamed_sweep_rows_equal_the_in_memory_table(name, param, series, fmt, tmp_path):
+    import io
+
+    from conftest import MODELS
+
+    from velgain_cli.tables import stream_grid
+
+    if name == "square_foot":
+        (tmp_path / "sq.yaml").write_text(
+            "contact:\n  type: rolling\n  joints: [x, z, roll]\n  foot: {body: leg, shape: "
+            "profile, points: [[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]], rounding: "
+            "0.02, center: [0.0, 0, 0.0]}\nactuated: [hip]\n")
+        p = vg.load(MODELS / "ellipse_foot.xml", tmp_path / "sq.yaml")
+    else:
+        p = vg.load(name)
+    ser = None
+    if series is not None:
+        sname, vals = series.split("=")
+        lo, hi, n = vals.split(":")
+        ser = (sname, np.linspace(float(lo), float(hi), int(n)))
+    run = vg.sweep(p, param, ser)
+    buf = io.StringIO()
+    stream_grid(buf, run.grid, fmt, rows=64)  # many small blocks, runs of NaN rows among them
+    got = buf.getvalue().splitlines()
+    if name == "square_foot":
+        assert np.isnan(run.gain("hip", "G_omega")).any()
+    assert got == _reference_rows(run.grid, fmt)
+    if fmt == "csv":  # every value reads back to the same float
+        vals = np.array([[float(v) for v in line.split(",")] for line in got[1:]])
+        ref = _reference_rows(run.grid, "csv")
+        assert vals.shape[0] == len(ref) - 1

@@ -250,40 +250,82 @@ def _table_rows(out: TextIO, problem: Problem, ev: Evaluation, names: list[str],
     return widths
 
 
-def stream_grid(out: TextIO, grid, fmt: str) -> None:
-    """Every point of a map or sweep as CSV rows (``csv``) or JSON lines (``json``): the axis
-    values, one column per scalar gain (``<direction>.<gain>``; vector gains one column per
-    component ``<direction>.<gain>[i]``), then the status bits."""
-    import json
-
-    axes = [a.name for a in grid.axes]
-    keys = [k for k in grid.fields if k[0] != "status"]
-    cols: list[str] = []
+def grid_columns(grid) -> tuple[list[str], list[tuple[tuple[str, str], int]]]:
+    """The columns of :func:`stream_grid`: names, and per result array its key and width."""
+    names = [a.name for a in grid.axes]
     parts = []
-    idx = np.indices(grid.shape).reshape(len(axes), -1).T
-    parts.append(np.column_stack([a.values[idx[:, i]] for i, a in enumerate(grid.axes)]))
-    for g, n in keys:
+    for g, n in (k for k in grid.fields if k[0] != "status"):
         arr = grid.fields[(g, n)]
         name = f"{g}.{n}" if n else g
-        if arr.ndim == 1:
-            cols.append(name)
-            parts.append(arr[:, None])
-        else:
-            flat = arr.reshape(arr.shape[0], -1)
-            cols += [f"{name}[{j}]" for j in range(flat.shape[1])]
-            parts.append(flat)
-    parts.append(grid.fields[("status", "")].astype(float)[:, None])
-    M = np.hstack(parts)
-    names = axes + cols + ["status"]
+        width = 1 if arr.ndim == 1 else int(np.prod(arr.shape[1:]))
+        names += [name] if arr.ndim == 1 else [f"{name}[{j}]" for j in range(width)]
+        parts.append(((g, n), width))
+    return names + ["status"], parts
+
+
+def grid_block(grid, parts, s: int, e: int) -> np.ndarray:
+    """Rows [s, e) of the table of :func:`stream_grid` (axis values, results, status)."""
+    idx = np.unravel_index(np.arange(s, e), grid.shape)
+    cols = [a.values[idx[i]][:, None] for i, a in enumerate(grid.axes)]
+    for key, width in parts:
+        cols.append(grid.fields[key][s:e].reshape(e - s, width))
+    cols.append(grid.fields[("status", "")][s:e].astype(float)[:, None])
+    return np.hstack(cols)
+
+
+#: rows formatted together by :func:`stream_grid`
+STREAM_ROWS = 32768
+
+
+def stream_grid(out: TextIO, grid, fmt: str, rows: int = STREAM_ROWS) -> None:
+    """Every point of a map or sweep as CSV rows (``csv``) or JSON lines (``json``): the axis
+    values, one column per scalar gain (``<direction>.<gain>``; vector gains one column per
+    component ``<direction>.<gain>[i]``), then the status bits.
+
+    Written block by block (``rows`` at a time, never the whole table); each block is formatted
+    by one C-level ``%`` over a row template — ``repr`` precision (the shortest text that reads
+    back to the same float), ``nan`` (CSV) or ``null`` (JSON) where undefined."""
+    import json
+
+    names, parts = grid_columns(grid)
+    N = int(np.prod(grid.shape))
+    c = len(names)
     if fmt == "csv":
-        out.write(",".join(csv_quote(c) for c in names) + "\n")
-        for line in format_rows(M):
-            out.write(line + "\n")
+        out.write(",".join(csv_quote(n) for n in names) + "\n")
+        template = ",".join(["%r"] * (c - 1) + ["%d"]) + "\n"
     else:
-        for row in M:
-            rec: dict = {n: (float(v) if np.isfinite(v) else None) for n, v in zip(names, row)}
-            rec["status"] = int(row[-1])
-            out.write(json.dumps(rec) + "\n")
+        keys = [json.dumps(n) for n in names]
+        template = "{" + ", ".join(f"{k}: %r" for k in keys[:-1]) + f", {keys[-1]}: %d}}\n"
+    for s in range(0, N, rows):
+        e = min(N, s + rows)
+        M = grid_block(grid, parts, s, e)
+        finite = np.isfinite(M)
+        if fmt == "csv":
+            M = np.where(finite, M, np.nan)  # inf never occurs; print it as undefined too
+            out.write((template * (e - s)) % tuple(M.ravel().tolist()))
+            continue
+        ok = finite.all(axis=1)
+        if ok.all():
+            out.write((template * (e - s)) % tuple(M.ravel().tolist()))
+            continue
+        for good, lo, hi in _runs(ok):
+            blk = M[lo:hi]
+            if good:
+                out.write((template * (hi - lo)) % tuple(blk.ravel().tolist()))
+            else:
+                for row in blk:
+                    rec: dict = {n: (float(v) if np.isfinite(v) else None)
+                                 for n, v in zip(names, row)}
+                    rec["status"] = int(row[-1])
+                    out.write(json.dumps(rec) + "\n")
+
+
+def _runs(flags: np.ndarray):
+    """(value, start, stop) of the runs of equal values in a boolean array."""
+    cut = np.flatnonzero(np.diff(flags.astype(np.int8))) + 1
+    edges = np.concatenate([[0], cut, [len(flags)]])
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        yield bool(flags[lo]), int(lo), int(hi)
 
 
 @contextlib.contextmanager
