@@ -2,14 +2,17 @@
 the same MuJoCo calls (mj_kinematics, mj_comPos, mj_crb, mj_fullM, mj_jacSubtreeCom), measured
 in the same run.
 
-    python benchmarks/bench_gains.py [--n 1001] [--repeat 3]
+    python benchmarks/bench_gains.py [--n 1001] [--repeat 3] [--grid 301] [--quick]
+
+Whole-process figures are the best wall time of ``--repeat`` runs, with the peak RSS of each
+run (its own, from wait4) and its CPU time (user + system: less sensitive to a busy machine).
+The Talos and Solo12 maps need the example-robot-data package.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -32,18 +35,93 @@ def best_of(fn, repeat):
     return min(ts)
 
 
+LAST: dict = {}
+
+
 def proc(args, repeat=3):
-    """Best wall time [s] and peak RSS [MB] of a whole velgain process."""
+    """Best wall time [s] and the largest peak RSS [MB] of a whole velgain process (each run's
+    own, from wait4); its CPU time (user + system, of the best run) goes to ``LAST["cpu"]``
+    and its standard output to ``LAST["out"]``."""
     best, peak = float("inf"), 0.0
     for _ in range(repeat):
         t = time.perf_counter()
-        r = subprocess.run(VELGAIN + args, capture_output=True, text=True, env=os.environ)
-        dt = time.perf_counter() - t
-        if r.returncode != 0:
-            raise SystemExit(f"velgain {' '.join(args)} failed: {r.stderr}")
-        best = min(best, dt)
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+            child = subprocess.Popen(VELGAIN + args, stdout=out, stderr=err, env=os.environ)
+            _, status, ru = os.wait4(child.pid, 0)
+            dt = time.perf_counter() - t
+            child.returncode = os.waitstatus_to_exitcode(status)
+            out.seek(0)
+            err.seek(0)
+            if child.returncode != 0:
+                raise SystemExit(f"velgain {' '.join(args)} failed: {err.read()}")
+            if dt < best:
+                best = dt
+                LAST["cpu"] = ru.ru_utime + ru.ru_stime
+                LAST["out"] = out.read()
+        peak = max(peak, ru.ru_maxrss / 1024)
     return best, peak
+
+
+def machine() -> str:
+    model = "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return (f"machine: {os.cpu_count()} cores ({model}), load average {load:.1f} at start; "
+            f"mujoco {mujoco.__version__}, numpy {np.__version__}")
+
+
+def robot_data(rel: str) -> Path | None:
+    """A file of the example-robot-data package (Talos, Solo12), or None."""
+    from importlib import metadata
+
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        return None
+    p = Path(str(dist.locate_file(f"cmeel.prefix/share/example-robot-data/robots/{rel}")))
+    return p if p.is_file() else None
+
+
+def grid_qpos(problem, x: str, y: str) -> np.ndarray:
+    """The configurations of a map's grid (mapping applied), C order as the map."""
+    from velgain_cli.values import parse_range, split_assignment
+
+    axes = []
+    for a in (x, y):
+        name, rng = split_assignment(a, "--x")
+        axes.append((name, parse_range(rng, name).values()))
+    m = problem.model
+    g = np.meshgrid(axes[0][1], axes[1][1], indexing="ij")
+    q = np.tile(problem.configuration({}), (g[0].size, 1))
+    for (name, _), vals in zip(axes, g):
+        q[:, m.jnt_qposadr[m.joint(name).id]] = vals.ravel()
+    return problem.mapping.apply(q).qpos
+
+
+def map_vs_bare(rows, label, model, spec, x, y, repeat, extra=()):
+    """One whole-process map (HDF5 written) against the bare loop over its grid."""
+    import velgain_cli as vg
+
+    with __import__("warnings").catch_warnings():
+        __import__("warnings").simplefilter("ignore")
+        p = vg.load(model, spec)
+    q = grid_qpos(p, x, y)
+    bare = min(bare_loop(p.model, q, p.root) for _ in range(repeat))
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "map.h5"
+        args = ["map", str(model), *(["-s", str(spec)] if spec else []), "--x", x, "--y", y,
+                "-o", str(out), *extra]
+        t, peak = proc(args, repeat)
+    rows.append((f"{label}: map {len(q)} points, whole process (bare loop {bare:.2f} s, "
+                 f"{bare / len(q) * 1e6:.1f} us/point)",
+                 f"{t:.2f} s = {t / bare:.2f} x bare (CPU {LAST['cpu']:.2f} s = "
+                 f"{LAST['cpu'] / bare:.2f} x), peak RSS {peak:.0f} MB"))
 
 
 def bare_loop(model: mujoco.MjModel, qpos: np.ndarray, root: int) -> float:
@@ -66,18 +144,73 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=1001, help="map points per axis")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--grid", type=int, default=301, help="points per axis of the robot maps")
+    ap.add_argument("--quick", action="store_true", help="only the robot maps, gains and optimize")
     a = ap.parse_args()
     sys.path.insert(0, str(ROOT))
     from velgain_cli.evaluate import evaluate
     from velgain_cli.grid import make_axis, run_grid
     from velgain_cli.problem import build_problem
 
-    print(f"machine: {os.cpu_count()} cores, mujoco {mujoco.__version__}, numpy {np.__version__}")
-    rows = []
+    print(machine())
+    rows: list[tuple[str, str]] = []
     t, _ = proc(["--help"], a.repeat)
     rows.append(("velgain --help (whole process)", f"{t * 1e3:.0f} ms"))
-    t, _ = proc(["gains", "triple_pendulum_initial", "-f", "json"], a.repeat)
-    rows.append(("velgain gains triple_pendulum_initial (whole process)", f"{t * 1e3:.0f} ms"))
+    for name in ("triple_pendulum_initial", "spatial_double_pendulum", "wheel_pendulum",
+                 "sphere_balancer"):
+        t, peak = proc(["gains", name, "-f", "json"], a.repeat)
+        rows.append((f"velgain gains {name} (whole process)",
+                     f"{t * 1e3:.0f} ms (CPU {LAST['cpu'] * 1e3:.0f} ms), peak RSS {peak:.0f} MB"))
+    tmpdir = Path(tempfile.mkdtemp())
+    talos = robot_data("talos_data/robots/talos_reduced.urdf")
+    solo = robot_data("solo_description/robots/solo12.urdf")
+    specs = {}
+    if talos is not None:
+        specs["talos"] = tmpdir / "talos.yaml"
+        specs["talos"].write_text(
+            "schema: 1\nfloating_base: true\ncontact: {type: point, body: leg_left_6_link, "
+            "point: [0, 0, -0.107]}\nactuated: [leg_left_4_joint, leg_left_3_joint]\n")
+        for cache in ("", "1"):
+            env = dict(os.environ, VELGAIN_NO_CACHE=cache)
+            old = os.environ.copy()
+            os.environ.clear()
+            os.environ.update(env)
+            try:
+                t, peak = proc(["gains", str(talos), "-s", str(specs["talos"]), "-f", "json"],
+                               a.repeat)
+            finally:
+                os.environ.clear()
+                os.environ.update(old)
+            rows.append((f"velgain gains Talos (38 dofs, floating base, "
+                         f"{'model cache off' if cache else 'model cached'}; whole process)",
+                         f"{t * 1e3:.0f} ms (CPU {LAST['cpu'] * 1e3:.0f} ms), peak RSS {peak:.0f} MB"))
+    if solo is not None:
+        specs["solo"] = tmpdir / "solo.yaml"
+        specs["solo"].write_text("schema: 1\nfloating_base: true\ncontact: {type: point, body: "
+                                 "FL_FOOT, point: [0, 0, 0]}\nactuated: [FL_KFE, FL_HFE]\n")
+    G = a.grid
+    if talos is not None:
+        map_vs_bare(rows, "Talos standing on its sole point (38 dofs)", talos, specs["talos"],
+                    f"leg_left_4_joint=0:2:{G}", f"leg_left_3_joint=-1:1:{G}", a.repeat)
+    if solo is not None:
+        map_vs_bare(rows, "Solo12 standing on a foot (18 dofs)", solo, specs["solo"],
+                    f"FL_KFE=-2:0:{G}", f"FL_HFE=-1:1:{G}", a.repeat)
+    map_vs_bare(rows, "wheel_pendulum (planar rolling)", "wheel_pendulum", None,
+                f"roll=-1:1:{G}", f"tilt=-1.5:1.5:{G}", a.repeat)
+    map_vs_bare(rows, "ellipse_foot (planar rolling, ellipse)", "ellipse_foot", None,
+                f"roll=-1:1:{G}", f"hip=-1.5:1.5:{G}", a.repeat)
+    map_vs_bare(rows, "sphere_balancer (spatial rolling)", "sphere_balancer", None,
+                f"bx=-1:1:{G}", f"by=-1:1:{G}", a.repeat)
+    # optimize: design evaluations per second
+    t, peak = proc(["optimize", "-s", str(ROOT / "models" / "triple_pendulum_design.yaml"),
+                    "-f", "json"], 1)
+    import json
+
+    ev = json.loads(LAST["out"])["evaluations"]
+    rows.append(("velgain optimize triple_pendulum_design (whole process)",
+                 f"{ev} designs in {t:.1f} s = {ev / t:.1f} designs/s, peak RSS {peak:.0f} MB"))
+    if a.quick:
+        return _print(rows)
 
     # per-point core costs, batched (any model) vs the bare loop, same configurations
     rng = np.random.default_rng(0)
@@ -150,7 +283,24 @@ def main() -> None:
     t_in = best_of(lambda: run_grid(p, axes, p.model.qpos0, ("G_omega",)), a.repeat)
     rows.append(("  in-process grid evaluation only (shipped spec, G_omega)",
                  f"{t_in:.2f} s ({t_in / (N * N) * 1e6:.2f} us per point)"))
+    # a 200-link chain within the default memory budget
+    sys.path.insert(0, str(ROOT / "tests"))
+    from test_budget import chain_xml
+
+    xml = tmpdir / "chain200.xml"
+    xml.write_text(chain_xml(200))
+    (tmpdir / "chain200.yaml").write_text("schema: 1\ncontact: {type: point, joint: q0}\n"
+                                          "actuated: [q1, q2]\n")
+    with tempfile.TemporaryDirectory() as tmp:
+        t, peak = proc(["map", str(xml), "-s", str(tmpdir / "chain200.yaml"), "--x", "q1=-1:1:101",
+                        "--y", "q2=-1:1:101", "-o", str(Path(tmp) / "c.h5")], 1)
+    rows.append(("200-link chain, map 101x101, default budget (512 MB), whole process",
+                 f"{t:.1f} s, peak RSS {peak:.0f} MB"))
     rows += stance_rows(a.repeat)
+    _print(rows)
+
+
+def _print(rows) -> None:
     w = max(len(r[0]) for r in rows)
     for k, v in rows:
         print(f"{k:<{w}}  {v}")

@@ -70,3 +70,43 @@ def test_xarray_reads_a_sweep(tmp_path):
     np.testing.assert_array_equal(ds["G_omega"].values, run.gain("q3", "G_omega"))
     pg = xr.open_dataset(h5, engine="h5netcdf", group="position_gain/q2")
     np.testing.assert_array_equal(pg["G_omega"].values, run.position[("q2", "G_omega")])
+
+
+def _h5_items(path):
+    out = {}
+    with h5py.File(path) as f:
+        def visit(name, obj):
+            if isinstance(obj, h5py.Dataset):
+                attrs = {k: v for k, v in obj.attrs.items()
+                         if k not in ("DIMENSION_LIST", "REFERENCE_LIST")}
+                out[name] = (obj[()], {k: str(v) for k, v in attrs.items()}, obj.chunks)
+        f.visititems(visit)
+    return out
+
+
+@pytest.mark.parametrize("name,x,y,gains", [
+    ("triple_pendulum_initial", "q2=0:3.141592653589793:61", "q3=-3.2:3.2:73", "G_omega,G_v,Y1"),
+    ("spatial_double_pendulum", "hx=-1:1:23", "hy=-1:1:19", "G_omega,G_v"),
+])
+def test_streamed_map_file_equals_the_in_memory_one(tmp_path, name, x, y, gains):
+    """Tiny blocks (a memory budget of a few rows) give the same file and summary."""
+    from velgain_cli.h5stream import map_to_h5
+
+    p = vg.load(name)
+    run = vg.map(p, x, y, gains=gains)
+    a, b = tmp_path / "mem.h5", tmp_path / "stream.h5"
+    write_h5(a, p, run.grid, "cmd", zero=run.zero)
+    ny = int(y.rsplit(":", 1)[1])
+    res = map_to_h5(p, x, y, b, "cmd", gains=gains, memory=ny * 400 * 5)  # a few rows a block
+    A, B = _h5_items(a), _h5_items(b)
+    assert A.keys() == B.keys()
+    for k in A:
+        np.testing.assert_array_equal(A[k][0], B[k][0], err_msg=k)
+        if not k.startswith("zero_crossings"):
+            assert A[k][2] == B[k][2], k
+        assert {n: v for n, v in A[k][1].items() if n != "created"} == \
+            {n: v for n, v in B[k][1].items() if n != "created"}, k
+    assert res.summary() == run.summary()
+    if name == "triple_pendulum_initial":
+        assert sum(len(v) for v in run.zero.values()) > 0  # crossings were compared
+    xr.open_dataset(b, engine="h5netcdf", group=f"gains/{run.axes[0].name}")

@@ -285,6 +285,7 @@ def test_interrupt_leaves_no_file(tmp_path, capsys, monkeypatch):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(tables, "write_h5", boom)
+    monkeypatch.setattr(tables, "h5_header", boom)  # the streamed path (-o only) too
     code, _, err = run(["map", "double_pendulum", "--x", "q1=0:1:5", "--y", "q2=0:1:5", "-o",
                         str(tmp_path / "x.h5")], capsys)
     assert code == 130

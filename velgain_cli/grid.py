@@ -282,31 +282,57 @@ def position_gain(q: np.ndarray, G: np.ndarray) -> np.ndarray:
     return np.concatenate([np.zeros((1,) + inc.shape[1:]), np.cumsum(inc, axis=0)])
 
 
+class SummaryStats:
+    """The summary table of a map or sweep accumulated block by block (:func:`summary_rows`
+    on the whole grid is one block): per direction and gain the count of defined values, the
+    minimum, maximum, the counts at or below -0.1 and above zero, and the undefined points."""
+
+    def __init__(self, wanted) -> None:
+        self.wanted = tuple(wanted)
+        self.acc: dict = {}
+        self.bad = 0
+
+    def add(self, fields: dict) -> None:
+        """One block of result arrays keyed by ``(group, gain)`` (as :attr:`GridResult.fields`)."""
+        for (g, gain), arr in fields.items():
+            if g in ("status", "T_c"):
+                continue
+            if g in ("G_min", "G_min_omega"):
+                label, a = f"{g} ({gain}-norm)", arr
+            elif gain not in self.wanted or gain == "combination":
+                continue
+            elif arr.ndim == 1:
+                label, a = gain, arr
+            else:
+                label, a = f"|{gain}|", np.linalg.norm(arr, axis=1)
+            signed = arr.ndim == 1 and g not in ("G_min", "G_min_omega")
+            v = a[np.isfinite(a)]
+            st = self.acc.setdefault((g, gain), [label, signed, 0, np.inf, -np.inf, 0, 0])
+            if len(v):
+                st[2] += len(v)
+                st[3] = min(st[3], float(v.min()))
+                st[4] = max(st[4], float(v.max()))
+                st[5] += int(np.count_nonzero(v <= -0.1))
+                st[6] += int(np.count_nonzero(v > ZERO_TOL))
+        self.bad += int(np.count_nonzero(fields[("status", "")]))
+
+    def rows(self, zero: dict) -> tuple[list[tuple[str, ...]], int]:
+        out: list[tuple[str, ...]] = []
+        for (g, gain), (label, signed, n, lo, hi, le, gt) in self.acc.items():
+            if n == 0:
+                out.append((g, label, "undefined", "", "", "", ""))
+                continue
+            out.append((g, label, f"{lo:.4g}", f"{hi:.4g}",
+                        f"{le / n:.1%}" if signed else "", f"{gt / n:.1%}" if signed else "",
+                        str(len(zero.get((g, gain), []))) if signed else ""))
+        return out, self.bad
+
+
 def summary_rows(grid: GridResult, wanted, zero: dict) -> tuple[list[tuple[str, ...]], int]:
     """The summary table of a map or sweep: per direction and gain (vector gains as their norm
     ``|G_v|``; ``G_min`` per norm where spatial) the minimum, maximum, the share of points at or
     below -0.1, the share with the reversed sign (> 0), and the zero-crossing count; plus the
     number of points with any undefined gain."""
-    rows: list[tuple[str, ...]] = []
-    for (g, gain), arr in grid.fields.items():
-        if g in ("status", "T_c"):
-            continue
-        if g in ("G_min", "G_min_omega"):
-            label, a = f"{g} ({gain}-norm)", arr
-        elif gain not in wanted or gain == "combination":
-            continue
-        elif arr.ndim == 1:
-            label, a = gain, arr
-        else:
-            label, a = f"|{gain}|", np.linalg.norm(arr, axis=1)
-        ok = np.isfinite(a)
-        if not ok.any():
-            rows.append((g, label, "undefined", "", "", "", ""))
-            continue
-        v = a[ok]
-        signed = arr.ndim == 1 and g not in ("G_min", "G_min_omega")
-        rows.append((g, label, f"{v.min():.4g}", f"{v.max():.4g}",
-                     f"{np.mean(v <= -0.1):.1%}" if signed else "",
-                     f"{np.mean(v > ZERO_TOL):.1%}" if signed else "",
-                     str(len(zero.get((g, gain), []))) if signed else ""))
-    return rows, int(np.count_nonzero(grid.fields[("status", "")]))
+    st = SummaryStats(wanted)
+    st.add(grid.fields)
+    return st.rows(zero)

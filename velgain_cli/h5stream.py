@@ -1,0 +1,138 @@
+"""Maps streamed to HDF5: computed in blocks of rows, each block written into the chunked,
+compressed datasets and folded into the summary statistics, so that memory stays bounded
+whatever the grid's size (design document §5 layout, the same file as the in-memory path).
+
+Zero crossings along the second axis come from each block's rows; along the first axis from
+column slabs read back from the file (each column whole), so both equal the in-memory ones.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .binding import JointValue, Problem
+from .names import ZERO_TOL
+
+
+@dataclass(frozen=True)
+class StreamedMap:
+    """What a streamed map leaves besides its file: the summary table and crossing counts."""
+
+    axes: tuple
+    shape: tuple[int, ...]
+    summary_rows: list
+    undefined: int
+    zero_counts: dict
+
+    def summary(self) -> tuple[list, int]:
+        return self.summary_rows, self.undefined
+
+
+def streams(problem: Problem, x: str, y: str) -> bool:
+    """Whether a map over these axes can stream (both are joints)."""
+    from . import api
+
+    return all(api._axis(problem, a, w).kind == "joint" for a, w in ((x, "--x"), (y, "--y")))
+
+
+def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
+              gains=("G_omega",), q: Mapping[str, JointValue] | None = None,
+              method: str = "augmented", progress: Callable[[int], None] | None = None,
+              workers: int | None = 1, memory: int | str | None = None,
+              compression: str = "lzf") -> StreamedMap:
+    """A map written straight to ``target`` (atomically), in blocks of rows sized to the
+    memory budget: only one block's results are in memory at a time.
+
+    Arguments as :func:`velgain_cli.api.map`; ``command`` goes into the file's attributes.
+    """
+    import h5py
+
+    from . import api
+    from . import evaluate as ev
+    from .errors import BudgetError
+    from .grid import SummaryStats, _crossings, _masks
+    from .model import joint_id
+    from .tables import H5Grid, atomic_path, h5_attrs, h5_header, h5_path, write_h5_extras
+    from .values import format_size, parse_size
+
+    wanted = api._gain_list(gains)
+    ax_x, ax_y = api._axis(problem, x, "--x"), api._axis(problem, y, "--y")
+    if ax_x.name == ax_y.name:
+        from .errors import InputError
+
+        raise InputError(f"--x and --y both vary '{ax_x.name}'")
+    if ax_x.kind != "joint" or ax_y.kind != "joint":
+        raise ValueError("map_to_h5 streams joint grids; parameter axes go through api.map")
+    base = api._base(problem, q, (ax_x, ax_y))
+    budget = ev.DEFAULT_MEMORY if memory is None else parse_size(memory)
+    nx, ny = len(ax_x.values), len(ax_y.values)
+    N = nx * ny
+    # the shapes of the results, from one point; a block's results, its crossing masks and
+    # the slab read back for the column crossings share the budget with the chunks' work
+    mr, H, com, J = ev._dynamics(problem, problem.model.qpos0[None, :], "jacobian")
+    one = ev.fields(problem, ev._drop_steps(ev._math(problem, "jacobian", mr, H, com, J,
+                                                     need=wanted)), wanted)
+    per_point = sum(v.nbytes for v in one.values()) + 48
+    work = ev._work_bytes(problem)
+    rows_per_block = int((budget // 2) // max(1, ny * per_point))
+    if rows_per_block < 1:
+        raise BudgetError(
+            f"--memory: one row of the {nx} x {ny} grid needs {format_size(ny * per_point)}, more "
+            f"than half the memory budget of {format_size(budget)}; raise it (--memory SIZE)")
+    rows_per_block = min(nx, rows_per_block)
+    chunk = int(min(ev.CHUNK, max(1, (budget // 4) // (2 * work))))
+    m = problem.model
+    cols = [int(m.jnt_qposadr[joint_id(m, a.name)]) for a in (ax_x, ax_y)]
+    stats = SummaryStats(wanted)
+    scalar_keys = [k for k, v in one.items() if v.ndim == 1 and k[0] not in
+                   ("status", "T_c", "G_min", "G_min_omega") and k[1] in wanted]
+    row_zero: dict = {k: [] for k in scalar_keys}
+    done = 0
+    with atomic_path(target) as tmp:
+        with h5py.File(tmp, "w") as f:
+            h5_header(f, problem, command)
+            out = H5Grid(f, (ax_x, ax_y), compression)
+            dsets = {}
+            for key, v in one.items():
+                ds = out.dataset(h5_path(*key), v.shape[1:], v.dtype)
+                h5_attrs(ds, problem, *key)
+                dsets[key] = ds
+            for r0 in range(0, nx, rows_per_block):
+                r1 = min(nx, r0 + rows_per_block)
+
+                def qpos_of(s: int, e: int, r0: int = r0) -> np.ndarray:
+                    i, j = np.divmod(np.arange(s, e) + r0 * ny, ny)
+                    qq = np.tile(base, (e - s, 1))
+                    qq[:, cols[0]] = ax_x.values[i]
+                    qq[:, cols[1]] = ax_y.values[j]
+                    return qq
+
+                tick = None if progress is None else (lambda n, d=done: progress(d + n))
+                block = ev.evaluate_fields(problem, qpos_of, (r1 - r0) * ny, wanted, method,
+                                           tick, workers=workers, chunk=chunk)
+                for key, arr in block.items():
+                    dsets[key][r0:r1] = arr.reshape((r1 - r0, ny) + arr.shape[1:])
+                stats.add(block)
+                for key in scalar_keys:
+                    Z = block[key].reshape(r1 - r0, ny)
+                    r, py = _crossings(ax_y.values, Z, ZERO_TOL, axis=1, masks=_masks(Z, ZERO_TOL))
+                    row_zero[key].append(np.column_stack([ax_x.values[r + r0], py]))
+                done += (r1 - r0) * ny
+                del block
+            # crossings along the first axis: whole columns, in slabs read back from the file
+            slab = max(1, min(ny, int((budget // 4) // max(1, nx * 8 * 3))))
+            zero = {}
+            for key in scalar_keys:
+                parts = []
+                for c0 in range(0, ny, slab):
+                    Z = dsets[key][:, c0:c0 + slab]
+                    c, px = _crossings(ax_x.values, Z, ZERO_TOL, axis=0, masks=_masks(Z, ZERO_TOL))
+                    parts.append(np.column_stack([px, ax_y.values[c + c0]]))
+                zero[key] = np.concatenate(row_zero[key] + parts).reshape(-1, 2)
+            write_h5_extras(f, out, [ax_x.name, ax_y.name], zero, None)
+    rows, bad = stats.rows(zero)
+    return StreamedMap((ax_x, ax_y), (nx, ny), rows, bad, {k: len(v) for k, v in zero.items()})
