@@ -70,7 +70,6 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
     base = api._base(problem, q, (ax_x, ax_y))
     budget = ev.DEFAULT_MEMORY if memory is None else parse_size(memory)
     nx, ny = len(ax_x.values), len(ax_y.values)
-    N = nx * ny
     # the shapes of the results, from one point; a block's results, its crossing masks and
     # the slab read back for the column crossings share the budget with the chunks' work
     mr, H, com, J = ev._dynamics(problem, problem.model.qpos0[None, :], "jacobian")
