@@ -36,6 +36,12 @@ def best_of(fn, repeat):
 
 
 LAST: dict = {}
+LAUNCH = """import resource, subprocess, sys
+code = subprocess.run(sys.argv[2:]).returncode
+r = resource.getrusage(resource.RUSAGE_CHILDREN)
+open(sys.argv[1], "w").write(f"{r.ru_utime + r.ru_stime} {r.ru_maxrss}")
+sys.exit(code)
+"""
 
 
 def proc(args, repeat=3):
@@ -45,20 +51,23 @@ def proc(args, repeat=3):
     best, peak = float("inf"), 0.0
     for _ in range(repeat):
         t = time.perf_counter()
-        with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
-            child = subprocess.Popen(VELGAIN + args, stdout=out, stderr=err, env=os.environ)
-            _, status, ru = os.wait4(child.pid, 0)
+        with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err, \
+                tempfile.NamedTemporaryFile("r") as ru:
+            # through a small launcher: a child forked from this (large) process would report
+            # this process's RSS as its peak (Linux counts the pre-exec image)
+            code = subprocess.run([sys.executable, "-c", LAUNCH, ru.name, *VELGAIN, *args],
+                                  stdout=out, stderr=err, env=os.environ).returncode
             dt = time.perf_counter() - t
-            child.returncode = os.waitstatus_to_exitcode(status)
             out.seek(0)
             err.seek(0)
-            if child.returncode != 0:
+            if code != 0:
                 raise SystemExit(f"velgain {' '.join(args)} failed: {err.read()}")
+            cpu, rss = (float(v) for v in ru.read().split())
             if dt < best:
                 best = dt
-                LAST["cpu"] = ru.ru_utime + ru.ru_stime
+                LAST["cpu"] = cpu
                 LAST["out"] = out.read()
-        peak = max(peak, ru.ru_maxrss / 1024)
+        peak = max(peak, rss / 1024)
     return best, peak
 
 
@@ -113,23 +122,26 @@ def map_vs_bare(rows, label, model, spec, x, y, repeat, extra=()):
         p = vg.load(model, spec)
     q = grid_qpos(p, x, y)
     bare = min(bare_loop(p.model, q, p.root) for _ in range(repeat))
+    bare_cpu = min(bare_loop(p.model, q, p.root, cpu=True) for _ in range(repeat))
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "map.h5"
         args = ["map", str(model), *(["-s", str(spec)] if spec else []), "--x", x, "--y", y,
                 "-o", str(out), *extra]
         t, peak = proc(args, repeat)
     rows.append((f"{label}: map {len(q)} points, whole process (bare loop {bare:.2f} s, "
-                 f"{bare / len(q) * 1e6:.1f} us/point)",
+                 f"{bare / len(q) * 1e6:.1f} us/point; CPU {bare_cpu:.2f} s)",
                  f"{t:.2f} s = {t / bare:.2f} x bare (CPU {LAST['cpu']:.2f} s = "
-                 f"{LAST['cpu'] / bare:.2f} x), peak RSS {peak:.0f} MB"))
+                 f"{LAST['cpu'] / bare_cpu:.2f} x bare CPU), peak RSS {peak:.0f} MB"))
 
 
-def bare_loop(model: mujoco.MjModel, qpos: np.ndarray, root: int) -> float:
-    """The lean per-point loop: the five MuJoCo calls for each configuration [s]."""
+def bare_loop(model: mujoco.MjModel, qpos: np.ndarray, root: int, cpu: bool = False) -> float:
+    """The lean per-point loop: the five MuJoCo calls for each configuration [s] (wall time,
+    or this process's CPU time with ``cpu``)."""
+    clock = time.process_time if cpu else time.perf_counter
     d = mujoco.MjData(model)
     H = np.zeros((model.nv, model.nv))
     J = np.zeros((3, model.nv))
-    t = time.perf_counter()
+    t = clock()
     for q in qpos:
         d.qpos[:] = q
         mujoco.mj_kinematics(model, d)
@@ -137,7 +149,7 @@ def bare_loop(model: mujoco.MjModel, qpos: np.ndarray, root: int) -> float:
         mujoco.mj_crb(model, d)
         mujoco.mj_fullM(model, d, H)
         mujoco.mj_jacSubtreeCom(model, d, J, root)
-    return time.perf_counter() - t
+    return clock() - t
 
 
 def main() -> None:
