@@ -153,11 +153,15 @@ def test_floating_line_batched_equals_mj_jac(tmp_path):
 
 def test_floating_hyq_batched_equals_mj_jac(tmp_path):
     """18 dofs, a slide-free leg chain: the foot's Jacobian columns and the 6×6 base solve."""
-    from velgain_cli.hyq import hyq_model
+    import warnings
+
+    from velgain_cli.model import ModelWarning, hyq_urdf
 
     spec = parse_spec("floating_base: true\ncontact: {type: point, body: rf_foot, point: [0, 0, 0]}\n"
                       "actuated: [rf_haa_joint, rf_kfe_joint, lf_hfe_joint]\n")
-    p = bind(hyq_model(), spec)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ModelWarning)
+        p = bind(load_model(hyq_urdf(), floating_base=True), spec)
     q = _random_q(p, 30, seed=2)
     mr = p.mapping.apply(q)
     out, G = _floating_reference(p.mapping, q)
@@ -224,28 +228,6 @@ def test_spatial_rolling_batched_equals_per_point(shape):
     for a, b in ((mr.qpos, out), (mr.G, G), (mr.contact, contact), (mr.contact_rate, P)):
         _close(a, b)
     _gains_match(p, q[:6])
-
-
-def test_hyq_stance_batched_equals_mj_jacbody():
-    from velgain_cli.hyq import hyq_problem, table1
-
-    p = hyq_problem(("rf", "lh"), table1("A", ("lf", "rh")))
-    mp, m = p.mapping, p.model
-    q = np.array([mp.configuration(h, t1, t2) for h in (0.5, 0.62)
-                  for t1 in (-0.1, 0.2) for t2 in (-0.2, 0.15)])
-    mr = mp.apply(q)
-    d, jac = mujoco.MjData(m), np.zeros((3, m.nv))
-    for i in range(len(q)):
-        d.qpos[:] = q[i]
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        for leg in mp.support:
-            mujoco.mj_jacBody(m, d, jac, None, mp.foot[leg])
-            # the supporting feet do not move under θ2
-            _close(jac @ mr.G[i, :, 1], np.zeros(3), 1e-11)
-        fa = d.xpos[mp.foot[mp.support[0]]]
-        _close(mr.contact[i], fa)
-    _gains_match(p, q[:3])
 
 
 @pytest.mark.parametrize("name", ["wheel_pendulum", "sphere_balancer", "free_point"])

@@ -59,7 +59,7 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
     from .tables import H5Grid, atomic_path, h5_attrs, h5_header, h5_path, write_h5_extras
     from .values import format_size, parse_size
 
-    wanted = api._gain_list(gains)
+    wanted = api.parse_gains(gains)
     ax_x, ax_y = api._axis(problem, x, "--x"), api._axis(problem, y, "--y")
     if ax_x.name == ax_y.name:
         from .errors import InputError
