@@ -146,3 +146,37 @@ def test_streamed_sweep_rows_equal_the_in_memory_table(name, param, series, fmt,
         vals = np.array([[float(v) for v in line.split(",")] for line in got[1:]])
         ref = _reference_rows(run.grid, "csv")
         assert vals.shape[0] == len(ref) - 1
+
+
+@pytest.mark.parametrize("fmt", ["csv", "json"])
+def test_sweep_streamed_from_the_evaluation_equals_the_in_memory_table(fmt, tmp_path):
+    """``sweep -f`` computes and writes block by block (tiny blocks under a small budget):
+    the same rows as the in-memory sweep's table; and the CLI takes that path."""
+    import io
+
+    from velgain_cli.h5stream import sweep_to_text
+    from velgain_cli.tables import stream_grid
+
+    p = vg.load("triple_pendulum_initial")
+    ser = ("q3", np.array([-3.0, 0.5, 2.0]))
+    run = vg.sweep(p, "q2=0:3.2:157", ser, gains="G_omega,G_v,Y1")
+    ref = io.StringIO()
+    stream_grid(ref, run.grid, fmt)
+    got = io.StringIO()
+    n = sweep_to_text(p, "q2=0:3.2:157", got, fmt, ser, gains="G_omega,G_v,Y1", memory=40_000)
+    assert n == 157 * 3
+    assert got.getvalue() == ref.getvalue()
+
+
+def test_sweep_format_on_the_command_line_streams(capsys, monkeypatch):
+    import velgain_cli.h5stream as hs
+    from velgain_cli.cli import main
+
+    calls = []
+    real = hs.sweep_to_text
+    monkeypatch.setattr(hs, "sweep_to_text", lambda *a, **k: calls.append(1) or real(*a, **k))
+    code = main(["sweep", "triple_pendulum_initial", "--param", "q2=0:3:11", "--series",
+                 "q3=0,1", "-f", "csv"])
+    out = capsys.readouterr().out.splitlines()
+    assert code == 0 and calls == [1] and len(out) == 1 + 22
+    assert out[0].startswith("q2,q3,")

@@ -1,6 +1,7 @@
-"""Maps streamed to HDF5: computed in blocks of rows, each block written into the chunked,
-compressed datasets and folded into the summary statistics, so that memory stays bounded
-whatever the grid's size (design document §5 layout, the same file as the in-memory path).
+"""Streamed outputs. Maps to HDF5: computed in blocks of rows, each block written into the
+chunked, compressed datasets and folded into the summary statistics, so that memory stays
+bounded whatever the grid's size (design document §5 layout, the same file as the in-memory
+path). Sweeps' CSV/JSON tables: computed and written block by block (:func:`sweep_to_text`).
 
 Zero crossings along the second axis come from each block's rows; along the first axis from
 column slabs read back from the file (each column whole), so both equal the in-memory ones.
@@ -8,6 +9,7 @@ column slabs read back from the file (each column whole), so both equal the in-m
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -135,3 +137,60 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
             write_h5_extras(f, out, [ax_x.name, ax_y.name], zero, None)
     rows, bad = stats.rows(zero)
     return StreamedMap((ax_x, ax_y), (nx, ny), rows, bad, {k: len(v) for k, v in zero.items()})
+
+
+def sweep_to_text(problem: Problem, param, out, fmt: str, series=None, gains=("G_omega",),
+                  q: Mapping[str, JointValue] | None = None, method: str = "augmented",
+                  progress: Callable[[int], None] | None = None, workers: int | None = 1,
+                  memory: int | str | None = None) -> int:
+    """A joint sweep's table (``sweep -f csv|json``) computed and written block by block: the
+    same rows as :func:`~velgain_cli.tables.stream_grid` of :func:`velgain_cli.api.sweep`, in
+    memory bounded by the budget whatever the number of points. Returns the number of rows."""
+    from types import SimpleNamespace
+
+    from . import api
+    from . import evaluate as ev
+    from .model import joint_id
+    from .tables import STREAM_ROWS, grid_block, grid_columns, table_writer
+    from .values import parse_size
+
+    wanted = api.parse_gains(gains)
+    axes = [api._axis(problem, param, "--param")]
+    if series is not None:
+        axes.append(api._axis(problem, series, "--series"))
+    if any(a.kind != "joint" for a in axes):
+        raise ValueError("sweep_to_text streams joint sweeps; parameter axes go through api.sweep")
+    base = api._base(problem, q, axes)
+    budget = ev.DEFAULT_MEMORY if memory is None else parse_size(memory)
+    shape = tuple(len(a.values) for a in axes)
+    N = math.prod(shape)
+    mr, H, com, J = ev._dynamics(problem, problem.model.qpos0[None, :], "jacobian")
+    one = ev.fields(problem, ev._drop_steps(ev._math(problem, "jacobian", mr, H, com, J,
+                                                     need=wanted)), wanted)
+    names, parts = grid_columns(SimpleNamespace(axes=axes, fields=one))
+    # per row: the results, the table's float copy, its text (~25 characters a value)
+    per_row = sum(v.nbytes for v in one.values()) + 8 * len(names) + 2 * 25 * len(names)
+    block = int(max(1, min(64 * STREAM_ROWS, (budget // 2) // per_row)))
+    chunk = int(min(ev.CHUNK, max(1, (budget // 4) // (2 * ev._work_bytes(problem)))))
+    m = problem.model
+    cols = [int(m.jnt_qposadr[joint_id(m, a.name)]) for a in axes]
+    grid = SimpleNamespace(axes=axes, shape=shape)
+    write = table_writer(out, names, fmt)
+    for s in range(0, N, block):
+        e = min(N, s + block)
+
+        def qpos_of(a: int, b: int, s: int = s) -> np.ndarray:
+            idx = np.unravel_index(np.arange(a, b) + s, shape)
+            qq = np.tile(base, (b - a, 1))
+            for c, ax, ix in zip(cols, axes, idx):
+                qq[:, c] = ax.values[ix]
+            return qq
+
+        tick = None if progress is None else (lambda n, d=s: progress(d + n))
+        f = ev.evaluate_fields(problem, qpos_of, e - s, wanted, method, tick, workers=workers,
+                               chunk=chunk)
+        for r in range(0, e - s, STREAM_ROWS):
+            r1 = min(e - s, r + STREAM_ROWS)
+            write(grid_block(grid, parts, s + r, s + r1, {k: v[r:r1] for k, v in f.items()}))
+        del f
+    return N

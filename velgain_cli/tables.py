@@ -263,13 +263,15 @@ def grid_columns(grid) -> tuple[list[str], list[tuple[tuple[str, str], int]]]:
     return names + ["status"], parts
 
 
-def grid_block(grid, parts, s: int, e: int) -> np.ndarray:
-    """Rows [s, e) of the table of :func:`stream_grid` (axis values, results, status)."""
+def grid_block(grid, parts, s: int, e: int, fields: dict | None = None) -> np.ndarray:
+    """Rows [s, e) of the table of :func:`stream_grid` (axis values, results, status); the
+    results from ``fields`` (arrays of those rows only) when given, else from the grid's."""
     idx = np.unravel_index(np.arange(s, e), grid.shape)
     cols = [a.values[idx[i]][:, None] for i, a in enumerate(grid.axes)]
+    f, lo = (grid.fields, s) if fields is None else (fields, 0)
     for key, width in parts:
-        cols.append(grid.fields[key][s:e].reshape(e - s, width))
-    cols.append(grid.fields[("status", "")][s:e].astype(float)[:, None])
+        cols.append(f[key][lo:lo + e - s].reshape(e - s, width))
+    cols.append(f[("status", "")][lo:lo + e - s].astype(float)[:, None])
     return np.hstack(cols)
 
 
@@ -285,10 +287,18 @@ def stream_grid(out: TextIO, grid, fmt: str, rows: int = STREAM_ROWS) -> None:
     Written block by block (``rows`` at a time, never the whole table); each block is formatted
     by one C-level ``%`` over a row template — ``repr`` precision (the shortest text that reads
     back to the same float), ``nan`` (CSV) or ``null`` (JSON) where undefined."""
-    import json
-
     names, parts = grid_columns(grid)
     N = int(np.prod(grid.shape))
+    write = table_writer(out, names, fmt)
+    for s in range(0, N, rows):
+        write(grid_block(grid, parts, s, min(N, s + rows)))
+
+
+def table_writer(out: TextIO, names: list[str], fmt: str):
+    """Write the header of a ``csv``/``json`` table of these columns (status last) and return
+    ``write(M)`` for its blocks of rows (see :func:`stream_grid`)."""
+    import json
+
     c = len(names)
     if fmt == "csv":
         out.write(",".join(csv_quote(n) for n in names) + "\n")
@@ -296,28 +306,26 @@ def stream_grid(out: TextIO, grid, fmt: str, rows: int = STREAM_ROWS) -> None:
     else:
         keys = [json.dumps(n) for n in names]
         template = "{" + ", ".join(f"{k}: %r" for k in keys[:-1]) + f", {keys[-1]}: %d}}\n"
-    for s in range(0, N, rows):
-        e = min(N, s + rows)
-        M = grid_block(grid, parts, s, e)
+
+    def write(M: np.ndarray) -> None:
+        n = M.shape[0]
         finite = np.isfinite(M)
         if fmt == "csv":
             M = np.where(finite, M, np.nan)  # inf never occurs; print it as undefined too
-            out.write((template * (e - s)) % tuple(M.ravel().tolist()))
-            continue
+            out.write((template * n) % tuple(M.ravel().tolist()))
+            return
         ok = finite.all(axis=1)
-        if ok.all():
-            out.write((template * (e - s)) % tuple(M.ravel().tolist()))
-            continue
         for good, lo, hi in _runs(ok):
             blk = M[lo:hi]
             if good:
                 out.write((template * (hi - lo)) % tuple(blk.ravel().tolist()))
-            else:
-                for row in blk:
-                    rec: dict = {n: (float(v) if np.isfinite(v) else None)
-                                 for n, v in zip(names, row)}
-                    rec["status"] = int(row[-1])
-                    out.write(json.dumps(rec) + "\n")
+                continue
+            for row in blk:
+                rec: dict = {k: (float(v) if np.isfinite(v) else None) for k, v in zip(names, row)}
+                rec["status"] = int(row[-1])
+                out.write(json.dumps(rec) + "\n")
+
+    return write
 
 
 def _runs(flags: np.ndarray):

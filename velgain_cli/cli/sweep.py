@@ -79,6 +79,15 @@ def sweep(
             name, vals = split_assignment(series, "--series")
             ser = (name, np.array([parse_number(v, f"--series {name}") for v in vals.split(",")]))
         n = _size(problem, param) * (len(ser[1]) if ser is not None else 1)
+        if format_ is not None and output is None and plot is None:
+            from ..h5stream import sweep_to_text
+
+            if _joint_axes(problem, [param.split("=")[0]] + ([] if ser is None else [ser[0]])):
+                # only the table: compute and write it block by block
+                with progress_bar(n, f"sweep {param.split('=')[0]}") as tick:
+                    sweep_to_text(problem, param, sys.stdout, format_.value, ser, wanted, fixed,
+                                  method.value, tick, workers=None, memory=memory)
+                return
         with progress_bar(n, f"sweep {param.split('=')[0]}") as tick:
             run = api.sweep(problem, param, ser, wanted, fixed, method.value, tick, workers=None,
                             memory=memory)
@@ -108,6 +117,17 @@ def sweep(
     for (g, gain), P in run.position.items():
         total = np.array2string(np.asarray(P[-1]), precision=6)
         typer.echo(f"position gain {label.format(g=g, gain=gain)}: {total}")
+
+
+def _joint_axes(problem, names: list[str]) -> bool:  # type: ignore[no-untyped-def]
+    """Whether every axis is a joint (bad names: False, the in-memory path reports them)."""
+    from ..errors import VelgainError
+    from ..grid import make_axis
+
+    try:
+        return all(make_axis(problem, n, np.zeros(1), "--param").kind == "joint" for n in names)
+    except VelgainError:
+        return False
 
 
 def _read_path(problem, path: Path, fixed: dict) -> np.ndarray:  # type: ignore[no-untyped-def]
