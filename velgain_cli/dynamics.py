@@ -284,6 +284,7 @@ class BatchDynamics:
                 idx[i, col[e] - base] = e + 1
                 idx[col[e], i - base] = e + 1
         self._idx = idx.reshape(self.K, n, n)
+        self._idx_flat = idx.reshape(-1)
         # guard against a different sparse layout: H v from the gathered blocks = mj_mulM
         d = self._datas[0]
         mujoco.mj_kinematics(bm, d)
@@ -501,6 +502,7 @@ class BatchDynamics:
 
     def _run(self, d: mujoco.MjData, starts, qr, Hc, com) -> None:
         bm, K, off = self.batch_model, self.K, self.off
+        nn = self.nv_c * self.nv_c
         qp = d.qpos.reshape(K, self.nq_c)
         qp[:, :off] = 0.0
         Mext = np.zeros(bm.nC + 1)
@@ -513,5 +515,7 @@ class BatchDynamics:
             mujoco.mj_comPos(bm, d)
             mujoco.mj_crb(bm, d)
             Mext[1:] = d.M
-            Hc[s:e] = Mext[self._idx[:k]]
+            # the dense blocks gathered in one take (mode="clip": no per-element bounds check,
+            # the indices are valid by construction), straight into the output rows
+            np.take(Mext, self._idx_flat[:k * nn], out=Hc[s:e].reshape(-1), mode="clip")
             com[s:e] = d.subtree_com[self._roots[:k]]
