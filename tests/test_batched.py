@@ -60,28 +60,27 @@ def _gains_match(p, q):
 
 
 def _floating_reference(mp, q):
-    """The floating contact point by point: place, then mj_jac at the placed configuration."""
+    """The floating contact point by point: the mapping's own pose (placement, and the turns
+    of a line contact), then mj_jac at that configuration."""
     m, d = mp.model, mujoco.MjData(mp.model)
     npass = len(mp.passive)
     G = np.zeros((len(q), mp.nr, npass + len(mp.rows_a)))
     out = q.copy()
     jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
     for i in range(len(q)):
-        d.qpos[:] = q[i]
-        mujoco.mj_kinematics(m, d)
-        out[i, 0:3] -= d.xpos[mp.body] + d.xmat[mp.body].reshape(3, 3) @ mp.point
+        out[i] = mp.pose(q[i])
         d.qpos[:] = out[i]
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         R = d.xmat[mp.body].reshape(3, 3)
         mujoco.mj_jac(m, d, jp, jr, d.xpos[mp.body] + R @ mp.point, mp.body)
         JC = np.vstack([jr, jp])
-        B = (R @ (mp.point2 - mp.point))[:, None] if mp.line else np.eye(3)
-        B = B / np.linalg.norm(B, axis=0)
+        Jb = JC[:, mp.base_dofs]
+        B = mp.axis(out[i])[:, None] if mp.line else np.eye(3)
         for c in range(npass):
-            G[i, 0:6, c] = np.linalg.solve(JC[:, 0:6], np.concatenate([B[:, c], np.zeros(3)]))
+            G[i, mp.base_rows, c] = np.linalg.solve(Jb, np.concatenate([B[:, c], np.zeros(3)]))
         for c, (row, dof) in enumerate(zip(mp.rows_a, mp.act_dofs), start=npass):
-            G[i, 0:6, c] = -np.linalg.solve(JC[:, 0:6], JC[:, dof])
+            G[i, mp.base_rows, c] = -np.linalg.solve(Jb, JC[:, dof])
             G[i, row, c] = 1.0
     return out, G
 
@@ -252,3 +251,18 @@ def test_few_points_on_the_users_model_equal_the_batch(name, monkeypatch, tmp_pa
     for f in ("qpos", "G", "contact", "contact_rate"):
         if getattr(few, f) is not None:
             _close(getattr(few, f), getattr(many, f)[:5])
+
+
+@pytest.mark.parametrize("extra", ["level: true\n", "balanced: true\n"])
+def test_floating_turned_bases_batched_equal_mj_jac(tmp_path, extra):
+    """Bases turned per point (level, balanced) keep the batched Jacobians exact."""
+    lm = _free(tmp_path, "spatial_double_pendulum", '<joint name="contact" type="ball"/>',
+               '<freejoint name="root"/>')
+    p = bind(lm, parse_spec("contact: {type: point, body: link1, point: [0.01, -0.02, 0.03]}\n"
+                            "actuated: [hx, hy]\n" + extra))
+    q = _random_q(p, 20, seed=8)
+    mr = p.mapping.apply(q)
+    out, G = _floating_reference(p.mapping, q)
+    _close(mr.qpos, out)
+    _close(mr.G, G)
+    _gains_match(p, q[:4])

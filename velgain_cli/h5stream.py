@@ -58,7 +58,7 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
     from .errors import BudgetError
     from .grid import SummaryStats, _crossings, _masks
     from .model import joint_id
-    from .tables import H5Grid, atomic_path, h5_attrs, h5_header, h5_path, write_h5_extras
+    from .tables import H5Grid, _base_attrs, atomic_path, h5_attrs, h5_header, h5_path, write_h5_extras
     from .values import format_size, parse_size
 
     wanted = api.parse_gains(gains)
@@ -93,6 +93,8 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
                    ("status", "T_c", "G_min", "G_min_omega") and k[1] in wanted]
     row_zero: dict = {k: [] for k in scalar_keys}
     done = 0
+    first: np.ndarray | None = None
+    same = True
     with atomic_path(target) as tmp:
         with h5py.File(tmp, "w") as f:
             h5_header(f, problem, command)
@@ -118,6 +120,10 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
                 for key, arr in block.items():
                     dsets[key][r0:r1] = arr.reshape((r1 - r0, ny) + arr.shape[1:])
                 stats.add(block)
+                if ("base_pose", "") in block:  # the base's pose: shared by every point?
+                    bp = block[("base_pose", "")]
+                    first = bp[0].copy() if first is None else first
+                    same = same and bool(np.allclose(bp, first, rtol=0, atol=1e-12))
                 for key in scalar_keys:
                     Z = block[key].reshape(r1 - r0, ny)
                     r, py = _crossings(ax_y.values, Z, ZERO_TOL, axis=1, masks=_masks(Z, ZERO_TOL))
@@ -134,6 +140,8 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
                     c, px = _crossings(ax_x.values, Z, ZERO_TOL, axis=0, masks=_masks(Z, ZERO_TOL))
                     parts.append(np.column_stack([px, ax_y.values[c + c0]]))
                 zero[key] = np.concatenate(row_zero[key] + parts).reshape(-1, 2)
+            if first is not None:
+                _base_attrs(f, problem, first[None, :], same)
             write_h5_extras(f, out, [ax_x.name, ax_y.name], zero, None)
     rows, bad = stats.rows(zero)
     return StreamedMap((ax_x, ax_y), (nx, ny), rows, bad, {k: len(v) for k, v in zero.items()})

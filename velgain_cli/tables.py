@@ -357,15 +357,18 @@ def probe_writable(target: str | Path | None, where: str) -> None:
     Outputs(force=True).add(where, target)
 
 
-def _base_attrs(f, problem: Problem, poses: np.ndarray) -> None:
+def _base_attrs(f, problem: Problem, poses: np.ndarray, same: bool | None = None) -> None:
     """Root attributes of the base pose: how it was chosen, the free joint, and the pose itself
-    where every point shares it."""
+    where every point shares it (``same``: whether they do, when ``poses`` holds only the first
+    one — a streamed map)."""
     info = problem.mapping.base_pose(problem.model.qpos0)
     if info is not None:
         f.attrs["base_joint"] = info["joint"]
         f.attrs["base_level"] = bool(info["level"])
         f.attrs["base_balanced"] = bool(info["balanced"])
-    if len(poses) and np.allclose(poses, poses[0], rtol=0, atol=1e-12):
+    if same is None:
+        same = bool(len(poses)) and bool(np.allclose(poses, poses[0], rtol=0, atol=1e-12))
+    if same:
         f.attrs["base_pose"] = [float(x) for x in poses[0]]
 
 

@@ -162,11 +162,11 @@ class Rolling2D(Mapping):
         p, dp, radius, scalar = _support_many(self.shape, psi)
         cw = kin.xpos[:, 0] + p[:, :1] * bx + p[:, 1:] * bz
         height = cw @ self.up
-        out[:, self.qz] = -height
+        out[:, self.qz] = -height * self.sz
         cw = cw - height[:, None] * self.up
         a = kin.xanchor[:, 0] - height[:, None] * self.up
         w = np.cross(self.n, cw - a)
-        X, Y = -(w @ self.xhat), -(w @ self.up)
+        X, Y = -(w @ self.xhat) * self.sx, -(w @ self.up) * self.sz  # slide rates
         rate = ((dp[:, :1] * bx + dp[:, 1:] * bz) @ self.xhat) * dpsi
         if self.ground_radius is not None:
             rate = rate * (self.ground_radius / (self.ground_radius + radius))
@@ -183,6 +183,7 @@ class Rolling2D(Mapping):
         P = np.zeros((N, 3, k))
         P[:, :, 0] = rate[:, None] * self.xhat
         return MapResult(out, G, cw, P, status)
+
 
 def _support_many(shape, psi: np.ndarray):
     """Support points (N, 2), their derivatives (N, 2), radii (N,) of a shape for N directions,
