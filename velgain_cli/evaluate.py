@@ -113,6 +113,16 @@ def evaluate(
     return out.result()
 
 
+def default_budget() -> int:
+    """The memory budget when ``--memory`` is not given: ``VELGAIN_MEMORY`` if set (as for the
+    up-front size check, :func:`velgain_cli.grid.memory_budget`), else :data:`DEFAULT_MEMORY`."""
+    if os.environ.get("VELGAIN_MEMORY", "").strip():
+        from .grid import memory_budget
+
+        return memory_budget()
+    return DEFAULT_MEMORY
+
+
 def plan_chunks(problem: Problem, n_points: int, wanted=PER_DIRECTION,
                 budget: int | None = None, what: str = "the grid") -> int:
     """The chunk size of a run of ``n_points`` keeping the results of ``wanted`` within a
@@ -130,7 +140,7 @@ def plan_chunks(problem: Problem, n_points: int, wanted=PER_DIRECTION,
     from .errors import BudgetError
     from .values import format_size
 
-    budget = DEFAULT_MEMORY if budget is None else int(budget)
+    budget = default_budget() if budget is None else int(budget)
     mr, H, com, J = _dynamics(problem, problem.model.qpos0[None, :], "jacobian")
     one = fields(problem, _drop_steps(_math(problem, "jacobian", mr, H, com, J, need=wanted)),
                  wanted)

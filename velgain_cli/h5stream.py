@@ -58,6 +58,7 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
     from .errors import BudgetError
     from .grid import SummaryStats, _crossings, _masks
     from .model import joint_id
+    from .names import h5_name
     from .tables import H5Grid, _base_attrs, atomic_path, h5_attrs, h5_header, h5_path, write_h5_extras
     from .values import format_size, parse_size
 
@@ -70,7 +71,7 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
     if ax_x.kind != "joint" or ax_y.kind != "joint":
         raise ValueError("map_to_h5 streams joint grids; parameter axes go through api.map")
     base = api._base(problem, q, (ax_x, ax_y))
-    budget = ev.DEFAULT_MEMORY if memory is None else parse_size(memory)
+    budget = ev.default_budget() if memory is None else parse_size(memory)
     nx, ny = len(ax_x.values), len(ax_y.values)
     # the shapes of the results, from one point; a block's results, its crossing masks and
     # the slab read back for the column crossings share the budget with the chunks' work
@@ -98,7 +99,8 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
     with atomic_path(target) as tmp:
         with h5py.File(tmp, "w") as f:
             h5_header(f, problem, command)
-            out = H5Grid(f, (ax_x, ax_y), compression)
+            out = H5Grid(f, (ax_x, ax_y), compression, problem=problem)
+            out.keys.update({h5_name(g): g for g, _ in one})
             dsets = {}
             for key, v in one.items():
                 ds = out.dataset(h5_path(*key), v.shape[1:], v.dtype)
@@ -142,7 +144,7 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
                 zero[key] = np.concatenate(row_zero[key] + parts).reshape(-1, 2)
             if first is not None:
                 _base_attrs(f, problem, first[None, :], same)
-            write_h5_extras(f, out, [ax_x.name, ax_y.name], zero, None)
+            write_h5_extras(f, out, [ax_x.name, ax_y.name], zero, None, problem)
     rows, bad = stats.rows(zero)
     return StreamedMap((ax_x, ax_y), (nx, ny), rows, bad, {k: len(v) for k, v in zero.items()})
 
@@ -169,7 +171,7 @@ def sweep_to_text(problem: Problem, param, out, fmt: str, series=None, gains=("G
     if any(a.kind != "joint" for a in axes):
         raise ValueError("sweep_to_text streams joint sweeps; parameter axes go through api.sweep")
     base = api._base(problem, q, axes)
-    budget = ev.DEFAULT_MEMORY if memory is None else parse_size(memory)
+    budget = ev.default_budget() if memory is None else parse_size(memory)
     shape = tuple(len(a.values) for a in axes)
     N = math.prod(shape)
     mr, H, com, J = ev._dynamics(problem, problem.model.qpos0[None, :], "jacobian")

@@ -74,15 +74,15 @@ def map_cmd(
         from ..h5stream import map_to_h5, streams
 
         if streams(problem, x, y):  # only the file: stream it, one block of rows at a time
-            with progress_bar(_size(problem, x, y), f"map {x.split('=')[0]} x "
-                              f"{y.split('=')[0]}") as tick:
-                res = map_to_h5(problem, x, y, output, command_line(), wanted, fixed,
+            with tx, tx.writing("-o") as tmp, progress_bar(
+                    _size(problem, x, y), f"map {x.split('=')[0]} x {y.split('=')[0]}") as tick:
+                res = map_to_h5(problem, x, y, tmp, command_line(), wanted, fixed,
                                 method.value, tick, workers=None, memory=memory)
             summary(problem, res, output, None)
             return
     with progress_bar(_size(problem, x, y), f"map {x.split('=')[0]} x {y.split('=')[0]}") as tick:
         run = api.map(problem, x, y, wanted, fixed, method.value, tick, workers=None,
-                          memory=memory)
+                      memory=memory)
     marks = _marks(problem, run, mark, fixed)
     with tx:
         if output is not None:
