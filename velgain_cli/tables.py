@@ -449,7 +449,7 @@ def h5_path(group: str, gain: str) -> str:
         return group
     if group in ("G_min", "G_min_omega"):
         return f"{group}/{gain}"
-    return f"gains/{group}/{gain}"
+    return f"gains/{h5_name(group)}/{gain}"
 
 
 def h5_attrs(ds, problem: Problem, group: str, gain: str) -> None:
