@@ -26,7 +26,16 @@ import numpy as np
 from .binding import JointValue, Problem
 from .errors import InputError, UnknownName
 from .evaluate import Evaluation, evaluate, gyroscopic, one_sided
-from .grid import Axis, GridResult, make_axis, position_gain, run_grid, zero_crossings_1d, zero_crossings_2d
+from .grid import (
+    Axis,
+    GridResult,
+    crossable,
+    make_axis,
+    position_gain,
+    run_grid,
+    zero_crossings_1d,
+    zero_crossings_2d,
+)
 from .names import MAP_GAINS, POINT_THRESHOLD, ZERO_TOL, field_key
 from .status import CURVATURE_STEP
 
@@ -225,6 +234,12 @@ class GridRun:
         """Reason bits per point, shaped by the axes."""
         return self.grid.get("status", "")
 
+    def status_counts(self) -> dict[int, int]:
+        """status bit → the number of points carrying it."""
+        from .grid import status_counts
+
+        return status_counts(self.status)
+
     def summary(self) -> tuple[list[tuple[str, ...]], int]:
         """The summary table's rows and the number of points with undefined gains."""
         from .grid import summary_rows
@@ -267,9 +282,23 @@ def _base(problem: Problem, q: Mapping[str, JointValue] | None, axes: Sequence[A
     return problem.configuration(fixed)
 
 
+def _plan(problem: Problem, axes: Sequence[Axis], wanted: tuple[str, ...],
+          memory: int | str | None) -> int:
+    """The chunk size within the memory budget; grids too large for it are refused here, before
+    any point is computed."""
+    from .evaluate import plan_chunks
+    from .values import parse_size
+
+    budget = None if memory is None else parse_size(memory)
+    n = math.prod(len(a.values) for a in axes)
+    shape = " x ".join(str(len(a.values)) for a in axes)
+    return plan_chunks(problem, n, wanted, budget, what=f"the {shape} grid")
+
+
 def map(problem: Problem, x: AxisSpec, y: AxisSpec, gains: str | Sequence[str] = ("G_omega",),
         q: Mapping[str, JointValue] | None = None, method: str = "augmented",
-        progress: Callable[[int], None] | None = None, workers: int | None = 1) -> GridRun:
+        progress: Callable[[int], None] | None = None, workers: int | None = 1,
+        memory: int | str | None = None) -> GridRun:
     """2-D maps of the gains over two joints or spec parameters (IJRR Fig. 8).
 
     Args:
@@ -278,22 +307,28 @@ def map(problem: Problem, x: AxisSpec, y: AxisSpec, gains: str | Sequence[str] =
         q: values of the other joints.
         workers: processes to split a large grid between (fork; 1 = this process only, None =
             up to 2 where ``os.fork`` exists).
+        memory: the memory budget (bytes, or text such as ``"512M"``; default
+            :data:`~velgain_cli.evaluate.DEFAULT_MEMORY`): chunk sizes follow from it, and a grid
+            whose results do not fit is refused (:class:`~velgain_cli.errors.BudgetError`).
     """
     wanted = parse_gains(gains)
     ax_x, ax_y = _axis(problem, x, "--x"), _axis(problem, y, "--y")
     if ax_x.name == ax_y.name:
         raise InputError(f"--x and --y both vary '{ax_x.name}'")
     base = _base(problem, q, (ax_x, ax_y))
-    grid = run_grid(problem, [ax_x, ax_y], base, wanted, method, progress, workers=workers)
+    chunk = _plan(problem, (ax_x, ax_y), wanted, memory)
+    grid = run_grid(problem, [ax_x, ax_y], base, wanted, method, progress, workers=workers,
+                    chunk=chunk)
     return GridRun(problem, grid, wanted, zero=zero_crossings(grid, wanted))
 
 
 def sweep(problem: Problem, param: AxisSpec, series: AxisSpec | None = None,
           gains: str | Sequence[str] = MAP_GAINS, q: Mapping[str, JointValue] | None = None,
           method: str = "augmented", progress: Callable[[int], None] | None = None,
-          workers: int | None = 1) -> GridRun:
+          workers: int | None = 1, memory: int | str | None = None) -> GridRun:
     """Gains along one joint or spec parameter (IJRR Fig. 11 style), optionally one curve per
-    value of a second one (``series``), with the position gain along a joint sweep."""
+    value of a second one (``series``), with the position gain along a joint sweep.
+    ``memory``: the memory budget, as for :func:`map`."""
     wanted = parse_gains(gains)
     ax = _axis(problem, param, "--param")
     axes = [ax]
@@ -302,7 +337,8 @@ def sweep(problem: Problem, param: AxisSpec, series: AxisSpec | None = None,
         if axes[1].name == ax.name:
             raise InputError(f"--series {ax.name}: the same name as --param")
     base = _base(problem, q, axes)
-    grid = run_grid(problem, axes, base, wanted, method, progress, workers=workers)
+    chunk = _plan(problem, axes, wanted, memory)
+    grid = run_grid(problem, axes, base, wanted, method, progress, workers=workers, chunk=chunk)
     zs = zero_crossings_series(grid, wanted)
     position = {}
     if ax.kind == "joint" and ax.name in problem.actuated_names and series is None:
@@ -333,23 +369,13 @@ def sweep_path(problem: Problem, qpos: np.ndarray, gains: str | Sequence[str] = 
     return GridRun(problem, grid, wanted, position=position)
 
 
-def _crossable(group: str, gain: str) -> bool:
-    """Whether a field's sign changes are zero crossings. Not for the status, T_c and G_min
-    fields, nor for the best combination's other gains: the best joint mix switches
-    discontinuously where another combination becomes better, so its G_v jumps through zero
-    without the robot losing the ability to balance (its G_omega, signed negative, is kept)."""
-    if group in ("status", "T_c", "G_min", "G_min_omega"):
-        return False
-    return not (group == "best" and gain != "G_omega")
-
-
 def zero_crossings(grid: GridResult, gains: Iterable[str]) -> dict:
     """``{(group, gain): (K, n_axes)}``: where each scalar gain of ``gains`` changes sign
     (|gain| <= :data:`~velgain_cli.names.ZERO_TOL` counts as zero)."""
     out = {}
     xs = [a.values for a in grid.axes]
     for (g, gain), arr in grid.fields.items():
-        if not _crossable(g, gain) or gain not in gains or arr.ndim != 1:
+        if not crossable(g, gain) or gain not in gains or arr.ndim != 1:
             continue
         Z = grid.get(g, gain)
         if Z.ndim == 2:
@@ -364,7 +390,7 @@ def zero_crossings_series(grid: GridResult, gains: Iterable[str]) -> dict:
     out = {}
     x = grid.axes[0].values
     for (g, gain), arr in grid.fields.items():
-        if not _crossable(g, gain) or gain not in gains or arr.ndim != 1:
+        if not crossable(g, gain) or gain not in gains or arr.ndim != 1:
             continue
         Z = grid.get(g, gain)
         cols = [Z] if Z.ndim == 1 else [Z[:, j] for j in range(Z.shape[1])]

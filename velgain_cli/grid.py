@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError, UnknownName
-from .evaluate import evaluate_fields
+from .evaluate import CHUNK, evaluate_fields
 from .model import joint_id, joint_kind
 from .names import MEMORY_BUDGET, PER_DIRECTION, POINT_THRESHOLD, ZERO_TOL
 from .parameters import UNITS, with_values
@@ -133,12 +133,14 @@ def run_grid(
     method: str = "auto",
     progress: Callable[[int], None] | None = None,
     workers: int | None = 1,
+    chunk: int = CHUNK,
 ) -> GridResult:
     """Gains at every point of the grid spanned by ``axes`` (C order: last axis fastest).
 
     Args:
         workers: processes to split a large joint grid between (None: up to 2 on a machine with
             ``os.fork``; 1: this process only).
+        chunk: points evaluated together (:func:`~velgain_cli.evaluate.plan_chunks`).
     """
     check_size(problem, axes, gains_wanted)
     shape = tuple(len(a.values) for a in axes)
@@ -151,7 +153,7 @@ def run_grid(
         cols = [(int(m.jnt_qposadr[joint_id(m, axes[i].name)]), i) for i in joint_axes]
 
         def qpos_of(s, e):
-            idx = np.unravel_index(points[s:e], shape)
+            idx = np.unravel_index(np.arange(s, e) if points is None else points[s:e], shape)
             q = np.tile(base_qpos, (e - s, 1))
             for adr, i in cols:
                 q[:, adr] = axes[i].values[idx[i]]
@@ -159,8 +161,8 @@ def run_grid(
         return qpos_of
 
     if not par_axes:
-        f = evaluate_fields(problem, filler(problem, np.arange(N)), N, gains_wanted, method,
-                            progress, workers=workers)
+        f = evaluate_fields(problem, filler(problem, None), N, gains_wanted, method,
+                            progress, workers=workers, chunk=chunk)
         return GridResult(tuple(axes), f, problem.direction_names)
     idx = np.indices(shape).reshape(len(axes), -1).T
     out: dict | None = None
@@ -170,7 +172,8 @@ def run_grid(
         values = {axes[i].name: float(axes[i].values[c]) for i, c in zip(par_axes, combo)}
         sub = with_values(problem, values)
         f = evaluate_fields(sub, filler(sub, pts), len(pts), gains_wanted,
-                            method if len(pts) > POINT_THRESHOLD else "jacobian", workers=workers)
+                            method if len(pts) > POINT_THRESHOLD else "jacobian", workers=workers,
+                            chunk=chunk)
         if out is None:
             out = {k: np.empty((N,) + v.shape[1:], v.dtype) for k, v in f.items()}
         for k, v in f.items():
@@ -180,6 +183,16 @@ def run_grid(
             progress(done)
     assert out is not None  # a grid has at least one point
     return GridResult(tuple(axes), out, problem.direction_names)
+
+
+def crossable(group: str, gain: str) -> bool:
+    """Whether a field's sign changes are zero crossings. Not for the status, T_c and G_min
+    fields, nor for the best combination's other gains: the best joint mix switches
+    discontinuously where another combination becomes better, so its G_v jumps through zero
+    without the robot losing the ability to balance (its G_omega, signed negative, is kept)."""
+    if group in ("status", "T_c", "G_min", "G_min_omega"):
+        return False
+    return not (group == "best" and gain != "G_omega")
 
 
 def _crossings(x: np.ndarray, Z: np.ndarray, tol: float, axis: int = 1,
@@ -279,32 +292,75 @@ def position_gain(q: np.ndarray, G: np.ndarray) -> np.ndarray:
     return np.concatenate([np.zeros((1,) + inc.shape[1:]), np.cumsum(inc, axis=0)])
 
 
+class SummaryStats:
+    """The summary table of a map or sweep accumulated block by block (:func:`summary_rows`
+    on the whole grid is one block): per direction and gain (vector gains as their norm
+    ``|G_v|``; ``G_min`` per norm where spatial) the count of defined values, the minimum,
+    maximum, the share at or below -0.1 (G_omega, the paper's bands), the share with the reversed
+    sign (> 0: G_omega and G_o), the zero-crossing count, and the undefined points."""
+
+    def __init__(self, wanted) -> None:
+        self.wanted = tuple(wanted)
+        self.acc: dict = {}
+        self.bad = 0
+        self.reasons: dict[int, int] = {}  # status bit -> points with that bit
+
+    def add(self, fields: dict) -> None:
+        """One block of result arrays keyed by ``(group, gain)`` (as :attr:`GridResult.fields`)."""
+        for (g, gain), arr in fields.items():
+            if g in ("status", "T_c"):
+                continue
+            if g in ("G_min", "G_min_omega"):
+                label, a = f"{g} ({gain}-norm)", arr
+            elif gain not in self.wanted or gain == "combination":
+                continue
+            elif arr.ndim == 1:
+                label, a = gain, arr
+            else:
+                label, a = f"|{gain}|", np.linalg.norm(arr, axis=1)
+            signed = arr.ndim == 1 and g not in ("G_min", "G_min_omega")
+            v = a[np.isfinite(a)]
+            st = self.acc.setdefault((g, gain), [label, signed, 0, np.inf, -np.inf, 0, 0])
+            if len(v):
+                st[2] += len(v)
+                st[3] = min(st[3], float(v.min()))
+                st[4] = max(st[4], float(v.max()))
+                st[5] += int(np.count_nonzero(v <= -0.1))
+                st[6] += int(np.count_nonzero(v > ZERO_TOL))
+        st = np.asarray(fields[("status", "")], int)
+        self.bad += int(np.count_nonzero(st))
+        for bit, k in status_counts(st).items():
+            self.reasons[bit] = self.reasons.get(bit, 0) + k
+
+    def rows(self, zero: dict) -> tuple[list[tuple[str, ...]], int]:
+        out: list[tuple[str, ...]] = []
+        for (g, gain), (label, signed, n, lo, hi, le, gt) in self.acc.items():
+            if n == 0:
+                out.append((g, label, "undefined", "", "", "", ""))
+                continue
+            # the share at or below -0.1 only for G_omega (the paper's bands); the reversed sign
+            # only for G_omega and G_o (which shares its sign): a positive G_v is no reversal
+            out.append((g, label, f"{lo:.4g}", f"{hi:.4g}",
+                        f"{le / n:.1%}" if signed and gain == "G_omega" else "",
+                        f"{gt / n:.1%}" if signed and gain in ("G_omega", "G_o") else "",
+                        str(len(zero.get((g, gain), []))) if signed else ""))
+        return out, self.bad
+
+
+def status_counts(status: np.ndarray) -> dict[int, int]:
+    """status bit → the number of points carrying it (bits that occur only)."""
+    from .status import REASONS
+
+    st = np.asarray(status, int)
+    out = {bit: int(np.count_nonzero(st & bit)) for bit in REASONS}
+    return {b: k for b, k in out.items() if k}
+
+
 def summary_rows(grid: GridResult, wanted, zero: dict) -> tuple[list[tuple[str, ...]], int]:
     """The summary table of a map or sweep: per direction and gain (vector gains as their norm
     ``|G_v|``; ``G_min`` per norm where spatial) the minimum, maximum, the share of points at or
-    below -0.1 (G_omega, the paper's bands), the share with the reversed sign (> 0: G_omega and
-    G_o, which shares its sign; blank for gains whose positive sign is not "reversed"), and the
-    zero-crossing count; plus the number of points with any undefined value."""
-    rows: list[tuple[str, ...]] = []
-    for (g, gain), arr in grid.fields.items():
-        if g in ("status", "T_c"):
-            continue
-        if g in ("G_min", "G_min_omega"):
-            label, a = f"{g} ({gain}-norm)", arr
-        elif gain not in wanted or gain == "combination":
-            continue
-        elif arr.ndim == 1:
-            label, a = gain, arr
-        else:
-            label, a = f"|{gain}|", np.linalg.norm(arr, axis=1)
-        ok = np.isfinite(a)
-        if not ok.any():
-            rows.append((g, label, "undefined", "", "", "", ""))
-            continue
-        v = a[ok]
-        signed = arr.ndim == 1 and g not in ("G_min", "G_min_omega")
-        rows.append((g, label, f"{v.min():.4g}", f"{v.max():.4g}",
-                     f"{np.mean(v <= -0.1):.1%}" if signed and gain == "G_omega" else "",
-                     f"{np.mean(v > ZERO_TOL):.1%}" if signed and gain in ("G_omega", "G_o") else "",
-                     str(len(zero.get((g, gain), []))) if signed else ""))
-    return rows, int(np.count_nonzero(grid.fields[("status", "")]))
+    below -0.1, the share with the reversed sign (> 0), and the zero-crossing count; plus the
+    number of points with any undefined gain."""
+    st = SummaryStats(wanted)
+    st.add(grid.fields)
+    return st.rows(zero)

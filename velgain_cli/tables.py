@@ -22,8 +22,6 @@ from .outputs import atomic_path
 from .problem import Problem
 
 if TYPE_CHECKING:
-    import h5py
-
     from .balance import BalanceRun
 
 
@@ -252,40 +250,90 @@ def _table_rows(out: TextIO, problem: Problem, ev: Evaluation, names: list[str],
     return widths
 
 
-def stream_grid(out: TextIO, grid, fmt: str) -> None:
-    """Every point of a map or sweep as CSV rows (``csv``) or JSON lines (``json``): the axis
-    values, one column per scalar gain (``<direction>.<gain>``; vector gains one column per
-    component ``<direction>.<gain>[i]``), then the status bits."""
-    import json
-
-    axes = [a.name for a in grid.axes]
-    keys = [k for k in grid.fields if k[0] != "status"]
-    cols: list[str] = []
+def grid_columns(grid) -> tuple[list[str], list[tuple[tuple[str, str], int]]]:
+    """The columns of :func:`stream_grid`: names, and per result array its key and width."""
+    names = [a.name for a in grid.axes]
     parts = []
-    idx = np.indices(grid.shape).reshape(len(axes), -1).T
-    parts.append(np.column_stack([a.values[idx[:, i]] for i, a in enumerate(grid.axes)]))
-    for g, n in keys:
+    for g, n in (k for k in grid.fields if k[0] != "status"):
         arr = grid.fields[(g, n)]
         name = f"{g}.{n}" if n else g
-        if arr.ndim == 1:
-            cols.append(name)
-            parts.append(arr[:, None])
-        else:
-            flat = arr.reshape(arr.shape[0], -1)
-            cols += [f"{name}[{j}]" for j in range(flat.shape[1])]
-            parts.append(flat)
-    parts.append(grid.fields[("status", "")].astype(float)[:, None])
-    M = np.hstack(parts)
-    names = axes + cols + ["status"]
+        width = 1 if arr.ndim == 1 else int(np.prod(arr.shape[1:]))
+        names += [name] if arr.ndim == 1 else [f"{name}[{j}]" for j in range(width)]
+        parts.append(((g, n), width))
+    return names + ["status"], parts
+
+
+def grid_block(grid, parts, s: int, e: int, fields: dict | None = None) -> np.ndarray:
+    """Rows [s, e) of the table of :func:`stream_grid` (axis values, results, status); the
+    results from ``fields`` (arrays of those rows only) when given, else from the grid's."""
+    idx = np.unravel_index(np.arange(s, e), grid.shape)
+    cols = [a.values[idx[i]][:, None] for i, a in enumerate(grid.axes)]
+    f, lo = (grid.fields, s) if fields is None else (fields, 0)
+    for key, width in parts:
+        cols.append(f[key][lo:lo + e - s].reshape(e - s, width))
+    cols.append(f[("status", "")][lo:lo + e - s].astype(float)[:, None])
+    return np.hstack(cols)
+
+
+#: rows formatted together by :func:`stream_grid`
+STREAM_ROWS = 32768
+
+
+def stream_grid(out: TextIO, grid, fmt: str, rows: int = STREAM_ROWS) -> None:
+    """Every point of a map or sweep as CSV rows (``csv``) or JSON lines (``json``): the axis
+    values, one column per scalar gain (``<direction>.<gain>``; vector gains one column per
+    component ``<direction>.<gain>[i]``), then the status bits.
+
+    Written block by block (``rows`` at a time, never the whole table); each block is formatted
+    by one C-level ``%`` over a row template — ``repr`` precision (the shortest text that reads
+    back to the same float), ``nan`` (CSV) or ``null`` (JSON) where undefined."""
+    names, parts = grid_columns(grid)
+    N = int(np.prod(grid.shape))
+    write = table_writer(out, names, fmt)
+    for s in range(0, N, rows):
+        write(grid_block(grid, parts, s, min(N, s + rows)))
+
+
+def table_writer(out: TextIO, names: list[str], fmt: str):
+    """Write the header of a ``csv``/``json`` table of these columns (status last) and return
+    ``write(M)`` for its blocks of rows (see :func:`stream_grid`)."""
+    import json
+
+    c = len(names)
     if fmt == "csv":
-        out.write(",".join(csv_quote(c) for c in names) + "\n")
-        for line in format_rows(M):
-            out.write(line + "\n")
+        out.write(",".join(csv_quote(n) for n in names) + "\n")
+        template = ",".join(["%r"] * (c - 1) + ["%d"]) + "\n"
     else:
-        for row in M:
-            rec: dict = {n: (float(v) if np.isfinite(v) else None) for n, v in zip(names, row)}
-            rec["status"] = int(row[-1])
-            out.write(json.dumps(rec) + "\n")
+        keys = [json.dumps(n) for n in names]
+        template = "{" + ", ".join(f"{k}: %r" for k in keys[:-1]) + f", {keys[-1]}: %d}}\n"
+
+    def write(M: np.ndarray) -> None:
+        n = M.shape[0]
+        finite = np.isfinite(M)
+        if fmt == "csv":
+            M = np.where(finite, M, np.nan)  # inf never occurs; print it as undefined too
+            out.write((template * n) % tuple(M.ravel().tolist()))
+            return
+        ok = finite.all(axis=1)
+        for good, lo, hi in _runs(ok):
+            blk = M[lo:hi]
+            if good:
+                out.write((template * (hi - lo)) % tuple(blk.ravel().tolist()))
+                continue
+            for row in blk:
+                rec: dict = {k: (float(v) if np.isfinite(v) else None) for k, v in zip(names, row)}
+                rec["status"] = int(row[-1])
+                out.write(json.dumps(rec) + "\n")
+
+    return write
+
+
+def _runs(flags: np.ndarray):
+    """(value, start, stop) of the runs of equal values in a boolean array."""
+    cut = np.flatnonzero(np.diff(flags.astype(np.int8))) + 1
+    edges = np.concatenate([[0], cut, [len(flags)]])
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        yield bool(flags[lo]), int(lo), int(hi)
 
 
 @contextlib.contextmanager
@@ -309,22 +357,126 @@ def probe_writable(target: str | Path | None, where: str) -> None:
     Outputs(force=True).add(where, target)
 
 
-def _base_attrs(f, problem: Problem, poses: np.ndarray) -> None:
+def _base_attrs(f, problem: Problem, poses: np.ndarray, same: bool | None = None) -> None:
     """Root attributes of the base pose: how it was chosen, the free joint, and the pose itself
-    where every point shares it."""
+    where every point shares it (``same``: whether they do, when ``poses`` holds only the first
+    one — a streamed map)."""
     info = problem.mapping.base_pose(problem.model.qpos0)
     if info is not None:
         f.attrs["base_joint"] = info["joint"]
         f.attrs["base_level"] = bool(info["level"])
         f.attrs["base_balanced"] = bool(info["balanced"])
-    if len(poses) and np.allclose(poses, poses[0], rtol=0, atol=1e-12):
+    if same is None:
+        same = bool(len(poses)) and bool(np.allclose(poses, poses[0], rtol=0, atol=1e-12))
+    if same:
         f.attrs["base_pose"] = [float(x) for x in poses[0]]
 
 
-def _provenance(f: h5py.File, problem: Problem, command: str) -> None:
-    """The root attributes every velgain HDF5 file carries: version, model and its SHA-256,
-    spec text, command line, creation time, analysis kind and total mass."""
+#: HDF5 compression of the gridded datasets: ``lzf`` (with byte shuffle; fast), ``gzip``
+#: (shuffle + gzip level 1; readable by every HDF5 tool) or ``none`` (chunked, uncompressed)
+COMPRESSIONS = ("lzf", "gzip", "none")
+_ROOT_NAMES = ("axes", "gains", "status", "T_c", "G_min", "G_min_omega", "zero_crossings",
+               "position_gain")
+
+
+class H5Grid:
+    """Gridded datasets of a map or sweep in an open HDF5 file (design document §5): chunked in
+    blocks of rows (about 1 MiB each), losslessly compressed, and labelled for xarray — the
+    axes are HDF5 dimension scales at ``/axes/<name>``, hard-linked into every group that holds
+    gridded data (h5netcdf finds a group's coordinates among its own members), vector gains'
+    last dimension a scale ``<gain>_component`` of its own.
+
+    ``dataset(path, tail, dtype)`` creates one; its rows can then be written block by block.
+    """
+
+    def __init__(self, f, axes, compression: str = "lzf", axis_labels: dict | None = None,
+                 problem: Problem | None = None) -> None:
+        self.problem = problem
+        self.keys: dict[str, str] = {}  # escaped group name -> the result key
+        if compression not in COMPRESSIONS:
+            raise InputError(f"--compression {compression}: choose one of {', '.join(COMPRESSIONS)}")
+        self.f, self.axes = f, list(axes)
+        self.shape = tuple(len(a.values) for a in self.axes)
+        self.filters: dict = {"lzf": {"compression": "lzf", "shuffle": True},
+                              "gzip": {"compression": "gzip", "compression_opts": 1, "shuffle": True},
+                              "none": {}}[compression]
+        self.scales = []
+        for a in self.axes:
+            ds = f.create_dataset(f"axes/{h5_name(a.name)}", data=a.values)
+            ds.attrs["name"] = a.name
+            ds.attrs["units"] = a.units
+            ds.attrs["kind"] = a.kind
+            if axis_labels and a.name in axis_labels:
+                ds.attrs["labels"] = list(axis_labels[a.name])
+            ds.make_scale(h5_name(a.name))
+            self.scales.append(ds)
+
+    def _group(self, path: str):
+        parent = path.rpartition("/")[0]
+        g = self.f.require_group(parent) if parent else self.f
+        for a, sc in zip(self.axes, self.scales):
+            link = h5_name(a.name)
+            if link not in g and not (g.name == "/" and link in _ROOT_NAMES):
+                g[link] = sc  # a hard link: the same dataset, visible in this group
+        return g
+
+    def dataset(self, path: str, tail: tuple[int, ...] = (), dtype=np.float64, ndim: int | None = None):
+        """A chunked, compressed dataset shaped by the first ``ndim`` axes (default all) plus
+        ``tail``, its dimensions attached to the axes' scales."""
+        lead = self.shape[:len(self.shape) if ndim is None else ndim]
+        shape = lead + tuple(tail)
+        row = max(1, math.prod(shape[1:])) * np.dtype(dtype).itemsize
+        chunks = (max(1, min(shape[0], 2**20 // row)),) + shape[1:]
+        g = self._group(path)
+        ds = self.f.create_dataset(path, shape=shape, dtype=dtype, chunks=chunks, **self.filters)
+        if self.problem is not None and path.count("/") == 2:  # a result group's real name
+            _name_group(g, self.keys.get(path.split("/")[1], path.split("/")[1]), self.problem)
+        for i in range(len(lead)):
+            ds.dims[i].attach_scale(self.scales[i])
+        if tail:
+            name = f"{path.rpartition('/')[2]}_component"
+            if name not in g:
+                c = g.create_dataset(name, data=np.arange(tail[0]))
+                c.make_scale(name)
+            ds.dims[len(lead)].attach_scale(g[name])
+        ds.attrs["axes"] = [a.name for a in self.axes[:len(lead)]]
+        return ds
+
+
+def h5_path(group: str, gain: str) -> str:
+    """Where a result array lives in the HDF5 file (design document §5)."""
+    if group in ("status", "T_c", "base_pose"):
+        return group
+    if group in ("G_min", "G_min_omega"):
+        return f"{group}/{gain}"
+    return f"gains/{h5_name(group)}/{gain}"
+
+
+def h5_attrs(ds, problem: Problem, group: str, gain: str) -> None:
+    """The units and meaning attributes of a result dataset."""
+    import json
+
+    if group == "status":
+        ds.attrs["reasons"] = json.dumps({str(b): t for b, t in gm.REASONS.items()})
+        ds.attrs["meaning"] = "bitmask per point; 0 = all gains defined"
+    elif group == "base_pose":  # the floating base as levelled / balanced
+        ds.attrs["columns"] = ["x", "y", "z", "qw", "qx", "qy", "qz"]
+        ds.attrs["units"] = "m, quaternion"
+        ds.attrs["meaning"] = "the floating base's pose used at each point"
+    elif group == "T_c":
+        ds.attrs["units"] = UNITS["T_c"]
+    elif group in ("G_min", "G_min_omega"):
+        ds.attrs["units"] = UNITS[group]
+    else:
+        ds.attrs["units"] = UNITS.get(gain, "")
+        if gain == "combination":
+            ds.attrs["joints"] = list(problem.actuated_names)
+
+
+def h5_header(f, problem: Problem, command: str) -> None:
+    """The root attributes of a run's file."""
     import datetime
+    import json
 
     from . import __version__
 
@@ -336,77 +488,65 @@ def _provenance(f: h5py.File, problem: Problem, command: str) -> None:
     f.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat()
     f.attrs["analysis"] = problem.frame.kind
     f.attrs["total_mass"] = problem.mass
+    f.attrs["G_v_direction"] = np.asarray(g_v_direction(problem.frame), float)
+    if problem.frame.scalar and len(problem.axis_sign):
+        f.attrs["axis_sign"] = json.dumps(
+            {n: int(x) for n, x in zip(problem.actuated_names, problem.axis_sign)})
 
 
 def write_h5(target: str | Path, problem: Problem, grid, command: str,
              zero: dict | None = None, position: dict | None = None,
-             axis_labels: dict | None = None) -> None:
+             axis_labels: dict | None = None, compression: str = "lzf") -> None:
     """Write a map or sweep in the HDF5 layout of design document §5 (atomically).
 
     Args:
         grid: a :class:`~velgain_cli.grid.GridResult`.
         zero: ``{(group, gain): (K, n_axes) points}`` where the gain changes sign.
         position: ``{(group, gain): cumulative position gain}`` (sweeps).
+        compression: one of :data:`COMPRESSIONS`.
     """
-    import json
-
     import h5py
 
+    from .signals import checkpoint, test_pause
 
     axes = [a.name for a in grid.axes]
     image = io.BytesIO()  # HDF5 defers its writes (a full disk would surface in destructors)
     with atomic_path(target) as tmp:
         with h5py.File(image, "w") as f:
-            put = _chunked_writer(f)
-            _provenance(f, problem, command)
-            f.attrs["G_v_direction"] = np.asarray(g_v_direction(problem.frame), float)
-            if problem.frame.scalar and len(problem.axis_sign):
-                f.attrs["axis_sign"] = json.dumps(
-                    {n: int(x) for n, x in zip(problem.actuated_names, problem.axis_sign)})
-            for a in grid.axes:
-                ds = f.create_dataset(f"axes/{h5_name(a.name)}", data=a.values)
-                ds.attrs["name"] = a.name
-                ds.attrs["units"] = a.units
-                ds.attrs["kind"] = a.kind
-                if axis_labels and a.name in axis_labels:
-                    ds.attrs["labels"] = list(axis_labels[a.name])
-            for (group, gain), arr in grid.fields.items():
+            h5_header(f, problem, command)
+            out = H5Grid(f, grid.axes, compression, axis_labels, problem)
+            out.keys.update({h5_name(g): g for g, _ in grid.fields})
+            for n, ((group, gain), arr) in enumerate(grid.fields.items()):
                 data = arr.reshape(grid.shape + arr.shape[1:])
-                if group == "status":
-                    ds = put("status", data)
-                    ds.attrs["reasons"] = json.dumps({str(b): t for b, t in gm.REASONS.items()})
-                    ds.attrs["meaning"] = "bitmask per point; 0 = all gains defined"
-                elif group == "base_pose":  # the floating base as levelled / balanced
-                    ds = f.create_dataset("base_pose", data=data)
-                    ds.attrs["columns"] = ["x", "y", "z", "qw", "qx", "qy", "qz"]
-                    ds.attrs["units"] = "m, quaternion"
-                    ds.attrs["meaning"] = "the floating base's pose used at each point"
+                ds = out.dataset(h5_path(group, gain), arr.shape[1:], arr.dtype)
+                step = ds.chunks[0] * 16
+                for s in range(0, data.shape[0], step):
+                    ds[s:s + step] = data[s:s + step]
+                    checkpoint()
+                if n == 0:
+                    test_pause("h5")
+                h5_attrs(ds, problem, group, gain)
+                if group == "base_pose":
                     _base_attrs(f, problem, arr)
-                elif group == "T_c":
-                    ds = put("T_c", data)
-                    ds.attrs["units"] = UNITS["T_c"]
-                elif group in ("G_min", "G_min_omega"):
-                    ds = put(f"{group}/{gain}", data)
-                    ds.attrs["units"] = UNITS[group]
-                else:
-                    ds = put(f"gains/{h5_name(group)}/{gain}", data)
-                    _name_group(f[f"gains/{h5_name(group)}"], group, problem)
-                    ds.attrs["units"] = UNITS.get(gain, "")
-                    if gain == "combination":
-                        ds.attrs["joints"] = list(problem.actuated_names)
-                ds.attrs["axes"] = axes
-            for (group, gain), pts in (zero or {}).items():
-                ds = f.create_dataset(f"zero_crossings/{h5_name(group)}/{gain}", data=pts)
-                _name_group(f[f"zero_crossings/{h5_name(group)}"], group, problem)
-                ds.attrs["axes"] = axes
-                ds.attrs["meaning"] = "points where the gain changes sign (balancing impossible)"
-            for (group, gain), arr in (position or {}).items():
-                ds = f.create_dataset(f"position_gain/{h5_name(group)}/{gain}", data=arr)
-                _name_group(f[f"position_gain/{h5_name(group)}"], group, problem)
-                ds.attrs["axes"] = axes
-                ds.attrs["total"] = arr[-1] if arr.ndim == 1 else arr[-1].tolist()
-                ds.attrs["meaning"] = "cumulative integral of the velocity gain along the axis"
+            write_h5_extras(f, out, axes, zero, position, problem)
         _write_image(tmp, image)
+
+
+def write_h5_extras(f, out: H5Grid, axes: list[str], zero: dict | None,
+                    position: dict | None, problem: Problem) -> None:
+    """The zero crossings and position gains of a run."""
+    for (group, gain), pts in (zero or {}).items():
+        ds = f.create_dataset(f"zero_crossings/{h5_name(group)}/{gain}", data=pts)
+        _name_group(f[f"zero_crossings/{h5_name(group)}"], group, problem)
+        ds.attrs["axes"] = axes
+        ds.attrs["meaning"] = "points where the gain changes sign (balancing impossible)"
+    for (group, gain), arr in (position or {}).items():
+        ds = out.dataset(f"position_gain/{h5_name(group)}/{gain}", arr.shape[1:], arr.dtype,
+                         ndim=1)
+        _name_group(f[f"position_gain/{h5_name(group)}"], group, problem)
+        ds[...] = arr
+        ds.attrs["total"] = arr[-1] if arr.ndim == 1 else arr[-1].tolist()
+        ds.attrs["meaning"] = "cumulative integral of the velocity gain along the axis"
 
 
 def _name_group(g, key: str, problem: Problem) -> None:  # type: ignore[no-untyped-def]
@@ -499,12 +639,11 @@ def write_balance_h5(path: str | Path, problem: Problem, run: BalanceRun, comman
 
     import h5py
 
-
     rec = balance_record(problem, run)
     units = "rad" if joint_kind(problem.model, problem.model.joint(run.joint).id) == "hinge" else "m"
     image = io.BytesIO()  # written to ``path`` in blocks once complete (see write_h5)
     with h5py.File(image, "w") as f:
-        _provenance(f, problem, command)
+        h5_header(f, problem, command)
         f.attrs["joint"] = run.joint
         f.attrs["passive"] = run.passive
         f.attrs["target"] = run.target

@@ -29,6 +29,10 @@ from .common import (
     wrote,
 )
 
+MemoryOpt = Annotated[Optional[str], typer.Option(
+    "--memory", metavar="SIZE", help="Memory budget (e.g. 512M, 2G; default 512M): chunk sizes "
+    "follow from it; a grid whose results do not fit is refused before it starts.")]
+
 
 @app.command("map")
 def map_cmd(
@@ -52,6 +56,7 @@ def map_cmd(
                     "LABEL=X:Y on the figure, with a stick drawing (repeatable).")] = None,
     method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
     force: ForceOpt = False,
+    memory: MemoryOpt = None,
 ) -> None:
     """2-D maps of the gains over two joints or parameters (IJRR Figure 8), one per balancing
     joint, virtual joint and the best combination."""
@@ -65,8 +70,19 @@ def map_cmd(
     problem = api.load(model, spec, level=level, balanced=balanced)
     bind_inputs(tx, problem)
     fixed = assignments(q)
+    if output is not None and plot is None and format_ is None and not mark:
+        from ..h5stream import map_to_h5, streams
+
+        if streams(problem, x, y):  # only the file: stream it, one block of rows at a time
+            with tx, tx.writing("-o") as tmp, progress_bar(
+                    _size(problem, x, y), f"map {x.split('=')[0]} x {y.split('=')[0]}") as tick:
+                res = map_to_h5(problem, x, y, tmp, command_line(), wanted, fixed,
+                                method.value, tick, workers=None, memory=memory)
+            summary(problem, res, output, None)
+            return
     with progress_bar(_size(problem, x, y), f"map {x.split('=')[0]} x {y.split('=')[0]}") as tick:
-        run = api.map(problem, x, y, wanted, fixed, method.value, tick, workers=None)
+        run = api.map(problem, x, y, wanted, fixed, method.value, tick, workers=None,
+                      memory=memory)
     marks = _marks(problem, run, mark, fixed)
     with tx:
         if output is not None:
@@ -133,17 +149,12 @@ def summary(problem: Any, run: Any, output: Path | None, plot: Path | None) -> N
         t.add_row(*r)
     con.print(t)
     if bad:
-        import numpy as np
-
         from ..status import REASONS
 
-        st = np.asarray(run.status, int)
         where = f"bits per point in {output}:/status" if output else "-o FILE writes /status per point"
         con.print(f"[yellow]{bad} point(s) with an undefined value (NaN; {where}):[/]")
-        for bit, reason in REASONS.items():
-            k = int(np.count_nonzero(st & bit))
-            if k:
-                con.print(f"  {k} point(s), status {bit}: {reason}", markup=False)
+        for bit, k in run.status_counts().items():
+            con.print(f"  {k} point(s), status {bit}: {REASONS[bit]}", markup=False)
     wrote(con, [("HDF5", output), ("figure", plot)])
 
 

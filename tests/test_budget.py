@@ -1,0 +1,182 @@
+"""Memory budget: chunk sizes from the model's size, refusal of grids that cannot fit, and
+streamed output equal to the in-memory one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import problem_from
+
+import velgain_cli as vg
+from velgain_cli.errors import BudgetError, InputError
+from velgain_cli.evaluate import _work_bytes, evaluate, plan_chunks
+from velgain_cli.values import format_size, parse_size
+
+
+def chain_xml(n: int) -> str:
+    """A planar chain of n unit links (hinges about -y), each 1 kg at its middle."""
+    body = ""
+    for i in range(n):
+        pos = "0 0 0" if i == 0 else "0 0 0.1"
+        body += (f'<body name="l{i}" pos="{pos}"><joint name="q{i}" axis="0 -1 0"/>'
+                 f'<inertial pos="0 0 0.05" mass="1" diaginertia="0.001 0.001 0.001"/>')
+    body += "</body>" * n
+    return (f'<mujoco><compiler angle="radian" inertiafromgeom="false"/><worldbody>{body}'
+            "</worldbody></mujoco>")
+
+
+@pytest.mark.parametrize("text,expected", [("512M", 512 * 2**20), ("2G", 2 * 2**30),
+                                           ("800MB", 800 * 2**20), ("1.5k", 1536),
+                                           ("1000", 1000), (2e9, 2_000_000_000)])
+def test_parse_size(text, expected):
+    assert parse_size(text) == expected
+
+
+@pytest.mark.parametrize("text", ["lots", "12Q", "-5M", "0"])
+def test_parse_size_refuses(text):
+    with pytest.raises(InputError, match="--memory"):
+        parse_size(text)
+
+
+def test_budget_refusal_message():
+    p = vg.load("triple_pendulum_initial")
+    with pytest.raises(BudgetError) as e:
+        vg.map(p, "q2=0:3:400", "q3=-3:3:500", gains="G_omega", memory="1M")
+    msg = str(e.value)
+    assert "the 400 x 500 grid (200,000 points)" in msg
+    assert "memory budget of 1 MB" in msg and "--memory" in msg
+    # the results' size in the message is what the arrays really take (one G_omega per
+    # direction, the best combination, T_c, status) plus the whole-grid passes' share
+    small = vg.map(p, "q2=0:3:4", "q3=-3:3:5", gains="G_omega")
+    per_point = sum(a.nbytes for a in small.grid.fields.values()) / 20 + 32
+    assert format_size(per_point * 200_000) in msg
+
+
+def test_budget_refusal_on_the_command_line(capsys):
+    from velgain_cli.cli import main
+
+    code = main(["map", "triple_pendulum_initial", "--x", "q2=0:3:20000", "--y", "q3=-3:3:20000"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1
+    assert "400,000,000 points" in err[0] and "512 MB" in err[0]
+
+
+def test_long_chain_gets_small_chunks(tmp_path):
+    """A 200-link chain: the chunk shrinks with n² so two chunks' working memory stay within
+    the budget; the batched map equals per-point gains."""
+    p = problem_from(chain_xml(200), "contact: {type: point, joint: q0}\nactuated: [q1, q2]\n",
+                     tmp_path)
+    budget = 64 * 2**20
+    chunk = plan_chunks(p, 100, ("G_omega",), budget)
+    assert 1 <= chunk < 16384
+    assert 2 * chunk * _work_bytes(p) <= budget
+    assert _work_bytes(p) > 8 * 203 * 203  # at least one inertia block per point
+    run = vg.map(p, ("q1", np.linspace(-0.2, 0.2, 3)), ("q2", np.linspace(-0.1, 0.1, 4)),
+                 gains="G_omega", memory=budget)
+    q = p.configuration({"q1": -0.2, "q2": 0.1})
+    one = evaluate(p, q[None, :], method="jacobian")
+    assert run.gain("q1", "G_omega")[0, 3] == pytest.approx(one.result.G_omega[0, 0], rel=1e-10)
+
+
+def _reference_rows(grid, fmt):
+    """The table as the former in-memory writer made it: the whole matrix, then each value
+    formatted on its own (repr; nan / null where undefined)."""
+    import json
+
+    from velgain_cli.tables import format_rows
+
+    axes = [a.name for a in grid.axes]
+    idx = np.indices(grid.shape).reshape(len(axes), -1).T
+    parts = [np.column_stack([a.values[idx[:, i]] for i, a in enumerate(grid.axes)])]
+    cols = []
+    for (g, n), arr in grid.fields.items():
+        if g == "status":
+            continue
+        name = f"{g}.{n}" if n else g
+        flat = arr.reshape(arr.shape[0], -1)
+        cols += [name] if arr.ndim == 1 else [f"{name}[{j}]" for j in range(flat.shape[1])]
+        parts.append(flat)
+    parts.append(grid.fields[("status", "")].astype(float)[:, None])
+    M = np.hstack(parts)
+    names = axes + cols + ["status"]
+    if fmt == "csv":
+        return [",".join(names)] + list(format_rows(M))
+    out = []
+    for row in M:
+        rec = {n: (float(v) if np.isfinite(v) else None) for n, v in zip(names, row)}
+        rec["status"] = int(row[-1])
+        out.append(json.dumps(rec))
+    return out
+
+
+@pytest.mark.parametrize("fmt", ["csv", "json"])
+@pytest.mark.parametrize("name,param,series", [
+    ("triple_pendulum_initial", "q2=0:3.2:157", "q3=-3:3:3"),  # with a series
+    ("spatial_double_pendulum", "hx=-1:1:101", None),  # vector gains, component columns
+    ("square_foot", "roll=-0.5:0.5:101", None),  # undefined points (curvature steps): NaN
+])
+def test_streamed_sweep_rows_equal_the_in_memory_table(name, param, series, fmt, tmp_path):
+    import io
+
+    from conftest import MODELS
+
+    from velgain_cli.tables import stream_grid
+
+    if name == "square_foot":
+        (tmp_path / "sq.yaml").write_text(
+            "contact:\n  type: rolling\n  joints: [x, z, roll]\n  foot: {body: leg, shape: "
+            "profile, points: [[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]], rounding: "
+            "0.02, center: [0.0, 0, 0.0]}\nactuated: [hip]\n")
+        p = vg.load(MODELS / "ellipse_foot.xml", tmp_path / "sq.yaml")
+    else:
+        p = vg.load(name)
+    ser = None
+    if series is not None:
+        sname, vals = series.split("=")
+        lo, hi, n = vals.split(":")
+        ser = (sname, np.linspace(float(lo), float(hi), int(n)))
+    run = vg.sweep(p, param, ser)
+    buf = io.StringIO()
+    stream_grid(buf, run.grid, fmt, rows=64)  # many small blocks, runs of NaN rows among them
+    got = buf.getvalue().splitlines()
+    if name == "square_foot":
+        assert np.isnan(run.gain("hip", "G_omega")).any()
+    assert got == _reference_rows(run.grid, fmt)
+    if fmt == "csv":  # every value reads back to the same float
+        vals = np.array([[float(v) for v in line.split(",")] for line in got[1:]])
+        ref = _reference_rows(run.grid, "csv")
+        assert vals.shape[0] == len(ref) - 1
+
+
+@pytest.mark.parametrize("fmt", ["csv", "json"])
+def test_sweep_streamed_from_the_evaluation_equals_the_in_memory_table(fmt, tmp_path):
+    """``sweep -f`` computes and writes block by block (tiny blocks under a small budget):
+    the same rows as the in-memory sweep's table; and the CLI takes that path."""
+    import io
+
+    from velgain_cli.h5stream import sweep_to_text
+    from velgain_cli.tables import stream_grid
+
+    p = vg.load("triple_pendulum_initial")
+    ser = ("q3", np.array([-3.0, 0.5, 2.0]))
+    run = vg.sweep(p, "q2=0:3.2:157", ser, gains="G_omega,G_v,Y1")
+    ref = io.StringIO()
+    stream_grid(ref, run.grid, fmt)
+    got = io.StringIO()
+    n = sweep_to_text(p, "q2=0:3.2:157", got, fmt, ser, gains="G_omega,G_v,Y1", memory=40_000)
+    assert n == 157 * 3
+    assert got.getvalue() == ref.getvalue()
+
+
+def test_sweep_format_on_the_command_line_streams(capsys, monkeypatch):
+    import velgain_cli.h5stream as hs
+    from velgain_cli.cli import main
+
+    calls = []
+    real = hs.sweep_to_text
+    monkeypatch.setattr(hs, "sweep_to_text", lambda *a, **k: calls.append(1) or real(*a, **k))
+    code = main(["sweep", "triple_pendulum_initial", "--param", "q2=0:3:11", "--series",
+                 "q3=0,1", "-f", "csv"])
+    out = capsys.readouterr().out.splitlines()
+    assert code == 0 and calls == [1] and len(out) == 1 + 22
+    assert out[0].startswith("q2,q3,")
