@@ -21,6 +21,7 @@ import numpy as np
 
 from . import gainmath as gm
 from .errors import VelgainError
+from .mappings.base import MapResult
 from .names import PER_DIRECTION, POINT_THRESHOLD, field_key
 from .problem import Problem
 from .signals import checkpoint, child_after_fork, test_pause
@@ -110,6 +111,7 @@ def evaluate(
         out.put(s, ev)
         if progress is not None:
             progress(min(N, s + step))
+    assert out is not None  # N > one chunk: the collector exists
     return out.result()
 
 
@@ -225,7 +227,8 @@ def _chunk(problem: Problem, qpos: np.ndarray, method: str) -> Evaluation:
     return _math(problem, method, *_dynamics(problem, qpos, method))
 
 
-def _dynamics(problem: Problem, qpos: np.ndarray, method: str):
+def _dynamics(problem: Problem, qpos: np.ndarray, method: str
+              ) -> tuple[MapResult, np.ndarray, np.ndarray, np.ndarray]:
     """The MuJoCo part of a chunk: mapping, then H, CoM and H0 (augmented) or J (per point)."""
     mr = problem.mapping.apply(qpos)
     if method == "augmented":
@@ -374,9 +377,9 @@ def fields(problem: Problem, ev: Evaluation, gains_wanted=PER_DIRECTION) -> dict
                 out[(key, g)] = getattr(r, g)[:, k]
     if ev.best is not None:  # the best combination: its G_omega, and on request its G_v and s
         out[("best", "G_omega")] = ev.best
-        if "G_v" in gains_wanted:
+        if "G_v" in gains_wanted and ev.best_G_v is not None:
             out[("best", "G_v")] = ev.best_G_v
-        if "combination" in gains_wanted:
+        if "combination" in gains_wanted and ev.best_s is not None:
             out[("best", "combination")] = ev.best_s
     for grp in ("G_min", "G_min_omega"):
         d = getattr(ev, grp)

@@ -73,7 +73,9 @@ def record(problem: Problem, ev: Evaluation, i: int = 0) -> dict:
     out["G_v_direction"] = g_v_direction(problem.frame)
     if scalar and len(problem.axis_sign):
         out["axis_sign"] = {n: int(s) for n, s in zip(problem.actuated_names, problem.axis_sign)}
+    Y1, Y2 = ev.Y1, ev.Y2
     if scalar:
+        assert ev.T_c is not None and Y1 is not None and Y2 is not None  # planar/line
         out["T_c"] = _num(ev.T_c[i])
     gains = {}
     for k, name in enumerate(ev.names):
@@ -81,16 +83,18 @@ def record(problem: Problem, ev: Evaluation, i: int = 0) -> dict:
         for f in GAIN_FIELDS:
             v = getattr(r, f)[i, k]
             g[f] = _num(v) if scalar else _vec(v)
-        if scalar:
-            g["Y1"] = _num(ev.Y1[i, k])
-            g["Y2"] = _num(ev.Y2[i, k])
+        if scalar and Y1 is not None and Y2 is not None:
+            g["Y1"] = _num(Y1[i, k])
+            g["Y2"] = _num(Y2[i, k])
         gains[name] = g
     out["gains"] = gains
     if ev.best is not None:
+        assert ev.best_G_v is not None and ev.best_s is not None  # set with best
         out["best"] = {"G_omega": _num(ev.best[i]), "G_v": _num(ev.best_G_v[i]),
                        "combination": dict(zip(problem.actuated_names,
                                                map(float, ev.best_s[i])))}
     if ev.G_min is not None:
+        assert ev.G_min_omega is not None  # set with G_min
         out["G_min"] = {k: _num(v[i]) for k, v in ev.G_min.items()}
         out["G_min_omega"] = {k: _num(v[i]) for k, v in ev.G_min_omega.items()}
     out["status"] = status
@@ -138,12 +142,15 @@ def csv_matrix(problem: Problem, ev: Evaluation) -> np.ndarray:
             v = getattr(r, f)[:, k]
             parts.append(v.reshape(N, -1))
         if scalar:
+            assert ev.Y1 is not None and ev.Y2 is not None  # planar/line
             parts += [ev.Y1[:, k:k + 1], ev.Y2[:, k:k + 1]]
     if ev.best is not None:
+        assert ev.best_G_v is not None
         parts += [ev.best[:, None], ev.best_G_v[:, None]]
     if ev.G_min is not None:
         parts += [ev.G_min["inf"][:, None], ev.G_min["2"][:, None]]
     if scalar:
+        assert ev.T_c is not None
         parts.append(ev.T_c[:, None])
     parts.append(r.status[:, None].astype(float))
     return np.hstack(parts)
