@@ -283,16 +283,16 @@ def _base(problem: Problem, q: Mapping[str, JointValue] | None, axes: Sequence[A
 
 
 def _plan(problem: Problem, axes: Sequence[Axis], wanted: tuple[str, ...],
-          memory: int | str | None) -> int:
-    """The chunk size within the memory budget; grids too large for it are refused here, before
-    any point is computed."""
+          memory: int | str | None) -> tuple[int, int]:
+    """(chunk size, budget [bytes]) within the memory budget; grids too large for it are refused
+    here, before any point is computed."""
     from .evaluate import plan_chunks
-    from .values import parse_size
+    from .values import memory_budget, parse_size
 
-    budget = None if memory is None else parse_size(memory)
+    budget = memory_budget() if memory is None else parse_size(memory)
     n = math.prod(len(a.values) for a in axes)
     shape = " x ".join(str(len(a.values)) for a in axes)
-    return plan_chunks(problem, n, wanted, budget, what=f"the {shape} grid")
+    return plan_chunks(problem, n, wanted, budget, what=f"the {shape} grid"), budget
 
 
 def map(problem: Problem, x: AxisSpec, y: AxisSpec, gains: str | Sequence[str] = ("G_omega",),
@@ -308,7 +308,7 @@ def map(problem: Problem, x: AxisSpec, y: AxisSpec, gains: str | Sequence[str] =
         workers: processes to split a large grid between (fork; 1 = this process only, None =
             up to 2 where ``os.fork`` exists).
         memory: the memory budget (bytes, or text such as ``"512M"``; default
-            :data:`~velgain_cli.evaluate.DEFAULT_MEMORY`): chunk sizes follow from it, and a grid
+            :func:`~velgain_cli.values.memory_budget`): chunk sizes follow from it, and a grid
             whose results do not fit is refused (:class:`~velgain_cli.errors.BudgetError`).
     """
     wanted = parse_gains(gains)
@@ -316,9 +316,9 @@ def map(problem: Problem, x: AxisSpec, y: AxisSpec, gains: str | Sequence[str] =
     if ax_x.name == ax_y.name:
         raise InputError(f"--x and --y both vary '{ax_x.name}'")
     base = _base(problem, q, (ax_x, ax_y))
-    chunk = _plan(problem, (ax_x, ax_y), wanted, memory)
+    chunk, budget = _plan(problem, (ax_x, ax_y), wanted, memory)
     grid = run_grid(problem, [ax_x, ax_y], base, wanted, method, progress, workers=workers,
-                    chunk=chunk)
+                    chunk=chunk, budget=budget)
     return GridRun(problem, grid, wanted, zero=zero_crossings(grid, wanted))
 
 
@@ -337,8 +337,9 @@ def sweep(problem: Problem, param: AxisSpec, series: AxisSpec | None = None,
         if axes[1].name == ax.name:
             raise InputError(f"--series {ax.name}: the same name as --param")
     base = _base(problem, q, axes)
-    chunk = _plan(problem, axes, wanted, memory)
-    grid = run_grid(problem, axes, base, wanted, method, progress, workers=workers, chunk=chunk)
+    chunk, budget = _plan(problem, axes, wanted, memory)
+    grid = run_grid(problem, axes, base, wanted, method, progress, workers=workers, chunk=chunk,
+                    budget=budget)
     zs = zero_crossings_series(grid, wanted)
     position = {}
     if ax.kind == "joint" and ax.name in problem.actuated_names and series is None:

@@ -22,13 +22,13 @@ import numpy as np
 from . import gainmath as gm
 from .errors import VelgainError
 from .mappings.base import MapResult
-from .names import PER_DIRECTION, POINT_THRESHOLD, field_key
+from .names import MEMORY_BUDGET, PER_DIRECTION, POINT_THRESHOLD, field_key
 from .problem import Problem
 from .signals import checkpoint, child_after_fork, test_pause
+from .values import memory_budget
 
 METHODS = ("augmented", "jacobian", "direct")
 CHUNK = 16384  #: the largest chunk of points evaluated together
-DEFAULT_MEMORY = 512 * 2**20  #: the default memory budget of maps and sweeps [bytes]
 #: bytes per point the whole-grid passes after the evaluation need beside the results (zero
 #: crossings' masks, the summary's norms)
 _GRID_TRANSIENT = 32
@@ -98,7 +98,7 @@ def evaluate(
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}")
     out = None
-    step = min(CHUNK, max(1, DEFAULT_MEMORY // 4 // _work_bytes(problem)))
+    step = min(CHUNK, max(1, MEMORY_BUDGET // 4 // _work_bytes(problem)))
     for s in range(0, N, step):
         checkpoint()
         ev = _chunk(problem, qpos[s:s + step], method)
@@ -115,20 +115,10 @@ def evaluate(
     return out.result()
 
 
-def default_budget() -> int:
-    """The memory budget when ``--memory`` is not given: ``VELGAIN_MEMORY`` if set (as for the
-    up-front size check, :func:`velgain_cli.grid.memory_budget`), else :data:`DEFAULT_MEMORY`."""
-    if os.environ.get("VELGAIN_MEMORY", "").strip():
-        from .grid import memory_budget
-
-        return memory_budget()
-    return DEFAULT_MEMORY
-
-
 def plan_chunks(problem: Problem, n_points: int, wanted=PER_DIRECTION,
                 budget: int | None = None, what: str = "the grid") -> int:
     """The chunk size of a run of ``n_points`` keeping the results of ``wanted`` within a
-    memory ``budget`` [bytes] (default :data:`DEFAULT_MEMORY`).
+    memory ``budget`` [bytes] (default :func:`~velgain_cli.values.memory_budget`).
 
     The results kept for every point (measured on one evaluated point) and the whole-grid
     passes after the evaluation must fit; what is left is working memory for two chunks in
@@ -142,7 +132,7 @@ def plan_chunks(problem: Problem, n_points: int, wanted=PER_DIRECTION,
     from .errors import BudgetError
     from .values import format_size
 
-    budget = default_budget() if budget is None else int(budget)
+    budget = memory_budget() if budget is None else int(budget)
     mr, H, com, J = _dynamics(problem, problem.model.qpos0[None, :], "jacobian")
     one = fields(problem, _drop_steps(_math(problem, "jacobian", mr, H, com, J, need=wanted)),
                  wanted)

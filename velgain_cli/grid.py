@@ -7,7 +7,6 @@ An axis is a joint (its values go into qpos) or a spec parameter (each value reb
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -16,7 +15,7 @@ import numpy as np
 from .errors import InputError, UnknownName
 from .evaluate import CHUNK, evaluate_fields
 from .model import joint_id, joint_kind
-from .names import MEMORY_BUDGET, PER_DIRECTION, POINT_THRESHOLD, ZERO_TOL
+from .names import PER_DIRECTION, POINT_THRESHOLD, ZERO_TOL
 from .parameters import UNITS, with_values
 from .problem import Problem
 
@@ -74,23 +73,6 @@ class GridResult:
         return a.reshape(self.shape + a.shape[1:])
 
 
-def memory_budget() -> int:
-    """The memory budget [bytes]: ``VELGAIN_MEMORY`` if set, else
-    :data:`~velgain_cli.names.MEMORY_BUDGET`."""
-    import os
-
-    text = os.environ.get("VELGAIN_MEMORY", "").strip()
-    if not text:
-        return MEMORY_BUDGET
-    try:
-        v = float(text)
-    except ValueError:
-        raise InputError(f"VELGAIN_MEMORY: '{text[:40]}' is not a number of bytes") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise InputError(f"VELGAIN_MEMORY: {text[:40]} must be a positive number of bytes")
-    return int(v)
-
-
 def _bytes(n: float) -> str:
     for unit, k in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
         if n >= k:
@@ -116,12 +98,15 @@ def check_size(problem: Problem, axes: list[Axis] | tuple[Axis, ...] | None,
     per = sum(1 for g in gains_wanted if g in PER_DIRECTION) or 1
     scalars = len(problem.direction_names) * per * comps + len(problem.actuated_names) + 8
     need = N * (8 * scalars + 8 * len(sizes) + 8)
+    from .values import memory_budget
+
     budget = memory_budget() if budget is None else budget
     if need > budget:
         dims = " x ".join(str(n) for n in sizes)
         raise InputError(f"{where + ': ' if where else ''}{dims} = {N:.4g} points need about "
                          f"{_bytes(need)} for their results, more than the memory budget of "
-                         f"{_bytes(budget)} (fewer points, fewer --gains, or VELGAIN_MEMORY)")
+                         f"{_bytes(budget)} (fewer points, fewer --gains, --memory SIZE or "
+                         "VELGAIN_MEMORY)")
     return N
 
 
@@ -134,6 +119,7 @@ def run_grid(
     progress: Callable[[int], None] | None = None,
     workers: int | None = 1,
     chunk: int = CHUNK,
+    budget: int | None = None,
 ) -> GridResult:
     """Gains at every point of the grid spanned by ``axes`` (C order: last axis fastest).
 
@@ -141,8 +127,12 @@ def run_grid(
         workers: processes to split a large joint grid between (None: up to 2 on a machine with
             ``os.fork``; 1: this process only).
         chunk: points evaluated together (:func:`~velgain_cli.evaluate.plan_chunks`).
+        budget: the memory budget [bytes] that the caller planned ``chunk`` with (the API's
+            maps and sweeps, :func:`~velgain_cli.evaluate.plan_chunks`, which refuses what does
+            not fit); without one the grid is checked here against the default budget.
     """
-    check_size(problem, axes, gains_wanted)
+    if budget is None:
+        check_size(problem, axes, gains_wanted)
     shape = tuple(len(a.values) for a in axes)
     N = int(np.prod(shape))
     joint_axes = [i for i, a in enumerate(axes) if a.kind == "joint"]

@@ -18,6 +18,7 @@ import numpy as np
 
 from .binding import JointValue, Problem
 from .names import ZERO_TOL
+from .values import memory_budget
 
 
 @dataclass(frozen=True)
@@ -75,7 +76,7 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
     if ax_x.kind != "joint" or ax_y.kind != "joint":
         raise ValueError("map_to_h5 streams joint grids; parameter axes go through api.map")
     base = api._base(problem, q, (ax_x, ax_y))
-    budget = ev.default_budget() if memory is None else parse_size(memory)
+    budget = memory_budget() if memory is None else parse_size(memory)
     nx, ny = len(ax_x.values), len(ax_y.values)
     # the shapes of the results, from one point; a block's results, its crossing masks and
     # the slab read back for the column crossings share the budget with the chunks' work
@@ -175,7 +176,7 @@ def sweep_to_text(problem: Problem, param, out, fmt: str, series=None, gains=("G
     if any(a.kind != "joint" for a in axes):
         raise ValueError("sweep_to_text streams joint sweeps; parameter axes go through api.sweep")
     base = api._base(problem, q, axes)
-    budget = ev.default_budget() if memory is None else parse_size(memory)
+    budget = memory_budget() if memory is None else parse_size(memory)
     shape = tuple(len(a.values) for a in axes)
     N = math.prod(shape)
     mr, H, com, J = ev._dynamics(problem, problem.model.qpos0[None, :], "jacobian")

@@ -44,9 +44,10 @@ POINT_THRESHOLD = 16
 JOINT_NQ: dict[str, int] = {"free": 7, "ball": 4, "slide": 1, "hinge": 1}
 JOINT_NV: dict[str, int] = {"free": 6, "ball": 3, "slide": 1, "hinge": 1}
 
-#: Memory a run may plan to use for its result arrays [bytes] (checked before anything is
-#: allocated; ``VELGAIN_MEMORY`` overrides it, e.g. ``8e9``).
-MEMORY_BUDGET = 4 * 1024**3
+#: The memory budget of a run [bytes]: result arrays plus working memory (chunk sizes follow
+#: from it; grids that cannot fit are refused before anything is allocated). ``--memory SIZE``
+#: (maps, sweeps) or ``VELGAIN_MEMORY`` (every command, e.g. ``2G`` or ``8e9``) override it.
+MEMORY_BUDGET = 512 * 1024**2
 
 #: Result groups that are not balancing directions. A direction (joint or virtual joint) with one
 #: of these names — or a name starting with ``%`` — is keyed ``%NAME`` in result fields, CSV

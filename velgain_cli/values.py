@@ -114,3 +114,14 @@ def format_size(n: float) -> str:
         if n >= f:
             return f"{n / f:.3g} {unit}"
     return f"{int(n)} B"
+
+
+def memory_budget() -> int:
+    """The memory budget [bytes] when none is given: ``VELGAIN_MEMORY`` if set (``2G``,
+    ``512M``, ``8e9``), else :data:`~velgain_cli.names.MEMORY_BUDGET`."""
+    import os
+
+    from .names import MEMORY_BUDGET
+
+    text = os.environ.get("VELGAIN_MEMORY", "").strip()
+    return parse_size(text, "VELGAIN_MEMORY") if text else MEMORY_BUDGET
