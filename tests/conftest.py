@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import math
 import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# compiled-URDF cache of this test session (not the user's ~/.cache/velgain)
+os.environ.setdefault("XDG_CACHE_HOME", tempfile.mkdtemp(prefix="velgain-test-cache-"))
 
 from velgain_cli.evaluate import evaluate  # noqa: E402
 from velgain_cli.model import load_model  # noqa: E402

@@ -20,6 +20,7 @@ import numpy as np
 
 from .errors import SpecError, UnknownName
 from .grid import check_size, make_axis, run_grid, zero_crossings_1d
+from .names import ZERO_TOL
 from .problem import Problem
 from .spec import CheckRule
 from .values import parse_range
@@ -108,7 +109,7 @@ def run_rule(problem: Problem, i: int, rule: CheckRule, base_qpos: np.ndarray) -
             worst.append(int(np.nanargmin(np.abs(vals))))
         if rule.no_sign_change:
             checks.append("no sign change")
-            conds.append(not (np.any(good > 1e-10) and np.any(good < -1e-10)))
+            conds.append(not (np.any(good > ZERO_TOL) and np.any(good < -ZERO_TOL)))
             worst.append(int(np.nanargmin(np.abs(vals))))
     ok = bool(conds) and all(conds) and not undefined.any()
     failing = [w for w, c in zip(worst, conds) if not c]

@@ -29,6 +29,7 @@ import mujoco
 import numpy as np
 
 from .model import joint_kind
+from .names import JOINT_NQ, JOINT_NV
 
 
 def robot_root(model: mujoco.MjModel, body: int) -> int:
@@ -55,8 +56,8 @@ def subtree_joints(model: mujoco.MjModel, root: int) -> tuple[np.ndarray, np.nda
     q: list[int] = []
     v: list[int] = []
     for j in jids:
-        nq = {"free": 7, "ball": 4}.get(joint_kind(model, j), 1)
-        nv = {"free": 6, "ball": 3}.get(joint_kind(model, j), 1)
+        nq = JOINT_NQ[joint_kind(model, j)]
+        nv = JOINT_NV[joint_kind(model, j)]
         q += range(model.jnt_qposadr[j], model.jnt_qposadr[j] + nq)
         v += range(model.jnt_dofadr[j], model.jnt_dofadr[j] + nv)
     return jids, np.array(q, int), np.array(v, int)

@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 
 from .errors import ModelError, UnknownName, suggest
+from .names import JOINT_NQ, JOINT_NV
 
 
 def _models_dir() -> Path:
@@ -873,14 +874,14 @@ def joint_kind(model: mujoco.MjModel, jid: int) -> str:
 
 def joint_dofs(model: mujoco.MjModel, jid: int) -> np.ndarray:
     """The velocity (dof) indices of joint ``jid``."""
-    n = {"free": 6, "ball": 3, "slide": 1, "hinge": 1}[joint_kind(model, jid)]
+    n = JOINT_NV[joint_kind(model, jid)]
     a = int(model.jnt_dofadr[jid])
     return np.arange(a, a + n)
 
 
 def joint_qpos(model: mujoco.MjModel, jid: int) -> np.ndarray:
     """The position (qpos) indices of joint ``jid``."""
-    n = {"free": 7, "ball": 4, "slide": 1, "hinge": 1}[joint_kind(model, jid)]
+    n = JOINT_NQ[joint_kind(model, jid)]
     a = int(model.jnt_qposadr[jid])
     return np.arange(a, a + n)
 

@@ -19,6 +19,7 @@ import numpy as np
 from .errors import InputError, SpecError, UnknownName
 from .evaluate import evaluate
 from .grid import check_size, make_axis
+from .names import ZERO_TOL
 from .parameters import current_value, with_values
 from .problem import Problem
 from .signals import checkpoint, test_pause
@@ -146,7 +147,7 @@ class Design:
             g = np.where(np.isfinite(g), g, 0.0)
             good = np.clip(-g, 0.0, self.opt.cap)
             reward = good.mean() if self.opt.objective == "mean" else good.min(axis=0).mean()
-            per_region[k] = reward - self.opt.sign_penalty * np.mean(g > 1e-10)
+            per_region[k] = reward - self.opt.sign_penalty * np.mean(g > ZERO_TOL)
             s += w * per_region[k]
         return s / total_w, per_region
 

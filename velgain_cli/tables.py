@@ -682,26 +682,3 @@ def write_balance_h5(path: str | Path, problem: Problem, run: BalanceRun, comman
         f.attrs["q_target"] = json.dumps(rec["q_target"])
     _write_image(Path(path), image)
 
-
-def _chunked_writer(f):  # type: ignore[no-untyped-def]
-    """``put(name, data)``: a dataset written in blocks of rows, a signal checkpoint between
-    blocks (h5py may swallow the exception a signal raises inside it; the flag is not lost)."""
-    from .signals import checkpoint, test_pause
-
-    count = [0]
-
-    def put(name: str, data: np.ndarray):  # type: ignore[no-untyped-def]
-        data = np.asarray(data)
-        ds = f.create_dataset(name, shape=data.shape, dtype=data.dtype)
-        if data.ndim == 0 or data.size == 0:
-            ds[()] = data
-        else:
-            step = max(1, (1 << 22) // max(1, data[0].size))
-            for s in range(0, data.shape[0], step):
-                ds[s:s + step] = data[s:s + step]
-                checkpoint()
-        count[0] += 1
-        if count[0] == 1:
-            test_pause("h5")
-        return ds
-    return put
