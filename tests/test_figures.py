@@ -101,3 +101,27 @@ def test_vector_map_is_drawn_as_norm(tmp_path, monkeypatch):
     monkeypatch.setattr(plotting, "_save", keep)
     plotting.map_figure(p, m.grid, "G_v", tmp_path / "m.png")
     assert any(t.startswith("|G_v| of hx") and "norm" in t for t in seen["titles"])
+
+
+def test_auto_bands_scale_the_papers_edges_to_the_data(tmp_path, monkeypatch):
+    """--bands auto: the paper's edges times a round factor that brings the data's 98th
+    percentile of negative values onto -1; the legend says so."""
+    Z = -np.linspace(0.001, 0.08, 1000)
+    assert plotting.band_scale([Z]) == pytest.approx(0.1)  # 0.078 -> 0.1 (1, 2, 5 x 10^k)
+    assert plotting.band_scale([-np.linspace(0.1, 3.0, 1000)]) == pytest.approx(5.0)
+    assert plotting.band_scale([np.abs(Z)]) == 1.0  # nothing negative: the paper's bands
+    p = vg.load("triple_pendulum_initial")
+    m = vg.map(p, ("q2", np.linspace(0, 1, 5)), ("q3", np.linspace(-1, 1, 5)))
+    seen = {}
+    orig = plotting._save
+
+    def keep(fig, target):
+        seen["title"] = fig.legends[0].get_title().get_text()
+        seen["labels"] = [t.get_text() for t in fig.legends[0].get_texts()]
+        orig(fig, target)
+
+    monkeypatch.setattr(plotting, "_save", keep)
+    plotting.map_figure(p, m.grid, "G_omega", tmp_path / "a.png", bands="auto")
+    k = plotting.band_scale([m.gain(g, "G_omega") for g in ("q2", "q3", "both", "opposed", "best")])
+    assert f"scaled by {k:g}" in seen["title"]
+    assert f"0 to {-0.06 * k:.3g}" in seen["labels"]

@@ -53,14 +53,34 @@ def _save(fig, target: str | Path) -> None:
         checkpoint()
 
 
-def band_plot(ax, x, y, Z, title: str, xlabel: str, ylabel: str):
-    """Filled contour bands of ``Z`` (len(x), len(y)) with the Fig. 8 colours."""
+def band_scale(arrays) -> float:
+    """The factor of ``--bands auto``: the paper's band edges (−1 … −0.06, Fig. 8) times this
+    factor span the data — the 98th percentile of the negative values maps onto the paper's −1
+    (rounded to 1, 2 or 5 × a power of ten, so the legend reads plainly). 1 without negative
+    values."""
+    neg = np.concatenate([np.asarray(a, float)[np.isfinite(a) & (np.asarray(a) < 0)].ravel()
+                          for a in arrays]) if arrays else np.empty(0)
+    if neg.size == 0:
+        return 1.0
+    top = float(np.percentile(-neg, 98))
+    if not top > 0:
+        return 1.0
+    e = math.floor(math.log10(top))
+    for m in (1.0, 2.0, 5.0, 10.0):
+        if m * 10.0**e >= top:
+            return m * 10.0**e
+    return 10.0 ** (e + 1)
+
+
+def band_plot(ax, x, y, Z, title: str, xlabel: str, ylabel: str, scale: float = 1.0):
+    """Filled contour bands of ``Z`` (len(x), len(y)) with the Fig. 8 colours; ``scale``
+    multiplies the paper's band edges (:func:`band_scale`, ``--bands auto``)."""
     from matplotlib.colors import BoundaryNorm, ListedColormap
 
-    bounds = [b[0] for b in reversed(BANDS)][1:]  # -1, -0.5, ..., -0.06, 0
-    lo = float(np.nanmin(Z)) if np.isfinite(Z).any() else -1.0
+    bounds = [b[0] * scale for b in reversed(BANDS)][1:]  # -1, -0.5, ..., -0.06, 0 (× scale)
+    lo = float(np.nanmin(Z)) if np.isfinite(Z).any() else -scale
     hi = float(np.nanmax(Z)) if np.isfinite(Z).any() else 0.0
-    edges = [min(lo, -1.0) - 1.0] + bounds + [max(hi, 0.0) + 1.0]
+    edges = [min(lo, -scale) - scale] + bounds + [max(hi, 0.0) + scale]
     colors = [b[2] for b in reversed(BANDS)]
     cmap = ListedColormap(colors)
     norm = BoundaryNorm(edges, cmap.N)
@@ -77,29 +97,46 @@ def band_plot(ax, x, y, Z, title: str, xlabel: str, ylabel: str):
     ax.set_ylabel(ylabel)
 
 
-def _legend(fig):
+def _band_label(lo: float, hi: float, label: str, scale: float) -> str:
+    if scale == 1.0:
+        return label
+    if hi == math.inf:
+        return "> 0 (reversed sign)"
+    if lo == -math.inf:
+        return f"< {hi * scale:.3g}"
+    return f"{hi * scale:.3g} to {lo * scale:.3g}"
+
+
+def _legend(fig, scale: float = 1.0):
     from matplotlib.patches import Patch
 
-    handles = [Patch(facecolor=c, edgecolor="0.4", label=lab) for _, _, c, lab in BANDS]
+    handles: list = [Patch(facecolor=c, edgecolor="0.4", label=_band_label(lo, hi, lab, scale))
+                     for lo, hi, c, lab in BANDS]
     handles.append(Patch(facecolor="white", edgecolor="k", hatch="xxx", label="undefined"))
     from matplotlib.lines import Line2D
 
     handles.append(Line2D([], [], color="k", lw=1.2, label="zero crossing (balancing impossible)"))
+    title = "G_omega bands (IJRR Fig. 8)" if scale == 1.0 else \
+        f"G_omega bands: IJRR Fig. 8's scaled by {scale:g} to the data (--bands auto)"
     fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False,
-               title="G_omega bands (IJRR Fig. 8)", title_fontsize=8)
+               title=title, title_fontsize=8)
 
 
-def map_figure(problem: Problem, grid, gain: str, target, marks=None, title: str = "") -> None:
+def map_figure(problem: Problem, grid, gain: str, target, marks=None, title: str = "",
+               bands: str = "paper") -> None:
     """One panel per balancing direction (and the best combination) of ``gain`` over the grid.
 
     Args:
         marks: ``[(label, x, y, qpos)]`` configurations to mark, each with a stick drawing.
+        bands: ``paper`` (IJRR Fig. 8's fixed G_omega bands) or ``auto`` (the same bands scaled
+            to the data, one scale for every panel: :func:`band_scale`).
     """
     plt = _plt()
     ax_x, ax_y = grid.axes
     groups = [field_key(g) for g in problem.direction_names if (field_key(g), gain) in grid.fields]
     if ("best", gain) in grid.fields:
         groups.append("best")
+    scale = band_scale([grid.get(g, gain) for g in groups]) if bands == "auto" else 1.0
     n = len(groups)
     ncol = min(n, 2)
     nrow = math.ceil(n / ncol)
@@ -115,7 +152,7 @@ def map_figure(problem: Problem, grid, gain: str, target, marks=None, title: str
             magnitude_plot(a, ax_x.values, ax_y.values, np.linalg.norm(Z, axis=-1),
                            f"|{gain}| of {label} (norm)", xl, yl, UNITS.get(gain, ""))
         elif gain == "G_omega":
-            band_plot(a, ax_x.values, ax_y.values, Z, f"{gain} of {label}", xl, yl)
+            band_plot(a, ax_x.values, ax_y.values, Z, f"{gain} of {label}", xl, yl, scale)
             banded = True
         else:
             signed_plot(a, ax_x.values, ax_y.values, Z, f"{gain} of {label}", xl, yl,
@@ -130,7 +167,7 @@ def map_figure(problem: Problem, grid, gain: str, target, marks=None, title: str
         a.axis("off")
     fig.suptitle(title or f"{problem.loaded.path.name}: {gain}", fontsize=11)
     if banded:
-        _legend(fig)
+        _legend(fig, scale)
         fig.tight_layout(rect=(0, 0.12 if nrow == 1 else 0.07, 1, 0.97))
     else:
         fig.tight_layout(rect=(0, 0, 1, 0.97))

@@ -31,6 +31,11 @@ class StreamFormat(str, enum.Enum):
     json = "json"
 
 
+class Bands(str, enum.Enum):
+    paper = "paper"
+    auto = "auto"
+
+
 class Method(str, enum.Enum):
     jacobian = "jacobian"
     direct = "direct"

@@ -12,6 +12,7 @@ from ..errors import InputError
 from .app import app
 from .common import (
     BalancedOpt,
+    Bands,
     ForceOpt,
     LevelOpt,
     Method,
@@ -54,6 +55,9 @@ def map_cmd(
                          "(vector gains of spatial robots are drawn as their norm).")] = "G_omega",
     mark: Annotated[Optional[list[str]], typer.Option("--mark", help="Mark a configuration "
                     "LABEL=X:Y on the figure, with a stick drawing (repeatable).")] = None,
+    bands: Annotated[Bands, typer.Option("--bands", help="G_omega colour bands: paper (IJRR "
+                     "Fig. 8's fixed -1 ... -0.06) or auto (the same bands scaled to the data, "
+                     "for robots whose gains are all small).")] = Bands.paper,
     method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
     force: ForceOpt = False,
     memory: MemoryOpt = None,
@@ -94,7 +98,7 @@ def map_cmd(
             from ..plotting import map_figure
 
             with tx.writing("--plot") as tmp:
-                map_figure(problem, run.grid, plot_gain, tmp, marks)
+                map_figure(problem, run.grid, plot_gain, tmp, marks, bands=bands.value)
     if format_ is not None:
         from ..tables import stream_grid
 
