@@ -92,7 +92,7 @@ def run(out: Path) -> int:
              "-q", "HL_HFE=-0.8", "-q", "HL_KFE=1.6"]
     steps.append(["map", "-s", str(MODELS_DIR / "solo12_diagonal.yaml"), "--x", "FR_HFE=-1.5:1.5:61",
                   "--y", "FR_KFE=-2.5:2.5:61", *stand, "-o", str(out / "solo12_diagonal_map.h5"),
-                  "--plot", str(out / "solo12_diagonal_map.png")])
+                  "--plot", str(out / "solo12_diagonal_map.png"), "--bands", "auto"])
     steps.append(["stance", "go1", "--imu-noise", "0.5deg", "--plot", str(out / "go1_stance.png"),
                   "--render", str(out / "go1_configs.png")])
     steps.append(["compare", "--imu-noise", "0.5deg", "--plot", str(out / "compare_quadrupeds.png")])
