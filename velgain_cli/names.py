@@ -40,6 +40,9 @@ ZERO_TOL = 1e-10
 #: batched augmented path.
 POINT_THRESHOLD = 16
 
+#: Figure formats (by file suffix).
+FIGURE_FORMATS: tuple[str, ...] = (".png", ".svg", ".pdf")
+
 #: qpos and dof sizes of MuJoCo joint kinds.
 JOINT_NQ: dict[str, int] = {"free": 7, "ball": 4, "slide": 1, "hinge": 1}
 JOINT_NV: dict[str, int] = {"free": 6, "ball": 3, "slide": 1, "hinge": 1}

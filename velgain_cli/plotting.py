@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from .names import SHORT_UNITS, UNITS, field_key
+from .names import FIGURE_FORMATS, SHORT_UNITS, UNITS, field_key
 from .problem import Problem
 from .tables import atomic_path
 
@@ -30,7 +30,7 @@ BANDS = [
     (-1.0, -0.5, "#2c7fb8", "-0.5 to -1"),
     (-math.inf, -1.0, "#253494", "< -1"),
 ]
-FORMATS = (".png", ".svg", ".pdf")
+FORMATS = FIGURE_FORMATS
 
 
 def _plt():

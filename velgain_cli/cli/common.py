@@ -126,8 +126,8 @@ def begin_outputs(items: Sequence[tuple[str, Path | None]], model: str | Path | 
     """The run's output transaction (velgain_cli.outputs): every output checked now, before long
     work — writable, not read-only (unless ``force``), not an input of the run, not another
     output; figures must have a known format."""
+    from ..names import FIGURE_FORMATS as FORMATS
     from ..outputs import Outputs
-    from ..plotting import FORMATS
 
     for where, p in items:
         if p is not None and where in ("--plot", "--render") and p.suffix.lower() not in FORMATS:

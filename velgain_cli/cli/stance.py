@@ -5,9 +5,8 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import TYPE_CHECKING, Annotated, Any, Optional
 
-import numpy as np
 import typer
 
 from ..errors import InputError
@@ -28,6 +27,9 @@ from .common import (
     stdout_console,
     wrote,
 )
+
+if TYPE_CHECKING:
+    import numpy as np
 
 HeightOpt = Annotated[Optional[str], typer.Option("--height", help="Torso heights START:STOP:N "
                       "[m]: the torso origin's height above the supporting feet. Default: the "
@@ -171,7 +173,9 @@ def render_study(tx: Any, res: Any, format_: Format, output: Path | None, plot: 
 
 
 def _n(x: float) -> float | None:
-    return float(x) if np.isfinite(x) else None
+    import math
+
+    return float(x) if math.isfinite(x) else None
 
 
 @app.command()

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import TYPE_CHECKING, Annotated, Optional
 
-import numpy as np
 import typer
 
 from ..errors import InputError
@@ -28,6 +27,9 @@ from .common import (
     command_line,
 )
 from .map import MemoryOpt, _size, summary
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 @app.command()
@@ -121,6 +123,8 @@ def sweep(
 
 def _joint_axes(problem, names: list[str]) -> bool:  # type: ignore[no-untyped-def]
     """Whether every axis is a joint (bad names: False, the in-memory path reports them)."""
+    import numpy as np
+
     from ..errors import VelgainError
     from ..grid import make_axis
 
