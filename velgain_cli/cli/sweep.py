@@ -56,6 +56,8 @@ def sweep(
 ) -> None:
     """Gains along one joint or model parameter, or along a path (IJRR Figure 11 style), with
     the position gain (integral of the velocity gain) along joint sweeps and paths."""
+    import numpy as np
+
     from .. import api
     from ..progress import progress_bar
     from ..values import parse_number, split_assignment
