@@ -6,7 +6,7 @@ STAMP   := $(VENV)/.installed
 OUT     ?= out
 RUFF    ?= $(BIN)/ruff
 MYPY    ?= $(BIN)/mypy
-PYTEST  ?= $(BIN)/python -m pytest
+PYTEST  ?= $(BIN)/python -m pytest -n auto
 export MPLBACKEND ?= Agg
 
 .PHONY: help env run test test-fast lint bench clean

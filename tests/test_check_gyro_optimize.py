@@ -190,6 +190,7 @@ def test_gains_cli_reports_gyroscopic(capsys):
 # ---- optimize --------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_optimize_beats_improved_design_and_is_deterministic(capsys):
     from velgain_cli.optimize import Design
 

@@ -42,6 +42,7 @@ def test_best_combination_brute_force(norm):
     np.testing.assert_allclose(np.einsum("ni,ni->n", g, s), best, atol=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("norm", ["1", "2", "inf"])
 def test_g_min_brute_force(norm):
     """Distance from the origin to the boundary of {M s : ||w s|| <= 1}, by sampling."""
