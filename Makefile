@@ -9,7 +9,7 @@ MYPY    ?= $(BIN)/mypy
 PYTEST  ?= $(BIN)/python -m pytest -n auto
 export MPLBACKEND ?= Agg
 
-.PHONY: help env run test test-fast lint bench clean
+.PHONY: help env pyc run test test-fast lint bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 11
@@ -22,20 +22,25 @@ $(STAMP): pyproject.toml
 
 env: $(STAMP)  ## create the virtual environment (done by run/test when missing)
 
-run: $(STAMP)  ## the main job on the shipped models: gains, Fig. 8 maps, sweeps, HDF5 in out/
+# velgain's own bytecode, written even where PYTHONDONTWRITEBYTECODE is set (an editable install
+# is not byte-compiled by pip; compiling its ~60 modules on every start costs ~0.15 s)
+pyc: $(STAMP)
+	@$(BIN)/python -m compileall -q velgain_cli
+
+run: pyc  ## the main job on the shipped models: gains, Fig. 8 maps, sweeps, HDF5 in out/
 	$(BIN)/python -m velgain_cli.demo $(OUT)
 
 test: lint  ## what CI runs: lint (ruff, mypy: zero errors) and every test, slow ones included
 	$(PYTEST)
 
-test-fast: $(STAMP)  ## the tests not marked slow (no lint)
+test-fast: pyc  ## the tests not marked slow (no lint)
 	$(PYTEST) -m "not slow"
 
-lint: $(STAMP)  ## ruff, then mypy (fails on any error; settings in pyproject.toml)
+lint: pyc  ## ruff, then mypy (fails on any error; settings in pyproject.toml)
 	$(RUFF) check velgain_cli tests benchmarks
 	$(MYPY)
 
-bench: $(STAMP)  ## benchmarks: per-point and whole-process figures
+bench: pyc  ## benchmarks: per-point and whole-process figures
 	$(BIN)/python benchmarks/bench_gains.py
 	$(BIN)/python benchmarks/bench_study.py
 

@@ -297,7 +297,9 @@ def _loader(source: str):  # type: ignore[no-untyped-def]
     (an alias bomb is refused after composing, before anything walks the expanded tree)."""
     import yaml
 
-    class Loader(yaml.SafeLoader):
+    base: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml where PyYAML has it
+
+    class Loader(base):
         def construct_mapping(self, node, deep=False):  # type: ignore[no-untyped-def]
             seen: dict = {}
             for k, _ in node.value:

@@ -1,24 +1,26 @@
 """The ``velgain`` command line (design document §3). Thin: each command parses its options,
-calls one library function and renders; :mod:`.app` holds the Typer app and the one place that
+calls one library function and renders; :mod:`.core` holds the Typer app and the one place that
 turns failures into one line and an exit code.
 
-A new command is a module here with ``@app.command()`` and one import line below.
+A new command is a module here with ``@app.command()`` and its name in
+:data:`.core.COMMANDS`. A run imports only the module of the command it names (``velgain map``
+never imports the balance or study commands); ``velgain --help``, an unknown command and
+``velgain_cli.cli.app`` load them all.
 """
 
-from . import (  # noqa: F401  (commands)
-    balance,
-    check,
-    gains,
-    hyq,
-    map,
-    models,
-    optimize,
-    spec,
-    stance,
-    study,
-    sweep,
-    verify,
-)
-from .app import EXIT_INTERNAL, app, main, run
+from __future__ import annotations
 
-__all__ = ["EXIT_INTERNAL", "app", "main", "run"]
+from typing import Any
+
+from .core import COMMANDS, EXIT_INTERNAL, load_commands, main, run
+
+__all__ = ["COMMANDS", "EXIT_INTERNAL", "app", "load_commands", "main", "run"]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "app":  # the Typer app with every command (for typer.testing and docs)
+        from . import core
+
+        load_commands(None)
+        return core.app
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -8,7 +8,6 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from .app import app
 from .common import (
     ForceOpt,
     ModelArg,
@@ -25,6 +24,7 @@ from .common import (
     stdout_console,
     wrote,
 )
+from .core import app
 
 
 class Format(str, enum.Enum):

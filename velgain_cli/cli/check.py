@@ -10,7 +10,6 @@ from typing import Annotated, Optional
 
 import typer
 
-from .app import app
 from .common import (
     ForceOpt,
     Format,
@@ -22,6 +21,7 @@ from .common import (
     bind_inputs,
     stdout_console,
 )
+from .core import app
 
 
 @app.command()

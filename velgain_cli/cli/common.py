@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Optional
 import typer
 
 from ..errors import InputError
-from .app import ARGV
+from .core import ARGV
 
 if TYPE_CHECKING:
     from rich.console import Console

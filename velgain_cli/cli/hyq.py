@@ -7,7 +7,6 @@ from typing import Annotated, Optional
 
 import typer
 
-from .app import app
 from .common import (
     ForceOpt,
     Format,
@@ -15,6 +14,7 @@ from .common import (
     PlotOpt,
     begin_outputs,
 )
+from .core import app
 
 
 @app.command()

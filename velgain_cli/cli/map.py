@@ -9,7 +9,6 @@ from typing import Annotated, Any, Optional
 import typer
 
 from ..errors import InputError
-from .app import app
 from .common import (
     BalancedOpt,
     Bands,
@@ -29,6 +28,7 @@ from .common import (
     stdout_console,
     wrote,
 )
+from .core import app
 
 MemoryOpt = Annotated[Optional[str], typer.Option(
     "--memory", metavar="SIZE", help="Memory budget (e.g. 512M, 2G; default 512M): chunk sizes "

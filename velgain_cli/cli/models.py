@@ -7,8 +7,8 @@ from pathlib import Path
 
 import typer
 
-from .app import app
 from .common import stdout_console
+from .core import app
 
 
 @app.command()

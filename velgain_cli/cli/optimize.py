@@ -9,7 +9,6 @@ from typing import Annotated, Optional
 import typer
 
 from ..errors import InputError
-from .app import app
 from .common import (
     ForceOpt,
     Format,
@@ -23,6 +22,7 @@ from .common import (
     stdout_console,
     wrote,
 )
+from .core import app
 
 
 @app.command()

@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 import typer
 
 from ..errors import InputError
-from .app import app
+from .core import app
 
 
 @app.command("spec")

@@ -10,7 +10,6 @@ from typing import TYPE_CHECKING, Annotated, Any, Optional
 import typer
 
 from ..errors import InputError
-from .app import app
 from .common import (
     ForceOpt,
     Format,
@@ -27,6 +26,7 @@ from .common import (
     stdout_console,
     wrote,
 )
+from .core import app
 
 if TYPE_CHECKING:
     import numpy as np

@@ -11,7 +11,6 @@ from typing import Annotated, Any
 
 import typer
 
-from .app import app
 from .common import (
     ForceOpt,
     ModelArg,
@@ -27,6 +26,7 @@ from .common import (
     stdout_console,
     wrote,
 )
+from .core import app
 
 
 class SampleMethod(str, enum.Enum):

@@ -9,7 +9,6 @@ from typing import TYPE_CHECKING, Annotated, Optional
 import typer
 
 from ..errors import InputError
-from .app import app
 from .common import (
     BalancedOpt,
     ForceOpt,
@@ -26,6 +25,7 @@ from .common import (
     bind_inputs,
     command_line,
 )
+from .core import app
 from .map import MemoryOpt, _size, summary
 
 if TYPE_CHECKING:

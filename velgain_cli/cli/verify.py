@@ -8,7 +8,6 @@ from typing import Annotated
 import typer
 
 from ..errors import InputError
-from .app import app
 from .common import (
     BalancedOpt,
     Format,
@@ -20,6 +19,7 @@ from .common import (
     fmt,
     stdout_console,
 )
+from .core import app
 
 
 @app.command()

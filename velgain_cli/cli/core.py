@@ -45,6 +45,26 @@ def _options(
     problem.STRICT_INERTIA = strict_inertia
 
 
+#: Every command and the module of this package that defines it, in the order ``--help`` lists
+#: them. A run imports only the module of its command (each import costs start-up time).
+COMMANDS: dict[str, str] = {
+    "gains": "gains", "map": "map", "sweep": "sweep", "check": "check", "verify": "verify",
+    "balance": "balance", "stance": "stance", "compare": "stance", "hyq": "hyq",
+    "optimize": "optimize", "study": "study", "spec": "spec", "models": "models",
+}
+
+
+def load_commands(argv: list[str] | None) -> None:
+    """Register the command that ``argv`` names (its first word that is not an option), or every
+    command when it names none or an unknown one (help, suggestions)."""
+    import importlib
+
+    name = next((a for a in argv if not a.startswith("-")), None) if argv is not None else None
+    mods = [COMMANDS[name]] if name in COMMANDS else list(dict.fromkeys(COMMANDS.values()))
+    for mod in mods:
+        importlib.import_module(f"{__package__}.{mod}")
+
+
 #: The command line of this run (for provenance in output files).
 ARGV: list[str] = []
 #: Exit code of an unexpected internal error (BSD sysexits EX_SOFTWARE).
@@ -80,6 +100,7 @@ def _main(argv: list[str] | None, signals: Any) -> int:
 
     _guard_std_streams()
     ARGV[:] = list(sys.argv[1:] if argv is None else argv)
+    load_commands(ARGV)
     cmd = typer.main.get_command(app)
     try:
         rv = cmd.main(args=argv, prog_name="velgain", standalone_mode=False)
