@@ -29,6 +29,8 @@ from .values import memory_budget
 
 METHODS = ("augmented", "jacobian", "direct")
 CHUNK = 16384  #: the largest chunk of points evaluated together
+#: points of the first chunk of :func:`evaluate_fields` (evaluated before the work is split)
+_FIRST = 256
 #: bytes per point the whole-grid passes after the evaluation need beside the results (zero
 #: crossings' masks, the summary's norms)
 _GRID_TRANSIENT = 32
@@ -412,7 +414,9 @@ def evaluate_fields(
         method = "jacobian" if N <= POINT_THRESHOLD else "augmented"
     if N == 0:
         return {}
-    e0 = min(N, chunk)  # the first chunk tells the shapes of the outputs
+    # a small first chunk tells the shapes of the outputs (and builds the batched model before
+    # a worker is forked); the rest is split evenly
+    e0 = min(N, chunk, _FIRST)
     first = fields(problem, _drop_steps(_math(problem, method, *_dynamics(
         problem, qpos_of(0, e0), method), need=gains_wanted)), gains_wanted)
     workers = workers or min(2, os.cpu_count() or 1)
@@ -427,7 +431,7 @@ def evaluate_fields(
         _fill(problem, qpos_of, e0, N, gains_wanted, method, out, progress, pipeline=True,
               chunk=chunk)
         return out
-    mid = e0 + ((N - e0) // chunk // 2) * chunk
+    mid = e0 + (N - e0) // 2
     pid = os.fork()
     if pid == 0:  # the worker: the second half, straight into the shared arrays
         code = 0
