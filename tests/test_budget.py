@@ -80,10 +80,9 @@ def test_long_chain_gets_small_chunks(tmp_path):
 
 def _reference_rows(grid, fmt):
     """The table as the former in-memory writer made it: the whole matrix, then each value
-    formatted on its own (repr; nan / null where undefined)."""
+    formatted on its own (repr; nan / null where undefined). Compare with :func:`_same_rows`:
+    the fast writer's text may spell a float differently (1e-7 for 1e-07), never its value."""
     import json
-
-    from velgain_cli.tables import format_rows
 
     axes = [a.name for a in grid.axes]
     idx = np.indices(grid.shape).reshape(len(axes), -1).T
@@ -99,14 +98,41 @@ def _reference_rows(grid, fmt):
     parts.append(grid.fields[("status", "")].astype(float)[:, None])
     M = np.hstack(parts)
     names = axes + cols + ["status"]
-    if fmt == "csv":
-        return [",".join(names)] + list(format_rows(M))
+    if fmt == "csv":  # each value on its own with repr (an independent formatter)
+        return [",".join(names)] + [",".join([*(repr(float(v)) if np.isfinite(v) else "nan"
+                                                 for v in row[:-1]), str(int(row[-1]))])
+                                    for row in M]
     out = []
     for row in M:
         rec = {n: (float(v) if np.isfinite(v) else None) for n, v in zip(names, row)}
         rec["status"] = int(row[-1])
         out.append(json.dumps(rec))
     return out
+
+
+def _same_rows(got: list[str], ref: list[str], fmt: str) -> None:
+    """The same rows cell by cell: the same header and the same floats exactly (NaN where
+    undefined), the text of each value reading back to the reference's value."""
+    import json
+    import math
+
+    assert len(got) == len(ref)
+    if fmt == "json":
+        for a, b in zip(got, ref):
+            da, db = json.loads(a), json.loads(b)
+            assert list(da) == list(db)
+            assert all(x == y or (x is None and y is None) for x, y in zip(da.values(), db.values()))
+            assert isinstance(da["status"], int)
+        return
+    assert got[0] == ref[0]
+    for a, b in zip(got[1:], ref[1:]):
+        ca, cb = a.split(","), b.split(",")
+        assert len(ca) == len(cb)
+        assert ca[-1] == cb[-1]  # the status bits, an integer
+        for x, y in zip(ca[:-1], cb[:-1]):
+            fx, fy = float(x), float(y)
+            assert fx == fy or (math.isnan(fx) and math.isnan(fy) and x == "nan")
+            assert math.copysign(1, fx) == math.copysign(1, fy)  # -0.0 stays -0.0
 
 
 @pytest.mark.parametrize("fmt", ["csv", "json"])
@@ -141,11 +167,7 @@ def test_streamed_sweep_rows_equal_the_in_memory_table(name, param, series, fmt,
     got = buf.getvalue().splitlines()
     if name == "square_foot":
         assert np.isnan(run.gain("hip", "G_omega")).any()
-    assert got == _reference_rows(run.grid, fmt)
-    if fmt == "csv":  # every value reads back to the same float
-        vals = np.array([[float(v) for v in line.split(",")] for line in got[1:]])
-        ref = _reference_rows(run.grid, "csv")
-        assert vals.shape[0] == len(ref) - 1
+    _same_rows(got, _reference_rows(run.grid, fmt), fmt)
 
 
 @pytest.mark.parametrize("fmt", ["csv", "json"])
@@ -180,3 +202,30 @@ def test_sweep_format_on_the_command_line_streams(capsys, monkeypatch):
     out = capsys.readouterr().out.splitlines()
     assert code == 0 and calls == [1] and len(out) == 1 + 22
     assert out[0].startswith("q2,q3,")
+
+
+def test_value_rows_read_back_exactly():
+    """The fast formatter's text of awkward floats reads back to the same value (sign of zero
+    included); NaN and ±inf are undefined; empty blocks and status-only rows work."""
+    import math
+
+    from velgain_cli.tables import format_rows, value_rows
+
+    rng = np.random.default_rng(3)
+    M = rng.normal(size=(400, 5)) * 10.0 ** rng.integers(-300, 300, size=(400, 5))
+    M[0] = [0.0, -0.0, 5e-324, 1.7976931348623157e308, 1e16]
+    M[1] = [np.nan, np.inf, -np.inf, 0.1 + 0.2, -1e-7]
+    rows = value_rows(M)
+    for row, ref in zip(rows, M):
+        vals = row.split(",")
+        assert len(vals) == M.shape[1]
+        for text, v in zip(vals, ref):
+            if not math.isfinite(v):
+                assert text == "nan"
+                continue
+            assert float(text) == v and math.copysign(1, float(text)) == math.copysign(1, v)
+    assert value_rows(M, "null")[1].split(",")[:3] == ["null"] * 3
+    assert value_rows(M[:0]) == [] and value_rows(M[:, :0]) == [""] * len(M)
+    status = np.array([[0.0], [5.0]])
+    assert list(format_rows(status)) == ["0", "5"]
+    assert list(format_rows(np.array([[0.5, 3.0]]))) == ["0.5,3"]

@@ -156,13 +156,37 @@ def csv_matrix(problem: Problem, ev: Evaluation) -> np.ndarray:
     return np.hstack(parts)
 
 
+def value_rows(M: np.ndarray, null: str = "nan") -> list[str]:
+    """Each row of ``M`` (n, c) as comma-separated values: the shortest text that reads back to
+    the same float (Python's ``repr`` digits; exponents as ``1e-7``, small numbers as
+    ``0.0001``), ``null`` where undefined (NaN, ±inf). Formatted by orjson in C (~20 ns a value;
+    ``repr`` costs ~0.5 µs)."""
+    import orjson
+
+    n, c = M.shape
+    if n == 0:
+        return []
+    if c == 0:
+        return [""] * n
+    text = orjson.dumps(np.ascontiguousarray(M, dtype=np.float64),
+                        option=orjson.OPT_SERIALIZE_NUMPY).decode()
+    if null != "null":
+        text = text.replace("null", null)
+    return text[2:-2].split("],[")
+
+
 def format_rows(M: np.ndarray, int_last: bool = True) -> Iterator[str]:
-    """CSV text rows, ``repr`` precision (round-trips exactly), ``nan`` for undefined."""
-    for row in M:
-        vals = [repr(float(x)) if math.isfinite(x) else "nan" for x in row]
-        if int_last:
-            vals[-1] = str(int(row[-1]))
-        yield ",".join(vals)
+    """CSV text rows (:func:`value_rows`: exact round trip, ``nan`` for undefined); the last
+    column as an integer (the status bits) with ``int_last``."""
+    if not int_last or M.shape[1] == 0:
+        yield from value_rows(M)
+        return
+    status = np.nan_to_num(M[:, -1]).astype(np.int64).tolist()
+    if M.shape[1] == 1:
+        yield from map(str, status)
+        return
+    for row, st in zip(value_rows(M[:, :-1]), status):
+        yield f"{row},{st}"
 
 
 def write_csv(out: TextIO, problem: Problem, ev: Evaluation,
@@ -291,9 +315,9 @@ def stream_grid(out: TextIO, grid, fmt: str, rows: int = STREAM_ROWS) -> None:
     values, one column per scalar gain (``<direction>.<gain>``; vector gains one column per
     component ``<direction>.<gain>[i]``), then the status bits.
 
-    Written block by block (``rows`` at a time, never the whole table); each block is formatted
-    by one C-level ``%`` over a row template — ``repr`` precision (the shortest text that reads
-    back to the same float), ``nan`` (CSV) or ``null`` (JSON) where undefined."""
+    Written block by block (``rows`` at a time, never the whole table); each block's values are
+    formatted together in C (:func:`value_rows`: the shortest text that reads back to the same
+    float), ``nan`` (CSV) or ``null`` (JSON) where undefined."""
     names, parts = grid_columns(grid)
     N = int(np.prod(grid.shape))
     write = table_writer(out, names, fmt)
@@ -306,41 +330,29 @@ def table_writer(out: TextIO, names: list[str], fmt: str):
     ``write(M)`` for its blocks of rows (see :func:`stream_grid`)."""
     import json
 
-    c = len(names)
     if fmt == "csv":
         out.write(",".join(csv_quote(n) for n in names) + "\n")
-        template = ",".join(["%r"] * (c - 1) + ["%d"]) + "\n"
-    else:
-        keys = [json.dumps(n) for n in names]
-        template = "{" + ", ".join(f"{k}: %r" for k in keys[:-1]) + f", {keys[-1]}: %d}}\n"
 
-    def write(M: np.ndarray) -> None:
-        n = M.shape[0]
-        finite = np.isfinite(M)
-        if fmt == "csv":
-            M = np.where(finite, M, np.nan)  # inf never occurs; print it as undefined too
-            out.write((template * n) % tuple(M.ravel().tolist()))
+        def write(M: np.ndarray) -> None:
+            out.write("".join(f"{line}\n" for line in format_rows(M)))
+
+        return write
+    keys = [json.dumps(n) for n in names]
+    template = "{" + ", ".join(f"{k}: %s" for k in keys) + "}\n"
+
+    def write_json(M: np.ndarray) -> None:
+        n, c = M.shape
+        if n == 0:
             return
-        ok = finite.all(axis=1)
-        for good, lo, hi in _runs(ok):
-            blk = M[lo:hi]
-            if good:
-                out.write((template * (hi - lo)) % tuple(blk.ravel().tolist()))
-                continue
-            for row in blk:
-                rec: dict = {k: (float(v) if np.isfinite(v) else None) for k, v in zip(names, row)}
-                rec["status"] = int(row[-1])
-                out.write(json.dumps(rec) + "\n")
+        cells: list = [None] * (n * c)  # row-major: the values of each column by slices
+        if c > 1:
+            flat = ",".join(value_rows(M[:, :-1], "null")).split(",")
+            for j in range(c - 1):
+                cells[j::c] = flat[j::c - 1]
+        cells[c - 1::c] = np.nan_to_num(M[:, -1]).astype(np.int64).tolist()
+        out.write((template * n) % tuple(cells))
 
-    return write
-
-
-def _runs(flags: np.ndarray):
-    """(value, start, stop) of the runs of equal values in a boolean array."""
-    cut = np.flatnonzero(np.diff(flags.astype(np.int8))) + 1
-    edges = np.concatenate([[0], cut, [len(flags)]])
-    for lo, hi in zip(edges[:-1], edges[1:]):
-        yield bool(flags[lo]), int(lo), int(hi)
+    return write_json
 
 
 @contextlib.contextmanager
