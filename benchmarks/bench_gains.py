@@ -66,7 +66,7 @@ def proc(args, repeat=3):
             if dt < best:
                 best = dt
                 LAST["cpu"] = cpu
-                LAST["out"] = out.read()
+                LAST["out"] = out.read(10 << 20)  # a streamed sweep's rows need not be kept
         peak = max(peak, rss / 1024)
     return best, peak
 
@@ -221,6 +221,17 @@ def main() -> None:
     ev = json.loads(LAST["out"])["evaluations"]
     rows.append(("velgain optimize triple_pendulum_design (whole process)",
                  f"{ev} designs in {t:.1f} s = {ev / t:.1f} designs/s, peak RSS {peak:.0f} MB"))
+    # sweeps streamed as text: rows per second (issue target: >= 1 million rows per 5 s)
+    n_rows = 1_000_000
+    for fmt, extra, what in (("csv", ["--gains", "G_omega"], "G_omega, 7 columns"),
+                             ("csv", [], "every gain, 31 columns"),
+                             ("json", ["--gains", "G_omega"], "G_omega, 7 keys"),
+                             ("json", [], "every gain, 31 keys")):
+        t, peak = proc(["sweep", "triple_pendulum_initial", "--param", f"q2=0:3:{n_rows}", "-f", fmt,
+                        *extra], 1)
+        rows.append((f"velgain sweep -f {fmt}, {n_rows:,} rows ({what}), whole process",
+                     f"{t:.2f} s = {n_rows / t / 1e6:.2f} million rows/s "
+                     f"({n_rows / t * 5 / 1e6:.1f} million per 5 s), peak RSS {peak:.0f} MB"))
     if a.quick:
         return _print(rows)
 
