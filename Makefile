@@ -7,6 +7,7 @@ OUT     ?= out
 RUFF    ?= $(BIN)/ruff
 MYPY    ?= $(BIN)/mypy
 PYTEST  ?= $(BIN)/python -m pytest -n auto
+PYC     ?= $(BIN)/python -m compileall -q velgain_cli
 export MPLBACKEND ?= Agg
 
 .PHONY: help env pyc run test test-fast lint bench clean
@@ -25,7 +26,7 @@ env: $(STAMP)  ## create the virtual environment (done by run/test when missing)
 # velgain's own bytecode, written even where PYTHONDONTWRITEBYTECODE is set (an editable install
 # is not byte-compiled by pip; compiling its ~60 modules on every start costs ~0.15 s)
 pyc: $(STAMP)
-	@$(BIN)/python -m compileall -q velgain_cli
+	@$(PYC)
 
 run: pyc  ## the main job on the shipped models: gains, Fig. 8 maps, sweeps, HDF5 in out/
 	$(BIN)/python -m velgain_cli.demo $(OUT)

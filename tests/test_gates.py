@@ -17,7 +17,7 @@ def _make(tmp_path: Path, target: str, **tools: str) -> tuple[int, Path]:
     stamp.touch()  # newer than pyproject.toml: the environment is not rebuilt
     ran = tmp_path / "pytest-args"
     argv = ["make", "-s", "-C", str(ROOT), target, f"STAMP={stamp}",
-            f"PYTEST=echo >{ran}", *(f"{k}={v}" for k, v in tools.items())]
+            f"PYTEST=echo >{ran}", "PYC=true", *(f"{k}={v}" for k, v in tools.items())]
     env = {k: v for k, v in os.environ.items() if not k.startswith("MAKE")}
     r = subprocess.run(argv, capture_output=True, text=True, env=env)
     return r.returncode, ran
