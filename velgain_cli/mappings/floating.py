@@ -34,14 +34,24 @@ import numpy as np
 
 from .. import binding as bd
 from .. import model as mdl
-from ..dynamics import robot_root
+from ..dynamics import robot_root, subtree_bodies
 from ..errors import SpecError
 from ..gainmath import Frame
 from ..status import CONTACT_TILTED
 from .base import Mapping, MapResult, SimConstraints
 from .planar import applies as planar_applies
 from .planar import planar_root
-from .pose import LINE_TOL, axis_angle, balance_rotation, rotation_between, turn_base
+from .pose import (
+    LINE_TOL,
+    axis_angle,
+    axis_angle_many,
+    balance_rotation,
+    balance_rotation_many,
+    rotation_between,
+    rotation_between_many,
+    turn_base,
+    turn_base_many,
+)
 from .registry import register
 
 if TYPE_CHECKING:
@@ -86,6 +96,9 @@ class FloatingContact(Mapping):
         da = int(model.jnt_dofadr[free])
         self.base_dofs = list(range(da, da + 6))
         self.base_rows = [pos[v] for v in self.base_dofs]
+        r0 = self.base_rows[0]
+        self._base_sl: slice | np.ndarray = slice(r0, r0 + 6) \
+            if self.base_rows == list(range(r0, r0 + 6)) else np.array(self.base_rows)
         self.up = np.asarray(up, float)
         self.level = level or balanced
         self.balanced = balanced
@@ -93,6 +106,11 @@ class FloatingContact(Mapping):
         d.qpos[:] = model.qpos0
         mujoco.mj_kinematics(model, d)
         self.R_ref = d.xmat[body].reshape(3, 3).copy()  # the contact body at the reference pose
+        # the robot's bodies with mass, their mass fractions and centres (for a batched CoM)
+        mb = [int(b) for b in subtree_bodies(model, self.root) if model.body_mass[b] > 0]
+        self._mass_bodies = tuple(mb)
+        self._mass_frac = model.body_mass[mb] / float(model.body_subtreemass[self.root])
+        self._mass_moment = (self._mass_frac[:, None] * model.body_ipos[mb]).ravel()
         self.n_ref: np.ndarray | None = None
         if self.line:
             v = self.axis(model.qpos0)
@@ -165,113 +183,146 @@ class FloatingContact(Mapping):
             return False
         return bool(abs(float(self.axis(q) @ self.up)) > LINE_TOL)
 
-    def apply(self, qpos: np.ndarray) -> MapResult:
-        """Batched over the points: one multi-copy kinematics pass (after the per-point base
-        turns of a line contact or of ``level``/``balanced``), the contact Jacobian's columns
-        from the joint axes (as ``mj_jac``: ω = axis, v = axis × (p − anchor); the free joint's
-        rotations about the base's own axes), one batched 6×6 solve for the base.
+    def _local_many(self, R: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """:meth:`_local` batched: contact points (N, 3) in the body frame for world
+        orientations R (N, 3, 3), and the support derivatives (N, 3, 3) or None."""
+        return np.broadcast_to(self.point, R.shape[:-1]), None
 
-        A point contact without base turns is only translated so that the contact point is at
-        the origin; the Jacobians, being differences of positions, are those of the placed
-        configuration. Contact points that move over the foot (a ``_local`` with a support
-        derivative) go point by point."""
+    def _turn(self, out: np.ndarray, kin) -> np.ndarray | None:
+        """:meth:`pose`'s base turns for the configurations ``out`` (N, nq), batched: their
+        quaternions turned in place; returns the total world rotation (N, 3, 3) about the base
+        origin (None: no turn). ``kin``: kinematics of ``out`` before the turns (bodies: the
+        contact body, the root, the second body, then ``_mass_bodies`` for ``balanced``)."""
+        xb, R0 = kin.xpos[:, 1], kin.xmat[:, 0]
+        N = len(out)
+        total: np.ndarray | None = None
+
+        def turn(R: np.ndarray, rows: np.ndarray | None = None) -> None:
+            nonlocal total
+            turn_base_many(out, self.qadr, R, rows)
+            if rows is not None:
+                R = np.where(rows[:, None, None], R, np.eye(3))
+            total = R if total is None else R @ total
+
+        def line() -> np.ndarray:  # the line's direction, turned so far
+            assert self.point2 is not None
+            p = kin.xpos[:, 0] + _mv(R0, self._local_many(R0)[0])
+            v = kin.xpos[:, 2] + _mv(kin.xmat[:, 2], self.point2) - p
+            v = v / np.linalg.norm(v, axis=1, keepdims=True)
+            return v if total is None else _mv(total, v)
+
+        if self.level:
+            if self.body2 == self.body:  # the contact body back to its reference orientation
+                turn(self.R_ref @ np.swapaxes(R0, 1, 2))
+            if self.n_ref is not None:  # the line along n by the smallest rotation
+                turn(rotation_between_many(line(), self.n_ref))
+        elif self.n_ref is not None:  # the line's horizontal part onto n (a turn about up)
+            v = line()
+            h = v - np.outer(v @ self.up, self.up)
+            yaw = np.arctan2(np.cross(h, self.n_ref) @ self.up, h @ self.n_ref)
+            turn(axis_angle_many(self.up, yaw), np.linalg.norm(h, axis=1) > 1e-12)
+        if self.balanced:  # the CoM offset from the contact at the pose so far
+            # CoM = Σ f_b (x_b + R_b ipos_b), f_b the bodies' mass fractions
+            nb = len(self._mass_bodies)
+            com = np.swapaxes(kin.xpos[:, 3:], 1, 2) @ self._mass_frac \
+                + np.swapaxes(kin.xmat[:, 3:], 1, 2).reshape(N, 3, 3 * nb) @ self._mass_moment
+            xc = kin.xpos[:, 0]
+            R = R0
+            if total is not None:
+                xc, com, R = xb + _mv(total, xc - xb), xb + _mv(total, com - xb), total @ R0
+            p = xc + _mv(R, self._local_many(R)[0])
+            turn(balance_rotation_many(com - p, self.up, self.n_ref))
+        return total
+
+    def apply(self, qpos: np.ndarray) -> MapResult:
+        """Batched over the points: one multi-copy kinematics pass; the base turns of a line
+        contact or of ``level``/``balanced`` (:meth:`pose`) as batched rotations of its
+        results (the whole robot turns rigidly about the base origin); the contact Jacobian's
+        columns from the joint axes (as ``mj_jac``: ω = axis, v = axis × (p − anchor); the free
+        joint's rotations about the base's own axes); the base velocities in closed form.
+
+        The base solve: rows (contact body's angular velocity, contact point's velocity),
+        columns (free joint's world linear velocity v, body-frame angular velocity w):
+        ``[[0, R_b], [I, −[r]× R_b]] [v; w] = [a; b]`` with r = p − x_base, so w = R_bᵀ a and
+        v = b − a × r. The configurations are translated at the end so that the contact point
+        is at the origin; the Jacobians, being differences of positions, do not change."""
         from ..dynamics import kinematics
 
-        if type(self)._local is not FloatingContact._local:
-            return self._apply_points(qpos)
-        chain, slide, act_jids = self._chain()
+        cols, slide, jids = self._chain()
         N = qpos.shape[0]
         npass, na = len(self.passive), len(self.rows_a)
         k = npass + na
-        turned = self.level or self.n_ref is not None
-        out = np.array([self.pose(q) for q in qpos]).reshape(qpos.shape) if turned \
-            else qpos.copy()
-        bodies = (self.body, self.root, self.body2)
-        kin = kinematics(self.model, self.root, out, bodies=bodies, joints=act_jids)
-        R, Rb = kin.xmat[:, 0], kin.xmat[:, 1]
-        pw = kin.xpos[:, 0] + R @ self.point
-        if not turned:
-            out[:, self.qadr:self.qadr + 3] -= pw
+        out = qpos.copy()
+        bodies = (self.body, self.root, self.body2) + (self._mass_bodies if self.balanced else ())
+        kin = kinematics(self.model, self.root, out, bodies=bodies, joints=jids)
+        xpos, xmat = kin.xpos[:, :3], kin.xmat[:, :3]
+        xanchor, xaxis = kin.xanchor, kin.xaxis
+        total = self._turn(out, kin) if self.level or self.n_ref is not None else None
+        if total is not None:  # every frame turned about the base origin
+            xb, tT = xpos[:, 1:2], np.swapaxes(total, 1, 2)
+            xpos = xb + (xpos - xb) @ tT
+            xmat = total[:, None] @ xmat
+            xanchor = xb + (xanchor - xb) @ tT
+            xaxis = xaxis @ tT
+        R, Rb = xmat[:, 0], xmat[:, 1]
+        p_b, Js = self._local_many(R)
+        pw = xpos[:, 0] + _mv(R, p_b)
+        out[:, self.qadr:self.qadr + 3] -= pw
         status = np.zeros(N, np.uint8)
-        Jb = np.zeros((N, 6, 6))  # rows: body angular velocity, point velocity; cols: base dofs
-        Jb[:, 3:6, 0:3] = np.eye(3)
-        Jb[:, 0:3, 3:6] = Rb
-        Jb[:, 3:6, 3:6] = _cross(Rb, (pw - kin.xpos[:, 1])[:, :, None])
-        rhs = np.zeros((N, 6, k))
+        # the θ that move the contact body (the passive ones, the joints above it): a (N, c, 3)
+        # its angular velocity per unit θ̇, b its point's velocity; the other joints leave the
+        # base still
+        nc = npass + len(cols)
+        a = np.empty((N, nc, 3))
+        b = np.zeros((N, nc, 3))
         if self.line:
             assert self.point2 is not None
-            v = kin.xpos[:, 2] + kin.xmat[:, 2] @ self.point2 - pw
+            v = xpos[:, 2] + _mv(xmat[:, 2], self.point2) - pw
             B = v / np.linalg.norm(v, axis=1, keepdims=True)
-            rhs[:, 0:3, 0] = B
+            a[:, 0] = B
             status[np.abs(B @ self.up) > LINE_TOL] = CONTACT_TILTED
         else:
-            rhs[:, 0:3, 0:3] = np.eye(3)
-        ax = np.swapaxes(kin.xaxis, 1, 2) * chain  # (N, 3, na)
-        arm = np.swapaxes(pw[:, None, :] - kin.xanchor, 1, 2)
-        rhs[:, 0:3, npass:] = -np.where(slide, 0.0, ax)
-        rhs[:, 3:6, npass:] = -np.where(slide, ax, _cross(ax, arm))
+            a[:, :3] = np.eye(3)
+        if len(cols):
+            hinge = ~slide
+            a[:, npass:][:, hinge] = -xaxis[:, hinge]
+            a[:, npass:][:, slide] = 0.0
+            b[:, npass:][:, hinge] = -_cross(xaxis[:, hinge], pw[:, None, :] - xanchor[:, hinge])
+            b[:, npass:][:, slide] = -xaxis[:, slide]
+        base = np.empty((N, 6, nc))
+        r = pw - xpos[:, 1]
+        base[:, 0:3] = np.swapaxes(b - _cross(a, r[:, None, :]), 1, 2)  # v = b − a × r
+        base[:, 3:6] = np.swapaxes(Rb, 1, 2) @ np.swapaxes(a, 1, 2)  # w = R_bᵀ a
         G = np.zeros((N, self.nr, k))
-        G[:, self.base_rows, :] = np.linalg.solve(Jb, rhs)
+        G[:, self._base_sl, :npass] = base[:, :, :npass]
+        if len(cols):
+            if isinstance(self._base_sl, slice):
+                G[:, self._base_sl, npass + cols] = base[:, :, npass:]
+            else:
+                G[:, self._base_sl[:, None], (npass + cols)[None, :]] = base[:, :, npass:]
         G[:, self.rows_a, np.arange(npass, k)] = 1.0
-        return MapResult(out, G, np.zeros((N, 3)), None, status if status.any() else None)
+        P: np.ndarray | None = None
+        if Js is not None:  # the contact point moves over the foot as it turns (Eq. 44)
+            d_b = _mv(np.swapaxes(R, 1, 2), -self.up)
+            wf = np.swapaxes(R, 1, 2) @ np.swapaxes(a[:, :npass], 1, 2)  # (N, 3, npass)
+            P = np.zeros((N, 3, k))
+            P[:, :, :npass] = R @ (Js @ -np.cross(wf, d_b[:, :, None], axis=1))
+        return MapResult(out, G, np.zeros((N, 3)), P, status if status.any() else None)
 
-    def _chain(self):
-        """(which actuated dofs move the contact body, which are slides, their joints), built
-        once."""
+    def _chain(self) -> tuple[np.ndarray, np.ndarray, list[int]]:
+        """(indices into the actuated joints of those that move the contact body, which of
+        them are slides, their joint ids), built once."""
         cached = getattr(self, "_chain_cache", None)
         if cached is None:
             from ..dynamics import dof_chain
 
             m = self.model
-            jids = [int(m.dof_jntid[v]) for v in self.act_dofs]
-            slide = np.array([m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE for j in jids])
-            cached = (dof_chain(m, self.body, self.act_dofs), slide, jids)
+            cols = np.flatnonzero(dof_chain(m, self.body, self.act_dofs))
+            jids = [int(m.dof_jntid[self.act_dofs[c]]) for c in cols]
+            slide = np.array([m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE for j in jids], bool)
+            cached = (cols, slide, jids)
             self._chain_cache = cached
         return cached
-
-    def _apply_points(self, qpos: np.ndarray) -> MapResult:
-        """Point by point (MuJoCo's mj_jac): contact points that move over the foot."""
-        m, d = self.model, self.data
-        N = qpos.shape[0]
-        k = len(self.passive) + len(self.rows_a)
-        G = np.zeros((N, self.nr, k))
-        P: np.ndarray | None = None
-        out = np.empty_like(qpos)
-        status = np.zeros(N, np.uint8)
-        jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
-        for i in range(N):
-            q = self.pose(qpos[i])
-            out[i] = q
-            if self.tilted(q):
-                status[i] = CONTACT_TILTED
-            d.qpos[:] = q
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_comPos(m, d)
-            R = d.xmat[self.body].reshape(3, 3)
-            p_b, Js = self._local(R)
-            pw = d.xpos[self.body] + R @ p_b
-            mujoco.mj_jac(m, d, jp, jr, pw, self.body)
-            JC = np.vstack([jr, jp])  # (6, nv): body angular velocity, point velocity
-            Jb = JC[:, self.base_dofs]
-            if self.line:  # the line as it is here (along n to LINE_TOL where not flagged)
-                B = self.axis(q)[:, None]
-            else:
-                B = np.eye(3)
-            for col in range(B.shape[1]):
-                rhs = np.concatenate([B[:, col], np.zeros(3)])
-                G[i, self.base_rows, col] = np.linalg.solve(Jb, rhs)
-            for c, (row, dof) in enumerate(zip(self.rows_a, self.act_dofs)):
-                col = len(self.passive) + c
-                G[i, self.base_rows, col] = -np.linalg.solve(Jb, JC[:, dof])
-                G[i, row, col] = 1.0
-            if Js is not None:  # the contact point moves over the foot as it turns (Eq. 44)
-                if P is None:
-                    P = np.zeros((N, 3, k))
-                d_b = R.T @ (-self.up)
-                for j in range(B.shape[1]):
-                    P[i, :, j] = R @ (Js @ (-np.cross(R.T @ B[:, j], d_b)))
-        contact = np.zeros((N, 3))
-        return MapResult(out, G, contact, P, status if status.any() else None)
 
     def base_qpos(self, qpos: np.ndarray) -> np.ndarray | None:
         return qpos[:, self.qadr:self.qadr + 7] if self.level else None
@@ -290,10 +341,17 @@ class FloatingContact(Mapping):
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a × b along axis 1 of (N, 3, ...) arrays (broadcasting)."""
-    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
-                     a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+    """a × b along the last axis (broadcasting; cheaper than np.cross on small arrays)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A x for matrices A (N, 3, 3) and vectors x (N, 3) or (3,)."""
+    if x.ndim == 1:
+        return A @ x
+    return np.einsum("nij,nj->ni", A, x)
 
 
 def path_joints(m: mujoco.MjModel, a: int, b: int) -> list[int]:

@@ -101,6 +101,7 @@ class PlanarFloating(Mapping):
         self.slide_rows = [pos[v] for v in self.slide_dofs]
         self.col_dofs = [int(model.jnt_dofadr[j]) for j in [hinge, *actuated]]
         self.col_rows = [pos[v] for v in self.col_dofs]
+        self.n_axis = np.asarray(n, float)
 
     def _point_world(self) -> np.ndarray:
         d = self.data
@@ -130,20 +131,71 @@ class PlanarFloating(Mapping):
         G[np.array(self.slide_rows)[:, None], np.arange(k)[None, :]] = -sol
         G[self.col_rows, np.arange(k)] = 1.0
 
+    def _batched(self, qpos: np.ndarray, point: np.ndarray | None = None):
+        """The placement and velocity map batched over configurations qpos (N, nq): one
+        multi-copy kinematics pass, the contact point ``point`` (N, 3) in the body frame
+        (default: :attr:`point`); returns (placed qpos, G, contact point in the world, the
+        body's angular velocity about n per unit θ̇ (N, k)).
+
+        The slides translate the whole robot, so placing it moves every point by the same
+        vector and leaves the Jacobians (differences of positions) unchanged; the in-plane
+        rows of the point's Jacobian (as ``mj_jac``: a slide's axis, a hinge's axis × (p −
+        anchor)) give the slides' rates by a 2×2 solve in closed form."""
+        from ..dynamics import kinematics, robot_root
+
+        m = self.model
+        N, k = qpos.shape[0], len(self.col_dofs)
+        chain, hinge, jids, before = self._columns()
+        kin = kinematics(m, robot_root(m, self.body), qpos, bodies=(self.body,),
+                         joints=(*self.slides, *jids))
+        R = kin.xmat[:, 0]
+        pw = kin.xpos[:, 0] + (R @ self.point if point is None
+                               else np.einsum("nij,nj->ni", R, point))
+        S = kin.xaxis[:, :2] @ self.plane.T  # (N, slide, plane row): Sᵀ
+        # S x = y for the 2×2 S = [[s00, s01], [s10, s11]] (columns: slides)
+        s00, s10, s01, s11 = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
+        det = s00 * s11 - s01 * s10
+        y = -(pw @ self.plane.T)
+        dq = np.stack([s11 * y[:, 0] - s01 * y[:, 1], s00 * y[:, 1] - s10 * y[:, 0]], 1) \
+            / det[:, None]
+        out = qpos.copy()
+        out[:, self.slide_q] += dq
+        shift = dq[:, :, None] * kin.xaxis[:, :2]  # (N, slide, 3): each slide's translation
+        contact = pw + shift.sum(axis=1)
+        # a joint's anchor moves with the slides before it (a root hinge listed before the
+        # slides stays): the arm from it to the placed contact point
+        ax, anc = kin.xaxis[:, 2:], kin.xanchor[:, 2:]
+        arm = pw[:, None, :] - anc + (1.0 - before) @ shift
+        vel = np.where(hinge[:, None], np.cross(ax, arm), ax) * chain[:, None]
+        Jc = vel @ self.plane.T  # (N, k, 2): in-plane velocity per unit θ̇ (transposed)
+        G = np.zeros((N, self.nr, k))
+        j0, j1 = Jc[:, :, 0], Jc[:, :, 1]
+        G[:, self.slide_rows[0], :] = -(s11[:, None] * j0 - s01[:, None] * j1) / det[:, None]
+        G[:, self.slide_rows[1], :] = -(s00[:, None] * j1 - s10[:, None] * j0) / det[:, None]
+        G[:, self.col_rows, np.arange(k)] = 1.0
+        spin = (ax @ self.n_axis) * (chain * hinge)  # (N, k)
+        return out, G, contact, spin
+
+    def _columns(self) -> tuple[np.ndarray, np.ndarray, list[int], np.ndarray]:
+        """(1.0 where θ's dof moves the contact body, True where it is a hinge, θ's joint
+        ids, (k, 2) 1.0 where a slide comes before θ's joint in the kinematic chain), built
+        once."""
+        cached = getattr(self, "_col_cache", None)
+        if cached is None:
+            from ..dynamics import dof_chain
+
+            m = self.model
+            jids = [int(m.dof_jntid[v]) for v in self.col_dofs]
+            hinge = np.array([m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE for j in jids], bool)
+            root = int(m.jnt_bodyid[self.slides[0]])
+            before = np.array([[1.0 if int(m.jnt_bodyid[j]) != root or s < j else 0.0
+                                for s in self.slides] for j in jids])
+            cached = (dof_chain(m, self.body, self.col_dofs), hinge, jids, before)
+            self._col_cache = cached
+        return cached
+
     def apply(self, qpos: np.ndarray) -> MapResult:
-        m, d = self.model, self.data
-        N = qpos.shape[0]
-        G = np.zeros((N, self.nr, len(self.col_dofs)))
-        out = np.empty_like(qpos)
-        contact = np.empty((N, 3))
-        for i in range(N):
-            q = self._place(qpos[i])
-            out[i] = q
-            d.qpos[:] = q
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_comPos(m, d)
-            contact[i] = self._point_world()
-            self._velocity_map(contact[i], G[i])
+        out, G, contact, _ = self._batched(qpos)
         return MapResult(out, G, contact, None)
 
     def _plane_ties(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
@@ -259,30 +311,52 @@ class PlanarRolling(PlanarFloating):
         return np.array([p[0], 0.0, p[1]]), rate, sup.step, sup.radius
 
     def apply(self, qpos: np.ndarray) -> MapResult:
-        m, d = self.model, self.data
+        """Batched (:meth:`PlanarFloating._batched`) with the support points vectorised;
+        points whose support needs the scalar path (a curvature step, a spline) go through
+        :meth:`_apply_one`."""
+        from ..dynamics import kinematics, robot_root
+        from .rolling import _support_many
+
+        m = self.model
         N, k = qpos.shape[0], len(self.col_dofs)
-        G = np.zeros((N, self.nr, k))
-        P = np.zeros((N, 3, k))
-        out = np.empty_like(qpos)
-        contact = np.empty((N, 3))
+        kin = kinematics(m, robot_root(m, self.body), qpos, bodies=(self.body,))
+        R = kin.xmat[:, 0]
+        bx, bz = R[:, :, 0], R[:, :, 2]
+        down = -self.up
+        psi = np.arctan2(bz @ down, bx @ down)
+        dpsi = -(np.cross(bx, bz) @ self.n)  # the down direction turns the other way
+        p, dp, radius, scalar = _support_many(self.shape, psi)
+        rate = ((dp[:, :1] * bx + dp[:, 1:] * bz) @ self.plane[0]) * dpsi
+        if self.ground_radius is not None:  # the curvatures add (see rolling.Rolling2D)
+            rate = rate * (self.ground_radius / (self.ground_radius + radius))
+        point = np.zeros((N, 3))
+        point[:, 0], point[:, 2] = p[:, 0], p[:, 1]
+        out, G, contact, spin = self._batched(qpos, point)
+        P = rate[:, None, None] * self.plane[0][None, :, None] * spin[:, None, :]
         status = np.zeros(N, np.uint8)
-        jr = np.zeros((3, m.nv))
-        for i in range(N):
-            d.qpos[:] = qpos[i]
-            mujoco.mj_kinematics(m, d)
-            self.point, rate, step, _ = self._support()
-            q = self._place(qpos[i])  # translations: the support point stays the same
-            out[i] = q
-            d.qpos[:] = q
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_comPos(m, d)
-            contact[i] = self._point_world()
-            self._velocity_map(contact[i], G[i], jr)
-            spin = self.n @ jr[:, self.robot_dof_list] @ G[i]  # (k,) foot rotation about n
-            P[i] = rate * self.plane[0][:, None] * spin[None, :]
-            if step:
-                status[i] = CURVATURE_STEP
+        if scalar.any():
+            jr = np.zeros((3, m.nv))
+            for i in np.flatnonzero(scalar):
+                out[i], G[i], contact[i], P[i], step = self._apply_one(qpos[i], k, jr)
+                if step:
+                    status[i] = CURVATURE_STEP
         return MapResult(out, G, contact, P, status)
+
+    def _apply_one(self, q0: np.ndarray, k: int, jr: np.ndarray):
+        """One configuration through MuJoCo's mj_jac: (qpos, G, contact, its rate, step)."""
+        m, d = self.model, self.data
+        G = np.zeros((self.nr, k))
+        d.qpos[:] = q0
+        mujoco.mj_kinematics(m, d)
+        self.point, rate, step, _ = self._support()
+        q = self._place(q0)  # translations: the support point stays the same
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        contact = self._point_world()
+        self._velocity_map(contact, G, jr)
+        spin = self.n @ jr[:, self.robot_dof_list] @ G  # (k,) foot rotation about n
+        return q, G, contact, rate * self.plane[0][:, None] * spin[None, :], step
 
     def with_side(self, side: str) -> PlanarRolling:
         other = copy.copy(self)

@@ -59,3 +59,106 @@ def balance_rotation(c: np.ndarray, up: np.ndarray, n: np.ndarray | None) -> np.
     if np.linalg.norm(c) < 1e-15:
         return np.eye(3)
     return rotation_between(c / np.linalg.norm(c), up)
+
+
+# ---- batched over N configurations (the maps' path; the functions above are its reference) ----
+
+
+def _skew(k: np.ndarray) -> np.ndarray:
+    """Cross-product matrices (N, 3, 3) of vectors (N, 3)."""
+    K = np.zeros(k.shape[:-1] + (3, 3))
+    K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -k[..., 2], k[..., 1], -k[..., 0]
+    K[..., 1, 0], K[..., 2, 0], K[..., 2, 1] = k[..., 2], -k[..., 1], k[..., 0]
+    return K
+
+
+def axis_angle_many(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """:func:`axis_angle` of unit axes (N, 3) (or one (3,)) and angles (N,): (N, 3, 3)."""
+    angle = np.asarray(angle, float)
+    K = _skew(np.broadcast_to(np.asarray(axis, float), angle.shape + (3,)))
+    return np.eye(3) + np.sin(angle)[:, None, None] * K \
+        + (1 - np.cos(angle))[:, None, None] * (K @ K)
+
+
+def rotation_between_many(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`rotation_between` of unit vectors a (N, 3) and b (N, 3) or (3,): (N, 3, 3)."""
+    b = np.broadcast_to(np.asarray(b, float), a.shape)
+    w = np.cross(a, b)
+    s = np.sqrt(np.einsum("ni,ni->n", w, w))
+    c = np.einsum("ni,ni->n", a, b)
+    small = s < 1e-15
+    k = w / np.where(small, 1.0, s)[:, None]
+    angle = np.arctan2(s, c)
+    if small.any():  # parallel: the identity; opposite: a half turn about an axis across a
+        ref = np.where((np.abs(a[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+        p = np.cross(a, ref)
+        p /= np.linalg.norm(p, axis=1, keepdims=True)
+        k = np.where(small[:, None], np.where((c > 0)[:, None], 0.0, p), k)
+        angle = np.where(small, np.where(c > 0, 0.0, math.pi), angle)
+    return axis_angle_many(k, angle)
+
+
+def balance_rotation_many(c: np.ndarray, up: np.ndarray, n: np.ndarray | None) -> np.ndarray:
+    """:func:`balance_rotation` of CoM offsets c (N, 3): (N, 3, 3)."""
+    if n is not None:
+        cp = c - np.outer(c @ n, n)
+        zero = np.linalg.norm(cp, axis=1) < 1e-15
+        angle = np.arctan2(np.cross(cp, up) @ n, cp @ up)
+        return axis_angle_many(n, np.where(zero, 0.0, angle))
+    nc = np.linalg.norm(c, axis=1)
+    zero = nc < 1e-15
+    out = rotation_between_many(c / np.where(zero, 1.0, nc)[:, None], up)
+    out[zero] = np.eye(3)
+    return out
+
+
+def mat2quat_many(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (N, 4) (w, x, y, z) of rotation matrices (N, 3, 3): MuJoCo's
+    ``mju_mat2Quat`` (the same branches, so the same sign)."""
+    m = R.reshape(-1, 9)
+    q = np.empty((len(m), 4))
+    tr = m[:, 0] + m[:, 4] + m[:, 8]
+    b0 = tr > 0
+    b1 = ~b0 & (m[:, 0] > m[:, 4]) & (m[:, 0] > m[:, 8])
+    b2 = ~b0 & ~b1 & (m[:, 4] > m[:, 8])
+    b3 = ~b0 & ~b1 & ~b2
+    for sel, big, rest, diag in (
+            (b0, 0, ((1, 7, 5, -1), (2, 2, 6, -1), (3, 3, 1, -1)), (1, 1, 1)),
+            (b1, 1, ((0, 7, 5, -1), (2, 1, 3, 1), (3, 2, 6, 1)), (1, -1, -1)),
+            (b2, 2, ((0, 2, 6, -1), (1, 1, 3, 1), (3, 5, 7, 1)), (-1, 1, -1)),
+            (b3, 3, ((0, 3, 1, -1), (1, 2, 6, 1), (2, 5, 7, 1)), (-1, -1, 1))):
+        if not sel.any():
+            continue
+        ms = m[sel]
+        qb = 0.5 * np.sqrt(1 + diag[0] * ms[:, 0] + diag[1] * ms[:, 4] + diag[2] * ms[:, 8])
+        qs = np.empty((len(ms), 4))
+        qs[:, big] = qb
+        for i, x, y, sgn in rest:
+            qs[:, i] = 0.25 * (ms[:, x] + sgn * ms[:, y]) / qb
+        q[sel] = qs
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def mul_quat_many(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Quaternion products a ⊗ b (N, 4) (MuJoCo's ``mju_mulQuat``)."""
+    aw, ax, ay, az = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
+    bw, bx, by, bz = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw], axis=1)
+
+
+def turn_base_many(q: np.ndarray, qadr: int, R: np.ndarray,
+                   rows: np.ndarray | None = None) -> None:
+    """:func:`turn_base` in place on configurations q (N, nq) by rotations R (N, 3, 3); only
+    the ``rows`` (a mask (N,)) when given."""
+    sl = slice(qadr + 3, qadr + 7)
+    if rows is not None:
+        if rows.any():
+            sub = q[rows]
+            turn_base_many(sub, qadr, R[rows])
+            q[rows, sl] = sub[:, sl]
+        return
+    out = mul_quat_many(mat2quat_many(R), q[:, sl])
+    q[:, sl] = out / np.linalg.norm(out, axis=1, keepdims=True)

@@ -171,3 +171,14 @@ def ellipsoid_support(semi2: np.ndarray, center: np.ndarray, d: np.ndarray) -> t
     p = center + semi2 * d / s
     Js = np.diag(semi2) / s - np.outer(semi2 * d, semi2 * d) / s**3
     return p, Js
+
+
+def ellipsoid_support_many(semi2: np.ndarray, center: np.ndarray,
+                           d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`ellipsoid_support` for N directions d (N, 3): points (N, 3), derivatives
+    (N, 3, 3)."""
+    Ad = semi2 * d
+    s = np.sqrt(np.einsum("ni,ni->n", d, Ad))
+    Js = np.eye(3) * (semi2 / s[:, None])[:, None, :] \
+        - Ad[:, :, None] * Ad[:, None, :] / (s ** 3)[:, None, None]
+    return center + Ad / s[:, None], Js

@@ -34,7 +34,7 @@ from .area import equivalent_radius
 from .base import SimConstraints
 from .floating import FloatingContact
 from .registry import register
-from .shapes import ellipsoid_support
+from .shapes import ellipsoid_support, ellipsoid_support_many
 
 if TYPE_CHECKING:
     from ..model import LoadedModel
@@ -70,6 +70,10 @@ class FloatingSole(FloatingContact):
 
     def _local(self, R: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         return ellipsoid_support(self.A2, self.center, R.T @ (-self.up))
+
+    def _local_many(self, R: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        return ellipsoid_support_many(self.A2, self.center,
+                                      np.einsum("nji,j->ni", R, -self.up))
 
     def contact_radius(self, q: np.ndarray) -> float | None:
         """The smaller of the sole's equivalent radii (the stabler axis has the larger one)."""

@@ -54,6 +54,24 @@ def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
 
 
+def _lstsq(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.lstsq(A[i], b[i], rcond=None)`` for every i: A (N, 3, n), b (N, 3) →
+    (N, n). Square systems away from singularity (|det| above 1e-6 times the product of the
+    column norms) by a batched solve, the rest by the pseudo-inverse (the same cut-off of
+    small singular values as lstsq)."""
+    N, r, n = A.shape
+    x = np.empty((N, n))
+    rest = np.ones(N, bool)
+    if r == n == 3:
+        det = np.linalg.det(A)
+        rest = ~(np.abs(det) > 1e-6 * np.prod(np.linalg.norm(A, axis=1), axis=1))
+        ok = ~rest
+        x[ok] = np.linalg.solve(A[ok], b[ok, :, None])[..., 0]
+    if rest.any():
+        x[rest] = (np.linalg.pinv(A[rest], rtol=None) @ b[rest, :, None])[..., 0]
+    return x
+
+
 def _path_joints(m: mujoco.MjModel, top: int, body: int) -> list[int]:
     """Joint ids on the path from body ``top`` (exclusive) down to ``body`` (inclusive), from
     the torso outwards."""
@@ -308,35 +326,48 @@ class Stance(Mapping):
     # ---- velocity map --------------------------------------------------------------------------
 
     def apply(self, qpos: np.ndarray) -> MapResult:
-        m, d = self.model, self.data
+        """Batched: one multi-copy kinematics pass; θ1 and θ2 turn the robot (the torso) about
+        the foot line (the parallel hip line) — base velocities in closed form — and the
+        supporting legs' rates keep the feet put: per leg the least-squares solution (as
+        ``lstsq``) of its foot's Jacobian J_leg q̇_leg = −(the foot's velocity with the legs
+        frozen), by a batched solve for three-joint legs away from singular poses, else the
+        pseudo-inverse."""
+        from ..dynamics import kinematics
+
+        m = self.model
         N = qpos.shape[0]
-        G = np.zeros((N, m.nv, 2))
-        contact = np.zeros((N, 3))
-        jac = np.zeros((3, m.nv))
-        fa_id, fb_id = self.support
         fv = int(m.jnt_dofadr[int(m.body_jntadr[self.base])])
-        base = slice(fv, fv + 6)
-        for i in range(N):
-            d.qpos[:] = qpos[i]
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_comPos(m, d)
-            fa, fb = d.xpos[fa_id].copy(), d.xpos[fb_id].copy()
-            ha = self.hip_points(d)[0]
-            axis = (fb - fa) / np.linalg.norm(fb - fa)
-            xb = d.xpos[self.base]
-            Rb = d.xmat[self.base].reshape(3, 3)
-            contact[i] = fa
-            for col, point in ((0, fa), (1, ha)):
-                G[i, fv:fv + 3, col] = np.cross(axis, xb - point)  # base origin velocity (world)
-                G[i, fv + 3:fv + 6, col] = Rb.T @ axis  # base angular velocity (body frame)
-            # θ2: the supporting feet stay put, so the supporting legs follow (least squares for
-            # legs with more than three joints: the smallest joint rates that keep the foot put)
-            for k, foot in enumerate(self.support):
-                mujoco.mj_jacBody(m, d, jac, None, foot)
-                v = self.leg_v[k]
-                rhs = -jac[:, base] @ G[i, base, 1]
-                G[i, v, 1] = np.linalg.lstsq(jac[:, v], rhs, rcond=None)[0]
-        return MapResult(qpos, G, contact, None)
+        hip_bodies = [b for b, _ in self.hip_spec[:1]] if self.hip_spec is not None else []
+        bodies = [*self.support, self.base, *hip_bodies]
+        legs = [j for leg in self.leg_joints for j in leg]
+        kin = kinematics(m, self.base, qpos, bodies=bodies, joints=legs)
+        fa, fb, xb = kin.xpos[:, 0], kin.xpos[:, 1], kin.xpos[:, 2]
+        Rb = kin.xmat[:, 2]
+        if self.hip_spec is not None:
+            ha = kin.xpos[:, 3] + np.einsum("nij,j->ni", kin.xmat[:, 3], self.hip_spec[0][1])
+        else:
+            ha = kin.xanchor[:, 0]
+        axis = fb - fa
+        axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+        G = np.zeros((N, m.nv, 2))
+        w = np.einsum("nji,nj->ni", Rb, axis)  # the base's angular velocity, body frame
+        for col, point in ((0, fa), (1, ha)):
+            G[:, fv:fv + 3, col] = np.cross(axis, xb - point)  # base origin velocity (world)
+            G[:, fv + 3:fv + 6, col] = w
+        # θ2: the supporting feet stay put, so the supporting legs follow (least squares for
+        # legs with more than three joints: the smallest joint rates that keep the foot put)
+        start = 0
+        for k, (leg, foot) in enumerate(zip(self.leg_joints, (fa, fb))):
+            js = slice(start, start + len(leg))
+            start += len(leg)
+            slide = np.array([m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE for j in leg])
+            ax = kin.xaxis[:, js]
+            A = np.where(slide[:, None], ax, np.cross(ax, foot[:, None, :] - kin.xanchor[:, js]))
+            # the foot's velocity with the legs frozen: base translation plus its turn about
+            # the base origin (mj_jacBody's base columns times G's)
+            rhs = -(G[:, fv:fv + 3, 1] + np.cross(axis, foot - xb))
+            G[:, self.leg_v[k], 1] = _lstsq(np.swapaxes(A, 1, 2), rhs)
+        return MapResult(qpos, G, fa.copy(), None)
 
     def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
         """The feet held where they are; the torso moved by a virtual double pendulum (a hinge
