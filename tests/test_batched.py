@@ -18,6 +18,7 @@ from velgain_cli.evaluate import evaluate
 from velgain_cli.model import load_model
 from velgain_cli.problem import bind, build_problem
 from velgain_cli.spec import parse_spec
+from velgain_cli.status import CONTACT_TILTED
 
 TOL = 1e-12
 
@@ -61,19 +62,27 @@ def _gains_match(p, q):
 
 def _floating_reference(mp, q):
     """The floating contact point by point: the mapping's own pose (placement, and the turns
-    of a line contact), then mj_jac at that configuration."""
+    of a line contact or of level/balanced, :meth:`FloatingContact.pose`), then mj_jac at that
+    configuration and the 6×6 base solve; a contact point that moves over the foot (a sole)
+    from the mapping's per-point ``_local`` with its rate (Eq. 44). Returns (qpos, G, contact
+    rate or None, status)."""
     m, d = mp.model, mujoco.MjData(mp.model)
     npass = len(mp.passive)
-    G = np.zeros((len(q), mp.nr, npass + len(mp.rows_a)))
+    N, k = len(q), npass + len(mp.rows_a)
+    G = np.zeros((N, mp.nr, k))
+    P = None
+    status = np.zeros(N, np.uint8)
     out = q.copy()
     jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
-    for i in range(len(q)):
+    for i in range(N):
         out[i] = mp.pose(q[i])
+        status[i] = CONTACT_TILTED if mp.tilted(out[i]) else 0
         d.qpos[:] = out[i]
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         R = d.xmat[mp.body].reshape(3, 3)
-        mujoco.mj_jac(m, d, jp, jr, d.xpos[mp.body] + R @ mp.point, mp.body)
+        p_b, Js = mp._local(R)
+        mujoco.mj_jac(m, d, jp, jr, d.xpos[mp.body] + R @ p_b, mp.body)
         JC = np.vstack([jr, jp])
         Jb = JC[:, mp.base_dofs]
         B = mp.axis(out[i])[:, None] if mp.line else np.eye(3)
@@ -82,7 +91,27 @@ def _floating_reference(mp, q):
         for c, (row, dof) in enumerate(zip(mp.rows_a, mp.act_dofs), start=npass):
             G[i, mp.base_rows, c] = -np.linalg.solve(Jb, JC[:, dof])
             G[i, row, c] = 1.0
-    return out, G
+        if Js is not None:
+            P = np.zeros((N, 3, k)) if P is None else P
+            d_b = R.T @ (-mp.up)
+            for c in range(npass):
+                P[i, :, c] = R @ (Js @ (-np.cross(R.T @ B[:, c], d_b)))
+    return out, G, P, status
+
+
+def _floating_match(p, q, gains: int = 4):
+    """Batched apply = the per-point reference (and the gains, batched = per point)."""
+    mr = p.mapping.apply(q)
+    out, G, P, status = _floating_reference(p.mapping, q)
+    _close(mr.qpos, out)
+    _close(mr.G, G)
+    assert (mr.contact_rate is None) == (P is None)
+    if P is not None:
+        _close(mr.contact_rate, P)
+    np.testing.assert_array_equal(np.zeros(len(q), np.uint8) if mr.status is None
+                                  else mr.status, status)
+    _gains_match(p, q[:gains])
+    return mr
 
 
 def _rolling3d_reference(mp, q):
@@ -129,12 +158,7 @@ def test_floating_point_batched_equals_mj_jac(tmp_path):
                '<freejoint name="root"/>')
     p = bind(lm, parse_spec("contact: {type: point, body: link1, point: [0.01, -0.02, 0.03]}\n"
                             "actuated: [hx, hy]\n"))
-    q = _random_q(p, 40)
-    mr = p.mapping.apply(q)
-    out, G = _floating_reference(p.mapping, q)
-    _close(mr.qpos, out)
-    _close(mr.G, G)
-    _gains_match(p, q[:6])
+    _floating_match(p, _random_q(p, 40), 6)
 
 
 def test_floating_line_batched_equals_mj_jac(tmp_path):
@@ -142,12 +166,7 @@ def test_floating_line_batched_equals_mj_jac(tmp_path):
                '<freejoint name="root"/>')
     p = bind(lm, parse_spec("contact: {type: line, points: [[link1, [0, 0.01, 0]], "
                             "[link1, [0, -0.01, 0]]]}\nactuated: [q2]\n"))
-    q = _random_q(p, 40, seed=1)
-    mr = p.mapping.apply(q)
-    out, G = _floating_reference(p.mapping, q)
-    _close(mr.qpos, out)
-    _close(mr.G, G)
-    _gains_match(p, q[:6])
+    _floating_match(p, _random_q(p, 40, seed=1), 6)
 
 
 def test_floating_hyq_batched_equals_mj_jac(tmp_path):
@@ -161,12 +180,7 @@ def test_floating_hyq_batched_equals_mj_jac(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ModelWarning)
         p = bind(load_model(hyq_urdf(), floating_base=True), spec)
-    q = _random_q(p, 30, seed=2)
-    mr = p.mapping.apply(q)
-    out, G = _floating_reference(p.mapping, q)
-    _close(mr.qpos, out)
-    _close(mr.G, G)
-    _gains_match(p, q[:4])
+    _floating_match(p, _random_q(p, 30, seed=2))
 
 
 @pytest.mark.parametrize("name,spec", [
@@ -260,9 +274,244 @@ def test_floating_turned_bases_batched_equal_mj_jac(tmp_path, extra):
                '<freejoint name="root"/>')
     p = bind(lm, parse_spec("contact: {type: point, body: link1, point: [0.01, -0.02, 0.03]}\n"
                             "actuated: [hx, hy]\n" + extra))
-    q = _random_q(p, 20, seed=8)
+    _floating_match(p, _random_q(p, 20, seed=8))
+
+
+# ---- batched base turns, soles, lines, stances, planar floating bases -------------------------
+
+
+def test_batched_rotations_equal_the_scalar_ones():
+    """The batched rotation helpers of the base turns equal their per-point versions (and
+    MuJoCo's quaternion calls), including the parallel / opposite / zero special cases."""
+    import velgain_cli.mappings.pose as P
+
+    rng = np.random.default_rng(11)
+    quats = rng.normal(size=(200, 4))
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    R = np.empty((200, 9))
+    for i in range(200):
+        mujoco.mju_quat2Mat(R[i], quats[i])
+    R = np.concatenate([R.reshape(-1, 3, 3), [np.eye(3), np.diag([1.0, -1, -1]),
+                                              np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])]])
+    got = P.mat2quat_many(R)
+    for i in range(len(R)):
+        ref = np.empty(4)
+        mujoco.mju_mat2Quat(ref, R[i].ravel())
+        _close(got[i], ref)
+    prod = P.mul_quat_many(quats[:100], quats[100:])
+    for i in range(100):
+        ref = np.empty(4)
+        mujoco.mju_mulQuat(ref, quats[i], quats[100 + i])
+        _close(prod[i], ref)
+    a = rng.normal(size=(60, 3))
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    up, n = np.array([0.0, 0, 1]), np.array([0.6, 0.8, 0])
+    a[:3] = [up, -up, [-0.6, -0.8, 0]]  # parallel to up, opposite to up, opposite to n
+    ang = rng.uniform(-4, 4, 60)
+    _close(P.axis_angle_many(a, ang), [P.axis_angle(a[i], ang[i]) for i in range(60)])
+    for b in (up, n):
+        _close(P.rotation_between_many(a, b), [P.rotation_between(x, b) for x in a])
+    c = rng.normal(size=(60, 3))
+    c[:3] = [0.0, 0, 0], 2 * n, 0.5 * up  # no offset, along the line, above the contact
+    for line in (None, n):
+        _close(P.balance_rotation_many(c, up, line), [P.balance_rotation(x, up, line) for x in c])
+    Q = np.tile(rng.normal(size=9), (60, 1))
+    Q[:, 2:6] = quats[:60]
+    rows = rng.uniform(size=60) > 0.5
+    turned = Q.copy()
+    P.turn_base_many(turned, 2, R[:60], rows)
+    for i in range(60):
+        _close(turned[i], P.turn_base(Q[i], 2, R[i]) if rows[i] else Q[i])
+
+
+QUAD = """<mujoco model="quad"><compiler angle="radian"/><worldbody>
+<body name="base" pos="0 0 0.4"><freejoint name="root"/>
+ <inertial pos="0.01 0.005 0.02" mass="8" diaginertia="0.08 0.2 0.25"/>{legs}
+</body></worldbody></mujoco>"""
+
+
+def _quad_leg(name: str, x: float, y: float, extra: str = "") -> str:
+    return f"""
+ <body name="{name}_hip" pos="{x} {y} 0"><joint name="{name}_haa" axis="1 0 0"/>
+  <inertial pos="0 {0.02 if y > 0 else -0.02} 0" mass="0.6" diaginertia="0.002 0.002 0.002"/>
+  <body name="{name}_thigh" pos="0 {0.05 if y > 0 else -0.05} 0"><joint name="{name}_hfe" axis="0 1 0"/>
+   <inertial pos="0 0 -0.1" mass="0.9" diaginertia="0.006 0.006 0.001"/>
+   <body name="{name}_shank" pos="0 0 -0.2"><joint name="{name}_kfe" axis="0 1 0"/>
+    <inertial pos="0.005 0 -0.1" mass="0.3" diaginertia="0.003 0.003 0.0005"/>{extra}
+    <body name="{name}_foot" pos="0 0 -0.2"><inertial pos="0 0 0" mass="0.05" diaginertia="1e-5 1e-5 1e-5"/>
+    </body></body></body></body>"""
+
+
+def _quad(tmp_path, spec: str, fourth_joint: bool = False):
+    ankle = '<joint name="{}_ank" axis="0 1 0" pos="0 0 -0.1"/>'
+    legs = "".join(_quad_leg(nm, x, y, ankle.format(nm) if fourth_joint and nm == "fl" else "")
+                   for nm, x, y in (("fl", 0.2, 0.1), ("fr", 0.2, -0.1), ("hl", -0.2, 0.1),
+                                    ("hr", -0.2, -0.1)))
+    (tmp_path / "quad.xml").write_text(QUAD.format(legs=legs))
+    return bind(load_model(tmp_path / "quad.xml"), parse_spec(spec))
+
+
+@pytest.mark.parametrize("extra", ["", "level: true\n", "balanced: true\n"])
+def test_floating_two_feet_line_batched_equals_mj_jac(tmp_path, extra):
+    """A line through two feet (the stance legs held): the turn about the vertical that puts
+    the line along n, or level / balanced, batched, equal the per-point pose and mj_jac."""
+    p = _quad(tmp_path, "floating_base: true\n" + extra + "contact: {type: line, points: "
+              "[[fl_foot, [0, 0, 0]], [hr_foot, [0.01, 0, 0]]]}\n")
+    q = _random_q(p, 40, seed=12)
+    mr = _floating_match(p, q)
+    assert mr.status is None or not extra  # level turns the line along n: never tilted
+
+
+@pytest.mark.parametrize("extra", ["", "level: true\n", "balanced: true\n"])
+def test_floating_heel_toe_line_batched_equals_mj_jac(tmp_path, extra):
+    """A heel-toe line on one foot: tilted lines flagged, level / balanced turns, batched."""
+    from test_level_stance import HEEL, LEG, TOE
+
+    (tmp_path / "leg.xml").write_text(LEG)
+    p = bind(load_model(tmp_path / "leg.xml"), parse_spec(
+        f"floating_base: true\n{extra}contact: {{type: line, points: [[foot, {HEEL}], "
+        f"[foot, {TOE}]]}}\n"))
+    q = _random_q(p, 40, seed=13)
+    mr = _floating_match(p, q)
+    if not extra:
+        assert mr.status is not None and mr.status.any()  # random ankles tilt the line
+
+
+@pytest.mark.parametrize("extra", ["", "level: true\n"])
+def test_floating_sole_batched_equals_per_point(tmp_path, extra):
+    """A compliant sole on a free base: the support point moving over the rocker and its rate
+    (Eq. 44), batched, equal the per-point ellipsoid support and mj_jac."""
+    from test_sole3d import _leg
+
+    (tmp_path / "leg.xml").write_text(_leg("1 0 0 0"))
+    p = bind(load_model(tmp_path / "leg.xml"), parse_spec(
+        f"floating_base: true\n{extra}contact: {{type: area, foot: {{body: foot, size: "
+        "[0.24, 0.12], center: [0.05, 0, -0.1]}, stiffness: [4.0e4, 9.0e4]}\n"))
+    mr = _floating_match(p, _random_q(p, 40, seed=14))
+    assert mr.contact_rate is not None
+
+
+def _stance_reference(mp, q):
+    """The stance velocity map point by point: mj_jacBody of each supporting foot, lstsq.
+    Also returns each point's largest leg-Jacobian condition number."""
+    m, d = mp.model, mujoco.MjData(mp.model)
+    N = len(q)
+    G, contact, jac = np.zeros((N, m.nv, 2)), np.zeros((N, 3)), np.zeros((3, m.nv))
+    cond = np.zeros(N)
+    fv = int(m.jnt_dofadr[int(m.body_jntadr[mp.base])])
+    base = slice(fv, fv + 6)
+    for i in range(N):
+        d.qpos[:] = q[i]
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        fa, fb = d.xpos[mp.support[0]].copy(), d.xpos[mp.support[1]].copy()
+        ha = mp.hip_points(d)[0]
+        axis = (fb - fa) / np.linalg.norm(fb - fa)
+        xb, Rb = d.xpos[mp.base], d.xmat[mp.base].reshape(3, 3)
+        contact[i] = fa
+        for col, point in ((0, fa), (1, ha)):
+            G[i, fv:fv + 3, col] = np.cross(axis, xb - point)
+            G[i, fv + 3:fv + 6, col] = Rb.T @ axis
+        for k, foot in enumerate(mp.support):
+            mujoco.mj_jacBody(m, d, jac, None, foot)
+            v = mp.leg_v[k]
+            G[i, v, 1] = np.linalg.lstsq(jac[:, v], -jac[:, base] @ G[i, base, 1], rcond=None)[0]
+            cond[i] = max(cond[i], np.linalg.cond(jac[:, v]))
+    return G, contact, cond
+
+
+@pytest.mark.parametrize("hips,fourth", [(False, False), (True, False), (False, True)])
+def test_stance_batched_equals_mj_jac_lstsq(tmp_path, hips, fourth):
+    """The stance's batched velocity map equals mj_jacBody + lstsq per point: three-joint legs
+    (batched solve), a four-joint leg (pseudo-inverse), hip points from the spec."""
+    hip = ", hips: [[base, [0.2, 0.1, 0]], [base, [-0.2, -0.1, 0.01]]]" if hips else ""
+    p = _quad(tmp_path, "floating_base: true\ncontact: {type: stance, support: [fl_foot, hr_foot]"
+              f"{hip}}}\n", fourth)
+    q = _random_q(p, 40, seed=15)
+    q[:5, [int(p.model.jnt_qposadr[p.model.joint(j).id]) for j in ("hr_kfe", "hr_haa")]] = 0.0
+    mr = p.mapping.apply(q)  # the first five: the hind leg straight (singular)
+    G, contact, cond = _stance_reference(p.mapping, q)
+    assert (cond[:5] > 1e15).all()
+    for i in range(len(q)):  # two least-squares solvers agree to ~ε times the condition
+        _close(mr.G[i], G[i], TOL if cond[i] > 1e15 else max(TOL, 1e-15 * cond[i]))
+    _close(mr.contact, contact)
+
+
+def test_batched_lstsq_equals_numpy():
+    """The stance legs' batched least squares equals np.linalg.lstsq (rcond=None): square,
+    singular, over- and under-determined systems."""
+    from velgain_cli.mappings.stance import _lstsq
+
+    rng = np.random.default_rng(16)
+    for n in (2, 3, 4):
+        A = rng.normal(size=(30, 3, n))
+        A[:4, :, -1] = A[:4, :, 0]  # rank deficient
+        if n == 3:
+            A[4, :, 2] = A[4, :, 0] + 1e-9 * rng.normal(size=3)  # nearly singular
+        b = rng.normal(size=(30, 3))
+        x = _lstsq(A, b)
+        for i in range(30):
+            _close(x[i], np.linalg.lstsq(A[i], b[i], rcond=None)[0], 1e-9 if i == 4 else TOL)
+
+
+def _planar_reference(mp, q):
+    """A planar floating base point by point: its own placement (mj_kinematics, the slides'
+    2×2 solve) and mj_jac velocity map."""
+    m, d = mp.model, mujoco.MjData(mp.model)
+    mp.data = d
+    N, k = len(q), len(mp.col_dofs)
+    out, G, contact = q.copy(), np.zeros((N, mp.nr, k)), np.zeros((N, 3))
+    for i in range(N):
+        out[i] = mp._place(q[i])
+        d.qpos[:] = out[i]
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        contact[i] = mp._point_world()
+        mp._velocity_map(contact[i], G[i])
+    return out, G, contact
+
+
+@pytest.mark.parametrize("order", [("rootx", "rootz", "rooty"), ("rooty", "rootz", "rootx"),
+                                   ("rootz", "rooty", "rootx")])
+def test_planar_floating_batched_equals_mj_jac(tmp_path, order):
+    """Slides before and after the root hinge (a hinge listed first keeps its anchor as the
+    slides place the robot)."""
+    from test_contacts_planar_welded import hopper_xml
+
+    (tmp_path / "h.xml").write_text(hopper_xml("0 -1 0", "0 1 0", order))
+    p = bind(load_model(tmp_path / "h.xml"), parse_spec(
+        "floating_base: true\ncontact: {type: point, site: touch_toe}\n"))
+    q = _random_q(p, 40, seed=17)
     mr = p.mapping.apply(q)
-    out, G = _floating_reference(p.mapping, q)
-    _close(mr.qpos, out)
-    _close(mr.G, G)
+    out, G, contact = _planar_reference(p.mapping, q)
+    for a, b in ((mr.qpos, out), (mr.G, G), (mr.contact, contact)):
+        _close(a, b)
     _gains_match(p, q[:4])
+
+
+@pytest.mark.parametrize("foot", ["shape: circle, radius: 0.1, center: [0.05, 0, -0.05]",
+                                  "shape: profile, points: [[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], "
+                                  "[-0.1, 0.1]], rounding: 0.02"])
+def test_planar_rolling_floating_batched_equals_per_point(tmp_path, foot):
+    """A planar floating base on a rolling foot: vectorised supports equal the per-point path
+    (mj_jac, the shape's own support); flat sides (curvature steps) go the per-point way."""
+    from test_contacts_planar_welded import hopper_xml
+
+    (tmp_path / "h.xml").write_text(hopper_xml("0 -1 0", "0 1 0", ("rooty", "rootx", "rootz")))
+    p = bind(load_model(tmp_path / "h.xml"), parse_spec(
+        f"floating_base: true\ncontact: {{type: rolling, foot: {{body: foot, {foot}}}}}\n"))
+    mp = p.mapping
+    q = _random_q(p, 40, seed=18, spread=1.2)
+    if "profile" in foot:  # the foot's flat bottom down at the first five
+        q[:5, [int(p.model.jnt_qposadr[p.model.joint(j).id]) for j in
+               ("rooty", "thigh_joint", "leg_joint", "foot_joint")]] = 0.0
+    mr = mp.apply(q)
+    k, jr = len(mp.col_dofs), np.zeros((3, p.model.nv))
+    for i in range(len(q)):
+        qq, G, contact, P, step = mp._apply_one(q[i], k, jr)
+        for a, b in ((mr.qpos[i], qq), (mr.G[i], G), (mr.contact[i], contact),
+                     (mr.contact_rate[i], P)):
+            _close(a, b)
+        assert bool(mr.status[i]) == step
+    assert ("profile" in foot) == bool(mr.status[:5].all())
+    _gains_match(p, q[5:9])

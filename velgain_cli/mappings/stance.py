@@ -56,19 +56,20 @@ def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
 
 def _lstsq(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``np.linalg.lstsq(A[i], b[i], rcond=None)`` for every i: A (N, 3, n), b (N, 3) →
-    (N, n). Square systems away from singularity (|det| above 1e-6 times the product of the
-    column norms) by a batched solve, the rest by the pseudo-inverse (the same cut-off of
-    small singular values as lstsq)."""
+    (N, n). Well-conditioned square systems (|det| above 1e-3 times the product of the column
+    norms, which bounds the condition number to about 1e3, so the two agree to ~1e3 ε) by a
+    batched solve; the rest by the pseudo-inverse (lstsq's cut-off of small singular values)."""
     N, r, n = A.shape
     x = np.empty((N, n))
     rest = np.ones(N, bool)
     if r == n == 3:
         det = np.linalg.det(A)
-        rest = ~(np.abs(det) > 1e-6 * np.prod(np.linalg.norm(A, axis=1), axis=1))
+        rest = ~(np.abs(det) > 1e-3 * np.prod(np.linalg.norm(A, axis=1), axis=1))
         ok = ~rest
         x[ok] = np.linalg.solve(A[ok], b[ok, :, None])[..., 0]
     if rest.any():
-        x[rest] = (np.linalg.pinv(A[rest], rtol=None) @ b[rest, :, None])[..., 0]
+        cut = max(r, n) * np.finfo(float).eps  # lstsq's rcond=None
+        x[rest] = (np.linalg.pinv(A[rest], rtol=cut) @ b[rest, :, None])[..., 0]
     return x
 
 
