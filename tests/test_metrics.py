@@ -77,3 +77,90 @@ def test_triple_best_combination(shipped):
     # inf-norm, unit weights: both joints at full speed in the same sense: -1/14 - 1/21
     assert ev.best[0] == pytest.approx(-1 / 14 - 1 / 21, abs=1e-10)  # 1e-12 kg m² stand-ins
     np.testing.assert_allclose(ev.best_s[0], [1, 1])
+
+
+def _support_g_min(M: np.ndarray, w: np.ndarray, norm: str) -> np.ndarray:
+    """G_min as the smallest support value over the candidate normals (each column's normal;
+    for the 1-norm also every pair's chords): the set's sides lie along these, so its distance
+    to the origin is the least ``||(M/w)ᵀ u||_dual`` over them (the formulation before the
+    closed forms)."""
+    Mw = M / w
+    N, _, na = Mw.shape
+    out = np.empty(N)
+    for n in range(N):
+        m = Mw[n]
+        if np.isnan(m).any():
+            out[n] = np.nan
+            continue
+        cands = [m[:, i] for i in range(na)]
+        if norm == "1":
+            cands += [m[:, i] - s * m[:, j] for i in range(na) for j in range(i + 1, na)
+                      for s in (1.0, -1.0)]
+        best = np.inf
+        for d in cands:
+            if np.linalg.norm(d) > 1e-300:
+                u = np.array([-d[1], d[0]]) / np.linalg.norm(d)
+                best = min(best, float(gm.dual_norm(u @ m, norm)))
+        out[n] = best if np.isfinite(best) else 0.0
+    return out
+
+
+@pytest.mark.parametrize("norm", ["1", "2", "inf"])
+def test_g_min_closed_forms_equal_the_support_formulation(norm):
+    """The zonotope's sides from cross products (∞-norm) and σ_min from Cauchy–Binet (2-norm)
+    equal the support-function formulation and the SVD on random columns, parallel and zero
+    columns, and undefined ones."""
+    rng = np.random.default_rng(21)
+    for na in (1, 2, 3, 4):
+        M = rng.normal(size=(40, 2, na))
+        w = rng.uniform(0.5, 2.0, na)
+        M[0] = 0.0
+        if na > 1:
+            M[1, :, 1] = -2.5 * M[1, :, 0]  # parallel columns
+            M[2, :, 0] = 0.0  # one zero column
+        M[3, 1, -1] = np.nan
+        got = gm.g_min(M, w, norm)
+        ref = _support_g_min(M, w, norm) if norm != "2" else np.array(
+            [np.nan if np.isnan(m).any() else (np.linalg.svd(m / w, compute_uv=False)[-1]
+                                               if na > 1 else 0.0) for m in M])
+        assert np.array_equal(np.isnan(got), np.isnan(ref))
+        ok = ~np.isnan(ref)
+        np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-12, atol=1e-14)
+
+
+def test_spatial_g_min_of_g_omega_in_the_plane_across_c(tmp_path):
+    """G_min of G_ω from lengths and cross products along ĉ equals projecting G_ω onto an
+    orthonormal basis of the plane perpendicular to c and taking g_min of the 2-D vectors (and
+    G_min of G_v that of its horizontal components); three balancing joints."""
+    from test_batched import _quad, _random_q
+
+    p = _quad(tmp_path, "floating_base: true\ncontact: {type: point, body: fl_foot, point: "
+              "[0, 0, 0]}\nactuated: [fr_hfe, hl_kfe, hr_haa]\n")
+    ev = evaluate(p, _random_q(p, 30, seed=22), method="augmented")
+    r, w, na = ev.result, p.weights, 3
+    chat = r.c / np.linalg.norm(r.c, axis=1, keepdims=True)
+    t1 = np.cross([0.0, 0, 1], chat)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(chat, t1)
+    Mw = np.stack([np.einsum("nki,ni->nk", r.G_omega[:, :na], t) for t in (t1, t2)], 1)
+    Mv = np.swapaxes(r.G_v[:, :na], 1, 2)
+    for norm in ("inf", "2"):
+        np.testing.assert_allclose(ev.G_min_omega[norm], _support_g_min(Mw, w, norm) if
+                                   norm == "inf" else np.linalg.svd(Mw / w, compute_uv=False)[:, -1],
+                                   rtol=1e-12)
+        np.testing.assert_allclose(ev.G_min[norm], _support_g_min(Mv, w, norm) if
+                                   norm == "inf" else np.linalg.svd(Mv / w, compute_uv=False)[:, -1],
+                                   rtol=1e-12)
+
+
+def test_small_spd_solve_equals_lapack():
+    """The passive response's explicit LDLᵀ solve of the 2×2 / 3×3 H_pp equals LAPACK's to
+    round-off (relative to the condition number)."""
+    rng = np.random.default_rng(23)
+    for n in (2, 3):
+        A = rng.normal(size=(200, n, n))
+        A = A @ np.swapaxes(A, 1, 2) + np.eye(n) * rng.uniform(1e-6, 1, (200, 1, 1))
+        B = rng.normal(size=(200, n, 4))
+        X, ref = gm._solve_spd(A, B), np.linalg.solve(A, B)
+        err = np.abs(X - ref).max(axis=(1, 2)) / np.abs(ref).max(axis=(1, 2))
+        assert np.all(err <= 1e-14 * np.linalg.cond(A))

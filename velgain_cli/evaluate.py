@@ -313,19 +313,22 @@ def _extras(problem: Problem, q, com, res: gm.GainResult, Hpp, params: bool = Tr
             best, best_s = gm.best_combination(res.G_omega[:, :na], w, norm)
             best_gv = np.einsum("ni,ni->n", res.G_v[:, :na], best_s)
     else:
-        Mv = np.swapaxes(res.G_v[:, :na, :], 1, 2)  # (N, 2, na)
-        gmin = {nm: gm.g_min(Mv, w, nm) for nm in ("inf", "2")}
-        # G_ω lies in the plane perpendicular to c: express it in a basis of that plane
+        # G_min of G_v and of G_ω from the columns' lengths and pairwise cross products
+        # (gm.g_min_parts), the weights divided out
+        i, j = np.triu_indices(na, 1)
+        gv = res.G_v[:, :na, :] / w[:, None]  # (N, na, 2): horizontal components
+        x, y = gv[..., 0], gv[..., 1]
+        gmin = gm.g_min_parts(x * x + y * y, x[:, i] * y[:, j] - y[:, i] * x[:, j])
+        # G_ω lies in the plane perpendicular to c: its lengths, its cross products along ĉ
+        gw = res.G_omega[:, :na, :] / w[:, None]  # (N, na, 3)
+        c = res.c
         with np.errstate(invalid="ignore", divide="ignore"):  # |c| = 0: G_ω is NaN anyway
-            chat = res.c / np.linalg.norm(res.c, axis=1, keepdims=True)
-        t1 = np.cross(frame.up, chat)
-        t1n = np.linalg.norm(t1, axis=1, keepdims=True)
-        t1 = np.where(t1n > 1e-9, t1 / np.where(t1n > 1e-9, t1n, 1), frame.xhat)
-        t2 = np.cross(chat, t1)
-        Mw = np.stack([np.einsum("nki,ni->nk", res.G_omega[:, :na, :], t) for t in (t1, t2)], 1)
-        gmin_w = {nm: gm.g_min(Mw, w, nm) for nm in ("inf", "2")}
-        for v in gmin.values():
-            v[np.isnan(res.G_v[:, :na]).any(axis=(1, 2))] = np.nan
+            inv = 1.0 / np.sqrt(c[:, 0] * c[:, 0] + c[:, 1] * c[:, 1] + c[:, 2] * c[:, 2])
+        a, b = gw[:, i], gw[:, j]  # (N, pairs, 3)
+        cross = (c[:, None, 0] * (a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1])
+                 + c[:, None, 1] * (a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2])
+                 + c[:, None, 2] * (a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0])) * inv[:, None]
+        gmin_w = gm.g_min_parts(np.einsum("nki,nki->nk", gw, gw), cross)
     return Evaluation(problem.direction_names, q, com, res, Hpp, T_c, Y1, Y2, best, best_s,
                       best_gv, gmin, gmin_w)
 

@@ -151,7 +151,7 @@ def passive_response(
     else:
         Hpp = H[:, p, p] if isinstance(p, slice) else H[:, passive[:, None], passive[None, :]]
         bad = _singular_spd(Hpp, scale)
-        X = np.linalg.solve(np.where(bad[:, None, None], np.eye(len(passive)), Hpp), Hpa)
+        X = _solve_spd(np.where(bad[:, None, None], np.eye(len(passive)), Hpp), Hpa)
     dth = np.empty((N, nth, k))
     dth[:, p, :] = -_rmul(X, S)  # Eq. 19
     dth[:, a, :] = S
@@ -171,6 +171,37 @@ def passive_response(
         dth[bad] = np.nan
         inertia[bad] = np.nan
     return dth, inertia, bad, flat
+
+
+def _solve_spd(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A⁻¹ B for symmetric positive definite (N, n, n) A and (N, n, k) B: for n = 2, 3 an
+    explicit LDLᵀ factorisation (stable without pivoting for a positive definite A, like
+    Cholesky; no LAPACK call per tiny matrix), else ``np.linalg.solve``."""
+    n = A.shape[-1]
+    if n not in (2, 3):
+        return np.linalg.solve(A, B)
+    d1 = A[:, 0, 0]
+    l21 = A[:, 1, 0] / d1
+    d2 = A[:, 1, 1] - l21 * A[:, 1, 0]
+    b1, b2 = B[:, 0, :], B[:, 1, :]
+    y2 = b2 - l21[:, None] * b1  # forward: L y = b
+    X = np.empty(B.shape)
+    if n == 2:
+        x2 = y2 / d2[:, None]
+    else:
+        l31 = A[:, 2, 0] / d1
+        l32 = (A[:, 2, 1] - l31 * A[:, 1, 0]) / d2
+        d3 = A[:, 2, 2] - l31 * A[:, 2, 0] - l32 * l32 * d2
+        y3 = B[:, 2, :] - l31[:, None] * b1 - l32[:, None] * y2
+        x3 = y3 / d3[:, None]  # back: D Lᵀ x = y
+        X[:, 2, :] = x3
+        x2 = y2 / d2[:, None] - l32[:, None] * x3
+    X[:, 1, :] = x2
+    x1 = b1 / d1[:, None] - l21[:, None] * x2
+    if n == 3:
+        x1 = x1 - l31[:, None] * X[:, 2, :]
+    X[:, 0, :] = x1
+    return X
 
 
 def _rmul(A: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -248,9 +279,10 @@ def velocity_gains(
     c2 = np.einsum("ni,ni->n", c, c)
     zero = ~(np.sqrt(c2) > tol)
     inv = np.where(zero, np.nan, 1.0 / np.where(zero, 1.0, c2))
-    cross = np.cross(c[:, :, None], dc, axis=1)  # (N, 3, k)
-    G_v = np.stack([np.einsum("i,nik->nk", e, dc) for e in (frame.xhat, frame.e2)], axis=-1)
-    G_w = np.swapaxes(cross, 1, 2) * inv[:, None, None]
+    G_v = np.stack([_along(frame.xhat, dc), _along(frame.e2, dc)], axis=-1)
+    d0, d1, d2 = dc[:, 0, :], dc[:, 1, :], dc[:, 2, :]
+    x, y, z = (c[:, i, None] * inv[:, None] for i in range(3))
+    G_w = np.stack([y * d2 - z * d1, z * d0 - x * d2, x * d1 - y * d0], axis=-1)  # c × Δċ/|c|²
     return G_v, G_w, zero
 
 
@@ -392,29 +424,74 @@ def g_min(M: np.ndarray, weights: np.ndarray, norm: str) -> np.ndarray:
         norm, where a column of M is undefined).
     """
     Mw = M / weights
+    if norm == "1":
+        return _g_min_polygon(Mw)
+    x, y = Mw[:, 0, :], Mw[:, 1, :]
+    i, j = np.triu_indices(M.shape[2], 1)
+    return g_min_parts(x * x + y * y, x[:, i] * y[:, j] - y[:, i] * x[:, j], (norm,))[norm]
+
+
+def g_min_parts(sq: np.ndarray, cross: np.ndarray,
+                norms: tuple[str, ...] = ("inf", "2")) -> dict[str, np.ndarray]:
+    """:func:`g_min` under the ∞- and 2-norms (``norms``) from the columns' squared lengths
+    ``sq`` (N, na) and their cross products ``cross`` (N, na (na − 1)/2), ``m_i × m_j`` for
+    the pairs i < j in ``np.triu_indices`` order (the weights already divided out): the set
+    depends on nothing else, so any orthonormal basis of the plane gives them. NaN where a
+    length is NaN (an undefined column).
+
+    ∞-norm: the zonotope Σ s_i m_i (|s_i| ≤ 1) has its sides along the m_i; the side along m_i
+    lies at ``Σ_j |m_i × m_j| / |m_i|`` from the origin, and G_min is the nearest. 2-norm: the
+    smallest singular value of M, from ``tr MMᵀ = Σ |m_i|²`` and ``det MMᵀ = Σ_{i<j}
+    (m_i × m_j)²`` (Cauchy–Binet; no cancellation as the columns turn parallel)."""
+    N, na = sq.shape
+    undefined = np.isnan(sq).any(axis=1) if na > 1 else np.isnan(sq[:, 0])
+    out: dict[str, np.ndarray] = {}
+    for norm in norms:
+        if norm == "2":
+            if na < 2:
+                out[norm] = np.where(undefined, np.nan, 0.0)
+                continue
+            tr = sq[:, 0] + sq[:, 1] if na == 2 else sq.sum(axis=1)
+            det = cross[:, 0] * cross[:, 0] if na == 2 else np.einsum("nk,nk->n", cross, cross)
+            disc = np.sqrt(np.maximum(tr * tr / 4 - det, 0.0))
+            lo = det / np.maximum(tr / 2 + disc, 1e-300)  # stable form of tr/2 - disc
+            out[norm] = np.where(undefined, np.nan, np.sqrt(np.maximum(lo, 0.0)))
+        elif norm == "inf":
+            nrm = np.sqrt(sq)
+            valid = nrm > 1e-300
+            ac = np.abs(cross)
+            if na == 2:
+                side = np.stack([ac[:, 0], ac[:, 0]], axis=1)
+            else:  # Σ_j |m_i × m_j|: each pair counts for both of its columns
+                i, j = np.triu_indices(na, 1)
+                E = np.zeros((len(i), na))
+                E[np.arange(len(i)), i] = E[np.arange(len(i)), j] = 1.0
+                side = ac @ E
+            with np.errstate(invalid="ignore"):
+                h = np.where(valid, side / np.where(valid, nrm, 1.0), np.inf)
+            g = np.minimum(h[:, 0], h[:, 1]) if na == 2 else h.min(axis=1)
+            out[norm] = np.where(undefined, np.nan, np.where(np.isfinite(g), g, 0.0))
+        else:
+            raise ValueError(f"g_min_parts: norm '{norm}' (the 1-norm needs the columns)")
+    return out
+
+
+def _g_min_polygon(Mw: np.ndarray) -> np.ndarray:
+    """:func:`g_min` under the 1-norm: the polygon conv{±m_i}, its possible sides along the
+    columns and every pair's chords."""
     N, _, na = Mw.shape
     undefined = np.isnan(Mw).any(axis=(1, 2))
-    if norm == "2":
-        if na < 2:
-            return np.where(undefined, np.nan, 0.0)
-        A = Mw @ np.swapaxes(Mw, 1, 2)  # (N, 2, 2): σ_min² is its smaller eigenvalue
-        tr = A[:, 0, 0] + A[:, 1, 1]
-        det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
-        disc = np.sqrt(np.maximum(tr * tr / 4 - det, 0.0))
-        lo = det / np.maximum(tr / 2 + disc, 1e-300)  # stable form of tr/2 - disc
-        return np.where(undefined, np.nan, np.sqrt(np.maximum(lo, 0.0)))
     cands = [np.stack([-Mw[:, 1, i], Mw[:, 0, i]], axis=-1) for i in range(na)]
-    if norm == "1":  # polygon conv{±m_i}: normals of every pair's chords
-        for i in range(na):
-            for j in range(i + 1, na):
-                for sgn in (1.0, -1.0):
-                    d = Mw[:, :, i] - sgn * Mw[:, :, j]
-                    cands.append(np.stack([-d[:, 1], d[:, 0]], axis=-1))
+    for i in range(na):
+        for j in range(i + 1, na):
+            for sgn in (1.0, -1.0):
+                d = Mw[:, :, i] - sgn * Mw[:, :, j]
+                cands.append(np.stack([-d[:, 1], d[:, 0]], axis=-1))
     U = np.stack(cands, axis=1)  # (N, nc, 2)
     nrm = np.linalg.norm(U, axis=-1, keepdims=True)
     valid = nrm[..., 0] > 1e-300
     U = U / np.where(nrm == 0, 1.0, nrm)
-    h = dual_norm(np.einsum("nci,nij->ncj", U, Mw), norm)  # (N, nc)
+    h = dual_norm(np.einsum("nci,nij->ncj", U, Mw), "1")  # (N, nc)
     h = np.where(valid, h, np.inf)
     out = h.min(axis=1)  # inf: every column is zero, the set is the origin
     return np.where(undefined, np.nan, np.where(np.isfinite(out), out, 0.0))

@@ -17,7 +17,7 @@ from ..errors import SpecError
 from ..gainmath import Frame
 from .base import Mapping, MapResult, SimConstraints
 from .registry import register
-from .shapes import ellipsoid_support
+from .shapes import ellipsoid_support, ellipsoid_support_many
 
 if TYPE_CHECKING:
     from ..model import LoadedModel
@@ -84,11 +84,7 @@ class Rolling3D(Mapping):
                          bodies=(self.foot, int(m.jnt_bodyid[self.ball])), joints=(self.ball,))
         R, Rb = kin.xmat[:, 0], kin.xmat[:, 1]
         d_b = np.einsum("nji,j->ni", R, -self.up)  # Rᵀ(−up)
-        sq = np.sqrt(np.einsum("ni,ni->n", d_b, self.A2 * d_b))
-        Ad = self.A2 * d_b
-        p_b = self.center + Ad / sq[:, None]
-        Js = np.eye(3) * (self.A2 / sq[:, None])[:, None, :] \
-            - Ad[:, :, None] * Ad[:, None, :] / (sq ** 3)[:, None, None]
+        p_b, Js = ellipsoid_support_many(self.A2, self.center, d_b)
         cw = kin.xpos[:, 0] + np.einsum("nij,nj->ni", R, p_b)
         h = cw @ self.up
         out[:, self.lin_qadr[2]] = -h
@@ -96,15 +92,31 @@ class Rolling3D(Mapping):
         a = kin.xanchor[:, 0] - h[:, None] * self.up
         G = np.zeros((N, self.nr, k))
         P = np.zeros((N, 3, k))
-        for j in range(3):
-            w = Rb[:, :, j]  # world angular velocity per unit body-frame component j
-            G[:, self.rows_lin, j] = -np.cross(w, cw - a)
-            G[:, self.rows_rot[j], j] = 1.0
-            wf = np.einsum("nji,nj->ni", R, w)  # the same rotation in the foot body's frame
-            P[:, :, j] = np.einsum("nij,nj->ni", R, np.einsum("nij,nj->ni", Js,
-                                                              -np.cross(wf, d_b)))
+        # column j: the world angular velocity w_j per unit body-frame component j (R_b's
+        # column j) moves the base by −w_j × (contact − anchor); the support point by
+        # R J_s (−(Rᵀ w_j) × d) (Eq. 44): R J_s [d]× Rᵀ R_b for the three columns at once
+        arm = cw - a
+        G[:, self.rows_lin, :3] = np.swapaxes(_cross(arm[:, None, :], np.swapaxes(Rb, 1, 2)), 1, 2)
+        G[:, self.rows_rot, np.arange(3)] = 1.0
+        P[:, :, :3] = R @ (Js @ (_skew(d_b) @ (np.swapaxes(R, 1, 2) @ Rb)))
         G[:, self.rows_a, np.arange(3, k)] = 1.0
         return MapResult(out, G, cw, P)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b along the last axis (broadcasting)."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """[v]× (N, 3, 3) of vectors (N, 3): [v]× x = v × x."""
+    K = np.zeros(v.shape + (3,))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    return K
+
 
 @register("rolling", form="a spatial rolling foot (joints: [x, y, z, ball] or [free joint], foot: "
           "{body, shape: sphere | ellipsoid})",
