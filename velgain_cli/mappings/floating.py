@@ -156,7 +156,8 @@ class FloatingContact(Mapping):
 
     def pose(self, q: np.ndarray) -> np.ndarray:
         """The configuration analysed for the given one: the base turned as ``level`` and
-        ``balanced`` ask, then moved so that the contact lies at the world origin."""
+        ``balanced`` ask, then moved so that the contact lies at the world origin. One
+        configuration through MuJoCo; :meth:`apply` does the same batched (:meth:`_turn`)."""
         if self.level:
             if self.body2 == self.body:  # the contact body back to its reference orientation
                 R = self._kin(q).xmat[self.body].reshape(3, 3)
