@@ -75,6 +75,12 @@ class Problem:
             self._batch = shared_batch(self.model, self.root)
         return self._batch
 
+    def batch_for(self, points: int) -> BatchDynamics:
+        """:attr:`batch_dynamics` sized for a run of ``points`` configurations (its copy count;
+        see :func:`~velgain_cli.dynamics.shared_batch`)."""
+        self._batch = shared_batch(self.model, self.root, points)
+        return self._batch
+
     def input_joints(self) -> list[str]:
         """Model joints a user may set (all but those the mapping or a coupling computes)."""
         tied = {c.dependent for c in self.loaded.couplings}

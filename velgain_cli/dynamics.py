@@ -186,17 +186,74 @@ class Kinematics:
 
 _SHARED: dict[tuple[int, int], tuple[mujoco.MjModel, BatchDynamics]] = {}
 
+#: points assumed for a multi-copy model built without a hint (a library call, a mapping's
+#: kinematics outside an evaluation): about one chunk
+DEFAULT_POINTS = 16384
+#: compile time of a multi-copy model [s]: per dof, per body, and per (dof × body) of the whole
+#: model — MuJoCo's compiler grows about quadratically with the model's size (fitted over
+#: K = 2..128 copies of models of 7 to 38 dofs per copy, MuJoCo 4.0, x86-64)
+COMPILE_COST = {"dof": 4.2e-6, "body": 3.4e-5, "dof_body": 7.7e-8}
+#: fixed time of one batch of copies [s] (the mapping's kinematics call and the dynamics':
+#: Python and MuJoCo's per-call work), whatever the number of copies
+BATCH_OVERHEAD = 3e-5
+MAX_COPIES = 128
+#: per-copy costs [ns] behind :meth:`BatchDynamics.kernel`: a batched product's overhead per
+#: matrix, one gathered entry of the dense block, one multiply-add of the product, and one
+#: stored entry of the sparse inertia per ``mj_mulM`` (measured with MuJoCo 4.0, x86-64)
+KERNEL_COST = {"matrix": 100.0, "gather": 0.85, "flop": 0.13, "mulm": 1.3}
 
-def shared_batch(model: mujoco.MjModel, root: int) -> BatchDynamics:
+
+def compile_cost(nv_c: int, nbody_c: int, K: int) -> float:
+    """Estimated seconds to compile K copies of nv_c dofs and nbody_c bodies each."""
+    c = COMPILE_COST
+    return K * (nv_c * c["dof"] + nbody_c * c["body"]) + K * K * nv_c * nbody_c * c["dof_body"]
+
+
+def copies_for(nv_c: int, nbody_c: int, points: int | None) -> int:
+    """The copy count K of a multi-copy model (nv_c dofs and nbody_c bodies per copy) for a run
+    of ``points`` configurations (default :data:`DEFAULT_POINTS`): the K in [1, MAX_COPIES]
+    (and at most ``points``) minimising compile time plus the batches' fixed time,
+    ``compile_cost(K) + points / K · BATCH_OVERHEAD``."""
+    n = DEFAULT_POINTS if points is None else max(1, int(points))
+    ks = np.arange(1, min(MAX_COPIES, n) + 1)
+    cost = [compile_cost(nv_c, nbody_c, int(k)) + n / k * BATCH_OVERHEAD for k in ks]
+    return int(ks[int(np.argmin(cost))])
+
+
+def copy_size(model: mujoco.MjModel, root: int) -> tuple[int, int]:
+    """(dofs, bodies) of one copy of the robot at ``root`` in a multi-copy model (the three
+    fictitious slides and their body included unless the root has a free joint)."""
+    first = model.body_jntadr[root]
+    free = bool(model.body_jntnum[root] > 0 and joint_kind(model, first) == "free")
+    extra = 0 if free else 1
+    return len(subtree_joints(model, root)[2]) + 3 * extra, len(subtree_bodies(model, root)) + extra
+
+
+def shared_batch(model: mujoco.MjModel, root: int, points: int | None = None) -> BatchDynamics:
     """One :class:`BatchDynamics` per (model, root), shared by a problem and its mapping (the
-    multi-copy model is compiled once)."""
+    multi-copy model is compiled once).
+
+    Args:
+        points: the number of configurations the coming run evaluates (sets the copy count,
+            :func:`copies_for`); an existing model is rebuilt with more copies only when the
+            compile pays for itself on those points.
+    """
     key = (id(model), int(root))
     hit = _SHARED.get(key)
     if hit is not None and hit[0] is model:
-        return hit[1]
-    if len(_SHARED) > 16:
-        _SHARED.clear()
-    bdyn = BatchDynamics(model, root)
+        bd = hit[1]
+        if points is None:
+            return bd
+        nv_c, nb_c = copy_size(model, root)
+        K = copies_for(nv_c, nb_c, points)
+        saved = points * BATCH_OVERHEAD * (1.0 / bd.K - 1.0 / K)
+        if K <= bd.K or compile_cost(nv_c, nb_c, K) >= saved:
+            return bd
+        bdyn = BatchDynamics(model, root, copies=K)
+    else:
+        if len(_SHARED) > 16:
+            _SHARED.clear()
+        bdyn = BatchDynamics(model, root, points=points)
     _SHARED[key] = (model, bdyn)
     return bdyn
 
@@ -248,7 +305,7 @@ class BatchDynamics:
     """H, CoM and ``m J`` for many configurations per MuJoCo call (see module docstring)."""
 
     def __init__(self, model: mujoco.MjModel, root: int, copies: int | None = None,
-                 threads: int | None = None) -> None:
+                 threads: int | None = None, points: int | None = None) -> None:
         self.model, self.root = model, root
         self.bodies = subtree_bodies(model, root)
         self.jids, self.qidx, self.dofs = subtree_joints(model, root)
@@ -268,26 +325,54 @@ class BatchDynamics:
         self.off = 0 if self.free_root else 3
         self.nq_c = len(self.qidx) + self.off
         self.nv_c = len(self.dofs) + self.off
-        self.K = copies or int(np.clip(768 // self.nv_c, 1, 128))
+        self.nbody_c = len(self.bodies) + (0 if self.free_root else 1)
+        self.K = int(copies) if copies else copies_for(self.nv_c, self.nbody_c, points)
         self.batch_model = mujoco.MjModel.from_xml_string(self._xml())
         self._armature(model)
         bm = self.batch_model
         self.threads = threads or 1
         self._datas = [mujoco.MjData(bm) for _ in range(self.threads)]
-        # gather map: dense H of copy k from the sparse d.M (CSR rows of the lower triangle),
-        # checked against mj_fullM on markers for the first two copies
-        n = self.nv_c
-        adr, nnz, col = bm.M_rowadr, bm.M_rownnz, bm.M_colind
+        self._idx_flat: np.ndarray | None = None  # the dense gather maps, built on first use
+        self._idx_cols: np.ndarray | None = None
+        self._roots = np.array([mujoco.mj_name2id(bm, mujoco.mjtObj.mjOBJ_BODY, f"c{k}_0")
+                                for k in range(self.K)])
+        self._rank = {int(b): i for i, b in enumerate(self.bodies)}
+        self._cdof_ref = bm.body_rootid[self._roots]
+        self._kdata: mujoco.MjData | None = None
+
+    def kernel(self, nth: int) -> str:
+        """How :meth:`compute_theta` forms H G for nθ columns: ``"block"`` (each batch's dense
+        blocks, then one product) or ``"mulm"`` (``mj_mulM`` per column), whichever the cost
+        model of :data:`KERNEL_COST` finds cheaper for this copy's size and sparsity."""
+        n, nr = self.nv_c, len(self.dofs)
+        nnz = self.batch_model.nC // self.K
+        c = KERNEL_COST
+        block = c["matrix"] + n * nr * (c["gather"] + nth * c["flop"])
+        return "block" if block <= c["mulm"] * nth * nnz else "mulm"
+
+    def _gather_map(self, robot_columns: bool = False) -> np.ndarray:
+        """Index map (K·n·n,) of the dense H blocks of all copies into [0, d.M...] (the CSR rows
+        of MuJoCo's lower triangle, shifted by one), checked once against ``mj_mulM``; with
+        ``robot_columns``, (K·n·nr,) of the robot's columns only (the slides' left out)."""
+        if robot_columns:
+            if self._idx_cols is None:
+                n = self.nv_c
+                full = self._gather_map().reshape(self.K, n, n)
+                self._idx_cols = np.ascontiguousarray(full[:, :, self.off:]).reshape(-1)
+            return self._idx_cols
+        if self._idx_flat is not None:
+            return self._idx_flat
+        bm, n = self.batch_model, self.nv_c
+        nnz, col = np.asarray(bm.M_rownnz), np.asarray(bm.M_colind)
+        row = np.repeat(np.arange(bm.nv), nnz)  # the row of each entry (CSR, rows in order)
+        ent = np.asarray(bm.M_rowadr)[row] + (np.arange(len(row)) - np.repeat(
+            np.cumsum(nnz) - nnz, nnz))  # each entry's index in M
+        base = (row // n) * n  # the copy's first dof (an entry's row and column share a copy)
         idx = np.zeros((bm.nv, n), np.intp)  # row i, column (j - copy start) → 1 + index in M
-        for i in range(bm.nv):
-            base = (i // n) * n
-            for e in range(adr[i], adr[i] + nnz[i]):
-                idx[i, col[e] - base] = e + 1
-                idx[col[e], i - base] = e + 1
-        self._idx = idx.reshape(self.K, n, n)
-        self._idx_flat = idx.reshape(-1)
+        idx[row, col[ent] - base] = ent + 1
+        idx[col[ent], row - base] = ent + 1
         # guard against a different sparse layout: H v from the gathered blocks = mj_mulM
-        d = self._datas[0]
+        d = mujoco.MjData(bm)
         mujoco.mj_kinematics(bm, d)
         mujoco.mj_comPos(bm, d)
         mujoco.mj_crb(bm, d)
@@ -295,14 +380,12 @@ class BatchDynamics:
         ref = np.zeros(bm.nv)
         mujoco.mj_mulM(bm, d, ref, v)
         Mext = np.concatenate([[0.0], d.M])
-        got = np.einsum("kij,kj->ki", Mext[self._idx], v.reshape(self.K, n)).ravel()
+        got = np.einsum("kij,kj->ki", Mext[idx.reshape(self.K, n, n)],
+                        v.reshape(self.K, n)).ravel()
         if not np.allclose(got, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max()):
             raise RuntimeError("MuJoCo's sparse inertia layout is not the one velgain assumes")
-        self._roots = np.array([mujoco.mj_name2id(bm, mujoco.mjtObj.mjOBJ_BODY, f"c{k}_0")
-                                for k in range(self.K)])
-        self._rank = {int(b): i for i, b in enumerate(self.bodies)}
-        self._cdof_ref = bm.body_rootid[self._roots]
-        self._kdata: mujoco.MjData | None = None
+        self._idx_flat = idx.reshape(-1)
+        return self._idx_flat
 
     # ---- batched kinematics (for the mappings) ------------------------------------------------
 
@@ -373,7 +456,10 @@ class BatchDynamics:
         the configuration) and the spatial tendons with armature (evaluated point by point)."""
         r = self.dofs
         self._arm = np.asarray(model.dof_armature[r], float).copy()
+        self._arm_any = bool(np.any(self._arm != 0))
         self._ten_fixed = np.zeros((len(r), len(r)))
+        self._fixed_J = np.zeros((0, len(r)))  # the fixed tendons' Jacobian rows (with armature)
+        self._fixed_a = np.zeros(0)
         self._ten_spatial = np.zeros(0, int)
         arm = np.asarray(model.tendon_armature, float) if model.ntendon else np.zeros(0)
         active = np.flatnonzero(arm > 0)
@@ -388,24 +474,44 @@ class BatchDynamics:
         J = tendon_jacobian(model, d)[:, r]
         for t in active[fixed]:
             self._ten_fixed += arm[t] * np.outer(J[t], J[t])
+        self._fixed_J = J[active[fixed]].copy()
+        self._fixed_a = arm[active[fixed]].copy()
         self._ten_spatial = active[~fixed]
         self._tdata = d
 
+    def _spatial_jacobians(self, qpos: np.ndarray):
+        """(point index, J (ns, nr), armature (ns,)) of the spatial tendons with armature at
+        each configuration of ``qpos`` (N, nq), from the user's model."""
+        m, d, r = self.model, self._tdata, self.dofs
+        a = np.asarray(m.tendon_armature)[self._ten_spatial]
+        for n in range(qpos.shape[0]):
+            d.qpos[:] = qpos[n]
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)  # the spatial tendon Jacobian uses cdof
+            mujoco.mj_tendon(m, d)
+            yield n, tendon_jacobian(m, d)[np.ix_(self._ten_spatial, r)], a
+
     def _add_armature(self, qpos: np.ndarray, H: np.ndarray) -> None:
         """H (N, nr, nr) += dof and tendon armature at the configurations ``qpos`` (N, nq)."""
-        i = np.arange(len(self._arm))
-        H[:, i, i] += self._arm
-        H += self._ten_fixed
+        if self._arm_any:
+            i = np.arange(len(self._arm))
+            H[:, i, i] += self._arm
+        if len(self._fixed_a):
+            H += self._ten_fixed
         if len(self._ten_spatial):
-            m, d, r = self.model, self._tdata, self.dofs
-            a = np.asarray(m.tendon_armature)[self._ten_spatial]
-            for n in range(qpos.shape[0]):
-                d.qpos[:] = qpos[n]
-                mujoco.mj_kinematics(m, d)
-                mujoco.mj_comPos(m, d)  # the spatial tendon Jacobian uses cdof
-                mujoco.mj_tendon(m, d)
-                J = tendon_jacobian(m, d)[np.ix_(self._ten_spatial, r)]
+            for n, J, a in self._spatial_jacobians(qpos):
                 H[n] += (J.T * a) @ J
+
+    def _add_armature_projected(self, qpos: np.ndarray, G: np.ndarray, HG: np.ndarray) -> None:
+        """HG (N, nr, nθ) += A G: the armature A of :meth:`_add_armature` times the velocity map
+        G (N, nr, nθ)."""
+        if self._arm_any:
+            HG += self._arm[:, None] * G
+        if len(self._fixed_a):  # A = Jᵀ diag(a) J, low rank
+            HG += self._fixed_J.T @ (self._fixed_a[:, None] * (self._fixed_J @ G))
+        if len(self._ten_spatial):
+            for n, J, a in self._spatial_jacobians(qpos):
+                HG[n] += J.T @ (a[:, None] * (J @ G[n]))
 
     def _xml(self) -> str:
         m = self.model
@@ -413,8 +519,9 @@ class BatchDynamics:
         children: dict[int, list[int]] = {}
         for b in self.bodies[1:]:
             children.setdefault(int(m.body_parentid[b]), []).append(int(b))
+        k = "@K@"  # the copy number, substituted per copy in the text of one copy
 
-        def body(b: int, k: int, top: bool) -> str:
+        def body(b: int) -> str:
             i = rank[b]
             pos, quat = m.body_pos[b], m.body_quat[b]
             s = [f'<body name="c{k}_{i}" pos="{_v(pos)}" quat="{_v(quat)}">']
@@ -432,24 +539,35 @@ class BatchDynamics:
                     attrs += f' axis="{_v(m.jnt_axis[j])}" ref="{_f(m.qpos0[m.jnt_qposadr[j]])}"'
                 s.append(f"<joint {attrs}/>")
             for c in children.get(b, []):
-                s.append(body(c, k, False))
+                s.append(body(c))
             s.append("</body>")
             return "".join(s)
 
+        if self.free_root:
+            one = body(self.root)
+        else:
+            one = (f'<body name="w{k}"><inertial pos="0 0 0" mass="1" diaginertia="1 1 1"/>'
+                   + "".join(f'<joint type="slide" axis="{ax}" limited="false"/>'
+                             for ax in ("1 0 0", "0 1 0", "0 0 1"))
+                   + body(self.root) + "</body>")
         parts = ['<mujoco><compiler angle="radian" inertiafromgeom="false" autolimits="false"/>',
                  '<option gravity="0 0 0"/><worldbody>']
-        for k in range(self.K):
-            if self.free_root:
-                parts.append(body(self.root, k, True))
-            else:
-                parts.append(f'<body name="w{k}"><inertial pos="0 0 0" mass="1" '
-                             f'diaginertia="1 1 1"/>')
-                for ax in ("1 0 0", "0 1 0", "0 0 1"):
-                    parts.append(f'<joint type="slide" axis="{ax}" limited="false"/>')
-                parts.append(body(self.root, k, True))
-                parts.append("</body>")
+        parts += [one.replace(k, str(c)) for c in range(self.K)]
         parts.append("</worldbody></mujoco>")
         return "".join(parts)
+
+    def _batches(self, run, N: int, *args) -> None:
+        """``run(data, starts, *args)`` over the batches of K points (split between threads)."""
+        starts = list(range(0, N, self.K))
+        if self.threads > 1 and len(starts) > 1:
+            chunks = np.array_split(np.array(starts), self.threads)
+            with ThreadPoolExecutor(self.threads) as ex:
+                futs = [ex.submit(run, d, c, *args)
+                        for d, c in zip(self._datas, chunks) if len(c)]
+                for f in futs:
+                    f.result()
+        else:
+            run(self._datas[0], starts, *args)
 
     def compute(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """H (N, nr, nr), CoM (N, 3), and the slides' rows ``H0 = m J`` (N, 3, nr).
@@ -462,28 +580,64 @@ class BatchDynamics:
         qr = qpos[:, self.qidx]
         Hc = np.empty((N, n, n))
         com = np.empty((N, 3))
-        starts = list(range(0, N, self.K))
-        if self.threads > 1 and len(starts) > 1:
-            chunks = np.array_split(np.array(starts), self.threads)
-            with ThreadPoolExecutor(self.threads) as ex:
-                futs = [ex.submit(self._run, d, c, qr, Hc, com)
-                        for d, c in zip(self._datas, chunks) if len(c)]
-                for f in futs:
-                    f.result()
-        else:
-            self._run(self._datas[0], starts, qr, Hc, com)
+        self._batches(self._run, N, qr, Hc, com, self._gather_map())
         if self.free_root:
             H0 = Hc[:, 0:3, :].copy()
             H = Hc
         else:
             H0 = Hc[:, 0:3, off:]
             H = np.ascontiguousarray(Hc[:, off:, off:])
-            if self.welded:  # the copies hang as the root hangs from its parent: move them
-                R, p = self._root_pose(qpos)
-                com = np.einsum("nij,nj->ni", R, com) + p
-                H0 = np.einsum("nij,njk->nik", R, H0)
+        com, H0 = self._place(qpos, com, H0)
         self._add_armature(qpos, H)
         return H, com, H0
+
+    def compute_theta(self, qpos: np.ndarray, G: np.ndarray, kernel: str | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """H_θ = GᵀHG (N, nθ, nθ), CoM (N, 3) and J_θ = H0 G (N, 3, nθ) for a velocity map G
+        (N, nr, nθ), without the dense H of the chunk: batch by batch, H G of the K copies
+        (the slides' entries of G zero), whose slides' rows (a free root's translation rows)
+        are H0 G. The armature is added to H G (see :meth:`_add_armature_projected`). Equal to
+        ``Mapping.theta`` of :meth:`compute` up to round-off.
+
+        Args:
+            qpos: (N, nq) full model configurations.
+            G: (N, nr, nθ) the mapping's velocity map at them.
+        """
+        N, nth = qpos.shape[0], G.shape[2]
+        n, off, K = self.nv_c, self.off, self.K
+        com = np.empty((N, 3))
+        qr = qpos[:, self.qidx]
+        kernel = kernel or self.kernel(nth)
+        if kernel == "mulm":
+            nb = -(-N // K)
+            # column j of point i at V[j, i, off:]; each batch of K points is one contiguous vector
+            V = np.zeros((nth, nb * K, n))
+            V[:, :N, off:] = np.moveaxis(G, 2, 0)
+            R = np.empty((nth, nb * K, n))
+            self._batches(self._run_mulm, N, qr, V.reshape(nth, nb, K * n),
+                          R.reshape(nth, nb, K * n), com)
+            HG = np.moveaxis(R[:, :N], 0, 2)  # (N, n, nθ)
+        else:
+            HG = np.empty((N, n, nth))
+            self._batches(self._run_block, N, qr, np.ascontiguousarray(G), HG, com,
+                          self._gather_map(robot_columns=True))
+        # the slides' (free root's translation) rows before the armature: exactly m J G
+        com, Jth = self._place(qpos, com, np.array(HG[:, 0:3, :]))
+        HGr = HG[:, off:, :]
+        self._add_armature_projected(qpos, G, HGr)
+        Hth = np.swapaxes(G, 1, 2) @ HGr
+        Hth += np.swapaxes(Hth, 1, 2)
+        Hth *= 0.5  # symmetric exactly (H is)
+        return Hth, com, Jth
+
+    def _place(self, qpos: np.ndarray, com: np.ndarray, rows: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """CoM (N, 3) and slide rows (N, 3, ·) in the world: a welded root's copies hang as the
+        root hangs from its parent, so both are turned (and the CoM moved) by its pose."""
+        if self.free_root or not self.welded:
+            return com, rows
+        R, p = self._root_pose(qpos)
+        return np.einsum("nij,nj->ni", R, com) + p, np.einsum("nij,njk->nik", R, rows)
 
     def _root_pose(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World rotation (N, 3, 3) and position (N, 3) of a welded root's parent at each
@@ -501,7 +655,7 @@ class BatchDynamics:
             R, p = np.broadcast_to(R, (N, 3, 3)), np.broadcast_to(p, (N, 3))
         return R, p
 
-    def _run(self, d: mujoco.MjData, starts, qr, Hc, com) -> None:
+    def _run(self, d: mujoco.MjData, starts, qr, Hc, com, idx) -> None:
         bm, K, off = self.batch_model, self.K, self.off
         nn = self.nv_c * self.nv_c
         qp = d.qpos.reshape(K, self.nq_c)
@@ -518,5 +672,47 @@ class BatchDynamics:
             Mext[1:] = d.M
             # the dense blocks gathered in one take (mode="clip": no per-element bounds check,
             # the indices are valid by construction), straight into the output rows
-            np.take(Mext, self._idx_flat[:k * nn], out=Hc[s:e].reshape(-1), mode="clip")
+            np.take(Mext, idx[:k * nn], out=Hc[s:e].reshape(-1), mode="clip")
+            com[s:e] = d.subtree_com[self._roots[:k]]
+
+    def _run_mulm(self, d: mujoco.MjData, starts, qr, V, R, com) -> None:
+        """M v per θ column for the batches at ``starts``: V, R (nθ, batches, K·nv_c)."""
+        bm, K, off = self.batch_model, self.K, self.off
+        qp = d.qpos.reshape(K, self.nq_c)
+        qp[:, :off] = 0.0
+        N, nth = qr.shape[0], V.shape[0]
+        for s in starts:
+            e = min(N, s + K)
+            k = e - s
+            b = s // K
+            qp[:k, off:] = qr[s:e]
+            mujoco.mj_kinematics(bm, d)
+            mujoco.mj_comPos(bm, d)
+            mujoco.mj_crb(bm, d)
+            for j in range(nth):
+                mujoco.mj_mulM(bm, d, R[j, b], V[j, b])
+            com[s:e] = d.subtree_com[self._roots[:k]]
+
+    def _run_block(self, d: mujoco.MjData, starts, qr, G, HG, com, idx) -> None:
+        """H G (N, nv_c, nθ) for the batches at ``starts``: each batch's dense blocks (the
+        robot's columns: the slides' entries of G are zero) gathered into a small buffer that
+        stays in cache, and multiplied by the batch's G at once."""
+        bm, K, off, n = self.batch_model, self.K, self.off, self.nv_c
+        nn = n * len(self.dofs)
+        qp = d.qpos.reshape(K, self.nq_c)
+        qp[:, :off] = 0.0
+        Mext = np.zeros(bm.nC + 1)
+        cols = np.empty((K, n, len(self.dofs)))
+        flat = cols.reshape(-1)
+        N = qr.shape[0]
+        for s in starts:
+            e = min(N, s + K)
+            k = e - s
+            qp[:k, off:] = qr[s:e]
+            mujoco.mj_kinematics(bm, d)
+            mujoco.mj_comPos(bm, d)
+            mujoco.mj_crb(bm, d)
+            Mext[1:] = d.M
+            np.take(Mext, idx[:k * nn], out=flat[:k * nn], mode="clip")
+            np.matmul(cols[:k], G[s:e], out=HG[s:e])
             com[s:e] = d.subtree_com[self._roots[:k]]

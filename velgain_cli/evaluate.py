@@ -99,6 +99,8 @@ def evaluate(
         method = "jacobian" if N <= POINT_THRESHOLD else "augmented"
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}")
+    if method == "augmented":
+        problem.batch_for(N)
     out = None
     step = min(CHUNK, max(1, MEMORY_BUDGET // 4 // _work_bytes(problem)))
     for s in range(0, N, step):
@@ -221,27 +223,43 @@ def _chunk(problem: Problem, qpos: np.ndarray, method: str) -> Evaluation:
 
 def _dynamics(problem: Problem, qpos: np.ndarray, method: str
               ) -> tuple[MapResult, np.ndarray, np.ndarray, np.ndarray]:
-    """The MuJoCo part of a chunk: mapping, then H, CoM and H0 (augmented) or J (per point)."""
+    """The MuJoCo part of a chunk: the mapping, then H_θ = GᵀHG, the CoM, and J_θ — the slides'
+    rows H0 G = m J G (augmented) or the CoM Jacobian J G (per point).
+
+    The augmented path with a velocity map G never forms the chunk's dense H: H G comes batch
+    by batch from the multi-copy model
+    (:meth:`~velgain_cli.dynamics.BatchDynamics.compute_theta`); a selection of dofs (no G)
+    takes the dense blocks and picks from them.
+    """
     mr = problem.mapping.apply(qpos)
     if method == "augmented":
-        return (mr, *problem.batch_dynamics.compute(mr.qpos))
+        bd = problem.batch_dynamics
+        if mr.G is not None:
+            return (mr, *bd.compute_theta(mr.qpos, mr.G))
+        H, com, H0 = bd.compute(mr.qpos)
+        return (mr, *_theta(problem, mr, H, com, H0))
     pd = problem.point_dynamics
     N, nr = mr.qpos.shape[0], len(pd.dofs)
     H = np.empty((N, nr, nr))
     com = np.empty((N, 3))
     J = np.empty((N, 3, nr))
     pd.compute_many(mr.qpos, H, com, J)
-    return mr, H, com, J
+    return (mr, *_theta(problem, mr, H, com, J))
 
 
-def _math(problem: Problem, method: str, mr, H, com, J, need=PER_DIRECTION) -> Evaluation:
+def _theta(problem: Problem, mr: MapResult, H, com, J):
+    Hth, Jth = problem.mapping.theta(mr, H, J)
+    return Hth, com, Jth
+
+
+def _math(problem: Problem, method: str, mr, Hth, com, Jth, need=PER_DIRECTION) -> Evaluation:
     """The pure part of a chunk: Eq. 19, the CoM step by the chosen method, the gains.
 
-    ``need`` names the per-direction gains wanted; G_m/G_o and T_c/Y1/Y2 are skipped otherwise.
+    ``Hth``, ``Jth``: H_θ and J_θ of :func:`_dynamics`. ``need`` names the per-direction gains
+    wanted; G_m/G_o and T_c/Y1/Y2 are skipped otherwise.
     """
     mp, frame, mass = problem.mapping, problem.frame, problem.mass
     q = mr.qpos
-    Hth, Jth = mp.theta(mr, H, J)
     momentum = "G_m" in need or "G_o" in need
     params = frame.scalar and ("Y1" in need or "Y2" in need)
     dth, inertia, bad, flat = gm.passive_response(Hth, mp.passive, mp.actuated, problem.S,
@@ -399,6 +417,7 @@ def evaluate_fields(
     progress: Callable[[int], None] | None = None,
     workers: int | None = None,
     chunk: int = CHUNK,
+    total: int | None = None,
 ) -> dict:
     """Like :func:`fields` of :func:`evaluate`, streaming: only the wanted arrays are kept.
 
@@ -411,12 +430,16 @@ def evaluate_fields(
         qpos_of: ``qpos_of(start, stop)`` → (stop - start, nq) configurations of those points.
         N: number of points.
         chunk: points per chunk (:func:`plan_chunks`).
+        total: points of the whole run when this call evaluates a part of it (a block of a
+            streamed map): sizes the batched dynamics (default ``N``).
     """
     chunk = max(1, int(chunk))
     if method == "auto":
         method = "jacobian" if N <= POINT_THRESHOLD else "augmented"
     if N == 0:
         return {}
+    if method == "augmented":
+        problem.batch_for(max(N, total or 0))
     # a small first chunk tells the shapes of the outputs (and builds the batched model before
     # a worker is forked); the rest is split evenly
     e0 = min(N, chunk, _FIRST)

@@ -122,7 +122,7 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
 
                 tick = None if progress is None else (lambda n, d=done: progress(d + n))
                 block = ev.evaluate_fields(problem, qpos_of, (r1 - r0) * ny, wanted, method,
-                                           tick, workers=workers, chunk=chunk)
+                                           tick, workers=workers, chunk=chunk, total=nx * ny)
                 for key, arr in block.items():
                     dsets[key][r0:r1] = arr.reshape((r1 - r0, ny) + arr.shape[1:])
                 stats.add(block)
@@ -203,7 +203,7 @@ def sweep_to_text(problem: Problem, param, out, fmt: str, series=None, gains=("G
 
         tick = None if progress is None else (lambda n, d=s: progress(d + n))
         f = ev.evaluate_fields(problem, qpos_of, e - s, wanted, method, tick, workers=workers,
-                               chunk=chunk)
+                               chunk=chunk, total=N)
         for r in range(0, e - s, STREAM_ROWS):
             r1 = min(e - s, r + STREAM_ROWS)
             write(grid_block(grid, parts, s + r, s + r1, {k: v[r:r1] for k, v in f.items()}))
