@@ -10,14 +10,17 @@ Two routes to the same quantities, kept apart so that each checks the other:
   three fictitious world-axis slides (the paper's Method III, Eq. 9). One ``mj_kinematics`` /
   ``mj_comPos`` / ``mj_crb`` pass then gives K inertia matrices, and the slides' rows of them are
   ``m J`` — the CoM Jacobian times the mass — so no Jacobian call is needed. A robot whose root
-  already has a free joint uses that joint's translations instead.
+  already has a free joint uses that joint's translations instead. For a mapping with a
+  velocity map G, :meth:`BatchDynamics.compute_theta` gives H_θ = GᵀHG and H0 G directly, from
+  only the rows and columns of H that G touches (the dense H of every point is never formed).
+  The copy count K is chosen from the number of points of the run (:func:`copies_for`).
 
 Both give MuJoCo's full inertia, the one ``mj_forward`` builds (``mj_makeM``): the rigid-body
 part (``mj_crb``), plus every dof's armature (free and ball joints' included), plus each
 tendon's armature ``a Jₜᵀ Jₜ`` added after ``mj_crb``. The batched copies carry no armature, so
-that the slides' (or free joint's) rows stay exactly ``m J``; armature is added to H afterwards:
-dof armature as a diagonal, fixed tendons' as a constant matrix, spatial tendons' point by point
-from the user's model.
+that the slides' (or free joint's) rows stay exactly ``m J``; armature is added to H (or to
+H G) afterwards: dof armature as a diagonal, fixed tendons' as a constant matrix, spatial
+tendons' point by point from the user's model.
 """
 
 from __future__ import annotations
@@ -152,6 +155,13 @@ def tendon_jacobian(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     else:
         J[:] = np.asarray(data.ten_J).reshape(model.ntendon, model.nv)
     return J
+
+
+def _span(idx: np.ndarray) -> slice | np.ndarray:
+    """A slice for consecutive indices (a view instead of a copy), else the indices."""
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
 
 
 def _f(x: float) -> str:
@@ -332,34 +342,43 @@ class BatchDynamics:
         bm = self.batch_model
         self.threads = threads or 1
         self._datas = [mujoco.MjData(bm) for _ in range(self.threads)]
-        self._idx_flat: np.ndarray | None = None  # the dense gather maps, built on first use
-        self._idx_cols: np.ndarray | None = None
+        self._idx_flat: np.ndarray | None = None  # the dense gather map, built on first use
+        self._idx_blocks: dict[tuple[bytes, bytes], np.ndarray] = {}
         self._roots = np.array([mujoco.mj_name2id(bm, mujoco.mjtObj.mjOBJ_BODY, f"c{k}_0")
                                 for k in range(self.K)])
         self._rank = {int(b): i for i, b in enumerate(self.bodies)}
         self._cdof_ref = bm.body_rootid[self._roots]
         self._kdata: mujoco.MjData | None = None
 
-    def kernel(self, nth: int) -> str:
-        """How :meth:`compute_theta` forms H G for nθ columns: ``"block"`` (each batch's dense
-        blocks, then one product) or ``"mulm"`` (``mj_mulM`` per column), whichever the cost
-        model of :data:`KERNEL_COST` finds cheaper for this copy's size and sparsity."""
-        n, nr = self.nv_c, len(self.dofs)
+    def kernel(self, nth: int, n_rows: int | None = None) -> str:
+        """How :meth:`compute_theta` forms H G for nθ columns of which ``n_rows`` robot rows
+        are not zero (default all): ``"block"`` (each batch's blocks of H over those rows,
+        then one product) or ``"mulm"`` (``mj_mulM`` per column), whichever the cost model of
+        :data:`KERNEL_COST` finds cheaper for this copy's size and sparsity."""
+        r = len(self.dofs) if n_rows is None else n_rows
+        m = r + (0 if self.free_root else 3)  # the rows wanted: those of G and the slides'
         nnz = self.batch_model.nC // self.K
         c = KERNEL_COST
-        block = c["matrix"] + n * nr * (c["gather"] + nth * c["flop"])
+        block = c["matrix"] + m * r * (c["gather"] + nth * c["flop"])
         return "block" if block <= c["mulm"] * nth * nnz else "mulm"
 
-    def _gather_map(self, robot_columns: bool = False) -> np.ndarray:
+    def _block_map(self, need: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Index map (K·len(need)·len(cols),) of the blocks H[need, cols] (copy dofs) of all
+        copies into [0, d.M...] (see :meth:`_gather_map`), kept for the last few row sets."""
+        key = (need.tobytes(), cols.tobytes())
+        hit = self._idx_blocks.get(key)
+        if hit is None:
+            n = self.nv_c
+            full = self._gather_map().reshape(self.K, n, n)
+            hit = np.ascontiguousarray(full[:, need[:, None], cols[None, :]]).reshape(-1)
+            if len(self._idx_blocks) > 8:
+                self._idx_blocks.clear()
+            self._idx_blocks[key] = hit
+        return hit
+
+    def _gather_map(self) -> np.ndarray:
         """Index map (K·n·n,) of the dense H blocks of all copies into [0, d.M...] (the CSR rows
-        of MuJoCo's lower triangle, shifted by one), checked once against ``mj_mulM``; with
-        ``robot_columns``, (K·n·nr,) of the robot's columns only (the slides' left out)."""
-        if robot_columns:
-            if self._idx_cols is None:
-                n = self.nv_c
-                full = self._gather_map().reshape(self.K, n, n)
-                self._idx_cols = np.ascontiguousarray(full[:, :, self.off:]).reshape(-1)
-            return self._idx_cols
+        of MuJoCo's lower triangle, shifted by one), checked once against ``mj_mulM``."""
         if self._idx_flat is not None:
             return self._idx_flat
         bm, n = self.batch_model, self.nv_c
@@ -502,16 +521,19 @@ class BatchDynamics:
             for n, J, a in self._spatial_jacobians(qpos):
                 H[n] += (J.T * a) @ J
 
-    def _add_armature_projected(self, qpos: np.ndarray, G: np.ndarray, HG: np.ndarray) -> None:
-        """HG (N, nr, nθ) += A G: the armature A of :meth:`_add_armature` times the velocity map
-        G (N, nr, nθ)."""
+    def _add_armature_projected(self, qpos: np.ndarray, Gr: np.ndarray, HGr: np.ndarray,
+                                rows: np.ndarray) -> None:
+        """HGr (N, r, nθ) += (A G)[rows]: the armature A of :meth:`_add_armature` times the
+        velocity map, whose rows outside ``rows`` are zero (Gr = G[:, rows])."""
         if self._arm_any:
-            HG += self._arm[:, None] * G
+            HGr += self._arm[rows, None] * Gr
         if len(self._fixed_a):  # A = Jᵀ diag(a) J, low rank
-            HG += self._fixed_J.T @ (self._fixed_a[:, None] * (self._fixed_J @ G))
+            J = self._fixed_J[:, rows]
+            HGr += J.T @ (self._fixed_a[:, None] * (J @ Gr))
         if len(self._ten_spatial):
             for n, J, a in self._spatial_jacobians(qpos):
-                HG[n] += J.T @ (a[:, None] * (J @ G[n]))
+                J = J[:, rows]
+                HGr[n] += J.T @ (a[:, None] * (J @ Gr[n]))
 
     def _xml(self) -> str:
         m = self.model
@@ -596,18 +618,29 @@ class BatchDynamics:
         """H_θ = GᵀHG (N, nθ, nθ), CoM (N, 3) and J_θ = H0 G (N, 3, nθ) for a velocity map G
         (N, nr, nθ), without the dense H of the chunk: batch by batch, H G of the K copies
         (the slides' entries of G zero), whose slides' rows (a free root's translation rows)
-        are H0 G. The armature is added to H G (see :meth:`_add_armature_projected`). Equal to
-        ``Mapping.theta`` of :meth:`compute` up to round-off.
+        are H0 G. Only the robot rows where G is not zero anywhere in the chunk matter (H_θ =
+        G_rᵀ (H G)_r), so only those rows and columns of H are formed. The armature is added to
+        H G (see :meth:`_add_armature_projected`). Equal to ``Mapping.theta`` of
+        :meth:`compute` up to round-off.
 
         Args:
             qpos: (N, nq) full model configurations.
             G: (N, nr, nθ) the mapping's velocity map at them.
+            kernel: ``"block"`` or ``"mulm"`` (default: :meth:`kernel`'s choice).
         """
         N, nth = qpos.shape[0], G.shape[2]
         n, off, K = self.nv_c, self.off, self.K
+        # the robot rows G moves (NaN counts), and the copy rows wanted: the slides' and those
+        nr = G.shape[1]
+        rows = np.flatnonzero(np.any(G.reshape(N, -1) != 0, axis=0).reshape(nr, nth).any(axis=1))
+        slides = np.arange(3)  # copy dofs: the fictitious slides, or a free root's translation
+        need = np.union1d(slides, off + rows)
+        at_slides, at_rows = _span(np.searchsorted(need, slides)), \
+            _span(np.searchsorted(need, off + rows))
+        Gr = np.ascontiguousarray(G if len(rows) == nr else G[:, rows, :])
         com = np.empty((N, 3))
         qr = qpos[:, self.qidx]
-        kernel = kernel or self.kernel(nth)
+        kernel = kernel or self.kernel(nth, len(rows))
         if kernel == "mulm":
             nb = -(-N // K)
             # column j of point i at V[j, i, off:]; each batch of K points is one contiguous vector
@@ -616,16 +649,16 @@ class BatchDynamics:
             R = np.empty((nth, nb * K, n))
             self._batches(self._run_mulm, N, qr, V.reshape(nth, nb, K * n),
                           R.reshape(nth, nb, K * n), com)
-            HG = np.moveaxis(R[:, :N], 0, 2)  # (N, n, nθ)
+            HG = np.moveaxis(R[:, :N, need], 0, 2)  # (N, len(need), nθ)
         else:
-            HG = np.empty((N, n, nth))
-            self._batches(self._run_block, N, qr, np.ascontiguousarray(G), HG, com,
-                          self._gather_map(robot_columns=True))
-        # the slides' (free root's translation) rows before the armature: exactly m J G
-        com, Jth = self._place(qpos, com, np.array(HG[:, 0:3, :]))
-        HGr = HG[:, off:, :]
-        self._add_armature_projected(qpos, G, HGr)
-        Hth = np.swapaxes(G, 1, 2) @ HGr
+            HG = np.empty((N, len(need), nth))
+            self._batches(self._run_block, N, qr, Gr, HG, com,
+                          self._block_map(need, off + rows), len(need))
+        # the slides' rows before the armature: exactly m J G
+        com, Jth = self._place(qpos, com, np.array(HG[:, at_slides, :]))
+        HGr = HG[:, at_rows, :]  # (H G) over the rows of G (a copy)
+        self._add_armature_projected(qpos, Gr, HGr, rows)
+        Hth = np.swapaxes(Gr, 1, 2) @ HGr
         Hth += np.swapaxes(Hth, 1, 2)
         Hth *= 0.5  # symmetric exactly (H is)
         return Hth, com, Jth
@@ -693,17 +726,18 @@ class BatchDynamics:
                 mujoco.mj_mulM(bm, d, R[j, b], V[j, b])
             com[s:e] = d.subtree_com[self._roots[:k]]
 
-    def _run_block(self, d: mujoco.MjData, starts, qr, G, HG, com, idx) -> None:
-        """H G (N, nv_c, nθ) for the batches at ``starts``: each batch's dense blocks (the
-        robot's columns: the slides' entries of G are zero) gathered into a small buffer that
-        stays in cache, and multiplied by the batch's G at once."""
-        bm, K, off, n = self.batch_model, self.K, self.off, self.nv_c
-        nn = n * len(self.dofs)
+    def _run_block(self, d: mujoco.MjData, starts, qr, Gr, HG, com, idx, m: int) -> None:
+        """H[need, rows] G_r (N, m, nθ) for the batches at ``starts``: each batch's blocks of H
+        over the wanted rows and G's rows (``idx``, :meth:`_block_map`) gathered into a small
+        buffer that stays in cache, and multiplied by the batch's G_r at once."""
+        bm, K, off = self.batch_model, self.K, self.off
+        r = Gr.shape[1]
+        nn = m * r
         qp = d.qpos.reshape(K, self.nq_c)
         qp[:, :off] = 0.0
         Mext = np.zeros(bm.nC + 1)
-        cols = np.empty((K, n, len(self.dofs)))
-        flat = cols.reshape(-1)
+        blk = np.empty((K, m, r))
+        flat = blk.reshape(-1)
         N = qr.shape[0]
         for s in starts:
             e = min(N, s + K)
@@ -714,5 +748,5 @@ class BatchDynamics:
             mujoco.mj_crb(bm, d)
             Mext[1:] = d.M
             np.take(Mext, idx[:k * nn], out=flat[:k * nn], mode="clip")
-            np.matmul(cols[:k], G[s:e], out=HG[s:e])
+            np.matmul(blk[:k], Gr[s:e], out=HG[s:e])
             com[s:e] = d.subtree_com[self._roots[:k]]
