@@ -230,3 +230,35 @@ def test_copy_count_follows_the_run(monkeypatch):
     b = shared_batch(p.model, p.root, 10_000_000)
     assert b is not a and b.K > a.K
     assert shared_batch(p.model, p.root, 10_000_000) is b
+
+
+def test_undefined_columns_stay_undefined(tmp_path):
+    """A NaN in G (an undefined point) gives the same NaN pattern as the dense route."""
+    p = _problem("floating_point", tmp_path)
+    mr = p.mapping.apply(_random_q(p, 9, seed=2))
+    G = mr.G.copy()
+    G[4, 7, 1] = np.nan
+    G[6, :, 0] = np.nan
+    bd = p.batch_dynamics
+    H, _, H0 = bd.compute(mr.qpos)
+    Hd, Jd = np.swapaxes(G, 1, 2) @ H @ G, H0 @ G
+    for kernel in KERNELS:
+        Hp, _, Jp = bd.compute_theta(mr.qpos, G, kernel)
+        _rel_close(Hp, Hd)
+        _rel_close(Jp, Jd)
+        assert np.isnan(Hp[4, 1]).all() and not np.isnan(Hp[5]).any()
+
+
+def test_streamed_blocks_size_the_copies_for_the_whole_run(monkeypatch):
+    """evaluate_fields on a block of a larger run (``total``) sizes K for the run."""
+    from velgain_cli.evaluate import evaluate_fields
+
+    p = build_problem("wheel_pendulum", None)
+    monkeypatch.setattr(dynamics, "_SHARED", {})
+    p._batch = None
+    q = _random_q(p, 40, seed=4)
+    evaluate_fields(p, lambda s, e: q[s:e], 40, ("G_omega",), "augmented", workers=1,
+                    total=2_000_000)
+    bd = p.batch_dynamics
+    assert bd.K == copies_for(bd.nv_c, bd.nbody_c, 2_000_000) > copies_for(bd.nv_c, bd.nbody_c, 40)
+    assert dynamics.copy_size(p.model, p.root) == (bd.nv_c, bd.nbody_c)
