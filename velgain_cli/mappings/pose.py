@@ -92,7 +92,8 @@ def rotation_between_many(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if small.any():  # parallel: the identity; opposite: a half turn about an axis across a
         ref = np.where((np.abs(a[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
         p = np.cross(a, ref)
-        p /= np.linalg.norm(p, axis=1, keepdims=True)
+        pn = np.linalg.norm(p, axis=1, keepdims=True)
+        p = p / np.where(pn > 0, pn, 1.0)  # a zero a (a CoM on the contact): no axis, no turn
         k = np.where(small[:, None], np.where((c > 0)[:, None], 0.0, p), k)
         angle = np.where(small, np.where(c > 0, 0.0, math.pi), angle)
     return axis_angle_many(k, angle)
