@@ -410,9 +410,13 @@ class BatchDynamics:
 
     def _copy_ids(self, kind: mujoco.mjtObj, names: list[str]) -> np.ndarray:
         """(K, len(names)) ids of the named objects in every copy ({k} in the names)."""
-        bm = self.batch_model
-        return np.array([[mujoco.mj_name2id(bm, kind, n.format(k=k)) for n in names]
-                         for k in range(self.K)], np.intp).reshape(self.K, len(names))
+        key = (int(kind), tuple(names))
+        cache = self.__dict__.setdefault("_ids", {})
+        if key not in cache:  # looked up once per model (a mapping asks at every chunk)
+            bm = self.batch_model
+            cache[key] = np.array([[mujoco.mj_name2id(bm, kind, n.format(k=k)) for n in names]
+                                   for k in range(self.K)], np.intp).reshape(self.K, len(names))
+        return cache[key]
 
     def kinematics(self, qpos: np.ndarray, bodies=(), joints=(), cdof: bool = False) -> Kinematics:
         """Body frames, joint anchors and (optionally) the dofs' motion axes at N configurations,
