@@ -71,6 +71,12 @@ def proc(args, repeat=3):
     return best, peak
 
 
+def _wall(argv: list[str]) -> float:
+    t = time.perf_counter()
+    subprocess.run(argv, check=True, env=os.environ)
+    return time.perf_counter() - t
+
+
 def machine() -> str:
     model = "unknown CPU"
     try:
@@ -166,6 +172,9 @@ def main() -> None:
 
     print(machine())
     rows: list[tuple[str, str]] = []
+    floor = min(_wall([sys.executable, "-c", "import numpy, mujoco"]) for _ in range(a.repeat))
+    rows.append(("python -c 'import numpy, mujoco' (what any velgain process pays first)",
+                 f"{floor * 1e3:.0f} ms"))
     t, _ = proc(["--help"], a.repeat)
     rows.append(("velgain --help (whole process)", f"{t * 1e3:.0f} ms"))
     for name in ("triple_pendulum_initial", "spatial_double_pendulum", "wheel_pendulum",
