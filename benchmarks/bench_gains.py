@@ -36,10 +36,12 @@ def best_of(fn, repeat):
 
 
 LAST: dict = {}
-LAUNCH = """import resource, subprocess, sys
+LAUNCH = """import resource, subprocess, sys, time
+t = time.perf_counter()
 code = subprocess.run(sys.argv[2:]).returncode
+t = time.perf_counter() - t
 r = resource.getrusage(resource.RUSAGE_CHILDREN)
-open(sys.argv[1], "w").write(f"{r.ru_utime + r.ru_stime} {r.ru_maxrss}")
+open(sys.argv[1], "w").write(f"{r.ru_utime + r.ru_stime} {r.ru_maxrss} {t}")
 sys.exit(code)
 """
 
@@ -50,19 +52,18 @@ def proc(args, repeat=3):
     and its standard output to ``LAST["out"]``."""
     best, peak = float("inf"), 0.0
     for _ in range(repeat):
-        t = time.perf_counter()
         with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err, \
                 tempfile.NamedTemporaryFile("r") as ru:
             # through a small launcher: a child forked from this (large) process would report
             # this process's RSS as its peak (Linux counts the pre-exec image)
             code = subprocess.run([sys.executable, "-c", LAUNCH, ru.name, *VELGAIN, *args],
                                   stdout=out, stderr=err, env=os.environ).returncode
-            dt = time.perf_counter() - t
             out.seek(0)
             err.seek(0)
             if code != 0:
                 raise SystemExit(f"velgain {' '.join(args)} failed: {err.read()}")
-            cpu, rss = (float(v) for v in ru.read().split())
+            # the wall time of velgain's own process, timed by the launcher (not its start-up)
+            cpu, rss, dt = (float(v) for v in ru.read().split())
             if dt < best:
                 best = dt
                 LAST["cpu"] = cpu
