@@ -457,23 +457,22 @@ def evaluate_fields(
         _fill(problem, qpos_of, e0, N, gains_wanted, method, out, progress, pipeline=True,
               chunk=chunk)
         return out
-    mid = e0 + (N - e0) // 2
+    claims = _claims(e0, N, chunk)
     pid = os.fork()
-    if pid == 0:  # the worker: the second half, straight into the shared arrays
+    if pid == 0:  # the worker: pieces claimed from the pipe, straight into the shared arrays
         code = 0
         try:
             child_after_fork()  # dies with its parent
-            _fill(problem, qpos_of, mid, N, gains_wanted, method, out, None, pipeline=False,
-                  chunk=chunk)
+            _fill(problem, qpos_of, e0, N, gains_wanted, method, out, None, pipeline=False,
+                  chunk=chunk, claims=claims)
         except BaseException:
             code = 1
         os._exit(code)
     status: int | None = None
     try:
-        tick = None if progress is None else (lambda e: progress(min(N, e0 + 2 * (e - e0))))
         worker = _Worker(pid)
-        _fill(problem, qpos_of, e0, mid, gains_wanted, method, out, tick, pipeline=False,
-              watch=worker, chunk=chunk)
+        _fill(problem, qpos_of, e0, N, gains_wanted, method, out, progress, pipeline=False,
+              watch=worker, chunk=chunk, claims=claims)
         status = worker.wait()
     except BaseException:
         if status is None:
@@ -481,6 +480,8 @@ def evaluate_fields(
                 os.kill(pid, 9)
                 os.waitpid(pid, 0)
         raise
+    finally:
+        os.close(claims)
     if status != 0:
         raise WorkerFailed(_describe(status))
     if progress is not None:
@@ -537,10 +538,39 @@ class _Worker:
         return int(self.status)
 
 
+def _claims(start: int, stop: int, chunk: int) -> int:
+    """The read end of a pipe holding (start, stop) of every piece of [start, stop), 16 bytes each,
+    for two processes to claim from (a read of 8 bytes from a pipe is atomic): whichever is free
+    takes the next piece, so neither waits for the other at the end. About 16 pieces (at least
+    1024 points, at most a chunk), never more than a pipe holds before anyone reads."""
+    n = stop - start
+    piece = min(chunk, max(1024, -(-n // 16)))
+    piece = max(piece, -(-n // 2048))  # 2048 records = 32 KiB: within a pipe's buffer
+    r, w = os.pipe()
+    try:
+        os.write(w, b"".join(int(s).to_bytes(8, "little")
+                             + int(min(stop, s + piece)).to_bytes(8, "little")
+                             for s in range(start, stop, piece)))
+    finally:
+        os.close(w)
+    return r
+
+
+def _pieces(claims: int):
+    """(start, stop) of each piece claimed from the pipe until it is empty."""
+    while True:
+        rec = os.read(claims, 16)
+        if len(rec) < 16:
+            return
+        yield int.from_bytes(rec[:8], "little"), int.from_bytes(rec[8:], "little")
+
+
 def _fill(problem, qpos_of, start, stop, gains_wanted, method, out, progress,
-          pipeline: bool, watch: _Worker | None = None, chunk: int = CHUNK) -> None:
-    """Evaluate points [start, stop) chunk by chunk into ``out``; between chunks, act on a
-    signal and on the death of the worker being ``watch``ed."""
+          pipeline: bool, watch: _Worker | None = None, chunk: int = CHUNK,
+          claims: int | None = None) -> None:
+    """Evaluate points [start, stop) chunk by chunk into ``out`` (or the pieces claimed from
+    ``claims``, see :func:`_claims`); between chunks, act on a signal and on the death of the
+    worker being ``watch``ed."""
     if start >= stop:
         return
 
@@ -557,12 +587,15 @@ def _fill(problem, qpos_of, start, stop, gains_wanted, method, out, progress,
             progress(e)
 
     if not pipeline:
-        for s in range(start, stop, chunk):
-            e = min(stop, s + chunk)
-            put(s, e, _dynamics(problem, qpos_of(s, e), method))
-            between()
-            if s == start and watch is not None:
-                test_pause("compute", watch.poll)
+        first = True
+        for a, b in _pieces(claims) if claims is not None else [(start, stop)]:
+            for s in range(a, b, chunk):
+                e = min(b, s + chunk)
+                put(s, e, _dynamics(problem, qpos_of(s, e), method))
+                between()
+                if first and watch is not None:
+                    test_pause("compute", watch.poll)
+                first = False
         return
     with ThreadPoolExecutor(1) as ex:
         nxt = ex.submit(_dynamics, problem, qpos_of(start, min(stop, start + chunk)), method)
