@@ -128,13 +128,20 @@ def map_vs_bare(rows, label, model, spec, x, y, repeat, extra=()):
         __import__("warnings").simplefilter("ignore")
         p = vg.load(model, spec)
     q = grid_qpos(p, x, y)
-    bare = min(bare_loop(p.model, q, p.root) for _ in range(repeat))
-    bare_cpu = min(bare_loop(p.model, q, p.root, cpu=True) for _ in range(repeat))
+    bare = bare_cpu = t = float("inf")
+    peak, cpu = 0.0, 0.0
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "map.h5"
         args = ["map", str(model), *(["-s", str(spec)] if spec else []), "--x", x, "--y", y,
                 "-o", str(out), *extra]
-        t, peak = proc(args, repeat)
+        for _ in range(repeat):  # interleaved, so that both see the same machine
+            bare = min(bare, bare_loop(p.model, q, p.root))
+            bare_cpu = min(bare_cpu, bare_loop(p.model, q, p.root, cpu=True))
+            t1, pk = proc(args, 1)
+            if t1 < t:
+                t, cpu = t1, LAST["cpu"]
+            peak = max(peak, pk)
+    LAST["cpu"] = cpu
     rows.append((f"{label}: map {len(q)} points, whole process (bare loop {bare:.2f} s, "
                  f"{bare / len(q) * 1e6:.1f} us/point; CPU {bare_cpu:.2f} s)",
                  f"{t:.2f} s = {t / bare:.2f} x bare (CPU {LAST['cpu']:.2f} s = "
