@@ -110,3 +110,57 @@ def test_streamed_map_file_equals_the_in_memory_one(tmp_path, name, x, y, gains)
     if name == "triple_pendulum_initial":
         assert sum(len(v) for v in run.zero.values()) > 0  # crossings were compared
     xr.open_dataset(b, engine="h5netcdf", group=f"gains/{run.axes[0].name}")
+
+
+def _stored(path):
+    """Every dataset's values and, for chunked ones, each stored chunk's offset, filter mask and
+    whether it is compressed (smaller than the raw chunk)."""
+    out = {}
+    with h5py.File(path) as f:
+        def visit(name, obj):
+            if isinstance(obj, h5py.Dataset):
+                chunks = None
+                if obj.chunks:
+                    raw = int(np.prod(obj.chunks)) * obj.dtype.itemsize
+                    chunks = []
+                    for c in range(obj.id.get_num_chunks()):
+                        info = obj.id.get_chunk_info(c)
+                        chunks.append((info.chunk_offset, info.filter_mask, info.size < raw))
+                out[name] = (obj[()], obj.compression, chunks)
+        f.visititems(visit)
+    return out
+
+
+@pytest.mark.parametrize("helper_fails", [False, True])
+def test_map_compressed_in_two_processes_equals_the_serial_file(tmp_path, monkeypatch, helper_fails):
+    """A map's datasets compressed half in a forked helper (chunks stored as it made them) hold
+    bit for bit the values of a serial write, in the same compressed chunks; a helper that
+    fails leaves its datasets to this process (nothing lost). (LZF's bytes themselves need not
+    repeat: liblzf leaves its hash table uninitialised.)"""
+    import velgain_cli.h5stream as hs
+
+    p = vg.load("spatial_double_pendulum")
+    args = (p, "hx=-1:1:41", "hy=-1:1:37")
+    monkeypatch.setattr(hs, "PARALLEL_BYTES", 1 << 62)
+    hs.map_to_h5(*args, tmp_path / "serial.h5", "test", gains="G_omega,G_v", workers=None)
+    monkeypatch.setattr(hs, "PARALLEL_BYTES", 0)
+    if helper_fails:
+        def boom(*a):
+            raise RuntimeError("helper fails")
+        monkeypatch.setattr(hs, "_compressed_chunks", boom)
+    done = []
+    finish = hs._PendingChunks.finish
+
+    def spy(self):
+        finish(self)
+        done.append(self.stored)
+    monkeypatch.setattr(hs._PendingChunks, "finish", spy)
+    hs.map_to_h5(*args, tmp_path / "split.h5", "test", gains="G_omega,G_v", workers=None)
+    assert len(done) == 1 and (done[0] == 0 if helper_fails else done[0] > 0)
+    a, b = _stored(tmp_path / "serial.h5"), _stored(tmp_path / "split.h5")
+    assert a.keys() == b.keys() and sum(bool(v[2]) for v in a.values()) >= 6
+    for k in a:
+        (va, ca, sa), (vb, cb, sb) = a[k], b[k]
+        assert ca == cb and sa == sb, k
+        assert va.dtype == vb.dtype and va.shape == vb.shape, k
+        assert va.tobytes() == vb.tobytes(), k  # bit for bit (NaN and -0.0 included)

@@ -123,8 +123,12 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
                 tick = None if progress is None else (lambda n, d=done: progress(d + n))
                 block = ev.evaluate_fields(problem, qpos_of, (r1 - r0) * ny, wanted, method,
                                            tick, workers=workers, chunk=chunk, total=nx * ny)
-                for key, arr in block.items():
-                    dsets[key][r0:r1] = arr.reshape((r1 - r0, ny) + arr.shape[1:])
+                whole = r0 == 0 and r1 == nx  # one block: its datasets written whole
+                items = [(dsets[k], a.reshape((r1 - r0, ny) + a.shape[1:])) for k, a in block.items()]
+                pending = _write_whole(items, workers) if whole else None
+                if pending is None:
+                    for ds, a in items:
+                        ds[r0:r1] = a
                 stats.add(block)
                 if ("base_pose", "") in block:  # the base's pose: shared by every point?
                     bp = block[("base_pose", "")]
@@ -134,8 +138,10 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
                     Z = block[key].reshape(r1 - r0, ny)
                     r, py = _crossings(ax_y.values, Z, ZERO_TOL, axis=1, masks=_masks(Z, ZERO_TOL))
                     row_zero[key].append(np.column_stack([ax_x.values[r + r0], py]))
+                if pending is not None:
+                    pending.finish()
                 done += (r1 - r0) * ny
-                del block
+                del block, items
             # crossings along the first axis: whole columns, in slabs read back from the file
             slab = max(1, min(ny, int((budget // 4) // max(1, nx * 8 * 3))))
             zero = {}
@@ -152,6 +158,131 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
     rows, bad = stats.rows(zero)
     return StreamedMap((ax_x, ax_y), (nx, ny), rows, bad, {k: len(v) for k, v in zero.items()},
                        dict(stats.reasons))
+
+
+#: fewest bytes of a map's datasets worth compressing in two processes (a fork costs ~10 ms)
+PARALLEL_BYTES = 4 << 20
+
+
+def _write_whole(items: list, workers: int | None) -> _PendingChunks | None:
+    """Write whole datasets ``[(dataset, array)]``, compressing about half of the bytes in a
+    forked helper process at the same time (HDF5 compresses in one thread: LZF on float64 runs
+    at ~100 MB/s); :meth:`_PendingChunks.finish` stores the helper's chunks as they are
+    (``write_direct_chunk``), byte for byte what HDF5 would have written. None where the data
+    is small, ``workers`` is 1 or there is no fork: the caller writes serially."""
+    import os
+
+    total = sum(a.nbytes for _, a in items)
+    if workers == 1 or total < PARALLEL_BYTES or not hasattr(os, "fork"):
+        return None
+    mine: list[int] = []
+    theirs: list[int] = []
+    load = [0, 0]
+    for i in sorted(range(len(items)), key=lambda i: -items[i][1].nbytes):
+        side = 0 if load[0] <= load[1] else 1
+        (mine if side == 0 else theirs).append(i)
+        load[side] += items[i][1].nbytes
+    layout = [(items[i][0].shape, items[i][0].dtype, items[i][0].chunks, items[i][0].compression,
+               items[i][0].compression_opts, items[i][0].shuffle) for i in theirs]
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the helper: compress into an in-memory file, send the stored chunks back
+        code = 0
+        try:
+            from .signals import child_after_fork
+
+            os.close(r)
+            child_after_fork()
+            payload = _compressed_chunks(layout, [items[i][1] for i in theirs])
+            view = memoryview(payload)
+            while view:
+                view = view[os.write(w, view):]
+        except BaseException:
+            code = 1
+        os._exit(code)
+    os.close(w)
+    pending = _PendingChunks(pid, r, items, theirs)
+    try:
+        for i in mine:  # compressed now (a flush), while the helper compresses its part
+            items[i][0][...] = items[i][1]
+            items[i][0].flush()
+    except BaseException:
+        pending.abandon()
+        raise
+    return pending
+
+
+def _compressed_chunks(layout: list, arrays: list) -> bytes:
+    """The stored chunks (index, offset, filter mask, bytes) of ``arrays`` written with the
+    given layouts (shape, dtype, chunks, compression, options, shuffle), pickled."""
+    import io
+    import pickle
+
+    import h5py
+
+    recs = []
+    with h5py.File(io.BytesIO(), "w") as f:
+        for n, ((shape, dtype, chunks, comp, opts, shuffle), a) in enumerate(zip(layout, arrays)):
+            f.create_dataset(f"d{n}", shape=shape, dtype=dtype, chunks=chunks, compression=comp,
+                             compression_opts=opts, shuffle=shuffle)[...] = a
+        f.flush()
+        for n in range(len(arrays)):
+            dsid = f[f"d{n}"].id
+            for c in range(dsid.get_num_chunks()):
+                off = dsid.get_chunk_info(c).chunk_offset
+                mask, data = dsid.read_direct_chunk(off)
+                recs.append((n, off, mask, data))
+    return pickle.dumps(recs, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+class _PendingChunks:
+    """The helper process of :func:`_write_whole` and its datasets."""
+
+    def __init__(self, pid: int, fd: int, items: list, theirs: list[int]) -> None:
+        self.pid, self.fd, self.items, self.theirs = pid, fd, items, theirs
+        self.stored = 0  #: chunks stored as the helper compressed them
+
+    def finish(self) -> None:
+        """Store the helper's chunks; should it fail, write its datasets here instead (nothing
+        is lost either way)."""
+        import os
+        import pickle
+
+        try:
+            parts = []
+            while True:
+                b = os.read(self.fd, 1 << 20)
+                if not b:
+                    break
+                parts.append(b)
+            _, status = os.waitpid(self.pid, 0)
+        except BaseException:
+            self.abandon()
+            raise
+        os.close(self.fd)
+        recs = None
+        if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0:
+            try:
+                recs = pickle.loads(b"".join(parts))
+            except Exception:  # a truncated message: write serially below
+                recs = None
+        if recs is None or len({r[0] for r in recs}) != len(self.theirs):
+            for i in self.theirs:
+                self.items[i][0][...] = self.items[i][1]
+            return
+        for n, off, mask, data in recs:
+            self.items[self.theirs[n]][0].id.write_direct_chunk(off, data, mask)
+        self.stored = len(recs)
+
+    def abandon(self) -> None:
+        import contextlib
+        import os
+
+        with contextlib.suppress(OSError):
+            os.kill(self.pid, 9)
+            os.waitpid(self.pid, 0)
+        with contextlib.suppress(OSError):
+            os.close(self.fd)
 
 
 def sweep_to_text(problem: Problem, param, out, fmt: str, series=None, gains=("G_omega",),
