@@ -229,3 +229,19 @@ def test_value_rows_read_back_exactly():
     status = np.array([[0.0], [5.0]])
     assert list(format_rows(status)) == ["0", "5"]
     assert list(format_rows(np.array([[0.5, 3.0]]))) == ["0.5,3"]
+
+
+def test_csv_text_of_a_block_equals_its_rows():
+    """The one-pass CSV text of a block (all status bits zero) equals the row-by-row lines, and
+    blocks with set bits, NaN or one row take the general path to the same text."""
+    from velgain_cli.tables import csv_text, format_rows
+
+    rng = np.random.default_rng(5)
+    M = np.column_stack([rng.normal(size=(50, 4)), np.zeros(50)])
+    for block in (M, M[:1], np.where(rng.random(M.shape) < 0.1, np.nan, M)):
+        block = block.copy()
+        block[:, -1] = 0
+        assert csv_text(block) == "".join(f"{line}\n" for line in format_rows(block))
+        block[3 % len(block), -1] = 4
+        assert csv_text(block) == "".join(f"{line}\n" for line in format_rows(block))
+    assert csv_text(M[:0]) == ""

@@ -161,18 +161,41 @@ def value_rows(M: np.ndarray, null: str = "nan") -> list[str]:
     the same float (Python's ``repr`` digits; exponents as ``1e-7``, small numbers as
     ``0.0001``), ``null`` where undefined (NaN, ±inf). Formatted by orjson in C (~20 ns a value;
     ``repr`` costs ~0.5 µs)."""
-    import orjson
-
     n, c = M.shape
     if n == 0:
         return []
     if c == 0:
         return [""] * n
-    text = orjson.dumps(np.ascontiguousarray(M, dtype=np.float64),
-                        option=orjson.OPT_SERIALIZE_NUMPY).decode()
-    if null != "null":
-        text = text.replace("null", null)
-    return text[2:-2].split("],[")
+    return _dumps(M, null)[2:-2].split("],[")
+
+
+def _dumps(M: np.ndarray, null: str) -> str:
+    """``[[v, ...], ...]`` of a 2-D float array (see :func:`value_rows`)."""
+    return _dumps_bytes(M, null).decode()
+
+
+def _dumps_bytes(M: np.ndarray, null: str) -> bytes:
+    import orjson
+
+    M = np.ascontiguousarray(M, dtype=np.float64)
+    text = orjson.dumps(M, option=orjson.OPT_SERIALIZE_NUMPY)
+    if null != "null" and not np.isfinite(M).all():
+        text = text.replace(b"null", null.encode())
+    return text
+
+
+def csv_bytes(M: np.ndarray) -> bytes:
+    """The CSV lines of :func:`format_rows` (each ending in a newline), UTF-8; a block whose
+    status bits are all zero, the common case, is made in C without a per-row step."""
+    n, c = M.shape
+    if n and c > 1 and not M[:, -1].any():
+        return _dumps_bytes(M[:, :-1], "nan")[2:-2].replace(b"],[", b",0\n") + b",0\n"
+    return "".join(f"{line}\n" for line in format_rows(M)).encode()
+
+
+def csv_text(M: np.ndarray) -> str:
+    """:func:`csv_bytes` as text."""
+    return csv_bytes(M).decode()
 
 
 def format_rows(M: np.ndarray, int_last: bool = True) -> Iterator[str]:
@@ -333,8 +356,14 @@ def table_writer(out: TextIO, names: list[str], fmt: str):
     if fmt == "csv":
         out.write(",".join(csv_quote(n) for n in names) + "\n")
 
+        raw = getattr(out, "buffer", None)  # a text file over bytes: skip decode + encode
+
         def write(M: np.ndarray) -> None:
-            out.write("".join(f"{line}\n" for line in format_rows(M)))
+            if raw is None:
+                out.write(csv_text(M))
+                return
+            out.flush()  # what was written as text first
+            raw.write(csv_bytes(M))
 
         return write
     keys = [json.dumps(n) for n in names]
