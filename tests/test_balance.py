@@ -296,6 +296,7 @@ def _cli(argv, capsys):
     return code, out, err
 
 
+@pytest.mark.slow  # 2-3 s
 def test_cli_json_h5_and_plot(tmp_path, capsys):
     import os
     import stat

@@ -141,6 +141,7 @@ def test_fig13_gyroscopic_gain_closed_form(gyro):
     assert gv[0] == pytest.approx(-gw[0] * c, rel=1e-12)  # x̂·Δc̈ = -|c| φ̈ upright
 
 
+@pytest.mark.slow  # 2-3 s
 def test_fig13_velocity_forces_against_lagrangian(gyro):
     """Step 2's C(q, q̇) (MuJoCo, gravity off) against Christoffel symbols of H(q) from sympy."""
     q = sp.Matrix(sp.symbols("phi beta psi"))
@@ -214,6 +215,7 @@ def test_optimize_beats_improved_design_and_is_deterministic(capsys):
     assert sum(res["values"][k] for k in ("m1", "m2", "m3")) == pytest.approx(1.5)
 
 
+@pytest.mark.slow  # 2-3 s
 def test_optimize_writes_model_and_plot(tmp_path, capsys):
     spec = MODELS / "triple_pendulum_design.yaml"
     xml, png = tmp_path / "best.xml", tmp_path / "ba.png"

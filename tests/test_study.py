@@ -492,6 +492,7 @@ def test_cli_sigint_keeps_finished_batches_and_resumes(tmp_path):
     same(a, b)
 
 
+@pytest.mark.slow  # 2-3 s
 def test_in_process_study_never_imports_dask(tmp_path):
     spec = small_spec(tmp_path)
     code = ("import sys\nfrom velgain_cli.problem import build_problem\n"
