@@ -260,11 +260,60 @@ def test_few_points_on_the_users_model_equal_the_batch(name, monkeypatch, tmp_pa
     q = _random_q(p, 30, seed=7)
     few = p.mapping.apply(q[:5])
     assert not dynamics._SHARED  # nothing compiled for five points
-    many = p.mapping.apply(q)
+    many = p.mapping.apply(q)  # the chains in numpy
+    monkeypatch.setattr(dynamics, "CHAIN_BODIES", 0)
+    copies = p.mapping.apply(q)  # the multi-copy model's mj_kinematics
     assert dynamics._SHARED
     for f in ("qpos", "G", "contact", "contact_rate"):
         if getattr(few, f) is not None:
             _close(getattr(few, f), getattr(many, f)[:5])
+            _close(getattr(copies, f), getattr(many, f))
+
+
+_FK_XML = """<mujoco><worldbody>
+<body name="cart" pos="0.1 0.2 0.3" quat="0.9 0.1 0.2 0.3">
+  <joint name="s" type="slide" axis="1 0.5 0" ref="0.2"/><geom size="0.1" mass="1"/>
+  <body name="a" pos="0 0 1" quat="0.7 0.7 0 0">
+    <joint name="h" type="hinge" axis="0 1 1" pos="0.1 0 0" ref="0.4"/>
+    <joint name="h2" type="hinge" axis="1 0 0" pos="0 0.2 0"/><geom size="0.1" mass="1"/>
+    <body name="b" pos="0.3 0 0"><joint name="ball" type="ball" pos="0 0 0.1"/><geom size="0.1" mass="1"/>
+      <body name="c" pos="0 0.4 0.1" euler="0.3 0.2 0.1"><joint name="s2" type="slide" axis="0 0 1"/>
+        <geom size="0.1" mass="1"/></body></body></body></body>
+<body name="free" pos="1 0 0"><freejoint/><geom size="0.1" mass="1"/>
+  <body name="f1" pos="0 0 -0.5" quat="0 1 0 0"><joint name="fh" axis="0 1 0" pos="0 0 0.1"/>
+    <geom size="0.1" mass="1"/></body></body>
+</worldbody></mujoco>"""
+
+
+def test_chain_kinematics_equal_mujocos():
+    """The numpy forward kinematics along chains equal mj_kinematics on the user's model at
+    random configurations: slides and hinges with ref, a ball, off-centre joint anchors, body
+    rotations, a free body with unnormalised quaternions, several joints on one body."""
+    from velgain_cli.dynamics import chain_kinematics
+
+    m = mujoco.MjModel.from_xml_string(_FK_XML)
+    rng = np.random.default_rng(4)
+    N = 200
+    q = np.tile(m.qpos0, (N, 1))
+    for j in range(m.njnt):
+        a, t = m.jnt_qposadr[j], m.jnt_type[j]
+        if t == mujoco.mjtJoint.mjJNT_FREE:
+            q[:, a:a + 3] = rng.normal(size=(N, 3))
+            q[:, a + 3:a + 7] = rng.normal(size=(N, 4))
+        elif t == mujoco.mjtJoint.mjJNT_BALL:
+            q[:, a:a + 4] = rng.normal(size=(N, 4))
+        else:
+            q[:, a] = rng.uniform(-3, 3, N)
+    bodies, joints = list(range(m.nbody - 1, 0, -1)), list(range(m.njnt))
+    k = chain_kinematics(m, q, bodies, joints)
+    d = mujoco.MjData(m)
+    for i in range(N):
+        d.qpos[:] = q[i]
+        mujoco.mj_kinematics(m, d)
+        np.testing.assert_allclose(k.xpos[i], d.xpos[bodies], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(k.xmat[i].reshape(-1, 9), d.xmat[bodies], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(k.xanchor[i], d.xanchor[joints], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(k.xaxis[i], d.xaxis[joints], rtol=0, atol=1e-13)
 
 
 @pytest.mark.parametrize("extra", ["level: true\n", "balanced: true\n"])

@@ -277,8 +277,14 @@ FEW_POINTS = 16
 def kinematics(model: mujoco.MjModel, root: int, qpos: np.ndarray, bodies=(),
                joints=()) -> Kinematics:
     """Body frames and joint anchors and axes (:class:`Kinematics`, no ``cdof``) at N
-    configurations: batched through :func:`shared_batch` for many points (or once it exists),
-    one ``mj_kinematics`` per point on the user's model for a few."""
+    configurations: for many points along the chains from the world to the requested bodies
+    and joints in numpy (:func:`chain_kinematics`, MuJoCo's ``mj_kinematics`` step for step,
+    vectorised over the points), else batched through :func:`shared_batch` (or once it
+    exists), one ``mj_kinematics`` per point on the user's model for a few."""
+    if qpos.shape[0] > FEW_POINTS:
+        chain = _chain_plan(model, bodies, joints)
+        if chain is not None:
+            return chain_kinematics(model, qpos, bodies, joints, chain)
     hit = _SHARED.get((id(model), int(root)))
     if qpos.shape[0] > FEW_POINTS or (hit is not None and hit[0] is model):
         return shared_batch(model, root).kinematics(qpos, bodies, joints)
@@ -299,6 +305,120 @@ def kinematics(model: mujoco.MjModel, root: int, qpos: np.ndarray, bodies=(),
         xpos[i], xmat[i] = d.xpos[b], d.xmat[b]
         xanchor[i], xaxis[i] = d.xanchor[j], d.xaxis[j]
     return Kinematics(xpos, xmat.reshape(N, len(b), 3, 3), xanchor, xaxis, None, None)
+
+
+#: longest chain (bodies from the world) :func:`kinematics` computes in numpy; past it the
+#: multi-copy model's ``mj_kinematics`` is cheaper
+CHAIN_BODIES = 24
+
+
+def _chain_plan(model: mujoco.MjModel, bodies, joints) -> list[int] | None:
+    """The bodies (ancestors first) whose frames give those of ``bodies`` and the anchors and
+    axes of ``joints``; None where :func:`chain_kinematics` does not apply (a mocap body, a free
+    joint sharing its body, a long chain)."""
+    need: set[int] = set()
+    if any(int(b) == 0 for b in bodies):
+        return None
+    for b in [int(x) for x in bodies] + [int(model.jnt_bodyid[j]) for j in joints]:
+        while b > 0 and b not in need:
+            need.add(b)
+            b = int(model.body_parentid[b])
+    if len(need) > CHAIN_BODIES:
+        return None
+    for b in need:
+        if model.body_mocapid[b] >= 0:
+            return None
+        adr, num = int(model.body_jntadr[b]), int(model.body_jntnum[b])
+        kinds = [joint_kind(model, j) for j in range(adr, adr + num)]
+        if "free" in kinds and (num != 1):
+            return None
+    return sorted(need)
+
+
+def _quat_mat(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of quaternions (..., 4) (w, x, y, z), normalised first."""
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
+
+
+def _rot(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """R v for (N, 3, 3) R and a constant (3,) v: one (3N × 3) product."""
+    return (R.reshape(-1, 3) @ np.asarray(v, float)).reshape(-1, 3)
+
+
+def _rmat(R: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """R A for (N, 3, 3) R and a constant (3, 3) A: one (3N × 3)(3 × 3) product."""
+    return (R.reshape(-1, 3) @ A).reshape(-1, 3, 3)
+
+
+def chain_kinematics(model: mujoco.MjModel, qpos: np.ndarray, bodies=(), joints=(),
+                     chain: list[int] | None = None) -> Kinematics:
+    """:class:`Kinematics` of N configurations (N, nq) from MuJoCo's forward kinematics along
+    the chains to ``bodies`` and ``joints`` only: a body's frame is its parent's composed with
+    its fixed pose, then each of its joints in order (slide: along the world axis; hinge and
+    ball: about the world anchor); a free joint's body takes its pose from qpos. World
+    positions, as ``mj_kinematics`` gives them on the user's model (to round-off)."""
+    bodies, joints = [int(b) for b in bodies], [int(j) for j in joints]
+    if chain is None:
+        chain = _chain_plan(model, bodies, joints)
+        if chain is None:
+            raise ValueError("chain_kinematics: a mocap body or a free joint beside others")
+    N = qpos.shape[0]
+    frames: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    anchor: dict[int, np.ndarray] = {}
+    axis: dict[int, np.ndarray] = {}
+    for b in chain:
+        p = int(model.body_parentid[b])
+        adr, num = int(model.body_jntadr[b]), int(model.body_jntnum[b])
+        if num == 1 and joint_kind(model, adr) == "free":
+            a = int(model.jnt_qposadr[adr])
+            pos = qpos[:, a:a + 3].copy()
+            R = _quat_mat(qpos[:, a + 3:a + 7])
+            anchor[adr] = pos
+            axis[adr] = np.broadcast_to(np.asarray(model.jnt_axis[adr], float), (N, 3))
+            frames[b] = (pos, R)
+            continue
+        Rb = _quat_mat(np.asarray(model.body_quat[b], float))
+        if p == 0:
+            pos = np.broadcast_to(np.asarray(model.body_pos[b], float), (N, 3)).copy()
+            R = np.broadcast_to(Rb, (N, 3, 3)).copy()
+        else:
+            pp, Rp = frames[p]
+            pos = pp + _rot(Rp, model.body_pos[b])
+            R = _rmat(Rp, Rb)
+        for j in range(adr, adr + num):
+            kind = joint_kind(model, j)
+            a = int(model.jnt_qposadr[j])
+            jpos, jax = np.asarray(model.jnt_pos[j], float), np.asarray(model.jnt_axis[j], float)
+            ax = _rot(R, jax)
+            anc = pos + _rot(R, jpos)
+            if kind == "slide":
+                pos = pos + ax * (qpos[:, a] - model.qpos0[a])[:, None]
+            else:
+                if kind == "hinge":  # R (I + sin K + (1 - cos) K²), K = [axis]×: constant products
+                    ang = qpos[:, a] - model.qpos0[a]
+                    K = np.array([[0.0, -jax[2], jax[1]], [jax[2], 0.0, -jax[0]],
+                                  [-jax[1], jax[0], 0.0]])
+                    R = R + np.sin(ang)[:, None, None] * _rmat(R, K) \
+                        + (1 - np.cos(ang))[:, None, None] * _rmat(R, K @ K)
+                else:  # ball
+                    R = R @ _quat_mat(qpos[:, a:a + 4])
+                pos = anc - _rot(R, jpos)
+            anchor[j], axis[j] = anc, ax
+        frames[b] = (pos, R)
+    xpos = np.empty((N, len(bodies), 3))
+    xmat = np.empty((N, len(bodies), 3, 3))
+    for i, b in enumerate(bodies):
+        xpos[:, i], xmat[:, i] = frames[b]
+    xanchor = np.empty((N, len(joints), 3))
+    xaxis = np.empty((N, len(joints), 3))
+    for i, j in enumerate(joints):
+        xanchor[:, i], xaxis[:, i] = anchor[j], axis[j]
+    return Kinematics(xpos, xmat, xanchor, xaxis, None, None)
 
 
 def dof_chain(model: mujoco.MjModel, body: int, dofs) -> np.ndarray:
