@@ -252,6 +252,15 @@ def main() -> None:
     if a.quick:
         return _print(rows)
 
+    # the same maps at 1001 x 1001 (10^6 points: start-up no longer dominates)
+    if solo is not None:
+        map_vs_bare(rows, "Solo12 standing on a foot, 1001^2", solo, specs["solo"],
+                    "FL_KFE=-2:0:1001", "FL_HFE=-1:1:1001", min(2, a.repeat))
+    for label, model, x, y in (("wheel_pendulum", "wheel_pendulum", "roll=-1:1:1001", "tilt=-1.5:1.5:1001"),
+                               ("ellipse_foot", "ellipse_foot", "roll=-1:1:1001", "hip=-1.5:1.5:1001"),
+                               ("sphere_balancer", "sphere_balancer", "bx=-1:1:1001", "by=-1:1:1001")):
+        map_vs_bare(rows, f"{label}, 1001^2", model, None, x, y, min(2, a.repeat))
+
     # per-point core costs, batched (any model) vs the bare loop, same configurations
     rng = np.random.default_rng(0)
     for name in ("triple_pendulum_initial", "spatial_double_pendulum", "knife_edge"):
