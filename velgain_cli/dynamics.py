@@ -812,20 +812,26 @@ class BatchDynamics:
             R, p = np.broadcast_to(R, (N, 3, 3)), np.broadcast_to(p, (N, 3))
         return R, p
 
-    def _run(self, d: mujoco.MjData, starts, qr, Hc, com, idx) -> None:
+    def _passes(self, d: mujoco.MjData, starts, qr):
+        """For each batch at ``starts``: its rows' configurations into the copies, then
+        ``mj_kinematics``, ``mj_comPos`` and ``mj_crb`` on the multi-copy model; yields
+        (start, stop, copies used) with ``d`` holding that batch."""
         bm, K, off = self.batch_model, self.K, self.off
-        nn = self.nv_c * self.nv_c
         qp = d.qpos.reshape(K, self.nq_c)
         qp[:, :off] = 0.0
-        Mext = np.zeros(bm.nC + 1)
         N = qr.shape[0]
         for s in starts:
             e = min(N, s + K)
-            k = e - s
-            qp[:k, off:] = qr[s:e]
+            qp[:e - s, off:] = qr[s:e]
             mujoco.mj_kinematics(bm, d)
             mujoco.mj_comPos(bm, d)
             mujoco.mj_crb(bm, d)
+            yield s, e, e - s
+
+    def _run(self, d: mujoco.MjData, starts, qr, Hc, com, idx) -> None:
+        nn = self.nv_c * self.nv_c
+        Mext = np.zeros(self.batch_model.nC + 1)
+        for s, e, k in self._passes(d, starts, qr):
             Mext[1:] = d.M
             # the dense blocks gathered in one take (mode="clip": no per-element bounds check,
             # the indices are valid by construction), straight into the output rows
@@ -834,18 +840,9 @@ class BatchDynamics:
 
     def _run_mulm(self, d: mujoco.MjData, starts, qr, V, R, com) -> None:
         """M v per θ column for the batches at ``starts``: V, R (nθ, batches, K·nv_c)."""
-        bm, K, off = self.batch_model, self.K, self.off
-        qp = d.qpos.reshape(K, self.nq_c)
-        qp[:, :off] = 0.0
-        N, nth = qr.shape[0], V.shape[0]
-        for s in starts:
-            e = min(N, s + K)
-            k = e - s
-            b = s // K
-            qp[:k, off:] = qr[s:e]
-            mujoco.mj_kinematics(bm, d)
-            mujoco.mj_comPos(bm, d)
-            mujoco.mj_crb(bm, d)
+        bm, nth = self.batch_model, V.shape[0]
+        for s, e, k in self._passes(d, starts, qr):
+            b = s // self.K
             for j in range(nth):
                 mujoco.mj_mulM(bm, d, R[j, b], V[j, b])
             com[s:e] = d.subtree_com[self._roots[:k]]
@@ -854,22 +851,12 @@ class BatchDynamics:
         """H[need, rows] G_r (N, m, nθ) for the batches at ``starts``: each batch's blocks of H
         over the wanted rows and G's rows (``idx``, :meth:`_block_map`) gathered into a small
         buffer that stays in cache, and multiplied by the batch's G_r at once."""
-        bm, K, off = self.batch_model, self.K, self.off
         r = Gr.shape[1]
         nn = m * r
-        qp = d.qpos.reshape(K, self.nq_c)
-        qp[:, :off] = 0.0
-        Mext = np.zeros(bm.nC + 1)
-        blk = np.empty((K, m, r))
+        Mext = np.zeros(self.batch_model.nC + 1)
+        blk = np.empty((self.K, m, r))
         flat = blk.reshape(-1)
-        N = qr.shape[0]
-        for s in starts:
-            e = min(N, s + K)
-            k = e - s
-            qp[:k, off:] = qr[s:e]
-            mujoco.mj_kinematics(bm, d)
-            mujoco.mj_comPos(bm, d)
-            mujoco.mj_crb(bm, d)
+        for s, e, k in self._passes(d, starts, qr):
             Mext[1:] = d.M
             np.take(Mext, idx[:k * nn], out=flat[:k * nn], mode="clip")
             np.matmul(blk[:k], Gr[s:e], out=HG[s:e])
