@@ -375,7 +375,7 @@ def table_writer(out: TextIO, names: list[str], fmt: str):
             return
         cells: list = [None] * (n * c)  # row-major: the values of each column by slices
         if c > 1:
-            flat = ",".join(value_rows(M[:, :-1], "null")).split(",")
+            flat = _dumps(M[:, :-1], "null")[2:-2].replace("],[", ",").split(",")
             for j in range(c - 1):
                 cells[j::c] = flat[j::c - 1]
         cells[c - 1::c] = np.nan_to_num(M[:, -1]).astype(np.int64).tolist()
