@@ -304,6 +304,12 @@ def test_chain_kinematics_equal_mujocos():
             q[:, a:a + 4] = rng.normal(size=(N, 4))
         else:
             q[:, a] = rng.uniform(-3, 3, N)
+    for j in range(m.njnt):  # zero quaternions: the identity, as MuJoCo normalises them
+        a, t = m.jnt_qposadr[j], m.jnt_type[j]
+        if t == mujoco.mjtJoint.mjJNT_FREE:
+            q[:3, a + 3:a + 7] = 0.0
+        elif t == mujoco.mjtJoint.mjJNT_BALL:
+            q[3:6, a:a + 4] = 0.0
     bodies, joints = list(range(m.nbody - 1, 0, -1)), list(range(m.njnt))
     k = chain_kinematics(m, q, bodies, joints)
     d = mujoco.MjData(m)
@@ -564,3 +570,14 @@ def test_planar_rolling_floating_batched_equals_per_point(tmp_path, foot):
         assert bool(mr.status[i]) == step
     assert ("profile" in foot) == bool(mr.status[:5].all())
     _gains_match(p, q[5:9])
+
+
+def test_a_moving_contact_point_needs_its_batched_form():
+    """A floating contact whose point moves over the foot (its own ``_local``) must give the
+    batched ``_local_many`` too: the batched path would otherwise keep the point fixed."""
+    from velgain_cli.mappings.floating import FloatingContact
+
+    with pytest.raises(TypeError, match="_local_many"):
+        class Moving(FloatingContact):  # noqa: F841
+            def _local(self, R):
+                return self.point + 1.0, None

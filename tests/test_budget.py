@@ -245,3 +245,17 @@ def test_csv_text_of_a_block_equals_its_rows():
         block[3 % len(block), -1] = 4
         assert csv_text(block) == "".join(f"{line}\n" for line in format_rows(block))
     assert csv_text(M[:0]) == ""
+
+
+def test_json_rows_with_a_percent_in_a_name():
+    """A column named with '%' (a joint 'q%1') is text in the JSON template, not a format."""
+    import io
+    import json
+
+    from velgain_cli.tables import table_writer
+
+    out = io.StringIO()
+    write = table_writer(out, ["q%1.G_omega", "status"], "json")
+    write(np.array([[0.25, 0.0], [np.nan, 4.0]]))
+    rows = [json.loads(line) for line in out.getvalue().splitlines()]
+    assert rows == [{"q%1.G_omega": 0.25, "status": 0}, {"q%1.G_omega": None, "status": 4}]

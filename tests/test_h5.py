@@ -164,3 +164,25 @@ def test_map_compressed_in_two_processes_equals_the_serial_file(tmp_path, monkey
         assert ca == cb and sa == sb, k
         assert va.dtype == vb.dtype and va.shape == vb.shape, k
         assert va.tobytes() == vb.tobytes(), k  # bit for bit (NaN and -0.0 included)
+
+
+def test_compression_helper_only_where_it_pays_and_fits(tmp_path):
+    """The forked compression helper is not used for uncompressed files, nor where its copy of
+    the data would not fit a quarter of the memory budget (the caller then writes serially)."""
+    import velgain_cli.h5stream as hs
+
+    a = np.zeros((512, 2048))  # 8 MiB
+    with h5py.File(tmp_path / "x.h5", "w") as f:
+        plain = f.create_dataset("plain", shape=a.shape, dtype="f8", chunks=(64, 2048))
+        lzf = f.create_dataset("lzf", shape=a.shape, dtype="f8", chunks=(64, 2048), compression="lzf")
+        assert hs._write_whole([(plain, a)], None) is None
+        assert hs._write_whole([(lzf, a)], None, budget=16 << 20) is None  # 8 MiB > 16 MiB / 4
+        assert hs._write_whole([(lzf, a)], 1) is None
+        pending = hs._write_whole([(lzf, a), (f.create_dataset(
+            "lzf2", shape=a.shape, dtype="f8", chunks=(64, 2048), compression="lzf"), a + 1)], None,
+            budget=1 << 30)
+        assert pending is not None
+        pending.finish()
+        assert pending.stored > 0
+        np.testing.assert_array_equal(f["lzf"][()], a)
+        np.testing.assert_array_equal(f["lzf2"][()], a + 1)

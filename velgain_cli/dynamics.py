@@ -336,8 +336,12 @@ def _chain_plan(model: mujoco.MjModel, bodies, joints) -> list[int] | None:
 
 
 def _quat_mat(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) of quaternions (..., 4) (w, x, y, z), normalised first."""
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    """Rotation matrices (..., 3, 3) of quaternions (..., 4) (w, x, y, z), normalised first; a
+    zero quaternion is the identity (as MuJoCo's ``mju_normalize4`` makes it)."""
+    q = np.asarray(q, float)
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    tiny = n < mujoco.mjMINVAL
+    q = np.where(tiny, np.array([1.0, 0.0, 0.0, 0.0]), q / np.where(tiny, 1.0, n))
     w, x, y, z = np.moveaxis(q, -1, 0)
     return np.stack([
         np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),

@@ -545,7 +545,7 @@ def _claims(start: int, stop: int, chunk: int) -> int:
     1024 points, at most a chunk), never more than a pipe holds before anyone reads."""
     n = stop - start
     piece = min(chunk, max(1024, -(-n // 16)))
-    piece = max(piece, -(-n // 2048))  # 2048 records = 32 KiB: within a pipe's buffer
+    piece = max(piece, -(-n // 256))  # 256 records = 4 KiB: within any pipe's buffer (a page)
     r, w = os.pipe()
     try:
         os.write(w, b"".join(int(s).to_bytes(8, "little")

@@ -125,19 +125,25 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
                                            tick, workers=workers, chunk=chunk, total=nx * ny)
                 whole = r0 == 0 and r1 == nx  # one block: its datasets written whole
                 items = [(dsets[k], a.reshape((r1 - r0, ny) + a.shape[1:])) for k, a in block.items()]
-                pending = _write_whole(items, workers) if whole else None
+                pending = _write_whole(items, workers, budget) if whole else None
                 if pending is None:
                     for ds, a in items:
                         ds[r0:r1] = a
-                stats.add(block)
-                if ("base_pose", "") in block:  # the base's pose: shared by every point?
-                    bp = block[("base_pose", "")]
-                    first = bp[0].copy() if first is None else first
-                    same = same and bool(np.allclose(bp, first, rtol=0, atol=1e-12))
-                for key in scalar_keys:
-                    Z = block[key].reshape(r1 - r0, ny)
-                    r, py = _crossings(ax_y.values, Z, ZERO_TOL, axis=1, masks=_masks(Z, ZERO_TOL))
-                    row_zero[key].append(np.column_stack([ax_x.values[r + r0], py]))
+                try:
+                    stats.add(block)
+                    if ("base_pose", "") in block:  # the base's pose: shared by every point?
+                        bp = block[("base_pose", "")]
+                        first = bp[0].copy() if first is None else first
+                        same = same and bool(np.allclose(bp, first, rtol=0, atol=1e-12))
+                    for key in scalar_keys:
+                        Z = block[key].reshape(r1 - r0, ny)
+                        r, py = _crossings(ax_y.values, Z, ZERO_TOL, axis=1,
+                                           masks=_masks(Z, ZERO_TOL))
+                        row_zero[key].append(np.column_stack([ax_x.values[r + r0], py]))
+                except BaseException:
+                    if pending is not None:
+                        pending.abandon()
+                    raise
                 if pending is not None:
                     pending.finish()
                 done += (r1 - r0) * ny
@@ -164,16 +170,21 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
 PARALLEL_BYTES = 4 << 20
 
 
-def _write_whole(items: list, workers: int | None) -> _PendingChunks | None:
+def _write_whole(items: list, workers: int | None, budget: int | None = None
+                 ) -> _PendingChunks | None:
     """Write whole datasets ``[(dataset, array)]``, compressing about half of the bytes in a
     forked helper process at the same time (HDF5 compresses in one thread: LZF on float64 runs
-    at ~100 MB/s); :meth:`_PendingChunks.finish` stores the helper's chunks as they are
-    (``write_direct_chunk``), byte for byte what HDF5 would have written. None where the data
-    is small, ``workers`` is 1 or there is no fork: the caller writes serially."""
+    at ~100 MB/s); :meth:`_PendingChunks.finish` stores the helper's chunks as they arrive
+    (``write_direct_chunk``), as HDF5 itself would have stored them. None where the data is
+    small or uncompressed, its helper's copy (at most half the data, in its in-memory file)
+    would not fit a quarter of the memory ``budget``, ``workers`` is 1 or there is no fork:
+    the caller writes serially."""
     import os
 
     total = sum(a.nbytes for _, a in items)
-    if workers == 1 or total < PARALLEL_BYTES or not hasattr(os, "fork"):
+    if workers == 1 or total < PARALLEL_BYTES or not hasattr(os, "fork") \
+            or any(ds.compression is None for ds, _ in items if ds.chunks) \
+            or (budget is not None and total > budget // 4):
         return None
     mine: list[int] = []
     theirs: list[int] = []
@@ -193,10 +204,10 @@ def _write_whole(items: list, workers: int | None) -> _PendingChunks | None:
 
             os.close(r)
             child_after_fork()
-            payload = _compressed_chunks(layout, [items[i][1] for i in theirs])
-            view = memoryview(payload)
-            while view:
-                view = view[os.write(w, view):]
+            for rec in _compressed_chunks(layout, [items[i][1] for i in theirs]):
+                view = memoryview(len(rec).to_bytes(8, "little") + rec)
+                while view:
+                    view = view[os.write(w, view):]
         except BaseException:
             code = 1
         os._exit(code)
@@ -212,15 +223,15 @@ def _write_whole(items: list, workers: int | None) -> _PendingChunks | None:
     return pending
 
 
-def _compressed_chunks(layout: list, arrays: list) -> bytes:
+def _compressed_chunks(layout: list, arrays: list):
     """The stored chunks (index, offset, filter mask, bytes) of ``arrays`` written with the
-    given layouts (shape, dtype, chunks, compression, options, shuffle), pickled."""
+    given layouts (shape, dtype, chunks, compression, options, shuffle), each pickled, one at
+    a time (the reader stores each as it arrives)."""
     import io
     import pickle
 
     import h5py
 
-    recs = []
     with h5py.File(io.BytesIO(), "w") as f:
         for n, ((shape, dtype, chunks, comp, opts, shuffle), a) in enumerate(zip(layout, arrays)):
             f.create_dataset(f"d{n}", shape=shape, dtype=dtype, chunks=chunks, compression=comp,
@@ -231,8 +242,8 @@ def _compressed_chunks(layout: list, arrays: list) -> bytes:
             for c in range(dsid.get_num_chunks()):
                 off = dsid.get_chunk_info(c).chunk_offset
                 mask, data = dsid.read_direct_chunk(off)
-                recs.append((n, off, mask, data))
-    return pickle.dumps(recs, protocol=pickle.HIGHEST_PROTOCOL)
+                yield pickle.dumps((n, off, mask, data), protocol=pickle.HIGHEST_PROTOCOL)
+    yield b""  # the end: every chunk sent
 
 
 class _PendingChunks:
@@ -243,36 +254,33 @@ class _PendingChunks:
         self.stored = 0  #: chunks stored as the helper compressed them
 
     def finish(self) -> None:
-        """Store the helper's chunks; should it fail, write its datasets here instead (nothing
-        is lost either way)."""
+        """Store the helper's chunks as they arrive; should it fail, write its datasets here
+        instead (a chunk already stored is simply written again; nothing is lost)."""
         import os
         import pickle
 
+        done = False
         try:
-            parts = []
             while True:
-                b = os.read(self.fd, 1 << 20)
-                if not b:
+                head = _read_exact(self.fd, 8)
+                if len(head) < 8:
                     break
-                parts.append(b)
+                rec = _read_exact(self.fd, int.from_bytes(head, "little"))
+                if not rec:
+                    done = True  # the end marker
+                    break
+                n, off, mask, data = pickle.loads(rec)
+                self.items[self.theirs[n]][0].id.write_direct_chunk(off, data, mask)
+                self.stored += 1
             _, status = os.waitpid(self.pid, 0)
         except BaseException:
             self.abandon()
             raise
         os.close(self.fd)
-        recs = None
-        if os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0:
-            try:
-                recs = pickle.loads(b"".join(parts))
-            except Exception:  # a truncated message: write serially below
-                recs = None
-        if recs is None or len({r[0] for r in recs}) != len(self.theirs):
+        if not (done and os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0):
+            self.stored = 0
             for i in self.theirs:
                 self.items[i][0][...] = self.items[i][1]
-            return
-        for n, off, mask, data in recs:
-            self.items[self.theirs[n]][0].id.write_direct_chunk(off, data, mask)
-        self.stored = len(recs)
 
     def abandon(self) -> None:
         import contextlib
@@ -283,6 +291,20 @@ class _PendingChunks:
             os.waitpid(self.pid, 0)
         with contextlib.suppress(OSError):
             os.close(self.fd)
+
+
+def _read_exact(fd: int, n: int) -> bytes:
+    """``n`` bytes from ``fd``, fewer only at its end."""
+    import os
+
+    parts, got = [], 0
+    while got < n:
+        b = os.read(fd, min(n - got, 1 << 20))
+        if not b:
+            break
+        parts.append(b)
+        got += len(b)
+    return b"".join(parts)
 
 
 def sweep_to_text(problem: Problem, param, out, fmt: str, series=None, gains=("G_omega",),

@@ -366,7 +366,7 @@ def table_writer(out: TextIO, names: list[str], fmt: str):
             raw.write(csv_bytes(M))
 
         return write
-    keys = [json.dumps(n) for n in names]
+    keys = [json.dumps(n).replace("%", "%%") for n in names]  # a '%' in a name is text
     template = "{" + ", ".join(f"{k}: %s" for k in keys) + "}\n"
 
     def write_json(M: np.ndarray) -> None:

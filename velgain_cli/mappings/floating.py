@@ -119,6 +119,13 @@ class FloatingContact(Mapping):
                 raise ValueError("the contact line is vertical at the reference pose")
             self.n_ref = h / np.linalg.norm(h)  # the analysis axis n: horizontal
 
+    def __init_subclass__(cls, **kw) -> None:
+        """A contact point that moves over the foot (a ``_local`` of its own) must give the
+        batched :meth:`_local_many` too, or the batched path would keep the point fixed."""
+        super().__init_subclass__(**kw)
+        if "_local" in cls.__dict__ and "_local_many" not in cls.__dict__:
+            raise TypeError(f"{cls.__name__} overrides _local but not _local_many")
+
     def _local(self, R: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """The contact point in the contact body's frame for its world orientation R, and the
         support point's derivative with respect to the body-frame down direction (None: a
