@@ -441,7 +441,7 @@ def evaluate_fields(
     if method == "augmented":
         problem.batch_for(max(N, total or 0))
     # a small first chunk tells the shapes of the outputs (and builds the batched model before
-    # a worker is forked); the rest is split evenly
+    # a worker is forked); the rest is shared, piece by piece (see _claims)
     e0 = min(N, chunk, _FIRST)
     first = fields(problem, _drop_steps(_math(problem, method, *_dynamics(
         problem, qpos_of(0, e0), method), need=gains_wanted)), gains_wanted)

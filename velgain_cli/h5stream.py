@@ -182,8 +182,8 @@ def _write_whole(items: list, workers: int | None, budget: int | None = None
     import os
 
     total = sum(a.nbytes for _, a in items)
-    if workers == 1 or total < PARALLEL_BYTES or not hasattr(os, "fork") \
-            or any(ds.compression is None for ds, _ in items if ds.chunks) \
+    if workers == 1 or total < PARALLEL_BYTES or not hasattr(os, "fork") or len(items) < 2 \
+            or any(ds.chunks is None or ds.compression is None for ds, _ in items) \
             or (budget is not None and total > budget // 4):
         return None
     mine: list[int] = []
