@@ -77,3 +77,30 @@ def test_no_cache_and_broken_entries(cache, monkeypatch, tmp_path):
     b = _load(src)
     _same(a, b)
     assert entry.read_text().startswith("{\"xml\"")  # rewritten
+
+
+def test_compiled_copies_are_cached_and_identical(tmp_path, monkeypatch):
+    """The multi-copy model comes back from the cache as MuJoCo compiled it: the same batched
+    H, CoM and m J bit for bit; a broken entry is compiled again; VELGAIN_NO_CACHE leaves the
+    cache alone."""
+    from velgain_cli.dynamics import BatchDynamics
+    from velgain_cli.problem import build_problem
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.delenv("VELGAIN_NO_CACHE", raising=False)
+    p = build_problem("spatial_double_pendulum", None)
+    q = np.tile(p.model.qpos0, (50, 1))
+    q[:, :] += np.random.default_rng(2).uniform(-1, 1, q.shape) * (p.model.jnt_type[0] == 3)
+    ref = BatchDynamics(p.model, p.root, copies=7).compute(q)
+    files = list((tmp_path / "cache" / "velgain" / "copies").glob("*.mjb"))
+    assert len(files) == 1
+    again = BatchDynamics(p.model, p.root, copies=7).compute(q)  # from the cache
+    for a, b in zip(ref, again):
+        assert a.tobytes() == b.tobytes()
+    files[0].write_bytes(b"not a model")
+    broken = BatchDynamics(p.model, p.root, copies=7).compute(q)
+    for a, b in zip(ref, broken):
+        assert a.tobytes() == b.tobytes()
+    monkeypatch.setenv("VELGAIN_NO_CACHE", "1")
+    BatchDynamics(p.model, p.root, copies=9)
+    assert len(list(files[0].parent.glob("*.mjb"))) == 1

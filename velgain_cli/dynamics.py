@@ -34,6 +34,51 @@ import numpy as np
 from .model import joint_kind
 from .names import JOINT_NQ, JOINT_NV
 
+#: compiled multi-copy models kept in the cache (the oldest beyond this are removed)
+CACHED_COPIES = 32
+
+
+def compiled_copies(xml: str) -> mujoco.MjModel:
+    """The multi-copy model of this MJCF text: loaded from the cache of compiled models
+    (MuJoCo's binary MJB, keyed by the text's SHA-256 and the velgain and MuJoCo versions;
+    ``VELGAIN_NO_CACHE=1`` turns it off) or compiled and cached. Compiling K copies takes tens
+    of milliseconds (Solo12, 35 copies: ~65 ms), loading them ~1 ms. Written atomically; an
+    unreadable entry is compiled again."""
+    import hashlib
+    import os
+    import tempfile
+
+    from . import __version__
+    from .model import cache_dir
+
+    where = cache_dir()
+    if where is None:
+        return mujoco.MjModel.from_xml_string(xml)
+    key = hashlib.sha256(f"{xml}\nvelgain {__version__} mujoco {mujoco.__version__}".encode())
+    entry = where / "copies" / f"{key.hexdigest()}.mjb"
+    if entry.is_file():
+        import warnings
+
+        try:
+            with warnings.catch_warnings():  # MuJoCo warns as well as raising on a bad file
+                warnings.simplefilter("ignore")
+                return mujoco.MjModel.from_binary_path(str(entry))
+        except Exception:  # unreadable: compiled again and rewritten below
+            pass
+    model = mujoco.MjModel.from_xml_string(xml)
+    try:
+        entry.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".copies.", suffix=".part", dir=entry.parent)
+        os.close(fd)
+        mujoco.mj_saveModel(model, tmp, None)
+        os.replace(tmp, entry)
+        old = sorted(entry.parent.glob("*.mjb"), key=lambda f: f.stat().st_mtime)
+        for f in old[:-CACHED_COPIES]:
+            f.unlink(missing_ok=True)
+    except (OSError, ValueError):  # a read-only or full cache directory: work without it
+        pass
+    return model
+
 
 def robot_root(model: mujoco.MjModel, body: int) -> int:
     """The child of the world body that ``body`` hangs from."""
@@ -461,7 +506,7 @@ class BatchDynamics:
         self.nv_c = len(self.dofs) + self.off
         self.nbody_c = len(self.bodies) + (0 if self.free_root else 1)
         self.K = int(copies) if copies else copies_for(self.nv_c, self.nbody_c, points)
-        self.batch_model = mujoco.MjModel.from_xml_string(self._xml())
+        self.batch_model = compiled_copies(self._xml())
         self._armature(model)
         bm = self.batch_model
         self.threads = threads or 1
