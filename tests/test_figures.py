@@ -63,6 +63,7 @@ def test_velocity_set_figure_spatial(tmp_path, monkeypatch):
     assert "[m]" in seen["xlabel"]
 
 
+@pytest.mark.slow  # 2-3 s
 def test_sweep_with_many_series_is_small_multiples(tmp_path, monkeypatch):
     """15 series: one panel per direction and gain, a colour bar instead of a 15-entry legend."""
     p = vg.load("triple_pendulum_initial")

@@ -85,7 +85,8 @@ def _h5_items(path):
 
 
 @pytest.mark.parametrize("name,x,y,gains", [
-    ("triple_pendulum_initial", "q2=0:3.141592653589793:61", "q3=-3.2:3.2:73", "G_omega,G_v,Y1"),
+    pytest.param("triple_pendulum_initial", "q2=0:3.141592653589793:61", "q3=-3.2:3.2:73",
+                 "G_omega,G_v,Y1", marks=pytest.mark.slow),  # 2-4 s
     ("spatial_double_pendulum", "hx=-1:1:23", "hy=-1:1:19", "G_omega,G_v"),
 ])
 def test_streamed_map_file_equals_the_in_memory_one(tmp_path, name, x, y, gains):

@@ -195,6 +195,7 @@ def test_zero_crossings_1d():
     assert len(zero_crossings_1d(x, z)) == 1
 
 
+@pytest.mark.slow  # 2-3 s
 def test_sweep_figure_and_map_figure(tmp_path, capsys):
     png = tmp_path / "m.png"
     code, _, err = run(["map", "triple_pendulum_improved", "--x", "q2=0:3.14159:41", "--y",
