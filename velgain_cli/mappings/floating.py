@@ -47,6 +47,7 @@ from .pose import (
     axis_angle_many,
     balance_rotation,
     balance_rotation_many,
+    cross_many,
     rotation_between,
     rotation_between_many,
     turn_base,
@@ -295,11 +296,11 @@ class FloatingContact(Mapping):
             hinge = ~slide
             a[:, npass:][:, hinge] = -xaxis[:, hinge]
             a[:, npass:][:, slide] = 0.0
-            b[:, npass:][:, hinge] = -_cross(xaxis[:, hinge], pw[:, None, :] - xanchor[:, hinge])
+            b[:, npass:][:, hinge] = -cross_many(xaxis[:, hinge], pw[:, None, :] - xanchor[:, hinge])
             b[:, npass:][:, slide] = -xaxis[:, slide]
         base = np.empty((N, 6, nc))
         r = pw - xpos[:, 1]
-        base[:, 0:3] = np.swapaxes(b - _cross(a, r[:, None, :]), 1, 2)  # v = b − a × r
+        base[:, 0:3] = np.swapaxes(b - cross_many(a, r[:, None, :]), 1, 2)  # v = b − a × r
         base[:, 3:6] = np.swapaxes(Rb, 1, 2) @ np.swapaxes(a, 1, 2)  # w = R_bᵀ a
         G = np.zeros((N, self.nr, k))
         G[:, self._base_sl, :npass] = base[:, :, :npass]
@@ -346,13 +347,6 @@ class FloatingContact(Mapping):
         if self.point2 is not None:
             pts.append((model.body(self.body2).name, self.point2))
         return SimConstraints(points=tuple(pts))
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a × b along the last axis (broadcasting; cheaper than np.cross on small arrays)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:

@@ -16,6 +16,7 @@ from .. import model as mdl
 from ..errors import SpecError
 from ..gainmath import Frame
 from .base import Mapping, MapResult, SimConstraints
+from .pose import cross_many, skew_many
 from .registry import register
 from .shapes import ellipsoid_support, ellipsoid_support_many
 
@@ -96,26 +97,11 @@ class Rolling3D(Mapping):
         # column j) moves the base by −w_j × (contact − anchor); the support point by
         # R J_s (−(Rᵀ w_j) × d) (Eq. 44): R J_s [d]× Rᵀ R_b for the three columns at once
         arm = cw - a
-        G[:, self.rows_lin, :3] = np.swapaxes(_cross(arm[:, None, :], np.swapaxes(Rb, 1, 2)), 1, 2)
+        G[:, self.rows_lin, :3] = np.swapaxes(cross_many(arm[:, None, :], np.swapaxes(Rb, 1, 2)), 1, 2)
         G[:, self.rows_rot, np.arange(3)] = 1.0
-        P[:, :, :3] = R @ (Js @ (_skew(d_b) @ (np.swapaxes(R, 1, 2) @ Rb)))
+        P[:, :, :3] = R @ (Js @ (skew_many(d_b) @ (np.swapaxes(R, 1, 2) @ Rb)))
         G[:, self.rows_a, np.arange(3, k)] = 1.0
         return MapResult(out, G, cw, P)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a × b along the last axis (broadcasting)."""
-    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    """[v]× (N, 3, 3) of vectors (N, 3): [v]× x = v × x."""
-    K = np.zeros(v.shape + (3,))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
-    return K
 
 
 @register("rolling", form="a spatial rolling foot (joints: [x, y, z, ball] or [free joint], foot: "
