@@ -25,7 +25,6 @@ tendons' point by point from the user's model.
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import mujoco
@@ -564,7 +563,7 @@ class BatchDynamics:
         mujoco.mj_kinematics(bm, d)
         mujoco.mj_comPos(bm, d)
         mujoco.mj_crb(bm, d)
-        v = np.random.default_rng(0).normal(size=bm.nv)
+        v = np.sin(1.0 + 0.7 * np.arange(bm.nv))  # deterministic, no two entries alike
         ref = np.zeros(bm.nv)
         mujoco.mj_mulM(bm, d, ref, v)
         Mext = np.concatenate([[0.0], d.M])
@@ -756,6 +755,8 @@ class BatchDynamics:
         starts = list(range(0, N, self.K))
         if self.threads > 1 and len(starts) > 1:
             chunks = np.array_split(np.array(starts), self.threads)
+            from concurrent.futures import ThreadPoolExecutor
+
             with ThreadPoolExecutor(self.threads) as ex:
                 futs = [ex.submit(run, d, c, *args)
                         for d, c in zip(self._datas, chunks) if len(c)]
@@ -807,7 +808,7 @@ class BatchDynamics:
         nr = G.shape[1]
         rows = np.flatnonzero(np.any(G.reshape(N, -1) != 0, axis=0).reshape(nr, nth).any(axis=1))
         slides = np.arange(3)  # copy dofs: the fictitious slides, or a free root's translation
-        need = np.union1d(slides, off + rows)
+        need = np.array(sorted({*slides.tolist(), *(off + rows).tolist()}), np.intp)  # no np.ma
         at_slides, at_rows = _span(np.searchsorted(need, slides)), \
             _span(np.searchsorted(need, off + rows))
         Gr = np.ascontiguousarray(G if len(rows) == nr else G[:, rows, :])

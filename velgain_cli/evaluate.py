@@ -14,7 +14,6 @@ import dataclasses
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -597,6 +596,8 @@ def _fill(problem, qpos_of, start, stop, gains_wanted, method, out, progress,
                     test_pause("compute", watch.poll)
                 first = False
         return
+    from concurrent.futures import ThreadPoolExecutor
+
     with ThreadPoolExecutor(1) as ex:
         nxt = ex.submit(_dynamics, problem, qpos_of(start, min(stop, start + chunk)), method)
         for s in range(start, stop, chunk):

@@ -108,8 +108,7 @@ def balance_cmd(
 
 
 def _table(problem: Any, rec: dict) -> None:
-    from rich.markup import escape
-    from rich.table import Table
+    from .plain import Table, escape
 
     con = stdout_console()
     d, o = rec["design"], rec["outcome"]

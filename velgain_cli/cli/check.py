@@ -58,7 +58,7 @@ def check(
         for r in results:
             w.writerow([r.name, int(r.passed), r.limit, r.worst_value, r.points, r.message])
     else:
-        from rich.table import Table
+        from .plain import Table
 
         t = Table(title=suite)
         for c in ("rule", "result", "limit", "points", "worst point"):

@@ -13,10 +13,9 @@ import typer
 
 from ..errors import InputError
 from .core import ARGV
+from .plain import Out
 
 if TYPE_CHECKING:
-    from rich.console import Console
-
     from ..outputs import Outputs
 
 
@@ -77,21 +76,31 @@ StreamOpt = Annotated[Optional[StreamFormat], typer.Option("--format", "-f", hel
                       "point to stdout as CSV rows or JSON lines.")]
 
 
-def stderr_console() -> Console:
-    from rich.console import Console
+def stderr_console() -> Out:
+    """Messages on stderr (rich's console only on a terminal)."""
+    def make() -> Any:
+        from rich.console import Console
 
-    return Console(stderr=True, highlight=False, soft_wrap=True)
+        return Console(stderr=True, highlight=False, soft_wrap=True)
+
+    return Out(stderr=True, make=make)
 
 
-def stdout_console() -> Console:
-    """A console for tables: never cut when stdout is not a terminal."""
+def stdout_console() -> Out:
+    """Tables and lines on stdout: never cut when stdout is not a terminal (rich's console only
+    on a terminal; piped, :class:`~.plain.Out` writes rich's text itself)."""
     import sys
 
-    from rich.console import Console
+    tty = sys.stdout.isatty()
 
-    if sys.stdout.isatty():
-        return Console(highlight=False)
-    return Console(highlight=False, width=10_000, soft_wrap=True)
+    def make() -> Any:
+        from rich.console import Console
+
+        if tty:
+            return Console(highlight=False)
+        return Console(highlight=False, width=10_000, soft_wrap=True)
+
+    return Out(make=make)
 
 
 def assignments(q: Sequence[str] | None, where: str = "-q") -> dict[str, str]:
@@ -166,7 +175,7 @@ def limit_warnings(model: Any, qpos: Any, prefix: str = "") -> None:
         stderr_console().print(f"velgain: warning: {prefix}{w}", markup=False)
 
 
-def wrote(con: Console, items: Sequence[tuple[str, Path | None]]) -> None:
+def wrote(con: Out, items: Sequence[tuple[str, Path | None]]) -> None:
     for label, p in items:
         if p is not None:
             con.print(f"wrote {label}: {p}", markup=False)

@@ -86,10 +86,8 @@ def _stream(model: str | None, spec: Any, format_: Format, method: Method, level
 
 
 def _table(problem: Any, rec: dict) -> None:
-    from rich.markup import escape
-    from rich.table import Table
-
     from ..names import SHORT_UNITS
+    from .plain import Table, escape
 
     con = stdout_console()
     con.print(f"[bold]{problem.loaded.path.name}[/]  analysis: {rec['analysis']}  "

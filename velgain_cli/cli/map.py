@@ -140,7 +140,7 @@ def _marks(problem: Any, run: Any, mark: list[str] | None, fixed: dict) -> list:
 
 def summary(problem: Any, run: Any, output: Path | None, plot: Path | None) -> None:
     """The summary table of a map or sweep, then the files written."""
-    from rich.table import Table
+    from .plain import Table
 
     rows, bad = run.summary()
     con = stdout_console()

@@ -14,10 +14,9 @@ from .core import app
 @app.command()
 def models() -> None:
     """The shipped models and specs."""
-    from rich.table import Table
-
     from ..model import MODELS_DIR, ROBOTS, shipped_models
     from ..stance import presets
+    from .plain import Table
 
     rows = []
     shipped = shipped_models()

@@ -69,7 +69,7 @@ def optimize(
                                "values": res.values, "start_values": res.start_values,
                                "evaluations": res.evaluations}, indent=2))
         return
-    from rich.table import Table
+    from .plain import Table
 
     t = Table(title=f"optimize {problem.loaded.path.name}: score {res.start_score:.6g} -> "
               f"{res.score:.6g} ({res.evaluations} designs evaluated)")

@@ -140,8 +140,7 @@ def render_study(tx: Any, res: Any, format_: Format, output: Path | None, plot: 
             typer.echo(f"{csv_quote(r.config)},{r.height!r},{r.G_omega!r},{r.G_v!r},{abs(r.G_omega)!r},"
                        f"{r.T_c!r}")
         return
-    from rich.markup import escape
-    from rich.table import Table
+    from .plain import Table, escape
 
     s = res.summary
     con = stdout_console()
@@ -219,7 +218,7 @@ def compare(
         for r in rows:
             typer.echo(",".join(_cell(r[k]) for k in keys))
         return
-    from rich.table import Table
+    from .plain import Table
 
     t = Table(title="robots on two diagonal feet (theta2 of the virtual double pendulum)")
     for k in keys:

@@ -132,9 +132,8 @@ def study(
 
 def _table(problem: Any, res: Any, sens: Any, rate: float | None, workers: int,
            scheduler: str | None, output: Any, plot: Any) -> None:
-    from rich.table import Table
-
     from .common import fmt
+    from .plain import Table
 
     i = res.best_index
     done = int(res.done.sum())

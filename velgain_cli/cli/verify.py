@@ -50,7 +50,7 @@ def verify(
                                     "simulated": c.simulated.tolist(), "relative": c.rel}
                                    for c in checks]}, indent=2))
     else:
-        from rich.table import Table
+        from .plain import Table
 
         t = Table(title=f"velgain verify {problem.loaded.path.name}: simulated impulse vs "
                   "computed")

@@ -1,0 +1,128 @@
+"""Piped output without rich (cli/plain.py) is the text rich writes: random tables and markup
+against rich itself, and every command's stdout with and without the shortcut."""
+
+from __future__ import annotations
+
+import io
+import random
+import sys
+
+import pytest
+from rich.console import Console
+from rich.markup import escape as rich_escape
+
+from velgain_cli.cli import main, plain
+from velgain_cli.cli.plain import Out, Table, escape
+
+COMMON = list("abcXYZ019 .-_+=<>|()/,%#")
+ALPHABET = COMMON + list("\\[]:@") + [
+    "ω", "τ", "θ", "×", "≤", "−", "é", "µ", "²", "x̂", "😄", "中", "\t", "[bold]", "[/]", "\\[",
+    "[yellow]", "[/yellow]", "[link=x]", ":smile:", "  "]
+
+
+def rich_text(obj, markup: bool = True) -> str:
+    f = io.StringIO()
+    Console(file=f, highlight=False, width=10_000, soft_wrap=True).print(obj, markup=markup)
+    return f.getvalue()
+
+
+def words(rng: random.Random, n: int) -> str:
+    return "".join(rng.choice(COMMON if rng.random() < 0.93 else ALPHABET)
+                   for _ in range(rng.randint(0, n)))
+
+
+def plain_text(monkeypatch, obj, markup: bool = True) -> str:
+    f = io.StringIO()
+    monkeypatch.setattr(sys, "stdout", f)
+    Out(make=lambda: Console(file=f, highlight=False, width=10_000, soft_wrap=True)).print(
+        obj, markup=markup)
+    return f.getvalue()
+
+
+def test_tables_are_what_rich_writes(monkeypatch):
+    rng = random.Random(7)
+    plain_ones = 0
+    for _ in range(400):
+        t = Table(title=words(rng, 12) or None)
+        nc = rng.randint(1, 5)
+        for _ in range(nc):
+            t.add_column(words(rng, 8), justify=rng.choice(["left", "right", "center"]))
+        for _ in range(rng.randint(0, 4)):
+            t.add_row(*(words(rng, 9) for _ in range(nc)))
+        try:
+            ref = rich_text(t.to_rich())
+        except Exception:  # a markup error in rich: the shortcut must not print it either
+            assert plain.render_table(t) is None
+            continue
+        plain_ones += plain.render_table(t) is not None
+        assert plain_text(monkeypatch, t) == ref, (t.title, t.columns, t.rows)
+    assert plain_ones > 150  # the shortcut is taken, not only the fallback
+
+
+def test_lines_are_what_rich_writes(monkeypatch):
+    rng = random.Random(3)
+    for _ in range(1500):
+        s, markup = words(rng, 15), rng.random() < 0.7
+        try:
+            ref = rich_text(s, markup)
+        except Exception:
+            assert plain.render_markup(s) is None
+            continue
+        assert plain_text(monkeypatch, s, markup) == ref, repr(s)
+
+
+def test_escape_is_rich_escape():
+    rng = random.Random(5)
+    for _ in range(2000):
+        s = words(rng, 12)
+        assert escape(s) == rich_escape(s), repr(s)
+
+
+def test_a_terminal_or_forced_colour_goes_to_rich(monkeypatch):
+    class Tty(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    assert not plain.plain_stream(Tty())
+    assert plain.plain_stream(io.StringIO())
+    monkeypatch.setenv("FORCE_COLOR", "1")
+    assert not plain.plain_stream(io.StringIO())
+
+
+def _both(argv, capsys, monkeypatch) -> tuple[str, str]:
+    """stdout of ``argv`` with the shortcut and with rich only."""
+    code, out = main(argv), capsys.readouterr().out
+    with monkeypatch.context() as m:
+        m.setattr(plain, "plain_stream", lambda stream: False)
+        code2, out2 = main(argv), capsys.readouterr().out
+    assert code == code2
+    return out, out2
+
+
+@pytest.mark.parametrize("argv", [
+    ["gains", "triple_pendulum_initial"],
+    ["gains", "sphere_balancer"],
+    ["gains", "wheel_pendulum", "-v", "tilt=1"],
+    ["gains", "spatial_double_pendulum"],
+    ["models"],
+    ["map", "triple_pendulum_initial", "--x", "q2=0:1:4", "--y", "q3=-1:1:3"],
+    ["map", "spatial_double_pendulum", "--x", "hx=0:1:5", "--y", "hy=0:1:5"],
+    ["sweep", "impossible_balancer", "--param", "q2=0:1:5"],
+    ["check", "triple_pendulum_improved"],
+])
+def test_commands_print_what_rich_prints(argv, capsys, monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)
+    out, ref = _both(argv, capsys, monkeypatch)
+    assert out == ref
+    assert "┏" in out or argv[0] in ("check", "models")  # (models pipes as TSV)
+
+
+@pytest.mark.slow
+def test_every_command_prints_what_rich_prints(capsys, monkeypatch, tmp_path):
+    from test_api_and_commands import CASES, _invocations
+
+    monkeypatch.chdir(tmp_path)
+    for cmd, model in CASES:
+        for argv in _invocations(cmd, model):
+            out, ref = _both(argv, capsys, monkeypatch)
+            assert out == ref, argv
