@@ -26,6 +26,21 @@ ROOT = Path(__file__).resolve().parent.parent
 VELGAIN = [sys.executable, "-m", "velgain_cli"]
 
 
+#: an RL-suite style planar hopper (two slides and a hinge at the root)
+HOPPER_XML = """<mujoco model="hopper"><worldbody>
+  <body name="torso" pos="0 0 1.25">
+    <joint name="rootx" type="slide" axis="1 0 0"/><joint name="rootz" type="slide" axis="0 0 1"/>
+    <joint name="rooty" type="hinge" axis="0 1 0"/>
+    <geom type="capsule" fromto="0 0 0.2 0 0 -0.2" size="0.05"/>
+    <body name="thigh" pos="0 0 -0.2"><joint name="thigh_joint" axis="0 -1 0"/>
+      <geom type="capsule" fromto="0 0 0 0 0 -0.45" size="0.05"/>
+      <body name="leg" pos="0 0 -0.45"><joint name="leg_joint" axis="0 -1 0"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.5" size="0.04"/>
+        <body name="foot" pos="0 0 -0.5"><joint name="foot_joint" axis="0 -1 0"/>
+          <geom type="capsule" fromto="-0.13 0 0 0.26 0 0" size="0.06"/></body></body></body>
+  </body></worldbody></mujoco>"""
+
+
 def best_of(fn, repeat):
     ts = []
     for _ in range(repeat):
@@ -104,48 +119,65 @@ def robot_data(rel: str) -> Path | None:
     return p if p.is_file() else None
 
 
-def grid_qpos(problem, x: str, y: str) -> np.ndarray:
-    """The configurations of a map's grid (mapping applied), C order as the map."""
+def grid_axes(problem, x: str, y: str) -> list:
+    """The two axes of a map's grid (``NAME=a:b:n``)."""
+    from velgain_cli.grid import make_axis
     from velgain_cli.values import parse_range, split_assignment
 
     axes = []
-    for a in (x, y):
-        name, rng = split_assignment(a, "--x")
-        axes.append((name, parse_range(rng, name).values()))
+    for a, where in ((x, "--x"), (y, "--y")):
+        name, rng = split_assignment(a, where)
+        axes.append(make_axis(problem, name, parse_range(rng, name).values(), where))
+    return axes
+
+
+def grid_qpos(problem, x: str, y: str) -> np.ndarray:
+    """The configurations of a map's grid (mapping applied), C order as the map."""
     m = problem.model
-    g = np.meshgrid(axes[0][1], axes[1][1], indexing="ij")
+    axes = grid_axes(problem, x, y)
+    g = np.meshgrid(axes[0].values, axes[1].values, indexing="ij")
     q = np.tile(problem.configuration({}), (g[0].size, 1))
-    for (name, _), vals in zip(axes, g):
-        q[:, m.jnt_qposadr[m.joint(name).id]] = vals.ravel()
+    for ax, vals in zip(axes, g):
+        q[:, m.jnt_qposadr[m.joint(ax.name).id]] = vals.ravel()
     return problem.mapping.apply(q).qpos
 
 
 def map_vs_bare(rows, label, model, spec, x, y, repeat, extra=()):
-    """One whole-process map (HDF5 written) against the bare loop over its grid."""
+    """One whole-process map (HDF5 written) against the bare loop over its grid, and the same
+    grid evaluated in this process on one core (per point, against the bare loop's)."""
     import velgain_cli as vg
+    from velgain_cli.grid import run_grid
 
     with __import__("warnings").catch_warnings():
         __import__("warnings").simplefilter("ignore")
         p = vg.load(model, spec)
-    q = grid_qpos(p, x, y)
-    bare = bare_cpu = t = float("inf")
+        q = grid_qpos(p, x, y)
+        axes = grid_axes(p, x, y)
+        base = p.configuration({})
+        run_grid(p, axes[:1], base, workers=1)  # the batched model built (start-up, not per point)
+    bare = bare_cpu = t = t_in = float("inf")
     peak, cpu = 0.0, 0.0
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "map.h5"
         args = ["map", str(model), *(["-s", str(spec)] if spec else []), "--x", x, "--y", y,
                 "-o", str(out), *extra]
-        for _ in range(repeat):  # interleaved, so that both see the same machine
+        for _ in range(repeat):  # interleaved, so that all see the same machine
             bare = min(bare, bare_loop(p.model, q, p.root))
             bare_cpu = min(bare_cpu, bare_loop(p.model, q, p.root, cpu=True))
+            with __import__("warnings").catch_warnings():
+                __import__("warnings").simplefilter("ignore")
+                t_in = min(t_in, best_of(lambda: run_grid(p, axes, base, workers=1), 1))
             t1, pk = proc(args, 1)
             if t1 < t:
                 t, cpu = t1, LAST["cpu"]
             peak = max(peak, pk)
     LAST["cpu"] = cpu
-    rows.append((f"{label}: map {len(q)} points, whole process (bare loop {bare:.2f} s, "
-                 f"{bare / len(q) * 1e6:.1f} us/point; CPU {bare_cpu:.2f} s)",
+    n = len(q)
+    rows.append((f"{label}: map {n} points, whole process (bare loop {bare:.2f} s, "
+                 f"{bare / n * 1e6:.1f} us/point; CPU {bare_cpu:.2f} s)",
                  f"{t:.2f} s = {t / bare:.2f} x bare (CPU {LAST['cpu']:.2f} s = "
-                 f"{LAST['cpu'] / bare_cpu:.2f} x bare CPU), peak RSS {peak:.0f} MB"))
+                 f"{LAST['cpu'] / bare_cpu:.2f} x bare CPU), peak RSS {peak:.0f} MB; "
+                 f"per point on one core {t_in / n * 1e6:.1f} us = {t_in / bare:.2f} x bare"))
 
 
 def bare_loop(model: mujoco.MjModel, qpos: np.ndarray, root: int, cpu: bool = False) -> float:
@@ -230,6 +262,27 @@ def main() -> None:
                 f"roll=-1:1:{G}", f"hip=-1.5:1.5:{G}", a.repeat)
     map_vs_bare(rows, "sphere_balancer (spatial rolling)", "sphere_balancer", None,
                 f"bx=-1:1:{G}", f"by=-1:1:{G}", a.repeat)
+    # the other contact kinds: line (a model joint), area (flat sole), a planar floating base
+    # (RL-suite hopper, point on its toe), two feet (a line between them, base levelled) and a
+    # stance (inverse kinematics of the supporting legs at every point)
+    models = ROOT / "models"
+    hopper = tmpdir / "hopper.xml"
+    hopper.write_text(HOPPER_XML)
+    (tmpdir / "hopper.yaml").write_text("schema: 1\ncontact: {type: point, body: foot, "
+                                        "point: [0.26, 0, 0]}\nactuated: [thigh_joint, leg_joint]\n")
+    kinds = [("knife_edge (3D line contact)", "knife_edge", None, "hip", "shoulder", (-1, 1), (-1, 1)),
+             ("flat_foot (area contact, sole)", "ellipse_foot", models / "flat_foot.yaml", "hip",
+              "roll", (-1, 1), (-0.2, 0.2)),
+             ("hopper (planar floating base, point)", hopper, tmpdir / "hopper.yaml", "thigh_joint",
+              "leg_joint", (-1, 0), (-1, 0))]
+    if solo is not None:
+        kinds += [("Solo12 on two diagonal feet (line, levelled)", "solo12",
+                   models / "solo12_diagonal.yaml", "FR_HFE", "FR_KFE", (-1, 1), (-2, 0)),
+                  ("Go1 stance (inverse kinematics per point)", "go1", models / "stance" / "go1.yaml",
+                   "FL_thigh_joint", "FL_calf_joint", (0, 1.5), (-2.5, -1))]
+    for label, model, spec, jx, jy, (x0, x1), (y0, y1) in kinds:
+        map_vs_bare(rows, label, model, spec, f"{jx}={x0}:{x1}:{G}", f"{jy}={y0}:{y1}:{G}", a.repeat)
+
     # optimize: design evaluations per second
     t, peak = proc(["optimize", "-s", str(ROOT / "models" / "triple_pendulum_design.yaml"),
                     "-f", "json"], 1)

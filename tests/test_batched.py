@@ -281,14 +281,19 @@ _FK_XML = """<mujoco><worldbody>
         <geom size="0.1" mass="1"/></body></body></body></body>
 <body name="free" pos="1 0 0"><freejoint/><geom size="0.1" mass="1"/>
   <body name="f1" pos="0 0 -0.5" quat="0 1 0 0"><joint name="fh" axis="0 1 0" pos="0 0 0.1"/>
-    <geom size="0.1" mass="1"/></body></body>
+    <geom size="0.1" mass="1"/>
+    <body name="f2"><joint name="zn" axis="0 0 -1"/><geom size="0.1" mass="1"/>
+      <body name="f3" pos="0.2 0 0"><joint name="xn" axis="-1 0 0"/><geom size="0.1" mass="1"/>
+        <body name="f4"><joint name="yn" axis="0 -1 0" ref="0.3"/><joint name="y2" axis="0 0 1"/>
+          <geom size="0.1" mass="1"/></body></body></body></body></body>
 </worldbody></mujoco>"""
 
 
 def test_chain_kinematics_equal_mujocos():
     """The numpy forward kinematics along chains equal mj_kinematics on the user's model at
     random configurations: slides and hinges with ref, a ball, off-centre joint anchors, body
-    rotations, a free body with unnormalised quaternions, several joints on one body."""
+    rotations, a free body with unnormalised quaternions, several joints on one body, URDF-like
+    links (no offset, no rotation, negative coordinate axes); bodies alone as well."""
     from velgain_cli.dynamics import chain_kinematics
 
     m = mujoco.MjModel.from_xml_string(_FK_XML)
@@ -312,10 +317,14 @@ def test_chain_kinematics_equal_mujocos():
             q[3:6, a:a + 4] = 0.0
     bodies, joints = list(range(m.nbody - 1, 0, -1)), list(range(m.njnt))
     k = chain_kinematics(m, q, bodies, joints)
+    k0 = chain_kinematics(m, q, bodies[:3])
     d = mujoco.MjData(m)
     for i in range(N):
         d.qpos[:] = q[i]
         mujoco.mj_kinematics(m, d)
+        np.testing.assert_allclose(k0.xpos[i], d.xpos[bodies[:3]], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(k0.xmat[i].reshape(-1, 9), d.xmat[bodies[:3]], rtol=0,
+                                   atol=1e-13)
         np.testing.assert_allclose(k.xpos[i], d.xpos[bodies], rtol=0, atol=1e-13)
         np.testing.assert_allclose(k.xmat[i].reshape(-1, 9), d.xmat[bodies], rtol=0, atol=1e-13)
         np.testing.assert_allclose(k.xanchor[i], d.xanchor[joints], rtol=0, atol=1e-13)

@@ -383,14 +383,26 @@ def _quat_mat(q: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) of quaternions (..., 4) (w, x, y, z), normalised first; a
     zero quaternion is the identity (as MuJoCo's ``mju_normalize4`` makes it)."""
     q = np.asarray(q, float)
-    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    n = np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
     tiny = n < mujoco.mjMINVAL
-    q = np.where(tiny, np.array([1.0, 0.0, 0.0, 0.0]), q / np.where(tiny, 1.0, n))
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
+    if tiny.any():
+        q = np.where(tiny, np.array([1.0, 0.0, 0.0, 0.0]), q / np.where(tiny, 1.0, n))
+    else:
+        q = q / n
+    w, x, y, z = (q[..., i] for i in range(4))
+    R = np.empty(q.shape[:-1] + (3, 3))
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+    R[..., 0, 0] = 1 - 2 * (yy + zz)
+    R[..., 0, 1] = 2 * (xy - wz)
+    R[..., 0, 2] = 2 * (xz + wy)
+    R[..., 1, 0] = 2 * (xy + wz)
+    R[..., 1, 1] = 1 - 2 * (xx + zz)
+    R[..., 1, 2] = 2 * (yz - wx)
+    R[..., 2, 0] = 2 * (xz - wy)
+    R[..., 2, 1] = 2 * (yz + wx)
+    R[..., 2, 2] = 1 - 2 * (xx + yy)
+    return R
 
 
 def _rot(R: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -403,19 +415,42 @@ def _rmat(R: np.ndarray, A: np.ndarray) -> np.ndarray:
     return (R.reshape(-1, 3) @ A).reshape(-1, 3, 3)
 
 
+def _hinge(R: np.ndarray, axis: np.ndarray, ang: np.ndarray) -> np.ndarray:
+    """R · rot(axis, ang) for (N, 3, 3) R, a unit axis (3,) and angles (N,). About a coordinate
+    axis (URDF joints mostly) only two columns change; otherwise R (I + sin K + (1 - cos) K²)
+    with K = [axis]× (constant products)."""
+    nz = np.flatnonzero(axis)
+    if len(nz) == 1 and abs(axis[nz[0]]) == 1.0:
+        i = int(nz[0])
+        a, b = (i + 1) % 3, (i + 2) % 3
+        s = np.sin(ang)[:, None] * axis[i]
+        c = np.cos(ang)[:, None]
+        out = R.copy()
+        Ra, Rb = R[:, :, a], R[:, :, b]
+        out[:, :, a] = c * Ra + s * Rb
+        out[:, :, b] = c * Rb - s * Ra
+        return out
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]],
+                  [-axis[1], axis[0], 0.0]])
+    return R + np.sin(ang)[:, None, None] * _rmat(R, K) \
+        + (1 - np.cos(ang))[:, None, None] * _rmat(R, K @ K)
+
+
 def chain_kinematics(model: mujoco.MjModel, qpos: np.ndarray, bodies=(), joints=(),
                      chain: list[int] | None = None) -> Kinematics:
     """:class:`Kinematics` of N configurations (N, nq) from MuJoCo's forward kinematics along
     the chains to ``bodies`` and ``joints`` only: a body's frame is its parent's composed with
     its fixed pose, then each of its joints in order (slide: along the world axis; hinge and
     ball: about the world anchor); a free joint's body takes its pose from qpos. World
-    positions, as ``mj_kinematics`` gives them on the user's model (to round-off)."""
+    positions, as ``mj_kinematics`` gives them on the user's model (to round-off). Identity
+    body rotations, zero offsets and the axes of joints nobody asked for are skipped."""
     bodies, joints = [int(b) for b in bodies], [int(j) for j in joints]
     if chain is None:
         chain = _chain_plan(model, bodies, joints)
         if chain is None:
             raise ValueError("chain_kinematics: a mocap body or a free joint beside others")
     N = qpos.shape[0]
+    wanted = set(joints)
     frames: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     anchor: dict[int, np.ndarray] = {}
     axis: dict[int, np.ndarray] = {}
@@ -430,33 +465,34 @@ def chain_kinematics(model: mujoco.MjModel, qpos: np.ndarray, bodies=(), joints=
             axis[adr] = np.broadcast_to(np.asarray(model.jnt_axis[adr], float), (N, 3))
             frames[b] = (pos, R)
             continue
-        Rb = _quat_mat(np.asarray(model.body_quat[b], float))
+        bquat, bpos = np.asarray(model.body_quat[b], float), np.asarray(model.body_pos[b], float)
+        turned = not np.array_equal(bquat, [1.0, 0.0, 0.0, 0.0])
+        Rb = _quat_mat(bquat)
         if p == 0:
-            pos = np.broadcast_to(np.asarray(model.body_pos[b], float), (N, 3)).copy()
+            pos = np.broadcast_to(bpos, (N, 3)).copy()
             R = np.broadcast_to(Rb, (N, 3, 3)).copy()
         else:
             pp, Rp = frames[p]
-            pos = pp + _rot(Rp, model.body_pos[b])
-            R = _rmat(Rp, Rb)
+            pos = pp + _rot(Rp, bpos) if bpos.any() else pp
+            R = _rmat(Rp, Rb) if turned else Rp
         for j in range(adr, adr + num):
             kind = joint_kind(model, j)
             a = int(model.jnt_qposadr[j])
             jpos, jax = np.asarray(model.jnt_pos[j], float), np.asarray(model.jnt_axis[j], float)
-            ax = _rot(R, jax)
-            anc = pos + _rot(R, jpos)
+            off = jpos.any()
+            anc = pos + _rot(R, jpos) if off else pos
+            if j in wanted or kind == "slide":
+                ax = _rot(R, jax)
+                anchor[j], axis[j] = anc, ax
             if kind == "slide":
                 pos = pos + ax * (qpos[:, a] - model.qpos0[a])[:, None]
             else:
-                if kind == "hinge":  # R (I + sin K + (1 - cos) K²), K = [axis]×: constant products
-                    ang = qpos[:, a] - model.qpos0[a]
-                    K = np.array([[0.0, -jax[2], jax[1]], [jax[2], 0.0, -jax[0]],
-                                  [-jax[1], jax[0], 0.0]])
-                    R = R + np.sin(ang)[:, None, None] * _rmat(R, K) \
-                        + (1 - np.cos(ang))[:, None, None] * _rmat(R, K @ K)
+                if kind == "hinge":
+                    R = _hinge(R, jax, qpos[:, a] - model.qpos0[a])
                 else:  # ball
                     R = R @ _quat_mat(qpos[:, a:a + 4])
-                pos = anc - _rot(R, jpos)
-            anchor[j], axis[j] = anc, ax
+                if off:
+                    pos = anc - _rot(R, jpos)
         frames[b] = (pos, R)
     xpos = np.empty((N, len(bodies), 3))
     xmat = np.empty((N, len(bodies), 3, 3))
