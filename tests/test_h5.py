@@ -87,10 +87,13 @@ def _h5_items(path):
 @pytest.mark.parametrize("name,x,y,gains", [
     pytest.param("triple_pendulum_initial", "q2=0:3.141592653589793:61", "q3=-3.2:3.2:73",
                  "G_omega,G_v,Y1", marks=pytest.mark.slow),  # 2-4 s
+    ("triple_pendulum_initial", "q2=-3:3:15", "q3=-3.2:3.2:17", "G_omega,G_v"),
     ("spatial_double_pendulum", "hx=-1:1:23", "hy=-1:1:19", "G_omega,G_v"),
 ])
-def test_streamed_map_file_equals_the_in_memory_one(tmp_path, name, x, y, gains):
-    """Tiny blocks (a memory budget of a few rows) give the same file and summary."""
+@pytest.mark.parametrize("blocks", ["few rows", "one block"])
+def test_streamed_map_file_equals_the_in_memory_one(tmp_path, name, x, y, gains, blocks):
+    """Tiny blocks (a memory budget of a few rows) and one block (whose column crossings come
+    from memory, not from the file) give the same file and summary."""
     from velgain_cli.h5stream import map_to_h5
 
     p = vg.load(name)
@@ -98,7 +101,8 @@ def test_streamed_map_file_equals_the_in_memory_one(tmp_path, name, x, y, gains)
     a, b = tmp_path / "mem.h5", tmp_path / "stream.h5"
     write_h5(a, p, run.grid, "cmd", zero=run.zero)
     ny = int(y.rsplit(":", 1)[1])
-    res = map_to_h5(p, x, y, b, "cmd", gains=gains, memory=ny * 400 * 5)  # a few rows a block
+    memory = ny * 400 * 5 if blocks == "few rows" else None  # a few rows a block, or one
+    res = map_to_h5(p, x, y, b, "cmd", gains=gains, memory=memory)
     A, B = _h5_items(a), _h5_items(b)
     assert A.keys() == B.keys()
     for k in A:
@@ -110,6 +114,8 @@ def test_streamed_map_file_equals_the_in_memory_one(tmp_path, name, x, y, gains)
     assert res.summary() == run.summary()
     if name == "triple_pendulum_initial":
         assert sum(len(v) for v in run.zero.values()) > 0  # crossings were compared
+        assert any(len(v) and v[:, 0].min() < v[:, 0].max() and v[:, 1].min() < v[:, 1].max()
+                   for v in run.zero.values())  # along both axes
     xr.open_dataset(b, engine="h5netcdf", group=f"gains/{run.axes[0].name}")
 
 

@@ -417,6 +417,7 @@ def evaluate_fields(
     workers: int | None = None,
     chunk: int = CHUNK,
     total: int | None = None,
+    meanwhile: Callable[[], None] | None = None,
 ) -> dict:
     """Like :func:`fields` of :func:`evaluate`, streaming: only the wanted arrays are kept.
 
@@ -431,6 +432,9 @@ def evaluate_fields(
         chunk: points per chunk (:func:`plan_chunks`).
         total: points of the whole run when this call evaluates a part of it (a block of a
             streamed map): sizes the batched dynamics (default ``N``).
+        meanwhile: called once before this process evaluates the rest of the points (after
+            the worker is forked, which meanwhile takes the pieces: the caller's own start-up,
+            e.g. opening its output file, overlaps the evaluation).
     """
     chunk = max(1, int(chunk))
     if method == "auto":
@@ -453,6 +457,8 @@ def evaluate_fields(
     if progress is not None:
         progress(e0)
     if not split:
+        if meanwhile is not None:
+            meanwhile()
         _fill(problem, qpos_of, e0, N, gains_wanted, method, out, progress, pipeline=True,
               chunk=chunk)
         return out
@@ -470,6 +476,8 @@ def evaluate_fields(
     status: int | None = None
     try:
         worker = _Worker(pid)
+        if meanwhile is not None:
+            meanwhile()
         _fill(problem, qpos_of, e0, N, gains_wanted, method, out, progress, pipeline=False,
               watch=worker, chunk=chunk, claims=claims)
         status = worker.wait()

@@ -13,6 +13,7 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -56,7 +57,7 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
 
     Arguments as :func:`velgain_cli.api.map`; ``command`` goes into the file's attributes.
     """
-    import h5py
+    import contextlib
 
     from . import api
     from . import evaluate as ev
@@ -100,8 +101,20 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
     done = 0
     first: np.ndarray | None = None
     same = True
-    with atomic_path(target) as tmp:
-        with h5py.File(tmp, "w") as f:
+    zero = {}
+    slab = max(1, min(ny, int((budget // 4) // max(1, nx * 8 * 3))))  # columns read at once
+    with contextlib.ExitStack() as stack:
+        opened: dict = {}
+
+        def open_file() -> None:
+            """The output file and its datasets: done while the forked worker starts on the
+            first block (h5py's import and the file's layout overlap the evaluation)."""
+            if opened:
+                return
+            import h5py
+
+            tmp = stack.enter_context(atomic_path(target))
+            f = stack.enter_context(h5py.File(tmp, "w"))
             h5_header(f, problem, command)
             out = H5Grid(f, (ax_x, ax_y), compression, problem=problem)
             out.keys.update({h5_name(g): g for g, _ in one})
@@ -110,60 +123,81 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
                 ds = out.dataset(h5_path(*key), v.shape[1:], v.dtype)
                 h5_attrs(ds, problem, *key)
                 dsets[key] = ds
-            for r0 in range(0, nx, rows_per_block):
-                r1 = min(nx, r0 + rows_per_block)
+            opened.update(f=f, out=out, dsets=dsets)
 
-                def qpos_of(s: int, e: int, r0: int = r0) -> np.ndarray:
-                    i, j = np.divmod(np.arange(s, e) + r0 * ny, ny)
-                    qq = np.tile(base, (e - s, 1))
-                    qq[:, cols[0]] = ax_x.values[i]
-                    qq[:, cols[1]] = ax_y.values[j]
-                    return qq
+        for r0 in range(0, nx, rows_per_block):
+            r1 = min(nx, r0 + rows_per_block)
 
-                tick = None if progress is None else (lambda n, d=done: progress(d + n))
-                block = ev.evaluate_fields(problem, qpos_of, (r1 - r0) * ny, wanted, method,
-                                           tick, workers=workers, chunk=chunk, total=nx * ny)
-                whole = r0 == 0 and r1 == nx  # one block: its datasets written whole
-                items = [(dsets[k], a.reshape((r1 - r0, ny) + a.shape[1:])) for k, a in block.items()]
-                pending = _write_whole(items, workers, budget) if whole else None
-                if pending is None:
-                    for ds, a in items:
-                        ds[r0:r1] = a
-                try:
-                    stats.add(block)
-                    if ("base_pose", "") in block:  # the base's pose: shared by every point?
-                        bp = block[("base_pose", "")]
-                        first = bp[0].copy() if first is None else first
-                        same = same and bool(np.allclose(bp, first, rtol=0, atol=1e-12))
-                    for key in scalar_keys:
-                        Z = block[key].reshape(r1 - r0, ny)
-                        r, py = _crossings(ax_y.values, Z, ZERO_TOL, axis=1,
-                                           masks=_masks(Z, ZERO_TOL))
-                        row_zero[key].append(np.column_stack([ax_x.values[r + r0], py]))
-                except BaseException:
-                    if pending is not None:
-                        pending.abandon()
-                    raise
+            def qpos_of(s: int, e: int, r0: int = r0) -> np.ndarray:
+                i, j = np.divmod(np.arange(s, e) + r0 * ny, ny)
+                qq = np.tile(base, (e - s, 1))
+                qq[:, cols[0]] = ax_x.values[i]
+                qq[:, cols[1]] = ax_y.values[j]
+                return qq
+
+            tick = None if progress is None else (lambda n, d=done: progress(d + n))
+            block = ev.evaluate_fields(problem, qpos_of, (r1 - r0) * ny, wanted, method,
+                                       tick, workers=workers, chunk=chunk, total=nx * ny,
+                                       meanwhile=open_file)
+            open_file()
+            dsets = opened["dsets"]
+            whole = r0 == 0 and r1 == nx  # one block: its datasets written whole
+            items = [(dsets[k], a.reshape((r1 - r0, ny) + a.shape[1:])) for k, a in block.items()]
+            pending = _write_whole(items, workers, budget) if whole else None
+            if pending is None:
+                for ds, a in items:
+                    ds[r0:r1] = a
+            try:
+                stats.add(block)
+                if ("base_pose", "") in block:  # the base's pose: shared by every point?
+                    bp = block[("base_pose", "")]
+                    first = bp[0].copy() if first is None else first
+                    same = same and bool(np.allclose(bp, first, rtol=0, atol=1e-12))
+                for key in scalar_keys:
+                    Z = block[key].reshape(r1 - r0, ny)
+                    r, py = _crossings(ax_y.values, Z, ZERO_TOL, axis=1,
+                                       masks=_masks(Z, ZERO_TOL))
+                    row_zero[key].append(np.column_stack([ax_x.values[r + r0], py]))
+                    if whole:  # the columns are in memory too (not read back from the file)
+                        zero[key] = np.concatenate(row_zero[key] + _column_crossings(
+                            ax_x.values, ax_y.values, Z, slab)
+                        ).reshape(-1, 2)
+            except BaseException:
                 if pending is not None:
-                    pending.finish()
-                done += (r1 - r0) * ny
-                del block, items
-            # crossings along the first axis: whole columns, in slabs read back from the file
-            slab = max(1, min(ny, int((budget // 4) // max(1, nx * 8 * 3))))
-            zero = {}
-            for key in scalar_keys:
-                parts = []
-                for c0 in range(0, ny, slab):
-                    Z = dsets[key][:, c0:c0 + slab]
-                    c, px = _crossings(ax_x.values, Z, ZERO_TOL, axis=0, masks=_masks(Z, ZERO_TOL))
-                    parts.append(np.column_stack([px, ax_y.values[c + c0]]))
-                zero[key] = np.concatenate(row_zero[key] + parts).reshape(-1, 2)
-            if first is not None:
-                _base_attrs(f, problem, first[None, :], same)
-            write_h5_extras(f, out, [ax_x.name, ax_y.name], zero, None, problem)
+                    pending.abandon()
+                raise
+            if pending is not None:
+                pending.finish()
+            done += (r1 - r0) * ny
+            del block, items
+        if not opened:  # no block (cannot happen: nx >= 1), still a valid file
+            open_file()
+        f, out, dsets = opened["f"], opened["out"], opened["dsets"]
+        # crossings along the first axis: whole columns, in slabs read back from the file
+        for key in scalar_keys:
+            if key not in zero:
+                zero[key] = np.concatenate(row_zero[key] + _column_crossings(
+                    ax_x.values, ax_y.values, dsets[key], slab)
+                ).reshape(-1, 2)
+        if first is not None:
+            _base_attrs(f, problem, first[None, :], same)
+        write_h5_extras(f, out, [ax_x.name, ax_y.name], zero, None, problem)
     rows, bad = stats.rows(zero)
     return StreamedMap((ax_x, ax_y), (nx, ny), rows, bad, {k: len(v) for k, v in zero.items()},
                        dict(stats.reasons))
+
+
+def _column_crossings(xs: np.ndarray, ys: np.ndarray, Z: Any, slab: int) -> list[np.ndarray]:
+    """Zero crossings along the first axis of ``Z`` (an array, or a dataset read back from the
+    file), ``slab`` columns at a time: [(x, y)] arrays in the order of the slabs."""
+    from .grid import _crossings, _masks
+
+    parts = []
+    for c0 in range(0, len(ys), slab):
+        part = np.asarray(Z[:, c0:c0 + slab])
+        c, px = _crossings(xs, part, ZERO_TOL, axis=0, masks=_masks(part, ZERO_TOL))
+        parts.append(np.column_stack([px, ys[c + c0]]))
+    return parts
 
 
 #: fewest bytes of a map's datasets worth compressing in two processes (a fork costs ~10 ms)
