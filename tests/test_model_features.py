@@ -468,11 +468,14 @@ def tendon_lengths(m: mujoco.MjModel, d: mujoco.MjData, q: np.ndarray) -> np.nda
     return d.ten_length.copy()
 
 
-def test_armature_in_H_equals_an_independent_sum(tmp_path):
+@pytest.mark.parametrize("xml", ["ARMATURE", "CROSS_BRANCH"])
+def test_armature_in_H_equals_an_independent_sum(tmp_path, xml):
     """H(model) - H(same model, every armature 0) = diag(dof armature) + Σ a_t J_tᵀ J_t, with the
-    tendon Jacobians J_t from central differences of the tendon lengths."""
-    m = mujoco.MjModel.from_xml_string(ARMATURE)
-    m0 = mujoco.MjModel.from_xml_string(ARMATURE)
+    tendon Jacobians J_t from central differences of the tendon lengths (tendons along one
+    chain, and across branches)."""
+    xml = globals()[xml]
+    m = mujoco.MjModel.from_xml_string(xml)
+    m0 = mujoco.MjModel.from_xml_string(xml)
     m0.dof_armature[:] = 0
     m0.tendon_armature[:] = 0
     d = mujoco.MjData(m)
@@ -490,6 +493,52 @@ def test_armature_in_H_equals_an_independent_sum(tmp_path):
             J[:, k] = (tendon_lengths(m, d, qp) - tendon_lengths(m, d, qm)) / (2 * h)
         want = np.diag(m.dof_armature) + (J.T * m.tendon_armature) @ J
         np.testing.assert_allclose(H - H0, want, atol=1e-8)
+
+
+# two arms on one hinge, a fixed tendon with armature between them (a differential) and a
+# spatial one from one arm's tip to the other's: both couple dofs on different branches
+CROSS_BRANCH = """<mujoco><worldbody>
+<body name="a"><joint name="ja" axis="0 1 0" armature="0.02"/>
+  <geom size="0.1" fromto="0 0 0 0 0 0.5" type="capsule" mass="1"/>
+  <body name="b1" pos="0 0 0.5"><joint name="j1" axis="0 1 0"/>
+    <geom size="0.05" fromto="0 0 0 0.3 0 0.3" type="capsule" mass="1"/>
+    <site name="t1" pos="0.3 0 0.3"/></body>
+  <body name="b2" pos="0 0 0.5"><joint name="j2" axis="1 0 0"/><joint name="j3" axis="0 1 0"/>
+    <geom size="0.05" fromto="0 0 0 -0.3 0 0.3" type="capsule" mass="1"/>
+    <site name="t2" pos="-0.3 0 0.3"/></body>
+</body></worldbody>
+<tendon><fixed name="diff" armature="0.5"><joint joint="j1" coef="1"/><joint joint="j3" coef="-2"/></fixed>
+  <spatial name="cable" armature="0.2"><site site="t1"/><site site="t2"/></spatial></tendon>
+</mujoco>"""
+
+
+@pytest.mark.parametrize("xml, contact, warned", [
+    (ARMATURE, "{type: point, body: l3, point: [0.2, 0, 0]}\nactuated: [h1, h2, s2]", ()),
+    (FIXED_ARMATURE, "{type: point, joint: q1}", ()),
+    (CROSS_BRANCH, "{type: line, joint: ja}", ("diff", "cable"))])
+def test_tendon_armature_across_branches_is_kept_and_warned(tmp_path, xml, contact, warned):
+    """A tendon's armature is its whole kinetic energy a·JᵀJ in both paths, also between dofs on
+    different branches, where MuJoCo's tree-sparse mass matrix (mj_fullM, its simulation) has
+    no entry: such tendons are named in a warning; tendons along one chain are not."""
+    lm, notes = load_quiet(write(tmp_path, xml, "t.xml"))
+    cross = [n for n in notes if "different branches" in n]
+    assert len(cross) == len(warned)
+    for name, n in zip(warned, cross):
+        assert f"tendon '{name}'" in n
+    m = lm.model
+    p = bind(lm, parse_spec(f"contact: {contact}\n"))
+    assert_paths_agree(p)
+    if warned:  # MuJoCo's M misses exactly the cross-branch part of a·JᵀJ
+        d = mujoco.MjData(m)
+        q = random_q(m, 1, 2)[0]
+        d.qpos[:] = q
+        mujoco.mj_forward(m, d)
+        Hm = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, Hm)
+        H = PointDynamics(m, 1).compute(q)[0]
+        assert np.abs(H - Hm).max() > 0.1
+        i1, i3 = m.joint("j1").dofadr[0], m.joint("j3").dofadr[0]
+        assert Hm[i1, i3] == 0.0 and H[i1, i3] < -0.9  # the differential's -2·0.5 and more
 
 
 # ---- every example-robot-data URDF ------------------------------------------------------------

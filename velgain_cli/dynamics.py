@@ -15,9 +15,11 @@ Two routes to the same quantities, kept apart so that each checks the other:
   only the rows and columns of H that G touches (the dense H of every point is never formed).
   The copy count K is chosen from the number of points of the run (:func:`copies_for`).
 
-Both give MuJoCo's full inertia, the one ``mj_forward`` builds (``mj_makeM``): the rigid-body
-part (``mj_crb``), plus every dof's armature (free and ball joints' included), plus each
-tendon's armature ``a Jₜᵀ Jₜ`` added after ``mj_crb``. The batched copies carry no armature, so
+Both give the full inertia: the rigid-body part (``mj_crb``), plus every dof's armature (free
+and ball joints' included), plus each tendon's armature as its kinetic energy ``½ a ℓ̇²``, i.e.
+``a Jₜᵀ Jₜ``. That is what ``mj_forward`` builds (``mj_makeM``), except for a tendon coupling
+dofs on different branches, whose cross terms MuJoCo's tree-sparse M cannot hold (the loader
+warns about such tendons: MuJoCo's own simulation leaves them out). The batched copies carry no armature, so
 that the slides' (or free joint's) rows stay exactly ``m J``; armature is added to H (or to
 H G) afterwards: dof armature as a diagonal, fixed tendons' as a constant matrix, spatial
 tendons' point by point from the user's model.
@@ -111,7 +113,13 @@ def subtree_joints(model: mujoco.MjModel, root: int) -> tuple[np.ndarray, np.nda
 
 
 class PointDynamics:
-    """H, CoM and CoM Jacobian of the robot subtree at one configuration (MuJoCo, per point)."""
+    """H, CoM and CoM Jacobian of the robot subtree at one configuration (MuJoCo, per point).
+
+    H is ``mj_crb``'s (dof armature included) plus every tendon's armature as its whole kinetic
+    energy ``½ a ℓ̇²``, i.e. ``a JₜᵀJₜ`` (MuJoCo's documented tendon inertia). MuJoCo's own
+    ``mj_makeM`` keeps only the entries of its tree-sparse M, which leaves out the terms
+    between dofs on different branches (the loader warns about such tendons); the batched path
+    adds the same ``a JₜᵀJₜ``, so both agree."""
 
     def __init__(self, model: mujoco.MjModel, root: int) -> None:
         self.model, self.root = model, root
@@ -120,6 +128,9 @@ class PointDynamics:
         self.mass = float(model.body_subtreemass[root])
         self._H = np.zeros((model.nv, model.nv))
         self._J = np.zeros((3, model.nv))
+        arm = np.asarray(model.tendon_armature, float) if model.ntendon else np.zeros(0)
+        self._ten = np.flatnonzero(arm > 0)  # the tendons with armature
+        self._ten_a = arm[self._ten]
 
     def compute(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """H (nr, nr) [kg m²], CoM (3,) [m], J (3, nr) over the robot's dofs.
@@ -138,19 +149,21 @@ class PointDynamics:
         m, d, root = self.model, self.data, self.root
         whole = len(self.dofs) == m.nv  # the robot is the whole model: write in place
         r = self.dofs
-        tendons = m.ntendon > 0
+        ten, a = self._ten, self._ten_a
         for i in range(qpos.shape[0]):
             d.qpos[:] = qpos[i]
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
-            if tendons:
+            mujoco.mj_crb(m, d)  # with the dof armature
+            Hf = H[i] if whole else self._H
+            mujoco.mj_fullM(m, d, Hf)
+            if len(ten):  # the tendons' armature, every entry (see the class docstring)
                 mujoco.mj_tendon(m, d)
-            mujoco.mj_makeM(m, d)  # mj_crb (with dof armature) + tendon armature
+                Jt = tendon_jacobian(m, d)[ten]
+                Hf += (Jt.T * a) @ Jt
             if whole:
-                mujoco.mj_fullM(m, d, H[i])
                 mujoco.mj_jacSubtreeCom(m, d, J[i], root)
             else:
-                mujoco.mj_fullM(m, d, self._H)
                 mujoco.mj_jacSubtreeCom(m, d, self._J, root)
                 H[i] = self._H[np.ix_(r, r)]
                 J[i] = self._J[:, r]
@@ -678,7 +691,7 @@ class BatchDynamics:
         return np.swapaxes(ang, 1, 2), np.swapaxes(jp, 1, 2)
 
     def _armature(self, model: mujoco.MjModel) -> None:
-        """What ``mj_makeM`` adds to the rigid-body inertia over the robot's dofs: the dofs'
+        """What armature adds to the rigid-body inertia over the robot's dofs: the dofs'
         armature (a diagonal), fixed tendons' armature (constant: their Jacobian does not depend on
         the configuration) and the spatial tendons with armature (evaluated point by point)."""
         r = self.dofs
