@@ -126,3 +126,21 @@ def test_every_command_prints_what_rich_prints(capsys, monkeypatch, tmp_path):
         for argv in _invocations(cmd, model):
             out, ref = _both(argv, capsys, monkeypatch)
             assert out == ref, argv
+
+
+def test_a_table_on_a_stream_that_is_not_utf8_is_what_rich_writes(monkeypatch):
+    """rich draws tables in ASCII on a stream whose encoding is not UTF-8 (a Windows pipe's
+    cp1252, PYTHONIOENCODING=ascii): the shortcut, which draws box characters, steps aside."""
+    class Legacy(io.StringIO):
+        encoding = "cp1252"
+
+    t = Table(title="gains")
+    t.add_column("joint")
+    t.add_column("G_v", justify="right")
+    t.add_row("q1", "0.25")
+    ref, got = Legacy(), Legacy()
+    Console(file=ref, highlight=False, width=10_000, soft_wrap=True).print(t.to_rich())
+    monkeypatch.setattr(sys, "stdout", got)
+    Out(make=lambda: Console(file=got, highlight=False, width=10_000, soft_wrap=True)).print(t)
+    assert got.getvalue() == ref.getvalue()
+    assert "+" in ref.getvalue() and "┃" not in ref.getvalue()  # rich's ASCII box

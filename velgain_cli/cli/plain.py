@@ -196,7 +196,9 @@ class Out:
         if plain_stream(self.file):
             text: str | None = None
             if isinstance(obj, Table):
-                if not self.stderr:  # stderr's console is as wide as the terminal: rich
+                # stderr's console is as wide as the terminal, and rich draws ASCII boxes on a
+                # stream whose encoding is not UTF-8 (a Windows pipe, PYTHONIOENCODING): rich
+                if not self.stderr and _utf8(self.file):
                     text = render_table(obj)
             elif isinstance(obj, str) and _printable(obj):
                 text = render_markup(obj) if markup else (None if _EMOJI.search(obj) else obj)
@@ -206,6 +208,11 @@ class Out:
                 return
         con = self.rich()
         con.print(obj.to_rich() if isinstance(obj, Table) else obj, markup=markup)
+
+
+def _utf8(stream: IO[str]) -> bool:
+    """Whether rich draws box characters on ``stream`` (its encoding test)."""
+    return (getattr(stream, "encoding", "utf-8") or "utf-8").lower().startswith("utf")
 
 
 def _printable(s: str) -> bool:
