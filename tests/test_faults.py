@@ -242,6 +242,24 @@ def test_full_disk(tmp_path, small_disk, kind):
     no_temporaries(d)
 
 
+@pytest.mark.parametrize("memory", [[], ["--memory", "1M"]], ids=["one block", "blocks"])
+def test_file_size_limit_while_the_map_file_is_written(tmp_path, memory):
+    """The HDF5 library reports a write that fails late (chunks flushed when the file closes)
+    as a RuntimeError carrying the errno: still one line naming -o and the cause, exit 2, no
+    temporary left."""
+    def limit() -> None:  # above the file's first writes, below the whole map
+        resource.setrlimit(resource.RLIMIT_FSIZE, (64 << 10, 64 << 10))
+
+    target = tmp_path / "m.h5"
+    r = velgain(["map", str(TRIPLE), "--x", "q2=0:2:40", "--y", "q3=-1:1:40", "-o", str(target),
+                 *memory], tmp_path, preexec_fn=limit)
+    err = b"\n".join(ln for ln in r.stderr.splitlines() if not ln.startswith(b"velgain: warning"))
+    line = one_line(err, "-o", str(target), "File too large")
+    assert r.returncode == 2, line
+    assert not target.exists()
+    no_temporaries(tmp_path)
+
+
 def test_dev_full_stdout(tmp_path):
     with open("/dev/full", "wb") as fh:
         r = velgain(["gains", str(TRIPLE), "-f", "json"], tmp_path, stdout=fh)

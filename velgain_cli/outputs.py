@@ -64,6 +64,12 @@ def fault(e: BaseException, path: str | Path | None = None, where: str = "") -> 
     return f"{head}: cannot write: {text}" if head else f"cannot write: {text}"
 
 
+def _io_error(e: BaseException) -> bool:
+    """An OSError, or the RuntimeError h5py raises for a write the HDF5 library found failing
+    late (chunks flushed while the file closes: "file write failed ... errno = 27")."""
+    return isinstance(e, OSError) or (isinstance(e, RuntimeError) and "errno = " in str(e))
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
@@ -164,7 +170,9 @@ class Outputs:
         tmp = self.temp(where)
         try:
             yield tmp
-        except OSError as e:
+        except (OSError, RuntimeError) as e:
+            if not _io_error(e):
+                raise
             raise OutputError(fault(e, self.targets[where], where)) from None
 
     def commit(self) -> None:
@@ -212,7 +220,7 @@ class Outputs:
                  tb: TracebackType | None) -> None:
         if et is not None:
             self.abort()
-            if isinstance(ev, OSError):
+            if ev is not None and _io_error(ev):
                 raise OutputError(fault(ev)) from None
             return
         self.commit()
