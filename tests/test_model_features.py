@@ -604,3 +604,21 @@ def test_example_robot_data_stands_on_its_deepest_link(urdf):
     assert np.all(I >= 0)
     s = np.sort(I, axis=1)
     assert np.all(s[:, 0] + s[:, 1] >= s[:, 2])
+
+
+
+def test_tendon_warning_names_unnamed_joints_by_joint_number(tmp_path):
+    """An unnamed joint in the cross-branch tendon warning is '#<joint id>' (the ball joint
+    before it makes the dof numbers 3 and 4 differ from the joint ids 1 and 2)."""
+    xml = """<mujoco><worldbody><body name="a"><joint type="ball"/><geom size="0.1" mass="1"/>
+  <body name="b1" pos="0 0 0.5"><joint axis="0 1 0"/><geom size="0.05" mass="1"/>
+    <site name="s1" pos="0.1 0 0"/></body>
+  <body name="b2" pos="0 0 0.5"><joint axis="1 0 0"/><geom size="0.05" mass="1"/>
+    <site name="s2" pos="0 0.1 0"/></body>
+</body></worldbody>
+<tendon><spatial name="t" armature="0.5"><site site="s1"/><site site="s2"/></spatial></tendon>
+</mujoco>"""
+    lm, notes = load_quiet(write(tmp_path, xml, "t.xml"))
+    assert [int(lm.model.jnt_dofadr[j]) for j in (1, 2)] == [3, 4]
+    cross = [n for n in notes if "different branches" in n]
+    assert len(cross) == 1 and "('#1', '#2')" in cross[0], cross

@@ -640,7 +640,7 @@ def _tendon_notes(model: mujoco.MjModel, path: Path) -> list[str]:
         if pair is None:
             continue
         name = model.tendon(int(t)).name or f"#{int(t)}"
-        j1, j2 = (model.joint(int(model.dof_jntid[v])).name or f"#{v}" for v in pair)
+        j1, j2 = (model.joint(j).name or f"#{j}" for j in (int(model.dof_jntid[v]) for v in pair))
         notes.append(
             f"{path.name}: tendon '{name}' has armature {float(model.tendon_armature[t]):.6g} and "
             f"couples joints on different branches ('{j1}', '{j2}'): velgain's inertia includes "
