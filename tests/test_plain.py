@@ -1,5 +1,6 @@
 """Piped output without rich (cli/plain.py) is the text rich writes: random tables and markup
-against rich itself, and every command's stdout with and without the shortcut."""
+against rich itself, and every command's stdout with and without the shortcut. Names are
+literal: a joint named like markup or an emoji code prints as it is named."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from rich.console import Console
 from rich.markup import escape as rich_escape
 
 from velgain_cli.cli import main, plain
-from velgain_cli.cli.plain import Out, Table, escape
+from velgain_cli.cli.plain import Markup, Out, Table, escape
 
 COMMON = list("abcXYZ019 .-_+=<>|()/,%#")
 ALPHABET = COMMON + list("\\[]:@") + [
@@ -22,7 +23,8 @@ ALPHABET = COMMON + list("\\[]:@") + [
 
 def rich_text(obj, markup: bool = True) -> str:
     f = io.StringIO()
-    Console(file=f, highlight=False, width=10_000, soft_wrap=True).print(obj, markup=markup)
+    Console(file=f, highlight=False, width=10_000, soft_wrap=True, emoji=False).print(
+        obj, markup=markup)
     return f.getvalue()
 
 
@@ -34,9 +36,15 @@ def words(rng: random.Random, n: int) -> str:
 def plain_text(monkeypatch, obj, markup: bool = True) -> str:
     f = io.StringIO()
     monkeypatch.setattr(sys, "stdout", f)
-    Out(make=lambda: Console(file=f, highlight=False, width=10_000, soft_wrap=True)).print(
-        obj, markup=markup)
+    Out(make=lambda file: Console(file=file, highlight=False, width=10_000, soft_wrap=True,
+                                  emoji=False)).print(obj, markup=markup)
     return f.getvalue()
+
+
+def cell(rng: random.Random, n: int) -> str:
+    """Literal text, or now and then a Markup cell."""
+    w = words(rng, n)
+    return Markup(w) if rng.random() < 0.3 else w
 
 
 def test_tables_are_what_rich_writes(monkeypatch):
@@ -48,7 +56,7 @@ def test_tables_are_what_rich_writes(monkeypatch):
         for _ in range(nc):
             t.add_column(words(rng, 8), justify=rng.choice(["left", "right", "center"]))
         for _ in range(rng.randint(0, 4)):
-            t.add_row(*(words(rng, 9) for _ in range(nc)))
+            t.add_row(*(cell(rng, 9) for _ in range(nc)))
         try:
             ref = rich_text(t.to_rich())
         except Exception:  # a markup error in rich: the shortcut must not print it either
@@ -141,6 +149,51 @@ def test_a_table_on_a_stream_that_is_not_utf8_is_what_rich_writes(monkeypatch):
     ref, got = Legacy(), Legacy()
     Console(file=ref, highlight=False, width=10_000, soft_wrap=True).print(t.to_rich())
     monkeypatch.setattr(sys, "stdout", got)
-    Out(make=lambda: Console(file=got, highlight=False, width=10_000, soft_wrap=True)).print(t)
+    Out(make=lambda file: Console(file=file, highlight=False, width=10_000,
+                                  soft_wrap=True)).print(t)
     assert got.getvalue() == ref.getvalue()
     assert "+" in ref.getvalue() and "┃" not in ref.getvalue()  # rich's ASCII box
+
+
+NAMES = ["a[bold]b\\", "x:smile:y", "[/]", "q[/x]", "\\[red]w", "τ_1", "j 2"]
+
+
+def test_names_print_as_named(tmp_path, capsys, monkeypatch):
+    """Joints named like markup, an emoji code or a stray closing tag print literally in the
+    gains table, map summary and verify table, with and without the shortcut (before, `[/]`
+    ended the run with an internal error)."""
+    body = "".join(f'<body name="b{i}" pos="0 0 0.3"><joint name="{n}" axis="0 1 0"/>'
+                   '<geom type="capsule" fromto="0 0 0 0.1 0 0.3" size="0.03" mass="1"/>'
+                   for i, n in enumerate(NAMES[:3]))
+    xml = ('<mujoco><worldbody><body name="base"><joint name="c" axis="0 1 0"/>'
+           '<geom type="capsule" fromto="0 0 0 0 0 0.3" size="0.05" mass="1"/>'
+           + body + "</body>" * 3 + "</body></worldbody></mujoco>")
+    m = tmp_path / "odd.xml"
+    m.write_text(xml)
+    monkeypatch.chdir(tmp_path)
+    for argv in (["gains", str(m)], ["verify", str(m)],
+                 ["map", str(m), "--x", f"{NAMES[0]}=0:1:3", "--y", f"{NAMES[1]}=0:1:3"]):
+        out, ref = _both(argv, capsys, monkeypatch)
+        assert out == ref, argv
+        for n in NAMES[:3]:
+            assert n in out, (argv, n)
+        assert "😄" not in out
+
+
+def test_a_line_on_a_stream_that_cannot_hold_it(monkeypatch):
+    """Tables and messages on a stream whose encoding lacks a character (x̂, τ on cp1252 or
+    ascii) show '?' for it instead of ending the run."""
+    f = io.TextIOWrapper(io.BytesIO(), encoding="ascii")
+    monkeypatch.setattr(sys, "stdout", f)
+    out = Out(make=lambda file: Console(file=file, highlight=False, width=10_000,
+                                        soft_wrap=True, emoji=False))
+    out.print("G_v along x̂ = up × n")
+    t = Table(title="poles at -1/τ")
+    t.add_column("joint")
+    t.add_row("θ1")
+    out.print(t)
+    out.parts(("model.xml", "bold"), "  → done")
+    f.flush()
+    text = f.buffer.getvalue().decode("ascii")  # type: ignore[attr-defined]
+    assert "G_v along x? = up ? n" in text and "poles at -1/?" in text and "?1" in text
+    assert "model.xml  ? done" in text

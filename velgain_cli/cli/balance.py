@@ -108,7 +108,7 @@ def balance_cmd(
 
 
 def _table(problem: Any, rec: dict) -> None:
-    from .plain import Table, escape
+    from .plain import Table
 
     con = stdout_console()
     d, o = rec["design"], rec["outcome"]
@@ -117,7 +117,7 @@ def _table(problem: Any, rec: dict) -> None:
     m = problem.model
     unit = "rad" if joint_kind(m, m.joint(rec["joint"]).id) == "hinge" else "m"
     start = rec["q_start"][rec["joint"]]
-    con.print(f"[bold]{problem.loaded.path.name}[/]  balancing joint {rec['joint']}: "
+    con.parts((problem.loaded.path.name, "bold"), f"  balancing joint {rec['joint']}: "
               f"{start:.6g} → {rec['target']:.6g} {unit}  passive {rec['passive']}  "
               f"push L0 = {rec['push']:.6g} N m s{'  (gain scheduling)' if rec['schedule'] else ''}")
     t = Table(title="design (Eq. 46 plant, all poles at -1/τ)")
@@ -150,4 +150,4 @@ def _table(problem: Any, rec: dict) -> None:
         con.print(f"[green]balanced at the target[/] (CoM within {o['tol_com']:g} m, joint within "
                   f"{o['tol_joint']:g} {unit}, for the last {o['duration'] - o['settling_time']:.3g} s)")
     else:
-        con.print(f"[red]NOT balanced:[/] {escape(o['reason'])}")
+        con.parts(("NOT balanced:", "red"), f" {o['reason']}")

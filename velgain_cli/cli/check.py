@@ -58,13 +58,13 @@ def check(
         for r in results:
             w.writerow([r.name, int(r.passed), r.limit, r.worst_value, r.points, r.message])
     else:
-        from .plain import Table
+        from .plain import Markup, Table
 
         t = Table(title=suite)
         for c in ("rule", "result", "limit", "points", "worst point"):
             t.add_column(c)
         for r in results:
-            t.add_row(r.name, "[green]pass[/]" if r.passed else "[red]FAIL[/]", r.limit,
+            t.add_row(r.name, Markup("[green]pass[/]") if r.passed else Markup("[red]FAIL[/]"), r.limit,
                       str(r.points), r.message)
         con = stdout_console()
         con.print(t)

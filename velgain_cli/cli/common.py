@@ -78,10 +78,10 @@ StreamOpt = Annotated[Optional[StreamFormat], typer.Option("--format", "-f", hel
 
 def stderr_console() -> Out:
     """Messages on stderr (rich's console only on a terminal)."""
-    def make() -> Any:
+    def make(file: Any) -> Any:
         from rich.console import Console
 
-        return Console(stderr=True, highlight=False, soft_wrap=True)
+        return Console(file=file, highlight=False, soft_wrap=True, emoji=False)
 
     return Out(stderr=True, make=make)
 
@@ -93,12 +93,12 @@ def stdout_console() -> Out:
 
     tty = sys.stdout.isatty()
 
-    def make() -> Any:
+    def make(file: Any) -> Any:
         from rich.console import Console
 
         if tty:
-            return Console(highlight=False)
-        return Console(highlight=False, width=10_000, soft_wrap=True)
+            return Console(file=file, highlight=False, emoji=False)
+        return Console(file=file, highlight=False, width=10_000, soft_wrap=True, emoji=False)
 
     return Out(make=make)
 

@@ -87,11 +87,11 @@ def _stream(model: str | None, spec: Any, format_: Format, method: Method, level
 
 def _table(problem: Any, rec: dict) -> None:
     from ..names import SHORT_UNITS
-    from .plain import Table, escape
+    from .plain import Table
 
     con = stdout_console()
-    con.print(f"[bold]{problem.loaded.path.name}[/]  analysis: {rec['analysis']}  "
-              f"contact: {', '.join(problem.contact_joints)}  total mass: {rec['total_mass']:.6g} kg")
+    con.parts((problem.loaded.path.name, "bold"), f"  analysis: {rec['analysis']}  contact: "
+              f"{', '.join(problem.contact_joints)}  total mass: {rec['total_mass']:.6g} kg")
     con.print(f"CoM {fmt(rec['com'])} m   c (from contact) {fmt(rec['c'])} m"
               + (f"   T_c {fmt(rec['T_c'])} s" if "T_c" in rec else ""))
     t = Table(title="balance velocity gains (per unit step of each joint velocity)")
@@ -100,7 +100,7 @@ def _table(problem: Any, rec: dict) -> None:
     if "spinning" in rec:
         cols += ["G_gomega", "G_gv"]
     for c in cols:
-        t.add_column(escape(f"{c} {SHORT_UNITS.get(c, '')}".strip()), justify="right")
+        t.add_column(f"{c} {SHORT_UNITS.get(c, '')}".strip(), justify="right")
     for name, g in rec["gains"].items():
         t.add_row(name, *(fmt(g[c]) for c in cols))
     con.print(t)
@@ -128,17 +128,19 @@ def _table(problem: Any, rec: dict) -> None:
         bp = rec["base_pose"]
         how = "balanced" if bp["balanced"] else "level" if bp["level"] else "as given"
         con.print(f"base '{bp['joint']}' ({how}): position {fmt(bp['position'])} m, quaternion "
-                  f"(w, x, y, z) {fmt(bp['quaternion'])}")
+                  f"(w, x, y, z) {fmt(bp['quaternion'])}", markup=False)
     from ..status import REASONS, ZERO_GV
 
     reasons = rec["undefined"]
     if any(r.startswith("G_v = 0 for '") for r in reasons):  # per direction: the generic line repeats
         reasons = [r for r in reasons if r != REASONS[ZERO_GV]]
     for reason in reasons:
-        con.print(f"[yellow]undefined:[/] {escape(reason)}")
+        con.parts(("undefined:", "yellow"), f" {reason}")
     if "equilibrium" in rec:
         con.print(f"contact radius of curvature {fmt(rec['contact_radius'])} m, |c| "
-                  f"{fmt(float(sum(x * x for x in rec['c'])) ** 0.5)} m: {rec['equilibrium']}")
+                  f"{fmt(float(sum(x * x for x in rec['c'])) ** 0.5)} m: {rec['equilibrium']}",
+                  markup=False)
     for side, vals in rec.get("one_sided", {}).items():
         con.print(f"{side}-hand limit: " + ", ".join(
-            f"{n}: G_omega {fmt(g['G_omega'])}, G_v {fmt(g['G_v'])}" for n, g in vals.items()))
+            f"{n}: G_omega {fmt(g['G_omega'])}, G_v {fmt(g['G_v'])}" for n, g in vals.items()),
+            markup=False)

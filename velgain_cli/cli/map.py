@@ -156,7 +156,7 @@ def summary(problem: Any, run: Any, output: Path | None, plot: Path | None) -> N
         from ..status import REASONS
 
         where = f"bits per point in {output}:/status" if output else "-o FILE writes /status per point"
-        con.print(f"[yellow]{bad} point(s) with an undefined value (NaN; {where}):[/]")
+        con.parts((f"{bad} point(s) with an undefined value (NaN; {where}):", "yellow"))
         for bit, k in run.status_counts().items():
             con.print(f"  {k} point(s), status {bit}: {REASONS[bit]}", markup=False)
     wrote(con, [("HDF5", output), ("figure", plot)])

@@ -1,5 +1,10 @@
 """Console output: rich on a terminal, the same characters without rich when piped.
 
+Text is literal unless it is console markup on purpose: a table's title, headers and cells are
+shown as given (a joint named ``[bold]x`` or ``a:smile:b`` prints as it is named), a
+:class:`Markup` cell and a line printed with ``markup=True`` are rendered; ``Out.parts`` prints
+literal text with styles. The consoles never replace emoji codes.
+
 A table or a line written to a file or a pipe holds no colours, so rich's output there is plain
 text (box-drawing table, markup tags removed). Importing rich's console and table takes 50-100 ms,
 a large part of a short run (``velgain gains``, a small map), so when the stream is not a terminal
@@ -16,11 +21,10 @@ import sys
 from collections.abc import Callable
 from typing import IO, Any
 
-__all__ = ["Out", "Table", "escape"]
+__all__ = ["Markup", "Out", "Table", "escape"]
 
 _TAG = re.compile(r"((\\*)\[([a-z#/@][^[]*?)])")  # rich.markup's tags
 _ESCAPE = re.compile(r"(\\*)(\[[a-z#/@][^[]*?])")
-_EMOJI = re.compile(r":\S*?:")  # anything rich could read as an emoji code
 _NARROW = frozenset("−×≤≥·–—…°µ²³√∞ω")  # beyond Latin-1 and Greek: one cell in rich
 
 
@@ -35,8 +39,14 @@ def escape(markup: str) -> str:
     return markup
 
 
+class Markup(str):
+    """A table cell meant as console markup (``Markup("[green]pass[/]")``); other text in a
+    :class:`Table` is literal."""
+
+
 class Table:
-    """A table as rich draws it by default (title, heavy-head box, one cell padding)."""
+    """A table as rich draws it by default (title, heavy-head box, one cell padding); its text
+    is literal except :class:`Markup` cells."""
 
     def __init__(self, title: str | None = None) -> None:
         self.title = title
@@ -51,12 +61,16 @@ class Table:
 
     def to_rich(self) -> Any:
         from rich.table import Table as RichTable
+        from rich.text import Text
 
-        t = RichTable(title=self.title)
+        def text(s: Any) -> Any:
+            return s if isinstance(s, Markup) or not isinstance(s, str) else Text(s)
+
+        t = RichTable(title=None if self.title is None else text(self.title))
         for header, justify in self.columns:
-            t.add_column(header, justify=justify)  # type: ignore[arg-type]
+            t.add_column(text(header), justify=justify)  # type: ignore[arg-type]
         for r in self.rows:
-            t.add_row(*r)
+            t.add_row(*(text(c) for c in r))
         return t
 
 
@@ -79,14 +93,11 @@ def render_markup(markup: str) -> str | None:
     pos = 0
 
     def text(s: str) -> bool:
-        s = s.replace("\\[", "[")
-        if _EMOJI.search(s):
-            return False
-        out.append(s)
+        out.append(s.replace("\\[", "["))
         return True
 
     if "[" not in markup:
-        return markup if not _EMOJI.search(markup) else None
+        return markup
     for m in _TAG.finditer(markup):
         full, escapes, tag = m.groups()
         start, end = m.span()
@@ -125,7 +136,7 @@ def render_markup(markup: str) -> str | None:
 def _cells(s: object) -> str | None:
     if not isinstance(s, str) or not _printable(s) or "\n" in s:
         return None
-    got = render_markup(s)
+    got = render_markup(s) if isinstance(s, Markup) else s
     if got is None or not _narrow(got) or got != got.strip():  # rich strips some cells' edges
         return None
     return got
@@ -177,19 +188,21 @@ class Out:
     """``print(text_or_table, markup=True)`` on stdout or stderr: rich's console on a terminal,
     the same text written directly when the stream is a plain file or pipe."""
 
-    def __init__(self, stderr: bool = False, make: Callable[[], Any] | None = None) -> None:
+    def __init__(self, stderr: bool = False, make: Callable[[IO[str]], Any] | None = None
+                 ) -> None:
         self.stderr = stderr
         self._make = make
         self._rich: Any = None
 
     @property
     def file(self) -> IO[str]:
-        return sys.stderr if self.stderr else sys.stdout
+        f = sys.stderr if self.stderr else sys.stdout
+        return f if _utf8(f) else _Lossy(f)  # type: ignore[return-value]
 
     def rich(self) -> Any:
         if self._rich is None:
             assert self._make is not None
-            self._rich = self._make()
+            self._rich = self._make(self.file)
         return self._rich
 
     def print(self, obj: Any, markup: bool = True) -> None:
@@ -201,7 +214,7 @@ class Out:
                 if not self.stderr and _utf8(self.file):
                     text = render_table(obj)
             elif isinstance(obj, str) and _printable(obj):
-                text = render_markup(obj) if markup else (None if _EMOJI.search(obj) else obj)
+                text = render_markup(obj) if markup else obj
                 text = None if text is None else text + "\n"
             if text is not None:
                 self.file.write(text)
@@ -209,8 +222,41 @@ class Out:
         con = self.rich()
         con.print(obj.to_rich() if isinstance(obj, Table) else obj, markup=markup)
 
+    def parts(self, *items: str | tuple[str, str]) -> None:
+        """One line of literal text pieces, each a string or ``(text, style)`` (the style shown
+        on a terminal only), e.g. ``out.parts((path.name, "bold"), "  analysis: planar")``."""
+        plain = "".join(i if isinstance(i, str) else i[0] for i in items)
+        if plain_stream(self.file) and _printable(plain):
+            self.file.write(plain + "\n")
+            return
+        from rich.text import Text
 
-def _utf8(stream: IO[str]) -> bool:
+        self.rich().print(Text.assemble(*items))
+
+
+class _Lossy:
+    """A text stream whose encoding is not UTF-8 (a Windows pipe's cp1252, PYTHONIOENCODING)
+    for tables and messages: a character it cannot hold is written as ``?`` rather than
+    ending the run. (Data formats, CSV and JSON, do not go through it.)"""
+
+    def __init__(self, f: IO[str]) -> None:
+        self._f = f
+        self.encoding = getattr(f, "encoding", None) or "ascii"
+
+    def write(self, s: str) -> int:
+        return self._f.write(s.encode(self.encoding, "replace").decode(self.encoding))
+
+    def flush(self) -> None:
+        self._f.flush()
+
+    def isatty(self) -> bool:
+        return self._f.isatty()
+
+    def fileno(self) -> int:
+        return self._f.fileno()
+
+
+def _utf8(stream: Any) -> bool:
     """Whether rich draws box characters on ``stream`` (its encoding test)."""
     return (getattr(stream, "encoding", "utf-8") or "utf-8").lower().startswith("utf")
 

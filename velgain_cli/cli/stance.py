@@ -140,16 +140,16 @@ def render_study(tx: Any, res: Any, format_: Format, output: Path | None, plot: 
             typer.echo(f"{csv_quote(r.config)},{r.height!r},{r.G_omega!r},{r.G_v!r},{abs(r.G_omega)!r},"
                        f"{r.T_c!r}")
         return
-    from .plain import Table, escape
+    from .plain import Table
 
     s = res.summary
     con = stdout_console()
     t = Table(title=f"{title} (torso height = {s['height_definition']})")
-    t.add_column(escape("height [m]"), justify="right")
+    t.add_column("height [m]", justify="right")
     configs = list(res.configs)
     for c in configs:
         t.add_column(f"{c}: G_omega", justify="right")
-        t.add_column(escape(f"{c}: G_v [m]"), justify="right")
+        t.add_column(f"{c}: G_v [m]", justify="right")
     by = {c: [r for r in res.rows if r.config == c] for c in configs}
     for k, h in enumerate(res.heights):
         cells = []
