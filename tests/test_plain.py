@@ -197,3 +197,24 @@ def test_a_line_on_a_stream_that_cannot_hold_it(monkeypatch):
     text = f.buffer.getvalue().decode("ascii")  # type: ignore[attr-defined]
     assert "G_v along x? = up ? n" in text and "poles at -1/?" in text and "?1" in text
     assert "model.xml  ? done" in text
+
+
+def test_an_ascii_stdout_and_a_greek_joint_name(tmp_path):
+    """On a stdout whose encoding is ascii, the table shows '?' for the name's τ and the JSON
+    escapes it; CSV, which would have to change the name, stops with one line, exit 2."""
+    import os
+    import subprocess
+
+    body = ('<body name="b" pos="0 0 0.3"><joint name="τ_1" axis="0 1 0"/><geom type="capsule" '
+            'fromto="0 0 0 0.1 0 0.3" size="0.03" mass="1"/></body>')
+    m = tmp_path / "greek.xml"
+    m.write_text('<mujoco><worldbody><body name="base"><joint name="c" axis="0 1 0"/><geom '
+                 'type="capsule" fromto="0 0 0 0 0 0.3" size="0.05" mass="1"/>' + body
+                 + "</body></worldbody></mujoco>", encoding="utf-8")
+    env = dict(os.environ, PYTHONIOENCODING="ascii")
+    runs = {f: subprocess.run([sys.executable, "-m", "velgain_cli", "gains", str(m), "-f", f],
+                              capture_output=True, env=env) for f in ("table", "json", "csv")}
+    assert runs["table"].returncode == 0 and b"?_1" in runs["table"].stdout
+    assert runs["json"].returncode == 0 and b"\\u03c4_1" in runs["json"].stdout
+    err = runs["csv"].stderr.decode().strip().splitlines()
+    assert runs["csv"].returncode == 2 and len(err) == 1 and "PYTHONIOENCODING=utf-8" in err[0]

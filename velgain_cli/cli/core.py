@@ -133,18 +133,31 @@ def _main(argv: list[str] | None, signals: Any) -> int:
             _quiet_stdout()
             return 0
         return e.code if isinstance(e.code, int) else 2
+    except UnicodeEncodeError as e:  # CSV/text data holding a name stdout cannot encode
+        enc = (getattr(sys.stdout, "encoding", None) or "").lower()
+        if e.encoding.lower() != enc or enc.startswith("utf"):
+            return _internal(e)
+        bad = e.object[e.start:e.end]
+        sys.stderr.write(f"velgain: error: standard output's encoding ({enc}) cannot hold "
+                         f"{bad!r}; set PYTHONIOENCODING=utf-8 (or write to a file)\n")
+        return 2
     except OSError as e:  # an I/O fault outside an output transaction: stdout, mostly
         where = getattr(e, "filename", None) or "standard output"
         sys.stderr.write(f"velgain: error: {where}: {one_line(e.strerror or e)[:300]}\n")
         return 2
     except Exception as e:  # the last resort: one line, not a traceback
-        if os.environ.get("VELGAIN_DEBUG") == "1":
-            import traceback
+        return _internal(e)
 
-            traceback.print_exc()
-        sys.stderr.write(f"velgain: internal error: {type(e).__name__}: {one_line(e)[:500]} "
-                         "(please report it; VELGAIN_DEBUG=1 shows the traceback)\n")
-        return EXIT_INTERNAL
+
+def _internal(e: BaseException) -> int:
+    """An unexpected error: one line on stderr (the traceback with VELGAIN_DEBUG=1), exit 70."""
+    if os.environ.get("VELGAIN_DEBUG") == "1":
+        import traceback
+
+        traceback.print_exception(e)
+    sys.stderr.write(f"velgain: internal error: {type(e).__name__}: {one_line(e)[:500]} "
+                     "(please report it; VELGAIN_DEBUG=1 shows the traceback)\n")
+    return EXIT_INTERNAL
 
 
 class _Closed:
