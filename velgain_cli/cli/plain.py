@@ -92,24 +92,22 @@ def render_markup(markup: str) -> str | None:
     stack: list[str] = []
     pos = 0
 
-    def text(s: str) -> bool:
+    def text(s: str) -> None:
         out.append(s.replace("\\[", "["))
-        return True
 
     if "[" not in markup:
         return markup
     for m in _TAG.finditer(markup):
         full, escapes, tag = m.groups()
         start, end = m.span()
-        if start > pos and not text(markup[pos:start]):
-            return None
+        if start > pos:
+            text(markup[pos:start])
         if escapes:
             backslashes, escaped = divmod(len(escapes), 2)
             if backslashes:
                 out.append("\\" * backslashes)
             if escaped:
-                if not text(full[len(escapes):]):
-                    return None
+                text(full[len(escapes):])
                 pos = end
                 continue
         name = tag.partition("=")[0]
@@ -128,8 +126,8 @@ def render_markup(markup: str) -> str | None:
         else:
             stack.append(name.strip())
         pos = end
-    if pos < len(markup) and not text(markup[pos:]):
-        return None
+    if pos < len(markup):
+        text(markup[pos:])
     return "".join(out)
 
 
