@@ -104,3 +104,49 @@ def test_compiled_copies_are_cached_and_identical(tmp_path, monkeypatch):
     monkeypatch.setenv("VELGAIN_NO_CACHE", "1")
     BatchDynamics(p.model, p.root, copies=9)
     assert len(list(files[0].parent.glob("*.mjb"))) == 1
+
+
+SPEC_TEXT = """# a comment
+schema: 1
+contact: {type: point, joint: q1}
+actuated: [q2, q3]
+virtual_joints: {both: {q2: 1, q3: 1}}
+metric: {norm: '2'}
+"""
+
+
+def test_parsed_specs_are_cached_and_equal(cache, monkeypatch):
+    """A spec read before comes from the cache of parsed specs, equal to the parsed one,
+    without importing PyYAML (a fresh interpreter); a broken entry is parsed again; what JSON
+    cannot give back unchanged (a date) and an invalid spec's YAML error are never cached;
+    VELGAIN_NO_CACHE writes nothing."""
+    import subprocess
+    import sys
+
+    from velgain_cli.errors import SpecError
+    from velgain_cli.spec import parse_spec
+
+    ref = parse_spec(SPEC_TEXT)
+    files = list((cache / "specs").glob("*.json"))
+    assert len(files) == 1
+    assert parse_spec(SPEC_TEXT) == ref
+    probe = ("import sys; from velgain_cli.spec import parse_spec; "
+             f"s = parse_spec({SPEC_TEXT!r}); print('yaml' in sys.modules, s.actuated)")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         check=True).stdout.split(None, 1)
+    assert out[0] == "False" and "q2" in out[1]
+    files[0].write_text('{"spec": [1, 2')  # broken: parsed again, rewritten
+    assert parse_spec(SPEC_TEXT) == ref
+    assert files[0].read_text().startswith('{"spec": {')
+    files[0].write_text('[]')
+    assert parse_spec(SPEC_TEXT) == ref
+    dated = SPEC_TEXT + "description: {made: 2026-12-15}\n"
+    with pytest.raises(SpecError):
+        parse_spec(dated)  # an unknown key; the date never reaches the cache
+    assert len(list((cache / "specs").glob("*.json"))) == 1
+    with pytest.raises(SpecError, match="YAML syntax error"):
+        parse_spec("schema: [1\n")
+    assert len(list((cache / "specs").glob("*.json"))) == 1
+    monkeypatch.setenv("VELGAIN_NO_CACHE", "1")
+    assert parse_spec(SPEC_TEXT + "up: [0, 0, 1]\n").actuated == ref.actuated
+    assert len(list((cache / "specs").glob("*.json"))) == 1

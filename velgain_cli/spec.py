@@ -365,16 +365,71 @@ def _load_yaml(text: str, source: str) -> Any:
         loader.dispose()
 
 
-def parse_spec(text: str, path: Path | None = None, source: str | None = None) -> Spec:
-    import yaml
+#: parsed specs kept in the cache (the oldest beyond this are removed)
+CACHED_SPECS = 64
 
+
+def _load_yaml_cached(text: str, source: str) -> Any:
+    """:func:`_load_yaml` through the cache of parsed specs: JSON files keyed by the text's
+    SHA-256, velgain's version and PyYAML's installed file (``VELGAIN_NO_CACHE=1`` turns it
+    off). A spec read before then costs no PyYAML import (~20 ms of a short run). Only what JSON
+    gives back unchanged is cached (no dates, NaN, infinities or non-string keys); an unreadable
+    entry is parsed again; a read-only or full cache directory is worked around."""
+    import hashlib
+    import importlib.util
+    import json
+    import os
+
+    from . import __version__
+    from .model import cache_dir
+
+    where = cache_dir()
+    found = importlib.util.find_spec("yaml")
+    if where is None or found is None or not found.origin:
+        return _load_yaml(text, source)
+    try:
+        st = os.stat(found.origin)
+    except OSError:
+        return _load_yaml(text, source)
+    key = hashlib.sha256(f"{text}\nvelgain {__version__} yaml {found.origin} {st.st_size} "
+                         f"{st.st_mtime_ns}".encode()).hexdigest()
+    entry = where / "specs" / f"{key}.json"
+    with contextlib.suppress(OSError, ValueError, TypeError, KeyError):
+        return json.loads(entry.read_text(encoding="utf-8"))["spec"]
+    raw = _load_yaml(text, source)
+    try:
+        blob = json.dumps({"spec": raw}, allow_nan=False)
+        if json.loads(blob)["spec"] != raw:  # e.g. a number used as a key
+            return raw
+        import tempfile
+
+        entry.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".spec.", suffix=".part", dir=entry.parent)
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(blob)
+        os.replace(tmp, entry)
+        old = sorted(entry.parent.glob("*.json"), key=lambda f: f.stat().st_mtime)
+        for f in old[:-CACHED_SPECS]:
+            f.unlink(missing_ok=True)
+    except (TypeError, ValueError, OSError):  # not JSON (a date), or no writable cache
+        pass
+    return raw
+
+
+def parse_spec(text: str, path: Path | None = None, source: str | None = None) -> Spec:
     source = source or (str(path) if path else "<spec>")
     ctx = _Ctx(source)
     try:
-        raw = _load_yaml(text, source)
+        raw = _load_yaml_cached(text, source)
     except RecursionError:
         raise SpecError(f"{source}: nested too deeply") from None
-    except yaml.YAMLError as e:
+    except SpecError:
+        raise
+    except Exception as e:
+        import yaml  # imported already: the error came from parsing
+
+        if not isinstance(e, yaml.YAMLError):
+            raise
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
         problem = getattr(e, "problem", None) or str(e).splitlines()[0]
