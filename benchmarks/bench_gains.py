@@ -87,9 +87,9 @@ def proc(args, repeat=3):
     return best, peak
 
 
-def _wall(argv: list[str]) -> float:
+def _wall(argv: list[str], env: dict | None = None) -> float:
     t = time.perf_counter()
-    subprocess.run(argv, check=True, env=os.environ)
+    subprocess.run(argv, check=True, env=os.environ if env is None else env)
     return time.perf_counter() - t
 
 
@@ -212,9 +212,17 @@ def main() -> None:
 
     print(machine())
     rows: list[tuple[str, str]] = []
-    floor = min(_wall([sys.executable, "-c", "import numpy, mujoco"]) for _ in range(a.repeat))
-    rows.append(("python -c 'import numpy, mujoco' (what any velgain process pays first)",
-                 f"{floor * 1e3:.0f} ms"))
+    # velgain sets MUJOCO_GL=disable (it never renders with MuJoCo), which spares mujoco's import
+    # the OpenGL backend's; the floor is measured the same way, and also as a bare import
+    env = dict(os.environ)
+    env.setdefault("MUJOCO_GL", "disable")
+    imp = [sys.executable, "-c", "import numpy, mujoco"]
+    floor = min(_wall(imp, env) for _ in range(a.repeat))
+    bare_imp = min(_wall(imp, {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"})
+                   for _ in range(a.repeat))
+    rows.append(("python -c 'import numpy, mujoco', MUJOCO_GL=disable as velgain sets it "
+                 "(what any velgain process pays first)",
+                 f"{floor * 1e3:.0f} ms (with MuJoCo's OpenGL backend: {bare_imp * 1e3:.0f} ms)"))
     t, _ = proc(["--help"], a.repeat)
     rows.append(("velgain --help (whole process)", f"{t * 1e3:.0f} ms"))
     for name in ("triple_pendulum_initial", "spatial_double_pendulum", "wheel_pendulum",
