@@ -46,11 +46,9 @@ def compiled_copies(xml: str) -> mujoco.MjModel:
     of milliseconds (Solo12, 35 copies: ~65 ms), loading them ~1 ms. Written atomically; an
     unreadable entry is compiled again."""
     import hashlib
-    import os
-    import tempfile
 
     from . import __version__
-    from .model import cache_dir
+    from .model import cache_dir, cache_store
 
     where = cache_dir()
     if where is None:
@@ -67,17 +65,7 @@ def compiled_copies(xml: str) -> mujoco.MjModel:
         except Exception:  # unreadable: compiled again and rewritten below
             pass
     model = mujoco.MjModel.from_xml_string(xml)
-    try:
-        entry.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".copies.", suffix=".part", dir=entry.parent)
-        os.close(fd)
-        mujoco.mj_saveModel(model, tmp, None)
-        os.replace(tmp, entry)
-        old = sorted(entry.parent.glob("*.mjb"), key=lambda f: f.stat().st_mtime)
-        for f in old[:-CACHED_COPIES]:
-            f.unlink(missing_ok=True)
-    except (OSError, ValueError):  # a read-only or full cache directory: work without it
-        pass
+    cache_store(entry, lambda tmp: mujoco.mj_saveModel(model, tmp, None), keep=CACHED_COPIES)
     return model
 
 

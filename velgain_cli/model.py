@@ -713,6 +713,32 @@ def cache_dir() -> Path | None:
     return Path(base) / "velgain"
 
 
+def cache_store(entry: Path, write: Any, keep: int | None = None) -> None:
+    """Put a cache entry in place atomically: ``write(tmp)`` fills a temporary file beside it,
+    which is renamed to ``entry`` (concurrent runs are safe); with ``keep``, only the newest
+    ``keep`` entries with its suffix stay in its directory. A read-only or full cache directory
+    is worked around: nothing is stored, no temporary file is left."""
+    import os
+    import tempfile
+
+    try:
+        entry.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".entry.", suffix=".part", dir=entry.parent)
+        os.close(fd)
+        try:
+            write(tmp)
+            os.replace(tmp, entry)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        if keep is not None:
+            old = sorted(entry.parent.glob(f"*{entry.suffix}"), key=lambda f: f.stat().st_mtime)
+            for f in old[:-keep]:
+                f.unlink(missing_ok=True)
+    except (OSError, ValueError):
+        pass
+
+
 def _cache_key(sha: str, name: str) -> str:
     from . import __version__
 
@@ -730,8 +756,6 @@ def _urdf_spec(path: Path, notes: list[str], sha: str | None = None) -> tuple[mu
     running the URDF reader. Entries are written atomically (a temporary file renamed into
     place), so concurrent runs are safe; an unreadable entry is ignored and rewritten."""
     import json
-    import os
-    import tempfile
 
     where = cache_dir()
     entry = None
@@ -750,15 +774,9 @@ def _urdf_spec(path: Path, notes: list[str], sha: str | None = None) -> tuple[mu
     xml, mimics, total = _urdf_source(path, notes)
     spec = _spec_of(xml, mimics, path)
     if entry is not None:
-        try:
-            entry.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=".entry.", suffix=".part", dir=entry.parent)
-            with os.fdopen(fd, "w") as fh:
-                json.dump({"xml": xml, "mimics": mimics, "mass": total, "notes": notes[mark:],
-                           "source": str(path)}, fh)
-            os.replace(tmp, entry)
-        except OSError:  # a read-only or full cache directory: work without it
-            pass
+        rec = {"xml": xml, "mimics": mimics, "mass": total, "notes": notes[mark:],
+               "source": str(path)}
+        cache_store(entry, lambda tmp: Path(tmp).write_text(json.dumps(rec)))
     return spec, total
 
 

@@ -381,7 +381,7 @@ def _load_yaml_cached(text: str, source: str) -> Any:
     import os
 
     from . import __version__
-    from .model import cache_dir
+    from .model import cache_dir, cache_store
 
     where = cache_dir()
     found = importlib.util.find_spec("yaml")
@@ -399,20 +399,11 @@ def _load_yaml_cached(text: str, source: str) -> Any:
     raw = _load_yaml(text, source)
     try:
         blob = json.dumps({"spec": raw}, allow_nan=False)
-        if json.loads(blob)["spec"] != raw:  # e.g. a number used as a key
-            return raw
-        import tempfile
-
-        entry.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".spec.", suffix=".part", dir=entry.parent)
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(blob)
-        os.replace(tmp, entry)
-        old = sorted(entry.parent.glob("*.json"), key=lambda f: f.stat().st_mtime)
-        for f in old[:-CACHED_SPECS]:
-            f.unlink(missing_ok=True)
-    except (TypeError, ValueError, OSError):  # not JSON (a date), or no writable cache
-        pass
+    except (TypeError, ValueError):  # not JSON: a date, NaN
+        return raw
+    if json.loads(blob)["spec"] == raw:  # not so with a number used as a key
+        cache_store(entry, lambda tmp: Path(tmp).write_text(blob, encoding="utf-8"),
+                    keep=CACHED_SPECS)
     return raw
 
 
