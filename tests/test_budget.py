@@ -135,13 +135,15 @@ def _same_rows(got: list[str], ref: list[str], fmt: str) -> None:
             assert math.copysign(1, fx) == math.copysign(1, fy)  # -0.0 stays -0.0
 
 
+@pytest.mark.parametrize("workers", [1, 2], ids=["one process", "with a helper"])
 @pytest.mark.parametrize("fmt", ["csv", "json"])
 @pytest.mark.parametrize("name,param,series", [
     ("triple_pendulum_initial", "q2=0:3.2:157", "q3=-3:3:3"),  # with a series
     ("spatial_double_pendulum", "hx=-1:1:101", None),  # vector gains, component columns
     ("square_foot", "roll=-0.5:0.5:101", None),  # undefined points (curvature steps): NaN
 ])
-def test_streamed_sweep_rows_equal_the_in_memory_table(name, param, series, fmt, tmp_path):
+def test_streamed_sweep_rows_equal_the_in_memory_table(name, param, series, fmt, workers,
+                                                       tmp_path):
     import io
 
     from conftest import MODELS
@@ -163,7 +165,8 @@ def test_streamed_sweep_rows_equal_the_in_memory_table(name, param, series, fmt,
         ser = (sname, np.linspace(float(lo), float(hi), int(n)))
     run = vg.sweep(p, param, ser)
     buf = io.StringIO()
-    stream_grid(buf, run.grid, fmt, rows=64)  # many small blocks, runs of NaN rows among them
+    # many small blocks, runs of NaN rows among them; with a helper, every other block is its
+    stream_grid(buf, run.grid, fmt, rows=64, workers=workers)
     got = buf.getvalue().splitlines()
     if name == "square_foot":
         assert np.isnan(run.gain("hip", "G_omega")).any()
@@ -188,6 +191,73 @@ def test_sweep_streamed_from_the_evaluation_equals_the_in_memory_table(fmt, tmp_
     n = sweep_to_text(p, "q2=0:3.2:157", got, fmt, ser, gains="G_omega,G_v,Y1", memory=40_000)
     assert n == 157 * 3
     assert got.getvalue() == ref.getvalue()
+
+
+@pytest.mark.parametrize("fmt", ["csv", "json"])
+def test_table_by_two_processes_is_the_same_text(fmt):
+    """The blocks a forked helper formats come back in order: the same text as one process
+    writes, through a text stream and through the binary file under one."""
+    import io
+
+    from velgain_cli.tables import stream_grid
+
+    run = vg.sweep(vg.load("spatial_double_pendulum"), "hx=-1:1:301")
+    one, two = io.StringIO(), io.StringIO()
+    stream_grid(one, run.grid, fmt, rows=40, workers=1)
+    stream_grid(two, run.grid, fmt, rows=40, workers=2)
+    raw = io.BytesIO()
+    text = io.TextIOWrapper(raw, encoding="utf-8", newline="")
+    stream_grid(text, run.grid, fmt, rows=40, workers=2)
+    text.flush()
+    assert len(one.getvalue().splitlines()) == 301 + (fmt == "csv")
+    assert two.getvalue() == one.getvalue() == raw.getvalue().decode()
+
+
+def test_table_helper_failure_is_one_error():
+    """A helper that fails stops the table with WorkerFailed naming what it was doing; what was
+    written before stays (a stream cannot be taken back)."""
+    import io
+    import os
+
+    from velgain_cli.evaluate import WorkerFailed
+    from velgain_cli.tables import table_writer
+
+    parent = os.getpid()
+
+    def block(i: int) -> np.ndarray:
+        if os.getpid() != parent:
+            raise RuntimeError("the helper's block fails")
+        return np.array([[0.5 + i, 0.0]])
+
+    out = io.StringIO()
+    with pytest.raises(WorkerFailed, match=r"formatting the table failed \(exit status 1\); "
+                                           "the table written is incomplete"):
+        table_writer(out, ["a", "status"], "csv").blocks(4, block, workers=2)
+    assert out.getvalue() == "a,status\n0.5,0\n"
+
+
+def test_json_rows_of_awkward_blocks():
+    """JSON lines of a block equal json.dumps of each row (an independent formatter): NaN and
+    ±inf null, signed zeros, set status bits, a status-only table, no rows."""
+    import json
+
+    from velgain_cli.tables import json_rows
+
+    rng = np.random.default_rng(11)
+    M = rng.normal(size=(30, 4)) * 10.0 ** rng.integers(-300, 300, size=(30, 4))
+    M[0, :3] = [np.nan, np.inf, -0.0]
+    M[:, -1] = rng.integers(0, 9, size=30)
+    names = ["a", "b.G_omega[0]", "q%1", "status"]
+    pieces = ["{" + json.dumps(names[0]) + ": "] + [f", {json.dumps(n)}: " for n in names[1:]]
+    got = [json.loads(line) for line in json_rows(M, pieces).splitlines()]
+    ref = [{n: (float(v) if np.isfinite(v) else None) for n, v in zip(names, row)}
+           | {"status": int(row[-1])} for row in M]
+    assert got == ref and [list(g) for g in got] == [names] * len(M)
+    assert all(isinstance(g["status"], int) for g in got)
+    assert str(got[0]["q%1"]) == "-0.0"
+    assert json_rows(M[:, -1:], ['{"status": ']).splitlines() == \
+        [json.dumps({"status": int(s)}) for s in M[:, -1]]
+    assert json_rows(M[:0], pieces) == ""
 
 
 def test_sweep_format_on_the_command_line_streams(capsys, monkeypatch):

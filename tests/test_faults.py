@@ -167,6 +167,27 @@ def test_optimize_interrupted(tmp_path, stage, sig):
     _interrupt(args, stage, sig, tmp_path, ("best.xml", "ba.png"))
 
 
+TABLE_ARGS = ["sweep", str(TRIPLE), "--param", "q2=0:3:70000", "-f", "csv"]  # 3 blocks of rows
+
+
+def test_table_interrupted_while_a_helper_formats(tmp_path):
+    """SIGTERM while a forked helper formats every other block of a streamed table: exit 143,
+    one line, the helper gone."""
+    _interrupt(TABLE_ARGS, "table", signal.SIGTERM, tmp_path, (), expect_worker=True)
+
+
+@pytest.mark.slow
+def test_table_stops_when_its_helper_dies(tmp_path):
+    p = paused(TABLE_ARGS, "table", tmp_path)
+    kids = children(p.pid)
+    assert kids
+    for k in kids:
+        os.kill(k, signal.SIGKILL)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 2
+    one_line(err, "worker process formatting the table", "SIGKILL", "incomplete")
+
+
 @pytest.mark.slow
 def test_parent_stops_when_worker_dies(tmp_path):
     old = old_files(tmp_path, "out.h5", "out.png")

@@ -473,19 +473,15 @@ def evaluate_fields(
         except BaseException:
             code = 1
         os._exit(code)
-    status: int | None = None
+    worker = _Worker(pid)
     try:
-        worker = _Worker(pid)
         if meanwhile is not None:
             meanwhile()
         _fill(problem, qpos_of, e0, N, gains_wanted, method, out, progress, pipeline=False,
               watch=worker, chunk=chunk, claims=claims)
         status = worker.wait()
     except BaseException:
-        if status is None:
-            with contextlib.suppress(OSError):
-                os.kill(pid, 9)
-                os.waitpid(pid, 0)
+        worker.stop()
         raise
     finally:
         os.close(claims)
@@ -509,22 +505,26 @@ class WorkerFailed(VelgainError):
     """The forked worker process died (killed, out of memory): the run stops."""
 
 
-def _describe(status: int) -> str:
+def _describe(status: int, doing: str = "evaluating the grid",
+              then: str = "no output was written") -> str:
     if os.WIFSIGNALED(status):
         import signal
 
         cause = f"was killed by {signal.Signals(os.WTERMSIG(status)).name}"
     else:
         cause = f"failed (exit status {os.WEXITSTATUS(status)})"
-    return f"the worker process evaluating the grid {cause}; no output was written"
+    return f"the worker process {doing} {cause}; {then}"
 
 
 class _Worker:
-    """A forked worker the parent watches between its own chunks."""
+    """A forked worker the parent watches between its own chunks; ``doing`` and ``then`` word
+    the error when it dies (:func:`_describe`)."""
 
-    def __init__(self, pid: int) -> None:
+    def __init__(self, pid: int, doing: str = "evaluating the grid",
+                 then: str = "no output was written") -> None:
         self.pid = pid
         self.status: int | None = None
+        self.words = (doing, then)
 
     def poll(self) -> None:
         if self.status is None:
@@ -532,7 +532,19 @@ class _Worker:
             if p:
                 self.status = st
         if self.status is not None and self.status != 0:
-            raise WorkerFailed(_describe(self.status))
+            raise WorkerFailed(_describe(self.status, *self.words))
+
+    def finish(self) -> None:
+        """Wait for the worker; raise :class:`WorkerFailed` unless it ended well."""
+        self.wait()
+        self.poll()
+
+    def stop(self) -> None:
+        """Kill the worker unless it has ended (and reap it)."""
+        if self.status is None:
+            with contextlib.suppress(OSError):
+                os.kill(self.pid, 9)
+                os.waitpid(self.pid, 0)
 
     def wait(self) -> int:
         while self.status is None:

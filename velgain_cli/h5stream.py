@@ -391,8 +391,11 @@ def sweep_to_text(problem: Problem, param, out, fmt: str, series=None, gains=("G
         tick = None if progress is None else (lambda n, d=s: progress(d + n))
         f = ev.evaluate_fields(problem, qpos_of, e - s, wanted, method, tick, workers=workers,
                                chunk=chunk, total=N)
-        for r in range(0, e - s, STREAM_ROWS):
-            r1 = min(e - s, r + STREAM_ROWS)
-            write(grid_block(grid, parts, s + r, s + r1, {k: v[r:r1] for k, v in f.items()}))
-        del f
+
+        def rows(i: int, s: int = s, e: int = e, f: dict = f) -> np.ndarray:
+            r, r1 = i * STREAM_ROWS, min(e - s, (i + 1) * STREAM_ROWS)
+            return grid_block(grid, parts, s + r, s + r1, {k: v[r:r1] for k, v in f.items()})
+
+        write.blocks(-(-(e - s) // STREAM_ROWS), rows, workers)
+        del f, rows
     return N

@@ -6,7 +6,7 @@ from __future__ import annotations
 import contextlib
 import io
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
@@ -333,55 +333,148 @@ def grid_block(grid, parts, s: int, e: int, fields: dict | None = None) -> np.nd
 STREAM_ROWS = 32768
 
 
-def stream_grid(out: TextIO, grid, fmt: str, rows: int = STREAM_ROWS) -> None:
+def stream_grid(out: TextIO, grid, fmt: str, rows: int = STREAM_ROWS,
+                workers: int | None = 1) -> None:
     """Every point of a map or sweep as CSV rows (``csv``) or JSON lines (``json``): the axis
     values, one column per scalar gain (``<direction>.<gain>``; vector gains one column per
     component ``<direction>.<gain>[i]``), then the status bits.
 
     Written block by block (``rows`` at a time, never the whole table); each block's values are
     formatted together in C (:func:`value_rows`: the shortest text that reads back to the same
-    float), ``nan`` (CSV) or ``null`` (JSON) where undefined."""
+    float), ``nan`` (CSV) or ``null`` (JSON) where undefined; with ``workers`` 2 (None: the
+    number of cores, at most 2) every other block is formatted by a forked helper
+    (:meth:`TableWriter.blocks`)."""
     names, parts = grid_columns(grid)
     N = int(np.prod(grid.shape))
-    write = table_writer(out, names, fmt)
-    for s in range(0, N, rows):
-        write(grid_block(grid, parts, s, min(N, s + rows)))
+    table_writer(out, names, fmt).blocks(
+        -(-N // rows), lambda i: grid_block(grid, parts, i * rows, min(N, (i + 1) * rows)),
+        workers)
 
 
-def table_writer(out: TextIO, names: list[str], fmt: str):
-    """Write the header of a ``csv``/``json`` table of these columns (status last) and return
-    ``write(M)`` for its blocks of rows (see :func:`stream_grid`)."""
-    import json
+class TableWriter:
+    """A ``csv``/``json`` table of these columns (status last) on ``out``: the header written
+    at once, then blocks of rows, each formatted as a whole (:func:`csv_bytes`,
+    :func:`json_rows`). Calling it with a block ``M`` (rows, columns) writes that block."""
 
-    if fmt == "csv":
-        out.write(",".join(csv_quote(n) for n in names) + "\n")
+    def __init__(self, out: TextIO, names: list[str], fmt: str) -> None:
+        import json
 
-        raw = getattr(out, "buffer", None)  # a text file over bytes: skip decode + encode
+        self.out, self.fmt = out, fmt
+        self._raw = getattr(out, "buffer", None)  # a text file over bytes: no decode + encode
+        if fmt == "csv":
+            out.write(",".join(csv_quote(n) for n in names) + "\n")
+        else:
+            keys = [json.dumps(n) for n in names]
+            self._pieces = ["{" + keys[0] + ": "] + [f", {k}: " for k in keys[1:]]
 
-        def write(M: np.ndarray) -> None:
-            if raw is None:
-                out.write(csv_text(M))
-                return
-            out.flush()  # what was written as text first
-            raw.write(csv_bytes(M))
+    def text(self, M: np.ndarray) -> bytes:
+        """The block's lines, UTF-8."""
+        if self.fmt == "csv":
+            return csv_bytes(M)
+        return json_rows(M, self._pieces).encode()
 
-        return write
-    keys = [json.dumps(n).replace("%", "%%") for n in names]  # a '%' in a name is text
-    template = "{" + ", ".join(f"{k}: %s" for k in keys) + "}\n"
+    def __call__(self, M: np.ndarray) -> None:
+        self._emit(self.text(M))
 
-    def write_json(M: np.ndarray) -> None:
-        n, c = M.shape
-        if n == 0:
+    def _emit(self, data: bytes) -> None:
+        if self._raw is None:
+            self.out.write(data.decode())
             return
-        cells: list = [None] * (n * c)  # row-major: the values of each column by slices
-        if c > 1:
-            flat = _dumps(M[:, :-1], "null")[2:-2].replace("],[", ",").split(",")
-            for j in range(c - 1):
-                cells[j::c] = flat[j::c - 1]
-        cells[c - 1::c] = np.nan_to_num(M[:, -1]).astype(np.int64).tolist()
-        out.write((template * n) % tuple(cells))
+        self.out.flush()  # what was written as text first
+        self._raw.write(data)
 
-    return write_json
+    def blocks(self, count: int, block: Callable[[int], np.ndarray],
+               workers: int | None = 1) -> None:
+        """Write ``block(0)``, ..., ``block(count - 1)`` (each a rows × columns array) in order.
+        With ``workers`` 2 (None: the number of cores, at most 2) and fork available, a forked
+        helper formats the odd blocks while this process formats the even ones and writes
+        both, so the text costs about half the time; the helper's text comes through a pipe,
+        one block at a time, and it dies with this process."""
+        import os
+
+        from .evaluate import WorkerFailed, _describe, _Worker
+        from .h5stream import _read_exact
+        from .signals import checkpoint, test_pause
+
+        workers = workers or min(2, os.cpu_count() or 1)
+        if workers < 2 or count < 2 or not hasattr(os, "fork"):
+            for i in range(count):
+                self(block(i))
+                checkpoint()
+            return
+        r, w = os.pipe()
+        with contextlib.suppress(Exception):  # fewer, larger transfers (Linux)
+            import fcntl
+
+            fcntl.fcntl(w, getattr(fcntl, "F_SETPIPE_SZ", 1031), 1 << 20)
+        pid = os.fork()
+        if pid == 0:  # the helper: the odd blocks' text, length first
+            code = 0
+            try:
+                from .signals import child_after_fork
+
+                os.close(r)
+                child_after_fork()
+                for i in range(1, count, 2):
+                    data = self.text(block(i))
+                    for view in (memoryview(len(data).to_bytes(8, "little")), memoryview(data)):
+                        while view:
+                            view = view[os.write(w, view):]
+            except BaseException:
+                code = 1
+            os._exit(code)
+        os.close(w)
+        worker = _Worker(pid, "formatting the table", "the table written is incomplete")
+        try:
+            test_pause("table", worker.poll)
+            for i in range(count):
+                if i % 2 == 0:
+                    self._emit(self.text(block(i)))
+                else:
+                    head = _read_exact(r, 8)
+                    size = int.from_bytes(head, "little") if len(head) == 8 else -1
+                    data = _read_exact(r, size) if size >= 0 else b""
+                    if size < 0 or len(data) != size:  # its pipe ended early: it died
+                        worker.finish()
+                        raise WorkerFailed(_describe(1 << 8, *worker.words))
+                    self._emit(data)
+                checkpoint()
+            worker.finish()
+        finally:
+            os.close(r)
+            worker.stop()
+
+
+def table_writer(out: TextIO, names: list[str], fmt: str) -> TableWriter:
+    """Write the header of a ``csv``/``json`` table of these columns (status last) and return
+    its :class:`TableWriter` (``write(M)`` for a block of rows; see :func:`stream_grid`)."""
+    return TableWriter(out, names, fmt)
+
+
+def json_rows(M: np.ndarray, pieces: list[str]) -> str:
+    """JSON lines of a block ``M`` (rows, columns; status bits last): each row ``{pieces[0]
+    v0 pieces[1] v1 ... status}``, the floats as :func:`value_rows` writes them (``null`` where
+    undefined), the status an integer. Made of one orjson text of the block, split once and
+    joined with the keys (no per-row step in Python)."""
+    n, c = M.shape
+    if n == 0:
+        return ""
+    cells: list = [None] * (2 * c * n)  # per row: key, value, key, value, ...
+    m = c - 1
+    if m:
+        # a zero column on each side takes the brackets: row i's text splits into
+        # "[0.0" (the first "[[0.0"), its m values, "0.0]" (the last "0.0]]")
+        A = np.zeros((n, m + 2))
+        A[:, 1:-1] = M[:, :-1]
+        flat = _dumps(A, "null").split(",")
+        for j in range(m):
+            cells[2 * j::2 * c] = [pieces[j]] * n
+            cells[2 * j + 1::2 * c] = flat[1 + j::m + 2]
+    cells[2 * m::2 * c] = [pieces[m]] * n
+    status = np.nan_to_num(M[:, -1]).astype(np.int64)
+    cells[2 * m + 1::2 * c] = [f"{s}}}\n" for s in status.tolist()] if status.any() \
+        else ["0}\n"] * n
+    return "".join(cells)
 
 
 @contextlib.contextmanager

@@ -102,7 +102,7 @@ def map_cmd(
     if format_ is not None:
         from ..tables import stream_grid
 
-        stream_grid(sys.stdout, run.grid, format_.value)
+        stream_grid(sys.stdout, run.grid, format_.value, workers=None)
     else:
         summary(problem, run, output, plot)
 

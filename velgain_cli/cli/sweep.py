@@ -114,7 +114,7 @@ def sweep(
     if format_ is not None:
         from ..tables import stream_grid
 
-        stream_grid(sys.stdout, run.grid, format_.value)
+        stream_grid(sys.stdout, run.grid, format_.value, workers=None)
         return
     if path is None:
         summary(problem, run, output, plot)
