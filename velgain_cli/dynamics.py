@@ -381,38 +381,47 @@ def _chain_plan(model: mujoco.MjModel, bodies, joints) -> list[int] | None:
 
 
 def _quat_mat(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) of quaternions (..., 4) (w, x, y, z), normalised first; a
-    zero quaternion is the identity (as MuJoCo's ``mju_normalize4`` makes it)."""
+    """Rotation matrices (..., 3, 3) of quaternions (..., 4) (w, x, y, z), normalised (the
+    factor 2/|q|²); a zero quaternion is the identity (as MuJoCo's ``mju_normalize4`` makes
+    it). Component by component: no 3- or 4-long inner loops."""
     q = np.asarray(q, float)
-    n = np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
-    tiny = n < mujoco.mjMINVAL
-    if tiny.any():
-        q = np.where(tiny, np.array([1.0, 0.0, 0.0, 0.0]), q / np.where(tiny, 1.0, n))
-    else:
-        q = q / n
-    w, x, y, z = (q[..., i] for i in range(4))
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    n2 = w * w + x * x + y * y + z * z
+    tiny = n2 < mujoco.mjMINVAL * mujoco.mjMINVAL
+    with np.errstate(divide="ignore"):
+        s = 2.0 / n2
+    if np.any(tiny):
+        s = np.where(tiny, 0.0, s)
+    xs, ys, zs = x * s, y * s, z * s
+    xx, yy, zz = x * xs, y * ys, z * zs
+    xy, xz, yz = x * ys, x * zs, y * zs
+    wx, wy, wz = w * xs, w * ys, w * zs
     R = np.empty(q.shape[:-1] + (3, 3))
-    xx, yy, zz = x * x, y * y, z * z
-    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
-    R[..., 0, 0] = 1 - 2 * (yy + zz)
-    R[..., 0, 1] = 2 * (xy - wz)
-    R[..., 0, 2] = 2 * (xz + wy)
-    R[..., 1, 0] = 2 * (xy + wz)
-    R[..., 1, 1] = 1 - 2 * (xx + zz)
-    R[..., 1, 2] = 2 * (yz - wx)
-    R[..., 2, 0] = 2 * (xz - wy)
-    R[..., 2, 1] = 2 * (yz + wx)
-    R[..., 2, 2] = 1 - 2 * (xx + yy)
+    R[..., 0, 0] = 1 - (yy + zz)
+    R[..., 0, 1] = xy - wz
+    R[..., 0, 2] = xz + wy
+    R[..., 1, 0] = xy + wz
+    R[..., 1, 1] = 1 - (xx + zz)
+    R[..., 1, 2] = yz - wx
+    R[..., 2, 0] = xz - wy
+    R[..., 2, 1] = yz + wx
+    R[..., 2, 2] = 1 - (xx + yy)
     return R
 
 
 def _rot(R: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """R v for (N, 3, 3) R and a constant (3,) v: one (3N × 3) product."""
+    """R v for (N, 3, 3) R and a constant (3,) v: one (3N × 3) product (a constant (3, 3) R:
+    a constant (3,))."""
+    if R.ndim == 2:
+        return R @ np.asarray(v, float)
     return (R.reshape(-1, 3) @ np.asarray(v, float)).reshape(-1, 3)
 
 
 def _rmat(R: np.ndarray, A: np.ndarray) -> np.ndarray:
-    """R A for (N, 3, 3) R and a constant (3, 3) A: one (3N × 3)(3 × 3) product."""
+    """R A for (N, 3, 3) R and a constant (3, 3) A: one (3N × 3)(3 × 3) product (a constant
+    R: a constant)."""
+    if R.ndim == 2:
+        return R @ A
     return (R.reshape(-1, 3) @ A).reshape(-1, 3, 3)
 
 
@@ -420,6 +429,8 @@ def _hinge(R: np.ndarray, axis: np.ndarray, ang: np.ndarray) -> np.ndarray:
     """R · rot(axis, ang) for (N, 3, 3) R, a unit axis (3,) and angles (N,). About a coordinate
     axis (URDF joints mostly) only two columns change; otherwise R (I + sin K + (1 - cos) K²)
     with K = [axis]× (constant products)."""
+    if R.ndim == 2:  # a constant frame (nothing above has moved yet)
+        R = np.broadcast_to(R, (len(ang), 3, 3))
     nz = np.flatnonzero(axis)
     if len(nz) == 1 and abs(axis[nz[0]]) == 1.0:
         i = int(nz[0])
@@ -444,7 +455,8 @@ def chain_kinematics(model: mujoco.MjModel, qpos: np.ndarray, bodies=(), joints=
     its fixed pose, then each of its joints in order (slide: along the world axis; hinge and
     ball: about the world anchor); a free joint's body takes its pose from qpos. World
     positions, as ``mj_kinematics`` gives them on the user's model (to round-off). Identity
-    body rotations, zero offsets and the axes of joints nobody asked for are skipped."""
+    body rotations, zero offsets and the axes of joints nobody asked for are skipped, and a
+    frame stays one constant (3,), (3, 3) until a joint moves it."""
     bodies, joints = [int(b) for b in bodies], [int(j) for j in joints]
     if chain is None:
         chain = _chain_plan(model, bodies, joints)
@@ -469,9 +481,8 @@ def chain_kinematics(model: mujoco.MjModel, qpos: np.ndarray, bodies=(), joints=
         bquat, bpos = np.asarray(model.body_quat[b], float), np.asarray(model.body_pos[b], float)
         turned = not np.array_equal(bquat, [1.0, 0.0, 0.0, 0.0])
         Rb = _quat_mat(bquat)
-        if p == 0:
-            pos = np.broadcast_to(bpos, (N, 3)).copy()
-            R = np.broadcast_to(Rb, (N, 3, 3)).copy()
+        if p == 0:  # constants (broadcast where stored)
+            pos, R = bpos.copy(), Rb
         else:
             pp, Rp = frames[p]
             pos = pp + _rot(Rp, bpos) if bpos.any() else pp
@@ -486,12 +497,19 @@ def chain_kinematics(model: mujoco.MjModel, qpos: np.ndarray, bodies=(), joints=
                 ax = _rot(R, jax)
                 anchor[j], axis[j] = anc, ax
             if kind == "slide":
-                pos = pos + ax * (qpos[:, a] - model.qpos0[a])[:, None]
+                dq = qpos[:, a] - model.qpos0[a]
+                if ax.ndim == 1:  # a constant axis: its nonzero components, column by column
+                    pos = np.array(np.broadcast_to(pos, (N, 3)))
+                    for i in np.flatnonzero(ax):
+                        pos[:, i] += ax[i] * dq
+                else:
+                    pos = pos + ax * dq[:, None]
             else:
                 if kind == "hinge":
                     R = _hinge(R, jax, qpos[:, a] - model.qpos0[a])
                 else:  # ball
-                    R = R @ _quat_mat(qpos[:, a:a + 4])
+                    Q = _quat_mat(qpos[:, a:a + 4])
+                    R = Q if R.ndim == 2 and np.array_equal(R, np.eye(3)) else R @ Q
                 if off:
                     pos = anc - _rot(R, jpos)
         frames[b] = (pos, R)

@@ -6,6 +6,7 @@ sphere | ellipsoid, ...}}``.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -18,7 +19,7 @@ from ..gainmath import Frame
 from .base import Mapping, MapResult, SimConstraints
 from .pose import cross_many, skew_many
 from .registry import register
-from .shapes import ellipsoid_support, ellipsoid_support_many
+from .shapes import ellipsoid_support
 
 if TYPE_CHECKING:
     from ..model import LoadedModel
@@ -57,6 +58,17 @@ class Rolling3D(Mapping):
         self.center = np.asarray(center, float)
         self.up = np.asarray(up, float)
         self.nr = len(robot_dofs)
+        from ..dynamics import robot_root
+
+        self.root = robot_root(model, foot_body)
+        self.ball_body = int(model.jnt_bodyid[ball])
+        #: a round foot (equal semi-axes): the closed forms of :meth:`apply`
+        self.round = bool(np.all(self.A2 == self.A2[0]))
+        # the foot is the ball joint's body or welded to it: Rᵀ R_b is constant
+        d = mujoco.MjData(model)
+        mujoco.mj_kinematics(model, d)
+        self._foot_ball = None if foot_body == self.ball_body else \
+            d.xmat[foot_body].reshape(3, 3).T @ d.xmat[self.ball_body].reshape(3, 3)
 
     def passive_dofs(self, model: mujoco.MjModel) -> list[int]:
         return list(self.rot_dofs)
@@ -72,34 +84,70 @@ class Rolling3D(Mapping):
         return ellipsoid_support(self.A2, self.center, d_b)
 
     def apply(self, qpos: np.ndarray) -> MapResult:
-        """Batched: one multi-copy kinematics pass, the support point and its derivative
-        vectorised over the points."""
-        from ..dynamics import kinematics, robot_root
+        """Batched: the frames from one kinematics pass, the support point and its motion in
+        closed form, vectorised over the points.
 
-        m = self.model
+        Column j of θ is the world angular velocity w_j per unit body-frame component j
+        (R_b's column j). It moves the base by −w_j × (contact − anchor), and the support
+        point by R J_s (−(Rᵀ w_j) × d) (Eq. 44): R J_s [d]× Rᵀ R_b for the three columns at
+        once, Rᵀ R_b constant (the foot is welded to the ball joint's body). With
+        a = A d and s = √(dᵀ A d) (A the squared semi-axes), J_s = A/s − a aᵀ/s³ and
+        aᵀ[d]× = (a × d)ᵀ, so J_s [d]× = (A/s)[d]× − a (a × d)ᵀ/s³. A sphere of radius r
+        (J_s = r (I − d dᵀ), dᵀ[d]× = 0) gives R J_s [d]× Rᵀ = r [R d]× = −r [up]×, and its
+        support point is the centre moved by −r up."""
+        from ..dynamics import kinematics
+
+        m, up = self.model, self.up
         N = qpos.shape[0]
         k = 3 + len(self.rows_a)
         out = qpos.copy()
         out[:, self.lin_qadr] = 0.0
-        kin = kinematics(m, robot_root(m, self.foot), out,
-                         bodies=(self.foot, int(m.jnt_bodyid[self.ball])), joints=(self.ball,))
-        R, Rb = kin.xmat[:, 0], kin.xmat[:, 1]
-        d_b = np.einsum("nji,j->ni", R, -self.up)  # Rᵀ(−up)
-        p_b, Js = ellipsoid_support_many(self.A2, self.center, d_b)
-        cw = kin.xpos[:, 0] + np.einsum("nij,nj->ni", R, p_b)
-        h = cw @ self.up
-        out[:, self.lin_qadr[2]] = -h
-        cw = cw - h[:, None] * self.up
-        a = kin.xanchor[:, 0] - h[:, None] * self.up
-        G = np.zeros((N, self.nr, k))
+        same = self._foot_ball is None
+        kin = kinematics(m, self.root, out, bodies=(self.foot,) if same else
+                         (self.foot, self.ball_body), joints=(self.ball,))
+        R = kin.xmat[:, 0]
+        Rb = R if same else kin.xmat[:, 1]
         P = np.zeros((N, 3, k))
-        # column j: the world angular velocity w_j per unit body-frame component j (R_b's
-        # column j) moves the base by −w_j × (contact − anchor); the support point by
-        # R J_s (−(Rᵀ w_j) × d) (Eq. 44): R J_s [d]× Rᵀ R_b for the three columns at once
-        arm = cw - a
-        G[:, self.rows_lin, :3] = np.swapaxes(cross_many(arm[:, None, :], np.swapaxes(Rb, 1, 2)), 1, 2)
+        if self.round:
+            r = math.sqrt(float(self.A2[0]))
+            cw = kin.xpos[:, 0] - r * up
+            if self.center.any():
+                cw += (R.reshape(-1, 3) @ self.center).reshape(N, 3)
+            # −r up × w_j for the three columns w_j of R_b (up's zero components skipped)
+            u = -r * up
+            for i, (i1, i2) in enumerate(((1, 2), (2, 0), (0, 1))):
+                for j in range(3):
+                    if u[i1] != 0.0:
+                        P[:, i, j] = u[i1] * Rb[:, i2, j]
+                    if u[i2] != 0.0:
+                        P[:, i, j] -= u[i2] * Rb[:, i1, j]
+        else:
+            d_b = -np.matmul(up, R)  # Rᵀ(−up), the body-frame down direction
+            A2 = self.A2
+            a = A2 * d_b
+            s = np.sqrt(np.einsum("ni,ni->n", d_b, a))
+            inv = 1.0 / s
+            cw = kin.xpos[:, 0] + np.einsum("nij,nj->ni", R, self.center + a * inv[:, None])
+            M = skew_many(d_b)
+            M *= (A2 * inv[:, None])[:, :, None]
+            M -= a[:, :, None] * (cross_many(a, d_b) * (inv * inv * inv)[:, None])[:, None, :]
+            if not same:
+                M = (M.reshape(-1, 3) @ self._foot_ball).reshape(N, 3, 3)
+            np.matmul(R, M, out=P[:, :, :3])
+        arm = cw - kin.xanchor[:, 0]  # contact − anchor (the height shift below cancels)
+        h = cw @ up
+        out[:, self.lin_qadr[2]] = -h
+        cw -= h[:, None] * up
+        G = np.zeros((N, self.nr, k))
+        # −w_j × (contact − anchor) = arm × w_j, column by column (no 3-long inner loops)
+        a0, a1, a2 = arm[:, 0], arm[:, 1], arm[:, 2]
+        lx, ly, lz = self.rows_lin
+        for j in range(3):
+            b0, b1, b2 = Rb[:, 0, j], Rb[:, 1, j], Rb[:, 2, j]
+            G[:, lx, j] = a1 * b2 - a2 * b1
+            G[:, ly, j] = a2 * b0 - a0 * b2
+            G[:, lz, j] = a0 * b1 - a1 * b0
         G[:, self.rows_rot, np.arange(3)] = 1.0
-        P[:, :, :3] = R @ (Js @ (skew_many(d_b) @ (np.swapaxes(R, 1, 2) @ Rb)))
         G[:, self.rows_a, np.arange(3, k)] = 1.0
         return MapResult(out, G, cw, P)
 
