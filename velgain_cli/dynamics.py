@@ -209,6 +209,22 @@ def _span(idx: np.ndarray) -> slice | np.ndarray:
     return idx
 
 
+def _symmetrize(A: np.ndarray) -> None:
+    """A (N, n, n) = (A + Aᵀ)/2 in place: pair by pair for a small n (numpy adds a transposed
+    view of small matrices slowly, through a copy), else at once."""
+    n = A.shape[-1]
+    if n > 12:
+        A += np.swapaxes(A, 1, 2)
+        A *= 0.5
+        return
+    for i in range(n):
+        for j in range(i + 1, n):
+            m = A[:, i, j] + A[:, j, i]
+            m *= 0.5
+            A[:, i, j] = m
+            A[:, j, i] = m
+
+
 def _f(x: float) -> str:
     return repr(float(x))
 
@@ -866,7 +882,7 @@ class BatchDynamics:
         need = np.array(sorted({*slides.tolist(), *(off + rows).tolist()}), np.intp)  # no np.ma
         at_slides, at_rows = _span(np.searchsorted(need, slides)), \
             _span(np.searchsorted(need, off + rows))
-        Gr = np.ascontiguousarray(G if len(rows) == nr else G[:, rows, :])
+        Gr = np.ascontiguousarray(G if len(rows) == nr else np.take(G, rows, axis=1))
         com = np.empty((N, 3))
         qr = qpos[:, self.qidx]
         kernel = kernel or self.kernel(nth, len(rows))
@@ -888,8 +904,7 @@ class BatchDynamics:
         HGr = HG[:, at_rows, :]  # (H G) over the rows of G (a copy)
         self._add_armature_projected(qpos, Gr, HGr, rows)
         Hth = np.swapaxes(Gr, 1, 2) @ HGr
-        Hth += np.swapaxes(Hth, 1, 2)
-        Hth *= 0.5  # symmetric exactly (H is)
+        _symmetrize(Hth)  # symmetric exactly (H is)
         return Hth, com, Jth
 
     def _place(self, qpos: np.ndarray, com: np.ndarray, rows: np.ndarray

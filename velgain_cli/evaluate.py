@@ -263,15 +263,18 @@ def _math(problem: Problem, method: str, mr, Hth, com, Jth, need=PER_DIRECTION) 
     params = frame.scalar and ("Y1" in need or "Y2" in need)
     dth, inertia, bad, flat = gm.passive_response(Hth, mp.passive, mp.actuated, problem.S,
                                                   momentum or params)
-    if method == "augmented":  # J holds the slides' rows H0 = m J (Eq. 24)
-        dc = gm.augmented_com_step(Jth, dth, mp.passive, mp.actuated, problem.S, mass)
-    elif method == "jacobian":
-        dc = gm.com_step(Jth, dth, mp.passive, mp.actuated, problem.S)
+    if method in ("augmented", "jacobian"):
+        # Δċ relative to the contact point: (J − P) Δθ̇ in one product, J = H0/m where Jth holds
+        # the slides' rows H0 = m J (augmented, Eq. 24), P the contact point's own rate
+        J = Jth / mass if method == "augmented" else Jth
+        if mr.contact_rate is not None:
+            J = J - mr.contact_rate
+        dc = gm.com_step(J, dth)
     else:
         dc = _direct_com_step(problem, mr, dth)
         dc[bad] = np.nan
-    if mr.contact_rate is not None:
-        dc = dc - mr.contact_rate @ dth
+        if mr.contact_rate is not None:
+            dc = dc - mr.contact_rate @ dth
     c = com - mr.contact
     Hpp = Hth[:, mp.passive[:, None], mp.passive[None, :]]
     length = gm.length_scale(Hpp, mass)

@@ -138,6 +138,8 @@ def passive_response(
     """
     N, nth = H.shape[0], H.shape[-1]
     k = S.shape[1]
+    if len(passive) <= 3 and np.count_nonzero(S) * len(passive) <= SMALL_TERMS:
+        return _passive_small(H, passive, actuated, S, with_inertia)
     p, a = _as_index(passive), _as_index(actuated)
     diag = np.diagonal(H, axis1=1, axis2=2)
     scale = diag.max(axis=1)  # H is positive semi-definite: its diagonal is >= 0
@@ -166,6 +168,109 @@ def passive_response(
         inertia = np.einsum("nik,ik->nk", _rmul(schur, S), S)
         free = np.einsum("nik,ik->nk", _rmul(np.ascontiguousarray(Haa), S), S)  # no passive
         flat = ~(inertia > REL_TOL * free) & ~bad[:, None]
+        inertia[flat] = np.nan
+    if bad.any():
+        dth[bad] = np.nan
+        inertia[bad] = np.nan
+    return dth, inertia, bad, flat
+
+
+#: :func:`passive_response` entry by entry (:func:`_passive_small`) while H_pa S has at most
+#: this many terms (passive freedoms × nonzero entries of S) and H_pp is at most 3 × 3
+SMALL_TERMS = 24
+
+
+def _passive_small(H: np.ndarray, passive: np.ndarray, actuated: np.ndarray, S: np.ndarray,
+                   with_inertia: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`passive_response` for a small H_pp (at most 3 × 3) and few directions, on the
+    (N,) entries of H one at a time: no stacked products of tiny matrices and no 2- or 3-long
+    inner loops (numpy's slow cases). With B = H_pa S and Y = H_pp⁻¹ B (an explicit LDLᵀ, as
+    :func:`_solve_spd`), Δθ̇_p = −Y and the effective inertia is sᵀ H_aa s − bᵀ Y, which is
+    sᵀ (H_aa − H_ap H_pp⁻¹ H_pa) s; the singular test is :func:`_singular_spd`'s (a scalar
+    H_pp: the general path's)."""
+    N, nth, k = H.shape[0], H.shape[-1], S.shape[1]
+    P = [int(i) for i in passive]
+    A = [int(i) for i in actuated]
+    n = len(P)
+
+    def h(i: int, j: int) -> np.ndarray:
+        return H[:, i, j]
+
+    scale = h(0, 0).copy()
+    for i in range(1, nth):
+        np.maximum(scale, h(i, i), out=scale)
+    # B[c][i] = (H_pa S)[i, c], a view of H where the column of S is one unit entry
+    B: list[list[np.ndarray]] = []
+    for c in range(k):
+        nz = np.flatnonzero(S[:, c])
+        col = []
+        for i in P:
+            if len(nz) == 1 and S[nz[0], c] == 1.0:
+                col.append(h(i, A[nz[0]]))
+            elif len(nz) == 0:
+                col.append(np.zeros(N))
+            else:
+                t = h(i, A[nz[0]]) * S[nz[0], c]
+                for j in nz[1:]:
+                    t += h(i, A[j]) * S[j, c]
+                col.append(t)
+        B.append(col)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # bad points: NaN below
+        d1 = h(P[0], P[0])
+        if n == 1:
+            bad = ~(d1 > HPP_RCOND * scale)
+            Y = [[b[0] / d1] for b in B]
+        else:
+            a10 = h(P[1], P[0])
+            l21 = a10 / d1
+            d2 = h(P[1], P[1]) - l21 * a10
+            if n == 2:
+                det = d1 * h(P[1], P[1]) - h(P[0], P[1]) * a10
+                tr = d1 + h(P[1], P[1])
+                dmin = np.minimum(d1, h(P[1], P[1]))
+            else:
+                a20, a21 = h(P[2], P[0]), h(P[2], P[1])
+                l31 = a20 / d1
+                l32 = (a21 - l31 * a10) / d2
+                d3 = h(P[2], P[2]) - l31 * a20 - l32 * l32 * d2
+                det = (d1 * (h(P[1], P[1]) * h(P[2], P[2]) - h(P[1], P[2]) * a21)
+                       - h(P[0], P[1]) * (a10 * h(P[2], P[2]) - h(P[1], P[2]) * a20)
+                       + h(P[0], P[2]) * (a10 * a21 - h(P[1], P[1]) * a20))
+                tr = d1 + h(P[1], P[1]) + h(P[2], P[2])
+                dmin = np.minimum(np.minimum(d1, h(P[1], P[1])), h(P[2], P[2]))
+            sc = np.maximum(tr, scale)
+            bad = ~((det > HPP_RCOND * sc ** n) & (dmin > 0))
+            Y = []
+            for b in B:
+                y2 = b[1] - l21 * b[0]  # forward: L y = b
+                if n == 2:
+                    x2 = y2 / d2
+                    Y.append([b[0] / d1 - l21 * x2, x2])
+                else:
+                    x3 = (b[2] - l31 * b[0] - l32 * y2) / d3  # back: D Lᵀ x = y
+                    x2 = y2 / d2 - l32 * x3
+                    Y.append([b[0] / d1 - l21 * x2 - l31 * x3, x2, x3])
+    dth = np.empty((N, nth, k))
+    for c in range(k):
+        for i, p in enumerate(P):
+            np.negative(Y[c][i], out=dth[:, p, c])  # Eq. 19
+    dth[:, A, :] = S
+    flat = np.zeros((N, k), bool)
+    if not with_inertia:
+        inertia = np.full((N, k), np.nan)
+    else:
+        inertia = np.empty((N, k))
+        for c in range(k):
+            nz = np.flatnonzero(S[:, c])
+            free = np.zeros(N)  # sᵀ H_aa s: no passive freedom
+            for j in nz:
+                for m in nz:
+                    free += (S[j, c] * S[m, c]) * h(A[j], A[m])
+            e = free - B[c][0] * Y[c][0]
+            for i in range(1, n):
+                e -= B[c][i] * Y[c][i]
+            inertia[:, c] = e
+            flat[:, c] = ~(e > REL_TOL * free) & ~bad
         inertia[flat] = np.nan
     if bad.any():
         dth[bad] = np.nan
@@ -210,17 +315,11 @@ def _rmul(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     return (np.ascontiguousarray(A).reshape(N * i, j) @ B).reshape(N, i, B.shape[1])
 
 
-def com_step(J: np.ndarray, dtheta: np.ndarray, passive: np.ndarray, actuated: np.ndarray,
-             S: np.ndarray) -> np.ndarray:
-    """Δċ = J Δθ̇ (Eq. 22) for (N, 3, nθ) J, using Δθ̇_a = S: ``J_p Δθ̇_p + J_a S``."""
-    p, a = _as_index(passive), _as_index(actuated)
-    Jp, Ja = J[:, :, p], J[:, :, a]
-    dp = dtheta[:, p, :]
-    if Jp.shape[2] == 1:
-        out = Jp * dp  # (N, 3, 1) * (N, 1, k)
-    else:
-        out = Jp @ dp
-    return out + _rmul(Ja, S)
+def com_step(J: np.ndarray, dtheta: np.ndarray, passive=None, actuated=None,
+             S=None) -> np.ndarray:
+    """Δċ = J Δθ̇ (Eq. 22) for (N, 3, nθ) J: one stacked product (Δθ̇'s actuated rows hold S;
+    ``passive``, ``actuated`` and ``S`` are not needed)."""
+    return J @ dtheta
 
 
 def _as_index(idx: np.ndarray):
@@ -363,7 +462,7 @@ def augmented_com_step(H0, dtheta, passive, actuated, S, mass: float) -> np.ndar
     Returns:
         (N, 3, k) absolute CoM velocity steps [m/rad].
     """
-    return com_step(H0, dtheta, passive, actuated, S) / mass
+    return com_step(H0 / mass, dtheta)
 
 
 def dual_norm(v: np.ndarray, norm: str, axis: int = -1) -> np.ndarray:
