@@ -333,24 +333,47 @@ def _extras(problem: Problem, q, com, res: gm.GainResult, Hpp, params: bool = Tr
             best, best_s = gm.best_combination(res.G_omega[:, :na], w, norm)
             best_gv = np.einsum("ni,ni->n", res.G_v[:, :na], best_s)
     else:
-        # G_min of G_v and of G_ω from the columns' lengths and pairwise cross products
-        # (gm.g_min_parts), the weights divided out
-        i, j = np.triu_indices(na, 1)
+        gmin, gmin_w = _g_min_spatial(res, na, w)
+    return Evaluation(problem.direction_names, q, com, res, Hpp, T_c, Y1, Y2, best, best_s,
+                      best_gv, gmin, gmin_w)
+
+
+def _g_min_spatial(res: gm.GainResult, na: int, w: np.ndarray
+                   ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """G_min of G_v and of G_ω (spatial) from the columns' lengths and pairwise cross products
+    (:func:`~velgain_cli.gainmath.g_min_parts`), the weights ``w`` divided out. G_ω lies in
+    the plane perpendicular to c: its cross products are taken along ĉ. Column by column on
+    (N,) arrays (few balancing joints), else at once."""
+    c = res.c
+    with np.errstate(invalid="ignore", divide="ignore"):  # |c| = 0: G_ω is NaN anyway
+        inv = 1.0 / np.sqrt(c[:, 0] * c[:, 0] + c[:, 1] * c[:, 1] + c[:, 2] * c[:, 2])
+    i, j = np.triu_indices(na, 1)
+    if na > 4:
         gv = res.G_v[:, :na, :] / w[:, None]  # (N, na, 2): horizontal components
         x, y = gv[..., 0], gv[..., 1]
         gmin = gm.g_min_parts(x * x + y * y, x[:, i] * y[:, j] - y[:, i] * x[:, j])
-        # G_ω lies in the plane perpendicular to c: its lengths, its cross products along ĉ
         gw = res.G_omega[:, :na, :] / w[:, None]  # (N, na, 3)
-        c = res.c
-        with np.errstate(invalid="ignore", divide="ignore"):  # |c| = 0: G_ω is NaN anyway
-            inv = 1.0 / np.sqrt(c[:, 0] * c[:, 0] + c[:, 1] * c[:, 1] + c[:, 2] * c[:, 2])
         a, b = gw[:, i], gw[:, j]  # (N, pairs, 3)
         cross = (c[:, None, 0] * (a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1])
                  + c[:, None, 1] * (a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2])
                  + c[:, None, 2] * (a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0])) * inv[:, None]
-        gmin_w = gm.g_min_parts(np.einsum("nki,nki->nk", gw, gw), cross)
-    return Evaluation(problem.direction_names, q, com, res, Hpp, T_c, Y1, Y2, best, best_s,
-                      best_gv, gmin, gmin_w)
+        return gmin, gm.g_min_parts(np.einsum("nki,nki->nk", gw, gw), cross)
+    N = c.shape[0]
+    v = [[res.G_v[:, k, e] / w[k] for e in range(2)] for k in range(na)]
+    o = [[res.G_omega[:, k, e] / w[k] for e in range(3)] for k in range(na)]
+    sq, sq_w = np.empty((N, na)), np.empty((N, na))
+    for k in range(na):
+        sq[:, k] = v[k][0] * v[k][0] + v[k][1] * v[k][1]
+        sq_w[:, k] = o[k][0] * o[k][0] + o[k][1] * o[k][1] + o[k][2] * o[k][2]
+    cross, cross_w = np.empty((N, len(i))), np.empty((N, len(i)))
+    c0, c1, c2 = c[:, 0] * inv, c[:, 1] * inv, c[:, 2] * inv
+    for n, (ka, kb) in enumerate(zip(i, j)):
+        (x, y), (u, t) = v[ka], v[kb]
+        cross[:, n] = x * t - y * u
+        a, b = o[ka], o[kb]
+        cross_w[:, n] = (c0 * (a[1] * b[2] - a[2] * b[1]) + c1 * (a[2] * b[0] - a[0] * b[2])
+                         + c2 * (a[0] * b[1] - a[1] * b[0]))
+    return gm.g_min_parts(sq, cross), gm.g_min_parts(sq_w, cross_w)
 
 
 def one_sided(problem: Problem, qpos: np.ndarray) -> tuple[Evaluation, Evaluation]:

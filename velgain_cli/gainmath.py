@@ -79,11 +79,11 @@ class Frame:
 
 
 def _along(e: np.ndarray, dc: np.ndarray) -> np.ndarray:
-    """e·dc for dc (N, 3, k); a world axis is a plain slice."""
+    """e·dc for dc (N, 3, k) or (N, 3); a world axis is a plain slice."""
     i = np.flatnonzero(e)
     if len(i) == 1:
-        return dc[:, i[0], :] * e[i[0]]
-    return e[0] * dc[:, 0, :] + e[1] * dc[:, 1, :] + e[2] * dc[:, 2, :]
+        return dc[:, i[0]] * e[i[0]]
+    return e[0] * dc[:, 0] + e[1] * dc[:, 1] + e[2] * dc[:, 2]
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -375,13 +375,28 @@ def velocity_gains(
         dy = _along(frame.up, dc)
         G_w = (cx[:, None] * dy - cy[:, None] * G_v) * inv[:, None]
         return G_v, G_w, zero
-    c2 = np.einsum("ni,ni->n", c, c)
+    c0, c1, c2_ = c[:, 0], c[:, 1], c[:, 2]
+    c2 = c0 * c0 + c1 * c1 + c2_ * c2_
     zero = ~(np.sqrt(c2) > tol)
     inv = np.where(zero, np.nan, 1.0 / np.where(zero, 1.0, c2))
-    G_v = np.stack([_along(frame.xhat, dc), _along(frame.e2, dc)], axis=-1)
-    d0, d1, d2 = dc[:, 0, :], dc[:, 1, :], dc[:, 2, :]
-    x, y, z = (c[:, i, None] * inv[:, None] for i in range(3))
-    G_w = np.stack([y * d2 - z * d1, z * d0 - x * d2, x * d1 - y * d0], axis=-1)  # c × Δċ/|c|²
+    N, k = dc.shape[0], dc.shape[2]
+    if k > 8:
+        G_v = np.stack([_along(frame.xhat, dc), _along(frame.e2, dc)], axis=-1)
+        d0, d1, d2 = dc[:, 0, :], dc[:, 1, :], dc[:, 2, :]
+        x, y, z = (c[:, i, None] * inv[:, None] for i in range(3))
+        G_w = np.stack([y * d2 - z * d1, z * d0 - x * d2, x * d1 - y * d0], axis=-1)  # c × Δċ/|c|²
+        return G_v, G_w, zero
+    # direction by direction on (N,) columns (no 2- and 3-long inner loops)
+    G_v, G_w = np.empty((N, k, 2)), np.empty((N, k, 3))
+    x, y, z = c0 * inv, c1 * inv, c2_ * inv
+    for j in range(k):
+        d = dc[:, :, j]
+        G_v[:, j, 0] = _along(frame.xhat, d)
+        G_v[:, j, 1] = _along(frame.e2, d)
+        d0, d1, d2 = d[:, 0], d[:, 1], d[:, 2]
+        G_w[:, j, 0] = y * d2 - z * d1  # c × Δċ/|c|²
+        G_w[:, j, 1] = z * d0 - x * d2
+        G_w[:, j, 2] = x * d1 - y * d0
     return G_v, G_w, zero
 
 
@@ -444,8 +459,9 @@ def finish(dth, dc, c, inertia, bad, frame: Frame, mass: float,
         G_m = mass * G_v / inertia
         G_o = mass * c2[:, None] * G_w / inertia
     else:
-        G_m = mass * G_v / inertia[..., None]
-        G_o = mass * c2[:, None, None] * G_w / inertia[..., None]
+        f = mass / inertia
+        G_m = G_v * f[..., None]
+        G_o = G_w * (f * c2[:, None])[..., None]
     status = np.where(zero, ZERO_C, OK) | np.where(bad, SINGULAR_HPP, OK)
     if flat is not None:
         status |= np.where(flat.any(axis=1), ZERO_INERTIA, OK)
@@ -543,7 +559,12 @@ def g_min_parts(sq: np.ndarray, cross: np.ndarray,
     smallest singular value of M, from ``tr MMᵀ = Σ |m_i|²`` and ``det MMᵀ = Σ_{i<j}
     (m_i × m_j)²`` (Cauchy–Binet; no cancellation as the columns turn parallel)."""
     N, na = sq.shape
-    undefined = np.isnan(sq).any(axis=1) if na > 1 else np.isnan(sq[:, 0])
+    if na > 4:
+        undefined = np.isnan(sq).any(axis=1)
+    else:  # column by column (a reduction along a short axis is slow)
+        undefined = np.isnan(sq[:, 0])
+        for i in range(1, na):
+            undefined |= np.isnan(sq[:, i])
     out: dict[str, np.ndarray] = {}
     for norm in norms:
         if norm == "2":
@@ -559,16 +580,23 @@ def g_min_parts(sq: np.ndarray, cross: np.ndarray,
             nrm = np.sqrt(sq)
             valid = nrm > 1e-300
             ac = np.abs(cross)
-            if na == 2:
-                side = np.stack([ac[:, 0], ac[:, 0]], axis=1)
-            else:  # Σ_j |m_i × m_j|: each pair counts for both of its columns
-                i, j = np.triu_indices(na, 1)
-                E = np.zeros((len(i), na))
-                E[np.arange(len(i)), i] = E[np.arange(len(i)), j] = 1.0
-                side = ac @ E
+            if na == 2:  # one pair: the same |m_1 × m_2| for both sides
+                with np.errstate(invalid="ignore"):
+                    h0 = np.where(valid[:, 0], ac[:, 0] / np.where(valid[:, 0], nrm[:, 0], 1.0),
+                                  np.inf)
+                    h1 = np.where(valid[:, 1], ac[:, 0] / np.where(valid[:, 1], nrm[:, 1], 1.0),
+                                  np.inf)
+                g = np.minimum(h0, h1)
+                out[norm] = np.where(undefined, np.nan, np.where(np.isfinite(g), g, 0.0))
+                continue
+            # Σ_j |m_i × m_j|: each pair counts for both of its columns
+            i, j = np.triu_indices(na, 1)
+            E = np.zeros((len(i), na))
+            E[np.arange(len(i)), i] = E[np.arange(len(i)), j] = 1.0
+            side = ac @ E
             with np.errstate(invalid="ignore"):
                 h = np.where(valid, side / np.where(valid, nrm, 1.0), np.inf)
-            g = np.minimum(h[:, 0], h[:, 1]) if na == 2 else h.min(axis=1)
+            g = h.min(axis=1)
             out[norm] = np.where(undefined, np.nan, np.where(np.isfinite(g), g, 0.0))
         else:
             raise ValueError(f"g_min_parts: norm '{norm}' (the 1-norm needs the columns)")
