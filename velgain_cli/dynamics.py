@@ -899,8 +899,10 @@ class BatchDynamics:
             HG = np.empty((N, len(need), nth))
             self._batches(self._run_block, N, qr, Gr, HG, com,
                           self._block_map(need, off + rows), len(need))
-        # the slides' rows before the armature: exactly m J G
-        com, Jth = self._place(qpos, com, np.array(HG[:, at_slides, :]))
+        # the slides' rows before the armature: exactly m J G (a free root's translations are
+        # rows of G, which the armature changes: a copy)
+        slide_rows = HG[:, at_slides, :]
+        com, Jth = self._place(qpos, com, slide_rows.copy() if self.free_root else slide_rows)
         HGr = HG[:, at_rows, :]  # (H G) over the rows of G (a copy)
         self._add_armature_projected(qpos, Gr, HGr, rows)
         Hth = np.swapaxes(Gr, 1, 2) @ HGr

@@ -117,10 +117,12 @@ class Rolling3D(Mapping):
             u = -r * up
             for i, (i1, i2) in enumerate(((1, 2), (2, 0), (0, 1))):
                 for j in range(3):
-                    if u[i1] != 0.0:
+                    if u[i1] != 0.0 and u[i2] != 0.0:
+                        P[:, i, j] = u[i1] * Rb[:, i2, j] - u[i2] * Rb[:, i1, j]
+                    elif u[i1] != 0.0:
                         P[:, i, j] = u[i1] * Rb[:, i2, j]
-                    if u[i2] != 0.0:
-                        P[:, i, j] -= u[i2] * Rb[:, i1, j]
+                    elif u[i2] != 0.0:
+                        P[:, i, j] = -u[i2] * Rb[:, i1, j]
         else:
             d_b = -np.matmul(up, R)  # Rᵀ(−up), the body-frame down direction
             A2 = self.A2
