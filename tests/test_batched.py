@@ -243,6 +243,60 @@ def test_spatial_rolling_batched_equals_per_point(shape):
     _gains_match(p, q[:6])
 
 
+def _tilted_ball_xml() -> str:
+    """A ballbot whose root frame is turned (slide axes given so that they move along the world
+    axes), whose ball joint's anchor is off the body origin, and whose foot is a body welded to
+    the root with its own offset and turn."""
+    q0 = np.array([0.9, 0.2, -0.3, 0.1])
+    q0 /= np.linalg.norm(q0)
+    R0 = np.empty(9)
+    mujoco.mju_quat2Mat(R0, q0)
+    axes = R0.reshape(3, 3)  # row i = R0ᵀ e_i: world axis i in the root frame
+    v = lambda a: " ".join(repr(float(x)) for x in a)  # noqa: E731
+    slides = "".join(f'<joint name="{n}" type="slide" axis="{v(axes[i])}"/>'
+                     for i, n in enumerate("xyz"))
+    return f"""<mujoco><compiler angle="radian"/><worldbody>
+<body name="ball" pos="0 0 0.2" quat="{v(q0)}">{slides}
+  <joint name="roll" type="ball" pos="0.01 -0.02 0.03"/>
+  <inertial pos="0 0 0" mass="3" diaginertia="0.03 0.027 0.025"/>
+  <body name="foot" pos="0.02 0.01 -0.03" quat="0.8 -0.3 0.4 0.2">
+    <inertial pos="0 0 0" mass="0.5" diaginertia="0.01 0.01 0.01"/></body>
+  <body name="body"><joint name="bx" axis="1 0 0"/><joint name="by" axis="0 1 0"/>
+    <inertial pos="0.01 0 0.6" mass="8" diaginertia="0.5 0.45 0.05"/></body>
+</body></worldbody></mujoco>"""
+
+
+@pytest.mark.parametrize("shape", ["shape: sphere, radius: 0.15",
+                                   "shape: ellipsoid, semi_axes: [0.15, 0.15, 0.15]",
+                                   "shape: ellipsoid, semi_axes: [0.2, 0.12, 0.15]"])
+def test_spatial_rolling_tilted_foot_equals_per_point(tmp_path, shape):
+    """A round foot's closed forms (support point: the centre moved down by r, rate −r [up]×
+    R_b) equal the general ellipsoid path (the same foot, semi-axes equal) and the per-point
+    reference (J_s from the ellipsoid formula, mj_kinematics), with the foot's centre off its
+    body origin, the foot's frame turned against the ball joint's body and the root's frame
+    turned; a non-round ellipsoid on the same model equals the reference too."""
+    (tmp_path / "ball.xml").write_text(_tilted_ball_xml())
+    spec = parse_spec(f"contact: {{type: rolling, joints: [x, y, z, roll], foot: {{body: foot, "
+                      f"{shape}, center: [0.03, -0.02, 0.05]}}}}\nactuated: [bx, by]\n")
+    p = bind(load_model(tmp_path / "ball.xml"), spec)
+    mp = p.mapping
+    assert mp.round == ("0.2" not in shape) and mp._foot_ball is not None
+    q = _random_q(p, 40, seed=21)
+    mr = mp.apply(q)
+    ref = _rolling3d_reference(mp, q)
+    for a, b in zip((mr.qpos, mr.G, mr.contact, mr.contact_rate), ref):
+        _close(a, b)
+    if mp.round:  # the general ellipsoid path on the same foot
+        mp.round = False
+        try:
+            general = mp.apply(q)
+        finally:
+            mp.round = True
+        for f in ("qpos", "G", "contact", "contact_rate"):
+            _close(getattr(mr, f), getattr(general, f))
+    _gains_match(p, q[:6])
+
+
 @pytest.mark.parametrize("name", ["wheel_pendulum", "sphere_balancer", "free_point"])
 def test_few_points_on_the_users_model_equal_the_batch(name, monkeypatch, tmp_path):
     """Up to FEW_POINTS configurations the mappings' kinematics run on the user's model (no
@@ -286,6 +340,14 @@ _FK_XML = """<mujoco><worldbody>
       <body name="f3" pos="0.2 0 0"><joint name="xn" axis="-1 0 0"/><geom size="0.1" mass="1"/>
         <body name="f4"><joint name="yn" axis="0 -1 0" ref="0.3"/><joint name="y2" axis="0 0 1"/>
           <geom size="0.1" mass="1"/></body></body></body></body></body>
+<body name="r1" pos="0 1 0" quat="0.8 0.3 -0.4 0.2"><joint name="rb" type="ball" pos="0.1 0 0.05"/>
+  <geom size="0.1" mass="1"/><body name="r1c" pos="0.1 0.2 0"><geom size="0.1" mass="1"/></body></body>
+<body name="r2" pos="0 -1 0.2"><joint name="rb2" type="ball"/><geom size="0.1" mass="1"/></body>
+<body name="r3" pos="0.3 0 0" quat="0.6 0 0.8 0"><joint name="rh" axis="0 0 1" pos="0 0.1 0"/>
+  <joint name="rh2" axis="0.3 0.4 0.5"/><geom size="0.1" mass="1"/></body>
+<body name="r4" pos="0 0 -1" quat="0.5 0.5 -0.5 0.5"><joint name="rs" type="slide" axis="0 1 0"/>
+  <joint name="rh3" axis="1 0 0" ref="0.2"/><geom size="0.1" mass="1"/></body>
+<body name="w" pos="1 2 3" quat="0.7 0 0.7 0.1"><geom size="0.1" mass="1"/></body>
 </worldbody></mujoco>"""
 
 
@@ -293,7 +355,9 @@ def test_chain_kinematics_equal_mujocos():
     """The numpy forward kinematics along chains equal mj_kinematics on the user's model at
     random configurations: slides and hinges with ref, a ball, off-centre joint anchors, body
     rotations, a free body with unnormalised quaternions, several joints on one body, URDF-like
-    links (no offset, no rotation, negative coordinate axes); bodies alone as well."""
+    links (no offset, no rotation, negative coordinate axes); balls, hinges and slides straight on
+    root bodies (turned or not: their frames constant until the joint), a root welded to the
+    world; bodies alone as well."""
     from velgain_cli.dynamics import chain_kinematics
 
     m = mujoco.MjModel.from_xml_string(_FK_XML)

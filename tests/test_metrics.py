@@ -164,3 +164,54 @@ def test_small_spd_solve_equals_lapack():
         X, ref = gm._solve_spd(A, B), np.linalg.solve(A, B)
         err = np.abs(X - ref).max(axis=(1, 2)) / np.abs(ref).max(axis=(1, 2))
         assert np.all(err <= 1e-14 * np.linalg.cond(A))
+
+
+@pytest.mark.parametrize("n_p", [1, 2, 3])
+def test_passive_response_entry_by_entry_equals_general_and_lapack(n_p, monkeypatch):
+    """The small-H_pp path of passive_response (entry by entry, inertia as sᵀH_aa s − bᵀY)
+    equals the general path (stacked solve and Schur complement) on every output, and Eq. 19
+    and the effective inertia from numpy's solve point by point: scattered passive rows,
+    unit, mixed and zero columns of S, singular H_pp, NaN entries, inertia off."""
+    rng = np.random.default_rng(30 + n_p)
+    for na in (1, 2, 3):
+        nth, N = n_p + na, 60
+        A = rng.normal(size=(N, nth, nth + 1))
+        H = A @ np.swapaxes(A, 1, 2)
+        passive = np.sort(rng.permutation(nth)[:n_p])
+        actuated = np.setdiff1d(np.arange(nth), passive)
+        H[:4, passive[:, None], passive[None, :]] = 0.0  # singular H_pp
+        H[4, passive[0], passive[0]] = np.nan  # NaN in H_pp: singular as well
+        H[5, passive[0], actuated[0]] = H[5, actuated[0], passive[0]] = np.nan  # NaN steps
+        if na > 1:  # a NaN inertia (off the diagonal: a NaN diagonal makes H_pp 'singular')
+            H[6, actuated[0], actuated[1]] = H[6, actuated[1], actuated[0]] = np.nan
+        for S in (np.eye(na), rng.normal(size=(na, na + 1)),
+                  np.hstack([np.eye(na), np.zeros((na, 1))])):
+            for inertia_wanted in (True, False):
+                got = gm.passive_response(H, passive, actuated, S, inertia_wanted)
+                with monkeypatch.context() as mpc:
+                    mpc.setattr(gm, "SMALL_TERMS", -1)  # the general path
+                    ref = gm.passive_response(H, passive, actuated, S, inertia_wanted)
+                for a, b in zip(got, ref):
+                    assert a.shape == b.shape and np.array_equal(np.isnan(a), np.isnan(b))
+                    if a.dtype == bool:
+                        assert np.array_equal(a, b)
+                    else:
+                        np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-12)
+                dth, inertia, bad, flat = got
+                assert bad[:5].all() and not bad[5:].any()
+                assert np.isnan(dth[5][passive]).all() and not np.isnan(dth[6:]).any()
+                if inertia_wanted:
+                    spoilt = slice(5, 7 if na > 1 else 6)
+                    assert np.isnan(inertia[spoilt]).all() and flat[spoilt].all()
+                for i in range(6, N):
+                    Hpp = H[i][np.ix_(passive, passive)]
+                    Hpa = H[i][np.ix_(passive, actuated)]
+                    Haa = H[i][np.ix_(actuated, actuated)]
+                    X = np.linalg.solve(Hpp, Hpa)
+                    np.testing.assert_allclose(dth[i][passive], -X @ S, rtol=1e-10, atol=1e-12)
+                    np.testing.assert_allclose(dth[i][actuated], S, rtol=0, atol=0)
+                    if inertia_wanted and i > 6:
+                        e = np.einsum("ik,ij,jk->k", S, Haa - Hpa.T @ X, S)
+                        ok = ~flat[i]
+                        np.testing.assert_allclose(inertia[i][ok], e[ok], rtol=1e-9)
+                        assert (flat[i] == np.all(S == 0, axis=0)).all()

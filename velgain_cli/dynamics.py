@@ -516,8 +516,8 @@ def chain_kinematics(model: mujoco.MjModel, qpos: np.ndarray, bodies=(), joints=
                 dq = qpos[:, a] - model.qpos0[a]
                 if ax.ndim == 1:  # a constant axis: its nonzero components, column by column
                     pos = np.array(np.broadcast_to(pos, (N, 3)))
-                    for i in np.flatnonzero(ax):
-                        pos[:, i] += ax[i] * dq
+                    for e in np.flatnonzero(ax):
+                        pos[:, e] += ax[e] * dq
                 else:
                     pos = pos + ax * dq[:, None]
             else:

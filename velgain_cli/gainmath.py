@@ -272,6 +272,25 @@ def _passive_small(H: np.ndarray, passive: np.ndarray, actuated: np.ndarray, S: 
             inertia[:, c] = e
             flat[:, c] = ~(e > REL_TOL * free) & ~bad
         inertia[flat] = np.nan
+    # a NaN entry spoils the whole point as in the general path's products: in H_pa every
+    # passive step and the inertia, in H_aa the inertia (and every direction then counts as
+    # without inertia)
+    nan_pa = np.zeros(N)
+    for i in P:
+        for j in A:
+            nan_pa += h(i, j)
+    nan_pa = np.isnan(nan_pa) & ~bad
+    nan_aa = np.zeros(N)
+    for i in A:
+        for j in A:
+            nan_aa += h(i, j)
+    spoilt = (np.isnan(nan_aa) & ~bad) | nan_pa
+    if nan_pa.any():
+        dth[np.flatnonzero(nan_pa)[:, None], P, :] = np.nan
+    if spoilt.any():
+        inertia[spoilt] = np.nan
+        if with_inertia:
+            flat[spoilt] = True
     if bad.any():
         dth[bad] = np.nan
         inertia[bad] = np.nan
@@ -563,8 +582,8 @@ def g_min_parts(sq: np.ndarray, cross: np.ndarray,
         undefined = np.isnan(sq).any(axis=1)
     else:  # column by column (a reduction along a short axis is slow)
         undefined = np.isnan(sq[:, 0])
-        for i in range(1, na):
-            undefined |= np.isnan(sq[:, i])
+        for col in range(1, na):
+            undefined |= np.isnan(sq[:, col])
     out: dict[str, np.ndarray] = {}
     for norm in norms:
         if norm == "2":
