@@ -118,3 +118,65 @@ def test_verify_cli_passes_on_the_talos_like_edge(tmp_path, capsys):
     code = main(argv)
     rep = json.loads(capsys.readouterr().out)
     assert code == 0 and rep["passed"] and max(c["relative"] for c in rep["checks"]) < 1e-6
+
+
+#: a 0.7 kg double pendulum on a floating base (example-robot-data's double_pendulum.urdf, rounded)
+#: standing on its last link: inertias of 1e-5 kg m² against verify's near-rigid constraints
+LIGHT_PENDULUM = """<mujoco><compiler angle="radian" inertiafromgeom="false"/><worldbody>
+<body name="base"><freejoint name="root"/>
+ <inertial pos="0.003 0 0.029" mass="0.1" diaginertia="2.7e-05 1.8e-05 1.8e-05"/>
+ <body name="link1" pos="0.006 0 0.035"><joint name="j1" axis="1 0 0"/>
+  <inertial pos="0.0086 0 0.036" mass="0.27" diaginertia="4.1e-4 3.9e-4 3.5e-05"/>
+  <body name="link2" pos="0.023 0 0.1"><joint name="j2" axis="1 0 0"/>
+   <inertial pos="-0.005 0 0.1" mass="0.33" diaginertia="1.2e-3 1.2e-3 1.5e-05"/>
+</body></body></body></worldbody></mujoco>"""
+LIGHT_SPEC = "contact: {type: point, body: link2, point: [0, 0, 0]}\nactuated: [j1, j2]\n"
+
+
+def test_verify_converges_on_a_light_floating_robot(tmp_path):
+    """MuJoCo's Newton solver stalls at its iteration limit on this robot (the held joint and
+    the contact point satisfied, the base's motion 1.5e-2 off): a false verify failure. The step
+    is taken again with CG, which converges; the simulated gains then agree with the computed
+    ones, which equal the KKT solution of the impulse (H Δq̇ = Aᵀλ, the contact point and j2
+    held, j1 stepped by one)."""
+    p = problem_from(LIGHT_PENDULUM, LIGHT_SPEC, tmp_path)
+    q = p.configuration({"j1": "0.2", "j2": "-0.4"})
+    checks = verify(p, q)
+    assert max(c.rel for c in checks) < 1e-9
+    m = p.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_forward(m, d)
+    H = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, H)
+    jp = np.zeros((3, m.nv))
+    b = m.body("link2").id
+    mujoco.mj_jac(m, d, jp, None, d.xpos[b], b)
+    jcom = np.zeros((3, m.nv))
+    mujoco.mj_jacSubtreeCom(m, d, jcom, 1)
+    c = d.subtree_com[1] - d.xpos[b]
+    A = np.vstack([jp, np.eye(m.nv)[6:]])
+    K = np.block([[H, -A.T], [A, np.zeros((len(A), len(A)))]])
+    rhs = np.zeros(m.nv + len(A))
+    rhs[m.nv + 3] = 1.0  # j1 stepped, j2 held
+    dc = jcom @ np.linalg.solve(K, rhs)[:m.nv]
+    sim = {(ck.joint, ck.gain): ck.simulated for ck in checks}
+    np.testing.assert_allclose(sim["j1", "G_v"], dc[:2], rtol=1e-8, atol=1e-14)
+    np.testing.assert_allclose(sim["j1", "G_omega"], np.cross(c, dc) / (c @ c), rtol=1e-8)
+
+
+def test_verify_refuses_a_simulation_that_does_not_converge(tmp_path, monkeypatch):
+    from velgain_cli import verify as vmod
+    from velgain_cli.errors import ModelError
+
+    real = vmod._sim_model
+
+    def one_iteration(*a, **k):
+        m = real(*a, **k)
+        m.opt.iterations = 1
+        return m
+
+    monkeypatch.setattr(vmod, "_sim_model", one_iteration)
+    p = problem_from(LIGHT_PENDULUM, LIGHT_SPEC, tmp_path)
+    with pytest.raises(ModelError, match="joint 'j1'.*did not converge in 1 iterations"):
+        verify(p, p.configuration({}))

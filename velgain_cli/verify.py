@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 
 from .dynamics import PointDynamics
+from .errors import ModelError
 from .evaluate import evaluate
 from .gainmath import velocity_gains
 from .model import joint_dofs, joint_id, joint_qpos
@@ -192,12 +193,33 @@ def pad_qpos(m: mujoco.MjModel, q: np.ndarray) -> np.ndarray:
 
 
 def _step(m, q, dof, torque) -> np.ndarray:
-    d = mujoco.MjData(m)
-    d.qpos[:] = pad_qpos(m, q)
-    mujoco.mj_forward(m, d)
-    d.qfrc_applied[dof] = torque
-    mujoco.mj_step(m, d)
-    return d.qvel.copy()
+    """The velocities after one step with ``torque`` on ``dof``, solved to convergence.
+
+    MuJoCo's Newton solver, on the near-rigid constraints of :func:`_sim_model`, can stall on a
+    light robot (a 0.7 kg double pendulum on a floating base: its Hessian mixes inertias of
+    1e-5 kg m² with constraint stiffnesses ~1e20) and stop at its iteration limit far from the
+    solution, the held joints and contact points satisfied but the free motion wrong by up to
+    ~50×. A step whose solver used every iteration is taken again with the conjugate-gradient
+    solver, which converges on those in a few iterations; if that does not converge either, the
+    simulation is refused rather than compared."""
+    first = int(m.opt.solver)
+    for solver in dict.fromkeys((first, int(mujoco.mjtSolver.mjSOL_CG))):
+        m.opt.solver = solver
+        try:
+            d = mujoco.MjData(m)
+            d.qpos[:] = pad_qpos(m, q)
+            mujoco.mj_forward(m, d)
+            d.qfrc_applied[dof] = torque
+            mujoco.mj_step(m, d)
+        finally:
+            m.opt.solver = first
+        islands = max(int(d.nisland), 1)
+        if int(np.max(d.solver_niter[:islands])) < int(m.opt.iterations) or not d.nefc:
+            return d.qvel.copy()
+    raise ModelError(
+        f"verify: joint '{m.joint(int(m.dof_jntid[dof])).name}': MuJoCo's constraint solver "
+        f"did not converge in {int(m.opt.iterations)} iterations (Newton, then CG): no "
+        "simulated impulse to compare the gains with")
 
 
 def verify(problem: Problem, qpos: np.ndarray, dt: float = DT) -> list[Check]:
