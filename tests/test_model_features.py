@@ -279,6 +279,68 @@ def test_odd_limits_warned(tmp_path):
         load_model(write(tmp_path, xml.replace('limited="false"', 'limited="true"'), "lim.xml"))
 
 
+_L = ('<link name="{n}"><inertial><mass value="1"/>'
+      '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+_AB = _L.format(n="a") + _L.format(n="b")
+
+
+def _joint(name="j", type_="revolute", parent="a", child="b", extra=""):
+    t = f' type="{type_}"' if type_ is not None else ""
+    par = f'<parent link="{parent}"/>' if parent is not None else ""
+    return (f'<joint name="{name}"{t}>{par}<child link="{child}"/><axis xyz="0 1 0"/>{extra}'
+            '</joint>')
+
+
+@pytest.mark.parametrize("text, match", [
+    ('<mujoco/>', r"not a URDF file: the root element is <mujoco>, not <robot>"),
+    ('<robot name="r"/>', r"URDF has no <link> elements"),
+    (f'<robot>{_AB}</robot>', r"URDF <robot> has no name attribute"),
+    ('<robot name="r"><link/></robot>', r"URDF <link> #1 has no name attribute"),
+    (f'<robot name="r">{_AB}{_L.format(n="a")}</robot>', r"URDF link 'a' is defined twice"),
+    (f'<robot name="r">{_AB}{_joint(type_=None)}</robot>',
+     r"URDF joint 'j' has no type attribute; valid: revolute, continuous, prismatic, fixed, "
+     r"floating, planar"),
+    (f'<robot name="r">{_AB}{_joint(type_="revolut")}</robot>',
+     r"joint 'j' has type 'revolut'; valid: .*; did you mean 'revolute'"),
+    (f'<robot name="r">{_AB}{_joint(parent=None)}</robot>',
+     r"URDF joint 'j' has no <parent link=\"...\"/>"),
+    (f'<robot name="r">{_AB}{_joint(child="bb")}</robot>',
+     r"joint 'j': its child link 'bb' is not a link of the robot; did you mean 'b'"),
+    (f'<robot name="r">{_AB}{_joint()}{_joint()}</robot>', r"URDF joint 'j' is defined twice"),
+    (f'<robot name="r">{_AB}{_joint()}{_joint("k", parent="b", child="a")}</robot>',
+     r"URDF has no root link: .* the joints form a loop"),
+    (f'<robot name="r">{_AB}{_L.format(n="c")}{_joint()}{_joint("k", parent="c")}</robot>',
+     r"joint 'k': link 'b' is already the child of joint 'j'"),
+    ('<robot name="r">' + _AB + _joint(extra='<origin xyz="0 0 abc"/>') + '</robot>',
+     r"URDF joint 'j': <origin xyz=\"0 0 abc\">: must be 3 finite numbers"),
+    ('<robot name="r">' + _AB + _joint(extra='<limit lower="-1" upper="nan"/>') + '</robot>',
+     r"URDF joint 'j': <limit upper=\"nan\">: must be a finite number"),
+    ('<robot name="r">' + _AB.replace('<mass value="1"/>', '<mass value="1 kg"/>', 1)
+     + _joint() + '</robot>', r"URDF link 'a': <inertial><mass value=\"1 kg\">: must be a finite"),
+    (f'<robot name="r">{_AB}{_joint(type_="floating")}</robot>',
+     r"URDF joint 'j' is floating below link 'a': MuJoCo frees only a link hung from the world"),
+])
+def test_malformed_urdf_is_named(tmp_path, text, match):
+    """A URDF the reader or MuJoCo rejects without naming what is wrong (a KeyError 'name', an
+    internal error for a joint without a type, "body not found" for a loop, a float conversion
+    error naming no element, a disconnected-link message for a misspelt child) is refused with
+    one line naming the link or joint."""
+    with pytest.raises(ModelError, match=match):
+        load_model(write(tmp_path, text, "bad.urdf"))
+
+
+def test_malformed_urdf_on_the_command_line(tmp_path):
+    """A joint without a type ended `velgain gains` with an internal error (exit 70)."""
+    import subprocess
+    import sys
+
+    p = write(tmp_path, f'<robot name="r">{_AB}{_joint(type_=None)}</robot>', "bad.urdf")
+    r = subprocess.run([sys.executable, "-m", "velgain_cli", "gains", str(p)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "URDF joint 'j' has no type attribute" in r.stderr
+
+
 MIMIC_LINKS = """<link name="sensor"><inertial><origin xyz="0 0 0.15"/><mass value="1.0"/>
   <inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>
   <link name="tip"><inertial><origin xyz="0 0 0.15"/><mass value="1.0"/>

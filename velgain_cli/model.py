@@ -699,7 +699,7 @@ def _add_free_joint(spec: mujoco.MjSpec, path: Path) -> None:
 
 
 #: bump when the URDF → MJCF translation changes without a velgain version change
-_CACHE_FORMAT = 1
+_CACHE_FORMAT = 2
 
 
 def cache_dir() -> Path | None:
@@ -807,9 +807,10 @@ def _urdf_source(path: Path, notes: list[str]):
     import yourdfpy
 
     try:
-        ET.fromstring(path.read_bytes())
+        root = ET.fromstring(path.read_bytes())
     except ET.ParseError as e:
         raise ModelError(f"{path}: not a valid URDF file: XML error: {e}") from None
+    _check_urdf_xml(root, path)
     logging.getLogger("yourdfpy").setLevel(logging.CRITICAL)
     try:
         urdf = yourdfpy.URDF.load(
@@ -871,6 +872,109 @@ def _urdf_source(path: Path, notes: list[str]):
 
 
 MOVABLE = ("revolute", "continuous", "prismatic")
+URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+#: The numbers a URDF element holds (the URDF reader would fail on them, naming neither the
+#: element nor its link or joint): element → {attribute: how many numbers}.
+_URDF_NUMBERS = {
+    "origin": {"xyz": 3, "rpy": 3}, "axis": {"xyz": 3}, "mass": {"value": 1},
+    "inertia": {k: 1 for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
+    "limit": {"lower": 1, "upper": 1, "effort": 1, "velocity": 1},
+    "dynamics": {"damping": 1, "friction": 1}, "mimic": {"multiplier": 1, "offset": 1},
+}
+
+
+def _check_urdf_xml(root, path: Path) -> None:
+    """What the URDF reader (yourdfpy) and MuJoCo would reject with a message naming neither
+    the element nor what is wrong (a KeyError 'name', "'NoneType' object has no attribute
+    'get'", an internal error for a joint without a type, "body not found" for a loop): one
+    line naming the link or joint, what is wrong and what would be valid."""
+    if root.tag != "robot":
+        raise ModelError(f"{path}: not a URDF file: the root element is <{root.tag}>, not <robot>")
+    links = root.findall("link")
+    if not links:
+        raise ModelError(f"{path}: URDF has no <link> elements: no robot to analyse")
+    if not root.get("name"):
+        raise ModelError(f"{path}: URDF <robot> has no name attribute (<robot name=\"...\">)")
+    names: list[str] = []
+    for k, link in enumerate(links):
+        name = link.get("name")
+        if not name:
+            raise ModelError(f"{path}: URDF <link> #{k + 1} has no name attribute")
+        if name in names:
+            raise ModelError(f"{path}: URDF link '{name}' is defined twice (link names must be "
+                             "unique)")
+        names.append(name)
+    known = set(names)
+    joints: list[str] = []
+    parent_of: dict[str, tuple[str, str]] = {}
+    for k, j in enumerate(root.findall("joint")):
+        name = j.get("name")
+        if not name:
+            raise ModelError(f"{path}: URDF <joint> #{k + 1} has no name attribute")
+        where = f"{path}: URDF joint '{name}'"
+        if name in joints:
+            raise ModelError(f"{where} is defined twice (joint names must be unique)")
+        joints.append(name)
+        kind = j.get("type")
+        if kind not in URDF_JOINT_TYPES:
+            got = f"type '{kind}'" if kind is not None else "no type attribute"
+            raise ModelError(f"{where} has {got}; valid: {', '.join(URDF_JOINT_TYPES)}"
+                             f"{suggest(kind, URDF_JOINT_TYPES) if kind else ''}")
+        ends = {}
+        for end in ("parent", "child"):
+            e = j.find(end)
+            if e is None or not e.get("link"):
+                raise ModelError(f"{where} has no <{end} link=\"...\"/>")
+            if e.get("link") not in known:
+                raise ModelError(f"{where}: its {end} link '{e.get('link')}' is not a link of "
+                                 f"the robot{suggest(str(e.get('link')), names)}")
+            ends[end] = str(e.get("link"))
+        if ends["parent"] == ends["child"]:
+            raise ModelError(f"{where} joins link '{ends['child']}' to itself")
+        if ends["child"] in parent_of:
+            other = parent_of[ends["child"]][0]
+            raise ModelError(f"{where}: link '{ends['child']}' is already the child of joint "
+                             f"'{other}' (a URDF is a tree: each link has one parent joint)")
+        parent_of[ends["child"]] = (name, ends["parent"])
+        if kind == "floating" and ends["parent"] != "world":
+            raise ModelError(f"{where} is floating below link '{ends['parent']}': MuJoCo frees "
+                             "only a link hung from the world; name that link 'world', or remove "
+                             "it and the joint and use floating_base: true")
+    roots = [n for n in names if n not in parent_of]
+    if not roots:
+        raise ModelError(f"{path}: URDF has no root link: every link is some joint's child, so "
+                         "the joints form a loop (a URDF is a tree)")
+    for child, (jname, _) in parent_of.items():  # a loop among the links below the roots
+        seen, x = set(), child
+        while x in parent_of and x not in seen:
+            seen.add(x)
+            x = parent_of[x][1]
+        if x in seen:
+            raise ModelError(f"{path}: URDF joint '{jname}' closes a loop of joints through "
+                             f"link '{child}' (a URDF is a tree)")
+    for owner, label in ((link, "link") for link in links):
+        _check_urdf_numbers(owner, f"{path}: URDF {label} '{owner.get('name')}'")
+    for j in root.findall("joint"):
+        _check_urdf_numbers(j, f"{path}: URDF joint '{j.get('name')}'")
+
+
+def _check_urdf_numbers(owner, where: str, inside: str = "") -> None:
+    for el in owner:
+        tag = f"{inside}<{el.tag}>" if el.tag not in _URDF_NUMBERS else inside
+        _check_urdf_numbers(el, where, tag)
+        for attr, n in _URDF_NUMBERS.get(el.tag, {}).items():
+            text = el.get(attr)
+            if text is None:
+                continue
+            parts = text.split()
+            try:
+                ok = len(parts) == n and all(math.isfinite(float(x)) for x in parts)
+            except ValueError:
+                ok = False
+            if not ok:
+                want = "a finite number" if n == 1 else f"{n} finite numbers"
+                raise ModelError(f"{where}: {inside}<{el.tag} {attr}=\"{text[:40]}\">: must be "
+                                 f"{want}")
 #: Name given to the joint equality that carries a URDF ``<mimic>``.
 MIMIC_PREFIX = "mimic:"
 
