@@ -341,6 +341,21 @@ def test_malformed_urdf_on_the_command_line(tmp_path):
     assert r.stderr.count("\n") == 1 and "URDF joint 'j' has no type attribute" in r.stderr
 
 
+@pytest.mark.parametrize("text, match", [
+    (f'<robot name="r"><link name="world"/>{_AB}'
+     f'{_joint("w", "floating", "world", "a")}{_joint()}</robot>',
+     r"root body 'a' moves on free joint 'w' \(a floating base\).*body \+ point or points"),
+    (f'<robot name="r">{_AB}</robot>'.replace(_L.format(n="b"), ""),
+     r"the model has no joints: nothing moves"),
+])
+def test_default_contact_says_why_there_is_none(tmp_path, text, match):
+    """Without a spec, a floating base (a URDF floating joint from 'world') or a model without
+    joints is told as such, not as 'the root has no hinge or ball joint'."""
+    lm = load_model(write(tmp_path, text, "r.urdf"))
+    with pytest.raises(SpecError, match=match):
+        bind(lm, parse_spec(""))
+
+
 MIMIC_LINKS = """<link name="sensor"><inertial><origin xyz="0 0 0.15"/><mass value="1.0"/>
   <inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>
   <link name="tip"><inertial><origin xyz="0 0 0.15"/><mass value="1.0"/>

@@ -117,12 +117,20 @@ def _welded(m: mujoco.MjModel, b: int) -> bool:
 def _default_contact(m: mujoco.MjModel) -> Contact:
     """The first joint of the first jointed body welded to the world (a URDF's fixed base link
     is ground), if it is a hinge or a ball joint."""
+    if m.njnt == 0:
+        raise SpecError("the model has no joints: nothing moves, so there is nothing to balance "
+                        "with (a robot needs joints besides its contact)")
+    why = "no jointed body hangs from the world"
     for b in range(1, m.nbody):
         if m.body_jntnum[b] > 0 and _welded(m, b):
             j = int(m.body_jntadr[b])
             kind = mdl.joint_kind(m, j)
             if kind in ("hinge", "ball"):
                 return Contact("point", (m.joint(j).name,))
+            what = "a floating base" if kind == "free" else "neither a hinge nor a ball joint"
+            why = (f"the model's root body '{m.body(b).name}' moves on {kind} joint "
+                   f"'{m.joint(j).name}' ({what}), not a joint to stand on")
             break
-    raise SpecError("no spec given and the model's root has no hinge or ball joint to stand on; "
-                    "give a spec with contact: (-s SPEC)")
+    raise SpecError(f"no spec given and {why}; give a spec (-s SPEC) with contact: — on a "
+                    "floating base, a body + point or points the robot stands on (velgain spec "
+                    "--reference)")
