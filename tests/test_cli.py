@@ -173,3 +173,39 @@ def test_bad_input_subprocess_no_traceback(tmp_path):
                         "q2=nan"], capture_output=True, text=True)
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+EQ_NAMED = """<mujoco><compiler angle="radian" inertiafromgeom="false"/><worldbody>
+<body name="l1"><joint name="foot" axis="0 -1 0"/>
+ <inertial pos="0 0 0.3" mass="1" diaginertia="0.01 0.01 0.01"/>
+ <body name="l2" pos="0 0 0.5"><joint name="a=b" axis="0 -1 0"/>
+  <inertial pos="0.1 0 0.3" mass="1" diaginertia="0.01 0.01 0.01"/>
+  <body name="l3" pos="0 0 0.5"><joint name="c" axis="0 -1 0"/>
+   <inertial pos="0 0 0.2" mass="0.5" diaginertia="0.01 0.01 0.01"/>
+</body></body></body></worldbody></mujoco>"""
+
+
+def test_a_joint_named_with_an_equals_sign(tmp_path, capsys):
+    """NAME=VALUE splits at the last '=' (no value holds one): a joint named 'a=b' can be set
+    with -q and swept or mapped (it was 'unknown joint a' and "'b=...' is not START:STOP:N")."""
+    import velgain_cli as vg
+
+    m = tmp_path / "eq.xml"
+    m.write_text(EQ_NAMED)
+    code, out, err = run(["gains", str(m), "-q", "a=b=0.3", "-f", "json"], capsys)
+    assert code == 0, err
+    rec = json.loads(out)
+    ref = vg.gains(vg.load(str(m)), q={"a=b": 0.3})
+    assert rec["q"]["a=b"] == 0.3 and rec["gains"]["a=b"] == ref["a=b"]
+    code, out, err = run(["sweep", str(m), "--param", "a=b=0:0.3:2", "--series", "c=0,1",
+                          "-f", "csv"], capsys)
+    assert code == 0, err
+    rows = out.splitlines()
+    assert rows[0].startswith("a=b,c,") and len(rows) == 5
+    q = vg.gains(vg.load(str(m)), q={"a=b": 0.3, "c": 1.0})
+    last = dict(zip(rows[0].split(","), rows[-1].split(",")))
+    assert float(last["a=b.G_omega"]) == pytest.approx(q["a=b"]["G_omega"], rel=1e-12)
+    code, out, err = run(["map", str(m), "--x", "a=b=-1:1:5", "--y", "c=-1:1:4", "-f", "csv"],
+                         capsys)
+    assert code == 0, err
+    assert len(out.splitlines()) == 21

@@ -72,10 +72,11 @@ def parse_range(text: str, where: str, allow_single: bool = False) -> Range:
 
 
 def split_assignment(text: str, where: str) -> tuple[str, str]:
-    """``NAME=VALUE`` → (name, value)."""
+    """``NAME=VALUE`` → (name, value), split at the last ``=``: no value holds one, while a
+    model's joint may be named ``a=b``."""
     if "=" not in text:
         raise InputError(f"{where}: '{clip(text)}' is not NAME=VALUE (e.g. q2=30deg)")
-    name, _, value = text.partition("=")
+    name, _, value = text.rpartition("=")
     name = name.strip()
     if not name:
         raise InputError(f"{where}: '{clip(text)}' has no name before '='")

@@ -79,12 +79,12 @@ def map_cmd(
 
         if streams(problem, x, y):  # only the file: stream it, one block of rows at a time
             with tx, tx.writing("-o") as tmp, progress_bar(
-                    _size(problem, x, y), f"map {x.split('=')[0]} x {y.split('=')[0]}") as tick:
+                    _size(problem, x, y), f"map {x.rpartition('=')[0]} x {y.rpartition('=')[0]}") as tick:
                 res = map_to_h5(problem, x, y, tmp, command_line(), wanted, fixed,
                                 method.value, tick, workers=None, memory=memory)
             summary(problem, res, output, None)
             return
-    with progress_bar(_size(problem, x, y), f"map {x.split('=')[0]} x {y.split('=')[0]}") as tick:
+    with progress_bar(_size(problem, x, y), f"map {x.rpartition('=')[0]} x {y.rpartition('=')[0]}") as tick:
         run = api.map(problem, x, y, wanted, fixed, method.value, tick, workers=None,
                       memory=memory)
     marks = _marks(problem, run, mark, fixed)

@@ -86,13 +86,13 @@ def sweep(
         if format_ is not None and output is None and plot is None:
             from ..h5stream import sweep_to_text
 
-            if _joint_axes(problem, [param.split("=")[0]] + ([] if ser is None else [ser[0]])):
+            if _joint_axes(problem, [param.rpartition("=")[0]] + ([] if ser is None else [ser[0]])):
                 # only the table: compute and write it block by block
-                with progress_bar(n, f"sweep {param.split('=')[0]}") as tick:
+                with progress_bar(n, f"sweep {param.rpartition('=')[0]}") as tick:
                     sweep_to_text(problem, param, sys.stdout, format_.value, ser, wanted, fixed,
                                   method.value, tick, workers=None, memory=memory)
                 return
-        with progress_bar(n, f"sweep {param.split('=')[0]}") as tick:
+        with progress_bar(n, f"sweep {param.rpartition('=')[0]}") as tick:
             run = api.sweep(problem, param, ser, wanted, fixed, method.value, tick, workers=None,
                             memory=memory)
         ax = run.axes[0]
