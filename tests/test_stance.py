@@ -235,3 +235,56 @@ def test_presets_stand_within_their_limits(name):
     res = S.study(p, S.configurations(p))
     assert not [w for w in res.warnings if "outside its range" in w or "other way" in w]
     assert len(res.configs) == 3 and set(p.spec.stance.describe) == set(res.configs)
+
+
+def _two_joint_legs_urdf(l: float = 0.16) -> str:
+    """A torso on two diagonal legs of two hinges about x (hip, knee; links of length l each),
+    the knees without limits, as example-robot-data's quadruped.urdf has them."""
+    inertia = '<inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/>'
+
+    def link(name, mass, z=0.0):
+        return (f'<link name="{name}"><inertial><origin xyz="0 0 {z}"/><mass value="{mass}"/>'
+                f'{inertia}</inertial></link>')
+
+    out = ['<robot name="two_joint_legs">', link("torso", 2.0)]
+    for leg, (x, y) in (("FL", (0.1, 0.2)), ("BR", (-0.1, -0.2))):
+        out += [link(f"{leg}_thigh", 0.2, -l / 2), link(f"{leg}_shank", 0.1, -l / 2),
+                link(f"{leg}_foot", 0.01),
+                f'<joint name="{leg}_hip" type="revolute"><parent link="torso"/>'
+                f'<child link="{leg}_thigh"/><origin xyz="{x} {y} 0"/><axis xyz="1 0 0"/>'
+                '<limit lower="-10" upper="10" effort="1" velocity="1"/></joint>',
+                f'<joint name="{leg}_knee" type="continuous"><parent link="{leg}_thigh"/>'
+                f'<child link="{leg}_shank"/><origin xyz="0 0 {-l}"/><axis xyz="1 0 0"/></joint>',
+                f'<joint name="{leg}_end" type="fixed"><parent link="{leg}_shank"/>'
+                f'<child link="{leg}_foot"/><origin xyz="0 0 {-l}"/></joint>']
+    return "".join(out + ["</robot>"])
+
+
+def test_two_joint_legs_without_knee_limits_span_their_heights(tmp_path):
+    """Two-joint legs (no seed given) used to be started straight, where the leg's Jacobian has
+    no vertical row: every height but the straight one failed, and the 'range' was one height
+    repeated. Started bent, and without a seed held off a knee folded onto its thigh (past
+    KNEE_FOLD), the reachable heights run from 2 l cos(KNEE_FOLD/2) (feet below the hips: hip
+    θ, knee −2θ, h = 2 l cos θ) to the straight leg 2 l, every step of the scan."""
+    import math
+
+    from velgain_cli.mappings.stance import KNEE_FOLD
+
+    l = 0.16
+    path = tmp_path / "legs.urdf"
+    path.write_text(_two_joint_legs_urdf(l))
+    p = S.load(str(path), support=["FL_foot", "BR_foot"])
+    hs = S.reachable_heights(p)
+    step = S.scan_step(p.mapping.leg_length())
+    lo = 2 * l * math.cos(KNEE_FOLD / 2)
+    assert hs[0] == pytest.approx(math.ceil(lo / step) * step, abs=1e-12)
+    assert hs[-1] == pytest.approx(2 * l, abs=1e-12)
+    assert np.allclose(np.diff(hs), step)
+    m = p.model
+    for h in (hs[0], 0.5 * (hs[0] + hs[-1])):
+        q = p.mapping.configuration(h, None)
+        hip, knee = (float(q[m.jnt_qposadr[m.joint(n).id]]) for n in ("FL_hip", "FL_knee"))
+        theta = math.acos(h / (2 * l))
+        assert abs(hip) == pytest.approx(theta, abs=1e-9) and knee == pytest.approx(-2 * hip)
+    res = S.study(p, S.configurations(p))
+    assert len({r.height for r in res.rows}) == S.DEFAULT_HEIGHTS

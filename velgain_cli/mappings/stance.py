@@ -234,11 +234,12 @@ class Stance(Mapping):
                 if name in self.seed:
                     s[int(m.jnt_qposadr[j])] = self.seed[name]
         seeds.append(s)
-        for sign in (1.0, -1.0):  # a bent knee either way: the 2nd and 3rd joints
-            s = q.copy()
+        for sign in (1.0, -1.0):  # a bent knee either way: the 2nd and 3rd joints (the 1st and
+            s = q.copy()          # 2nd of a two-joint leg, whose straight pose is singular)
             for qa in self.leg_q:
-                if len(qa) >= 3:
-                    s[qa[1]], s[qa[2]] = 0.5 * sign, -1.0 * sign
+                if len(qa) >= 2:
+                    a, b = (qa[1], qa[2]) if len(qa) >= 3 else (qa[0], qa[1])
+                    s[a], s[b] = 0.5 * sign, -1.0 * sign
             seeds.append(s)
         return seeds
 
@@ -299,13 +300,18 @@ class Stance(Mapping):
     def off_branch(self, q: np.ndarray) -> list[str]:
         """Supporting-leg joints off the IK branch the seeds choose, by name: a joint more than
         :data:`BRANCH_SPAN` from its seed, or a knee (each leg's last joint) bent the other way
-        than its seed bends it, or folded past :data:`KNEE_FOLD` (its shank on its thigh)."""
+        than its seed bends it, or folded past :data:`KNEE_FOLD` (its shank on its thigh); a
+        joint without a seed turned past :data:`KNEE_FOLD` from its reference (a knee folded
+        onto its thigh, or a leg turned over an unlimited joint, as the IK finds them on legs
+        whose URDF does not limit them)."""
         m = self.model
         out = []
         for leg in self.leg_joints:
             for j in leg:
                 name = m.joint(j).name
-                if name not in self.seed:
+                if name not in self.seed:  # no seed: a leg folded or turned over past any stance
+                    if abs(float(q[int(m.jnt_qposadr[j])])) > KNEE_FOLD:
+                        out.append(name)
                     continue
                 s, v = self.seed[name], float(q[int(m.jnt_qposadr[j])])
                 knee = j == leg[-1] and s != 0.0
