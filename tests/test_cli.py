@@ -209,3 +209,19 @@ def test_a_joint_named_with_an_equals_sign(tmp_path, capsys):
                          capsys)
     assert code == 0, err
     assert len(out.splitlines()) == 21
+
+
+def test_gains_table_undefined_t_c_has_no_unit(tmp_path, capsys):
+    """A hanging pendulum (CoM below the contact) has no T_c: the table says 'T_c undefined',
+    not 'T_c undefined s'."""
+    m = tmp_path / "hang.xml"
+    m.write_text(EQ_NAMED.replace('pos="0 0 0.5"', 'pos="0 0 -0.5"')
+                 .replace('pos="0 0 0.3"', 'pos="0 0 -0.3"')
+                 .replace('pos="0.1 0 0.3"', 'pos="0.1 0 -0.3"')
+                 .replace('pos="0 0 0.2"', 'pos="0 0 -0.2"'))
+    code, out, err = run(["gains", str(m), "-q", "a=b=0.1"], capsys)
+    assert code == 0, err
+    line = next(x for x in out.splitlines() if "T_c" in x)
+    assert line.rstrip().endswith("T_c undefined"), line
+    code, out, err = run(["gains", str(m), "-f", "json"], capsys)
+    assert json.loads(out)["T_c"] is None

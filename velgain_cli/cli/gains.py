@@ -93,7 +93,8 @@ def _table(problem: Any, rec: dict) -> None:
     con.parts((problem.loaded.path.name, "bold"), f"  analysis: {rec['analysis']}  contact: "
               f"{', '.join(problem.contact_joints)}  total mass: {rec['total_mass']:.6g} kg")
     con.print(f"CoM {fmt(rec['com'])} m   c (from contact) {fmt(rec['c'])} m"
-              + (f"   T_c {fmt(rec['T_c'])} s" if "T_c" in rec else ""))
+              + (f"   T_c {fmt(rec['T_c'])}{' s' if rec['T_c'] is not None else ''}"
+                 if "T_c" in rec else ""))
     t = Table(title="balance velocity gains (per unit step of each joint velocity)")
     t.add_column("joint")
     cols = ["G_omega", "G_v", "G_m", "G_o"] + (["Y1", "Y2"] if problem.frame.scalar else [])
