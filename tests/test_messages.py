@@ -210,3 +210,18 @@ def test_map_mark_drawing_never_hides_its_mark(mx, my):
     assert not (x0 <= fx <= x0 + w and y0 <= fy <= y0 + h)
     assert ins.get_title().startswith("A:")
     plt.close(fig)
+
+
+def test_a_hinge_rounded_off_the_plane_says_by_how_much(tmp_path):
+    """A knee whose axis is 2e-5 rad off the hip's (a URDF's rpy rounded to 1.5708, as iCub's
+    legs are) was 'not planar' without a number: the message gives the angle and both ways out,
+    and the 3D line analysis it names binds the same robot."""
+    xml = two_r_xml(1.0, 0.05, 0.1, 0.0, 2.0, 0.05, 0.5, 0.2).replace(
+        '<joint name="q2" axis="0 -1 0"/>', f'<joint name="q2" axis="{math.sin(2e-5)!r} -1 0"/>')
+    with pytest.raises(SpecError) as e:
+        problem_from(xml, "contact: {type: point, joint: q1}\n", tmp_path)
+    msg = str(e.value)
+    assert "joint 'q2'" in msg and "its axis is 2e-05 rad off the hinge axis" in msg
+    assert "use type: line" in msg and "actuated:" in msg and "\n" not in msg
+    p = problem_from(xml, "contact: {type: line, joint: q1}\n", tmp_path)
+    assert p.actuated_names == ("q2",)

@@ -339,9 +339,14 @@ def planar_check(m, d, spec: Spec, act, n) -> None:
         kind = mdl.joint_kind(m, jid)
         off = np.linalg.norm(np.cross(ax, n)) if kind == "hinge" else abs(ax @ n)
         if off > 1e-6:
+            how = "axis is" if kind == "hinge" else "sliding direction leaves the plane by"
             raise SpecError(
                 f"{key_path(spec, 'contact.type')}: joint '{j}' moves out of the plane of the "
-                f"contact hinge: the robot is not planar; use type: line for a 3D knife edge")
+                f"contact hinge (its {how} {math.asin(min(off, 1.0)):.2g} rad"
+                f"{' off the hinge axis' if kind == 'hinge' else ''}; a planar analysis allows "
+                "1e-06 rad): the robot is not "
+                "planar; use type: line for a 3D knife edge (the same hinge, analysed about its "
+                "axis in 3D), or list only joints parallel to the contact hinge in actuated:")
 
 
 def on_body(m, body: int, point, where: str, what: str) -> None:
