@@ -341,6 +341,18 @@ def test_malformed_urdf_on_the_command_line(tmp_path):
     assert r.stderr.count("\n") == 1 and "URDF joint 'j' has no type attribute" in r.stderr
 
 
+@pytest.mark.parametrize("name, text", [
+    ("m.xml", '<mujoco><worldbody><body><joint axis="0 1 0"/><geom size="0.1" mass="0"/>'
+              '<body pos="0 0 1"><joint axis="0 1 0"/></body></body></worldbody></mujoco>'),
+    ("m.urdf", '<robot name="r"><link name="a"/><link name="b"/>'
+               + _joint(parent="a", child="b") + '</robot>'),
+])
+def test_a_model_without_mass_is_named_as_such(tmp_path, name, text):
+    """Every body massless: 'MuJoCo cannot compile it after repairing its inertias' before."""
+    with pytest.raises(ModelError, match=r"the model has no mass .* every gain, is undefined"):
+        load_model(write(tmp_path, text, name))
+
+
 @pytest.mark.parametrize("text, match", [
     (f'<robot name="r"><link name="world"/>{_AB}'
      f'{_joint("w", "floating", "world", "a")}{_joint()}</robot>',

@@ -371,7 +371,10 @@ def _degenerate_moving(spec: mujoco.MjSpec, path: Path) -> list[tuple[Any, str, 
     d = mujoco.MjData(pm)
     mujoco.mj_kinematics(pm, d)
     total = float(pm.body_subtreemass[0])
-    mfloor = MASS_FLOOR * total if total > 0 else MASS_FLOOR
+    if not np.any(pm.body_mass[1:] > 4e-15):  # every body at the probe's mass bound
+        raise ModelError(f"{path}: the model has no mass (no body or link has a positive mass): "
+                         "its centre of mass, and so every gain, is undefined")
+    mfloor = MASS_FLOOR * total
     out = []
     for i in range(1, pm.nbody):
         if pm.body_jntnum[i] == 0:
