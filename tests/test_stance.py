@@ -237,7 +237,7 @@ def test_presets_stand_within_their_limits(name):
     assert len(res.configs) == 3 and set(p.spec.stance.describe) == set(res.configs)
 
 
-def _two_joint_legs_urdf(l: float = 0.16) -> str:
+def _two_joint_legs_urdf(l: float = 0.16, knee: str = 'type="continuous"') -> str:
     """A torso on two diagonal legs of two hinges about x (hip, knee; links of length l each),
     the knees without limits, as example-robot-data's quadruped.urdf has them."""
     inertia = '<inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/>'
@@ -253,7 +253,7 @@ def _two_joint_legs_urdf(l: float = 0.16) -> str:
                 f'<joint name="{leg}_hip" type="revolute"><parent link="torso"/>'
                 f'<child link="{leg}_thigh"/><origin xyz="{x} {y} 0"/><axis xyz="1 0 0"/>'
                 '<limit lower="-10" upper="10" effort="1" velocity="1"/></joint>',
-                f'<joint name="{leg}_knee" type="continuous"><parent link="{leg}_thigh"/>'
+                f'<joint name="{leg}_knee" {knee}><parent link="{leg}_thigh"/>'
                 f'<child link="{leg}_shank"/><origin xyz="0 0 {-l}"/><axis xyz="1 0 0"/></joint>',
                 f'<joint name="{leg}_end" type="fixed"><parent link="{leg}_shank"/>'
                 f'<child link="{leg}_foot"/><origin xyz="0 0 {-l}"/></joint>']
@@ -288,3 +288,16 @@ def test_two_joint_legs_without_knee_limits_span_their_heights(tmp_path):
         assert abs(hip) == pytest.approx(theta, abs=1e-9) and knee == pytest.approx(-2 * hip)
     res = S.study(p, S.configurations(p))
     assert len({r.height for r in res.rows}) == S.DEFAULT_HEIGHTS
+
+
+def test_one_reachable_height_is_one_row(tmp_path):
+    """Knees limited to ±0.5 mrad reach only the straight leg's height (the next scan step,
+    2 l − 1 mm, needs the knee at 2 acos(1 − 1/320) ≈ 0.16 rad): the default table has that one
+    row, not DEFAULT_HEIGHTS copies of it."""
+    path = tmp_path / "legs.urdf"
+    path.write_text(_two_joint_legs_urdf(knee='type="revolute"><limit lower="-0.0005" '
+                                         'upper="0.0005" effort="1" velocity="1"/'))
+    p = S.load(str(path), support=["FL_foot", "BR_foot"])
+    assert S.reachable_heights(p) == [pytest.approx(0.32, abs=1e-12)]
+    res = S.study(p, S.configurations(p))
+    assert [r.height for r in res.rows] == [pytest.approx(0.32, abs=1e-12)]

@@ -207,7 +207,8 @@ def study(problem: Problem, configs: dict[str, dict[str, float]],
         hs = reachable_heights(problem, first)
         if not hs:
             raise InputError("--height: no torso height is reachable by the supporting legs")
-        heights = np.linspace(hs[0], hs[-1], DEFAULT_HEIGHTS)
+        # one reachable height is one row, not DEFAULT_HEIGHTS copies of it
+        heights = np.linspace(hs[0], hs[-1], DEFAULT_HEIGHTS) if len(hs) > 1 else np.array(hs)
     elif relative:
         heights = np.asarray(heights, float) * L
     heights = np.asarray(heights, float)
