@@ -193,3 +193,71 @@ def test_compression_helper_only_where_it_pays_and_fits(tmp_path):
         assert pending.stored > 0
         np.testing.assert_array_equal(f["lzf"][()], a)
         np.testing.assert_array_equal(f["lzf2"][()], a + 1)
+
+
+#: a planar chain whose joints are named like the results around them: an axis named
+#: 'status' or 'G_omega' beside the /status and G_omega datasets, a direction named 'base_pose'
+#: beside the /base_pose dataset
+NAMED_LIKE_RESULTS = """<mujoco><compiler angle="radian" inertiafromgeom="false"/><worldbody>
+<body name="l1"><joint name="foot" axis="0 -1 0"/>
+ <inertial pos="0 0 0.3" mass="1" diaginertia="0.01 0.01 0.01"/>
+ <body name="l2" pos="0 0 0.5"><joint name="status" axis="0 -1 0"/>
+  <inertial pos="0.1 0 0.3" mass="1" diaginertia="0.01 0.01 0.01"/>
+  <body name="l3" pos="0 0 0.5"><joint name="G_omega" axis="0 -1 0"/>
+   <inertial pos="0 0 0.2" mass="0.5" diaginertia="0.01 0.01 0.01"/>
+   <body name="l4" pos="0 0 0.5"><joint name="base_pose" axis="0 -1 0"/>
+    <inertial pos="0 0 0.2" mass="0.5" diaginertia="0.01 0.01 0.01"/>
+</body></body></body></body></worldbody></mujoco>"""
+
+
+@pytest.mark.parametrize("plot", [False, True], ids=["streamed", "in-memory"])
+def test_axes_and_directions_named_like_results(tmp_path, plot):
+    """Axes named 'status' and 'G_omega' were left out of the root and gains groups (xarray
+    could not open the file: KeyError 'status') or ended the map with an internal error (a
+    link 'G_omega' beside the dataset G_omega), and a joint named 'base_pose' was written over
+    the /base_pose dataset. They are keyed '%NAME' (link '%25NAME', the real name kept in the
+    'name' attribute), as directions named like results are; the values are the API's."""
+    from velgain_cli.cli import main
+
+    m = tmp_path / "named.xml"
+    m.write_text(NAMED_LIKE_RESULTS)
+    h5 = tmp_path / "m.h5"
+    argv = ["map", str(m), "--x", "status=-1:1:5", "--y", "G_omega=-1:1:4", "-o", str(h5),
+            "--gains", "all"] + (["--plot", str(tmp_path / "m.png")] if plot else [])
+    assert main(argv) == 0
+    run = vg.map(vg.load(str(m)), ("status", np.linspace(-1, 1, 5)),
+                 ("G_omega", np.linspace(-1, 1, 4)), gains="all")
+    root = xr.open_dataset(h5, engine="h5netcdf")
+    assert root["status"].dims == ("%25status", "%25G_omega")
+    np.testing.assert_array_equal(root["status"].values, run.status)
+    np.testing.assert_array_equal(root["%25status"].values, np.linspace(-1, 1, 5))
+    for direction, group in (("%status", "%25status"), ("G_omega", "G_omega"),
+                             ("%base_pose", "%25base_pose")):
+        ds = xr.open_dataset(h5, engine="h5netcdf", group=f"gains/{group}")
+        np.testing.assert_array_equal(ds["G_omega"].values, run.gain(direction, "G_omega"))
+        np.testing.assert_array_equal(ds["%25G_omega"].values, np.linspace(-1, 1, 4))
+    with h5py.File(h5) as f:
+        assert f["axes/%25status"].attrs["name"] == "status"
+        assert f["gains/%25base_pose"].attrs["name"] == "base_pose"
+        assert "base_pose" not in f  # no floating base: no pose dataset
+
+
+def test_sweep_rows_keep_an_axis_named_status(tmp_path, capsys):
+    """JSON rows had the key 'status' twice (the joint's value, then the status bits: json
+    keeps the bits) and CSV two 'status' columns: the axis column is '%status'."""
+    import json
+
+    from velgain_cli.cli import main
+
+    m = tmp_path / "named.xml"
+    m.write_text(NAMED_LIKE_RESULTS)
+    assert main(["sweep", str(m), "--param", "status=-1:1:3", "-f", "json"]) == 0
+    rows = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert [r["%status"] for r in rows] == [-1.0, 0.0, 1.0]
+    assert [r["status"] for r in rows] == [0, 0, 0]
+    assert main(["sweep", str(m), "--param", "status=-1:1:3", "-f", "csv"]) == 0
+    header = capsys.readouterr().out.splitlines()[0].split(",")
+    assert header[0] == "%status" and header.count("status") == 1
+    assert main(["gains", str(m), "-f", "csv"]) == 0
+    header = capsys.readouterr().out.splitlines()[0].split(",")
+    assert header.count("status") == 1 and "%status" in header

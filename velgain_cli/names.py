@@ -55,7 +55,7 @@ MEMORY_BUDGET = 512 * 1024**2
 #: Result groups that are not balancing directions. A direction (joint or virtual joint) with one
 #: of these names — or a name starting with ``%`` — is keyed ``%NAME`` in result fields, CSV
 #: columns and HDF5 groups (the HDF5 group keeps the real name in its ``name`` attribute).
-RESERVED_GROUPS: tuple[str, ...] = ("best", "status", "T_c", "G_min", "G_min_omega")
+RESERVED_GROUPS: tuple[str, ...] = ("best", "status", "T_c", "G_min", "G_min_omega", "base_pose")
 
 
 def field_key(direction: str) -> str:
@@ -63,6 +63,20 @@ def field_key(direction: str) -> str:
     would collide with a :data:`RESERVED_GROUPS` entry (or starts with ``%``)."""
     return "%" + direction if direction in RESERVED_GROUPS or direction.startswith("%") \
         else direction
+
+
+#: Names an axis (a joint or parameter swept or mapped) cannot have beside the results, as a CSV
+#: or JSON column or an HDF5 link: the root datasets and groups, the per-direction datasets and
+#: their component scales, G_min's norms.
+AXIS_RESERVED: frozenset[str] = frozenset(
+    [*UNITS, *(f"{k}_component" for k in UNITS), "status", "axes", "gains", "zero_crossings",
+     "position_gain", "base_pose", "inf", "1", "2"])
+
+
+def axis_key(name: str) -> str:
+    """The column and HDF5 link name of an axis: its name, or ``%`` + name where the name is one
+    of :data:`AXIS_RESERVED` (or starts with ``%``), as :func:`field_key` does for directions."""
+    return "%" + name if name in AXIS_RESERVED or name.startswith("%") else name
 
 
 def h5_name(key: str) -> str:

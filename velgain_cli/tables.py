@@ -17,7 +17,7 @@ from .binding import g_v_direction
 from .errors import InputError
 from .evaluate import Evaluation
 from .model import joint_kind, joint_qpos
-from .names import GAIN_FIELDS, UNITS, field_key, h5_name
+from .names import GAIN_FIELDS, UNITS, axis_key, field_key, h5_name
 from .outputs import atomic_path
 from .problem import Problem
 
@@ -223,7 +223,8 @@ def write_csv(out: TextIO, problem: Problem, ev: Evaluation,
         names = list(axes[0])
     cols = [int(m.jnt_qposadr[m.joint(n).id]) for n in names]
     if header:
-        out.write(",".join(csv_quote(c) for c in [*names, *csv_columns(problem, ev)]) + "\n")
+        out.write(",".join(csv_quote(c) for c in [*map(axis_key, names),
+                                                  *csv_columns(problem, ev)]) + "\n")
     for line in format_rows(np.hstack([ev.qpos[:, cols], csv_matrix(problem, ev)])):
         out.write(line + "\n")
 
@@ -291,7 +292,7 @@ def _table_rows(out: TextIO, problem: Problem, ev: Evaluation, names: list[str],
                 qpos: np.ndarray, widths: list[int] | None) -> list[int]:
     """Rows of the streamed ``table`` format: fixed-width columns, 6 significant digits."""
     m = problem.model
-    cols = [*names, *csv_columns(problem, ev)]
+    cols = [*map(axis_key, names), *csv_columns(problem, ev)]
     if widths is None:
         widths = [max(len(c), 12) for c in cols]
         out.write("  ".join(c.rjust(w) for c, w in zip(cols, widths)).rstrip() + "\n")
@@ -306,7 +307,7 @@ def _table_rows(out: TextIO, problem: Problem, ev: Evaluation, names: list[str],
 
 def grid_columns(grid) -> tuple[list[str], list[tuple[tuple[str, str], int]]]:
     """The columns of :func:`stream_grid`: names, and per result array its key and width."""
-    names = [a.name for a in grid.axes]
+    names = [axis_key(a.name) for a in grid.axes]
     parts = []
     for g, n in (k for k in grid.fields if k[0] != "status"):
         arr = grid.fields[(g, n)]
@@ -516,8 +517,6 @@ def _base_attrs(f, problem: Problem, poses: np.ndarray, same: bool | None = None
 #: HDF5 compression of the gridded datasets: ``lzf`` (with byte shuffle; fast), ``gzip``
 #: (shuffle + gzip level 1; readable by every HDF5 tool) or ``none`` (chunked, uncompressed)
 COMPRESSIONS = ("lzf", "gzip", "none")
-_ROOT_NAMES = ("axes", "gains", "status", "T_c", "G_min", "G_min_omega", "zero_crossings",
-               "position_gain")
 
 
 class H5Grid:
@@ -543,21 +542,21 @@ class H5Grid:
                               "none": {}}[compression]
         self.scales = []
         for a in self.axes:
-            ds = f.create_dataset(f"axes/{h5_name(a.name)}", data=a.values)
+            ds = f.create_dataset(f"axes/{h5_name(axis_key(a.name))}", data=a.values)
             ds.attrs["name"] = a.name
             ds.attrs["units"] = a.units
             ds.attrs["kind"] = a.kind
             if axis_labels and a.name in axis_labels:
                 ds.attrs["labels"] = list(axis_labels[a.name])
-            ds.make_scale(h5_name(a.name))
+            ds.make_scale(h5_name(axis_key(a.name)))
             self.scales.append(ds)
 
     def _group(self, path: str):
         parent = path.rpartition("/")[0]
         g = self.f.require_group(parent) if parent else self.f
         for a, sc in zip(self.axes, self.scales):
-            link = h5_name(a.name)
-            if link not in g and not (g.name == "/" and link in _ROOT_NAMES):
+            link = h5_name(axis_key(a.name))  # never a result's name (AXIS_RESERVED)
+            if link not in g:
                 g[link] = sc  # a hard link: the same dataset, visible in this group
         return g
 
