@@ -225,3 +225,13 @@ def test_a_hinge_rounded_off_the_plane_says_by_how_much(tmp_path):
     assert "use type: line" in msg and "actuated:" in msg and "\n" not in msg
     p = problem_from(xml, "contact: {type: line, joint: q1}\n", tmp_path)
     assert p.actuated_names == ("q2",)
+
+
+def test_a_contact_hinge_rounded_off_horizontal_says_by_how_much(tmp_path):
+    """A contact hinge 4e-6 rad off horizontal (example-robot-data's Borinot arm) is refused
+    with the angle and the tolerance, not only its rounded axis [-7e-06, -1.0, 4e-06]."""
+    xml = two_r_xml(1.0, 0.05, 0.1, 0.0, 2.0, 0.05, 0.5, 0.2).replace(
+        '<joint name="q1" axis="0 -1 0"/>', f'<joint name="q1" axis="0 -1 {math.sin(4e-6)!r}"/>')
+    with pytest.raises(SpecError, match=r"is not horizontal \(up = \[0.0, 0.0, 1.0\]; 4e-06 rad "
+                                        r"off, a planar or line analysis allows 1e-09\)"):
+        problem_from(xml, "contact: {type: point, joint: q1}\n", tmp_path)

@@ -250,8 +250,10 @@ def _planar_setup(m: mujoco.MjModel, spec: Spec, d: mujoco.MjData, body: int):
     n = d.xaxis[hinge].copy()
     key = bd.key_path(spec, "contact")
     if abs(float(n @ up)) > 1e-9:
+        tilt = math.asin(min(1.0, abs(float(n @ up)) / float(np.linalg.norm(up))))
         raise SpecError(f"{key}: the planar root's hinge '{m.joint(hinge).name}' axis "
-                        f"{np.round(n, 6).tolist()} is not horizontal (up = {list(spec.up)})")
+                        f"{np.round(n, 6).tolist()} is not horizontal (up = {list(spec.up)}; "
+                        f"{tilt:.2g} rad off, a planar analysis allows 1e-09)")
     for s in (s1, s2):
         if abs(float(d.xaxis[s] @ n)) > 1e-9:
             raise SpecError(f"{key}: slide '{m.joint(s).name}' of the planar root moves out of the "
