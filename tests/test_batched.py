@@ -617,6 +617,64 @@ def test_planar_floating_batched_equals_mj_jac(tmp_path, order):
     _gains_match(p, q[:4])
 
 
+def _odd_planar_xml(order: str, foot_axis: str = "0 1 0") -> str:
+    """A planar floating robot in a plane turned about the vertical (n along the torso's turned
+    y), the slides not orthogonal, hinges about −y and turned bodies (about y, a half turn
+    flipping the axis), offset anchors (one along n), reference angles and a slide's ref, an
+    actuated slide on the chain and an arm off it; ``foot_axis`` a held foot hinge."""
+    root = {"x": '<joint name="rootx" type="slide" axis="1 0 0" ref="0.1"/>',
+            "z": '<joint name="rootz" type="slide" axis="0.6 0 0.8"/>',
+            "h": '<joint name="rooty" type="hinge" axis="0 -1 0" pos="0.03 0.02 -0.05" ref="0.2"/>'}
+    return f"""
+<mujoco><worldbody>
+  <body name="torso" pos="0.3 -0.2 1.25" quat="0.9659258 0 0 0.2588190">
+    {''.join(root[c] for c in order)}
+    <geom type="capsule" fromto="0 0 0.2 0 0 -0.2" size=".05"/>
+    <body name="arm" pos="0.1 0 0.15"><joint name="arm" axis="0 1 0"/>
+      <geom type="capsule" fromto="0 0 0 0.3 0 0" size=".03"/></body>
+    <body name="thigh" pos="0.02 0.04 -0.2" quat="0.9950042 0 0.0998334 0">
+      <joint name="thigh_joint" axis="0 1 0" pos="0 0.05 0.03" ref="-0.3"/>
+      <geom type="capsule" fromto="0 0 0 0 0 -0.45" size=".05"/>
+      <body name="leg" pos="0.01 0 -0.45" quat="0 0 1 0">
+        <joint name="leg_joint" axis="0 -1 0" pos="0.02 0 0.01"/>
+        <joint name="leg_slide" type="slide" axis="0.2 0 1" ref="0.05"/>
+        <geom type="capsule" fromto="0 0 0 0 0 0.5" size=".04"/>
+        <body name="foot" pos="0 0 0.55" quat="0.8775826 0 -0.4794255 0">
+          <joint name="foot_joint" axis="{foot_axis}"/>
+          <geom type="capsule" fromto="-0.13 0 0 0.26 0 0" size=".06"/>
+          <site name="toe" pos="0.26 0.02 -0.01"/>
+        </body>
+      </body>
+    </body>
+  </body>
+</worldbody></mujoco>"""
+
+
+@pytest.mark.parametrize("order", ["xzh", "hxz", "zhx"])
+def test_planar_floating_plane_coordinates_equal_the_general_path(tmp_path, order):
+    """The closed form in the plane's coordinates (:meth:`PlanarFloating._batched_plane`) =
+    the general batched path and MuJoCo's mj_jac point by point, on a turned plane with
+    turned bodies, offset anchors, reference angles, non-orthogonal slides, an actuated slide
+    and a joint off the chain; a held joint out of the plane on the chain takes the general
+    path (and still matches mj_jac)."""
+    for foot_axis, planar in (("0 1 0", True), ("0.3 1 0", False)):
+        (tmp_path / "h.xml").write_text(_odd_planar_xml(order, foot_axis))
+        p = bind(load_model(tmp_path / "h.xml"), parse_spec(
+            "floating_base: true\ncontact: {type: point, site: toe}\n"
+            "actuated: [thigh_joint, leg_joint, leg_slide, arm]\n"))
+        mp = p.mapping
+        assert (mp._plane_plan() is not None) == planar
+        q = _random_q(p, 40, seed=23, spread=1.0)
+        mr = mp.apply(q)
+        for a, b in zip(mp._batched(q), mp._batched_general(q)):
+            _close(a, b)
+        out, G, contact = _planar_reference(mp, q)
+        for a, b in ((mr.qpos, out), (mr.G, G), (mr.contact, contact)):
+            _close(a, b)
+        # (milder poses: with a slide after the hinge, the slides turn parallel at ~53°)
+        _gains_match(p, _random_q(p, 3, seed=5, spread=0.3))
+
+
 @pytest.mark.parametrize("foot", ["shape: circle, radius: 0.1, center: [0.05, 0, -0.05]",
                                   "shape: profile, points: [[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], "
                                   "[-0.1, 0.1]], rounding: 0.02"])

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -132,10 +133,78 @@ class PlanarFloating(Mapping):
         G[self.col_rows, np.arange(k)] = 1.0
 
     def _batched(self, qpos: np.ndarray, point: np.ndarray | None = None):
-        """The placement and velocity map batched over configurations qpos (N, nq): one
-        multi-copy kinematics pass, the contact point ``point`` (N, 3) in the body frame
-        (default: :attr:`point`); returns (placed qpos, G, contact point in the world, the
-        body's angular velocity about n per unit θ̇ (N, k)).
+        """The placement and velocity map batched over configurations qpos (N, nq), the
+        contact point ``point`` (N, 3) in the body frame (default: :attr:`point`); returns
+        (placed qpos, G, contact point in the world, the body's angular velocity about n per
+        unit θ̇ (N, k)). In the plane's own coordinates (:meth:`_batched_plane`) where the
+        contact body's chain moves in the plane, else :meth:`_batched_general`."""
+        plan = self._plane_plan()
+        if plan is None:
+            return self._batched_general(qpos, point)
+        return self._batched_plane(plan, qpos, point)
+
+    def _plane_plan(self) -> _PlanePlan | None:
+        """The contact body's chain in the plane's coordinates (built once), or None where
+        it does not move in the plane: every hinge on the chain turns about ±n and every
+        slide moves perpendicular to n (at the reference configuration, hence everywhere: the
+        frames only turn about n), and n ⊥ up. To 1e-12 — beyond that the general path."""
+        if "_plan" in self.__dict__:
+            return self.__dict__["_plan"]
+        self._plan = _plane_plan(self)
+        return self._plan
+
+    def _batched_plane(self, plan: _PlanePlan, qpos: np.ndarray, point: np.ndarray | None):
+        """:meth:`_batched` in closed form: each body's position (x̂ and up components) and
+        angle φ about n from the world down (a body offset turned by its parent's φ, a hinge
+        adding σ (q − q₀) about its anchor, a slide moving along its turned axis), every
+        quantity an (N,) array or a constant; the slides' 2×2 solve written out; a hinge's
+        in-plane velocity σ n × arm = σ (−arm_up, arm_x̂)."""
+        N, k = qpos.shape[0], len(self.col_dofs)
+        P0, P1, c, s, anchors, axes = _plane_walk(plan, qpos)
+        if point is None:  # (read each time: a rolling foot's per-point path moves it)
+            r0, r1 = (float(v) for v in plan.local @ self.point)
+            normal = plan.normal_body + float(self.point @ plan.local_n)
+        else:
+            r0, r1 = point @ plan.local[0], point @ plan.local[1]
+            normal = plan.normal_body + point @ plan.local_n
+        p0 = P0 + (c * r0 - s * r1)  # the contact point before placing (in-plane)
+        p1 = P1 + (s * r0 + c * r1)
+        (a0, a1), (b0, b1) = axes[self.slides[0]], axes[self.slides[1]]
+        det = np.asarray(a0 * b1 - b0 * a1, float)  # (numpy division: no exception at 0)
+        dqa = (b0 * p1 - b1 * p0) / det  # the slides' values: p + dqa a + dqb b = 0
+        dqb = (a1 * p0 - a0 * p1) / det
+        out = qpos.copy()
+        out[:, self.slide_q[0]] += dqa
+        out[:, self.slide_q[1]] += dqb
+        da0, da1 = dqa * a0, dqa * a1  # each slide's translation
+        db0, db1 = dqb * b0, dqb * b1
+        contact = np.empty((N, 3))
+        x0, x1 = p0 + (da0 + db0), p1 + (da1 + db1)  # placed: the origin, to round-off
+        for e in range(3):
+            contact[:, e] = x0 * plan.xhat[e] + x1 * plan.up[e] + normal * plan.n[e]
+        G = np.zeros((N, self.nr, k))
+        spin = np.zeros((N, k))
+        sa, sb = self.slide_rows
+        for i, (jid, sig, moves, before) in enumerate(plan.columns):
+            if moves:
+                if sig:  # a hinge: σ n × arm, the arm from its placed anchor to the placed point
+                    A0, A1 = anchors[jid]
+                    v0, v1 = p0 - A0, p1 - A1
+                    if not before[0]:
+                        v0, v1 = v0 + da0, v1 + da1
+                    if not before[1]:
+                        v0, v1 = v0 + db0, v1 + db1
+                    v0, v1 = -sig * v1, sig * v0
+                    spin[:, i] = sig
+                else:  # a slide: its axis
+                    v0, v1 = axes[jid]
+                G[:, sa, i] = -(b1 * v0 - b0 * v1) / det
+                G[:, sb, i] = -(a0 * v1 - a1 * v0) / det
+            G[:, self.col_rows[i], i] = 1.0
+        return out, G, contact, spin
+
+    def _batched_general(self, qpos: np.ndarray, point: np.ndarray | None = None):
+        """:meth:`_batched` for any chain: one multi-copy kinematics pass.
 
         The slides translate the whole robot, so placing it moves every point by the same
         vector and leaves the Jacobians (differences of positions) unchanged; the in-plane
@@ -222,6 +291,142 @@ class PlanarFloating(Mapping):
 
     def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
         return self._plane_ties(model, q)
+
+
+#: how far (in a unit axis or unit normal) the chain of a planar floating base may leave the
+#: plane for :meth:`PlanarFloating._batched` to take the plane's coordinates
+PLANE_TOL = 1e-12
+
+
+@dataclass(frozen=True)
+class _PlanePlan:
+    """The contact body's chain from the world in the plane's coordinates (x̂, up; n the
+    normal), for :func:`_plane_walk`.
+
+    Attributes:
+        steps: in MuJoCo's order, ``("body", v0, v1)`` — a body's offset from its parent at
+            φ = 0 — and ``(kind, joint, qpos index, q₀, a, b, w0, w1, record)``: a hinge (a =
+            σ = ±1, its axis along σ n) or a slide (a, b: its in-plane axis at φ = 0), w its
+            offset from the body's origin at φ = 0, record: its anchor or axis is wanted.
+        xhat, up, n: the plane's (orthonormal) axes in the world.
+        local: (2, 3) the body frame's x̂ and up rows at φ = 0 (a point's offset from the
+            body origin in the plane, at φ = 0).
+        normal_body, local_n: the body origin's n component (constant: the chain moves in
+            the plane) and n in the body frame.
+        columns: per θ: (joint, σ of a hinge or 0.0 for a slide, on the chain, for each
+            slide whether it comes before the joint in the chain).
+    """
+
+    steps: tuple
+    xhat: np.ndarray
+    up: np.ndarray
+    n: np.ndarray
+    local: np.ndarray
+    normal_body: float
+    local_n: np.ndarray
+    columns: tuple
+
+
+def _plane_plan(mp: PlanarFloating) -> _PlanePlan | None:
+    """:class:`_PlanePlan` of a planar floating mapping, or None where its contact body's
+    chain does not stay in the plane (to :data:`PLANE_TOL`): a ball or free joint, a hinge
+    not along ±n, a slide with a component along n, n not perpendicular to up."""
+    m = mp.model
+    xhat, up, n = mp.plane[0], mp.plane[1], mp.n_axis
+    tol = PLANE_TOL
+    if abs(float(n @ up)) > tol or abs(float(n @ n) - 1.0) > tol or abs(float(up @ up) - 1.0) > tol:
+        return None
+    d = mujoco.MjData(m)  # the reference configuration: every hinge at φ = 0
+    mujoco.mj_kinematics(m, d)
+    B = np.array([xhat, up])
+    chain = []
+    b = mp.body
+    while b > 0:
+        chain.append(b)
+        b = int(m.body_parentid[b])
+    chain.reverse()
+    cols = [int(m.dof_jntid[v]) for v in mp.col_dofs]
+    wanted = {*cols, *mp.slides}
+    steps: list[tuple] = []
+    order: dict[int, int] = {}
+    sigma: dict[int, float] = {}
+    for b in chain:
+        Rp = d.xmat[int(m.body_parentid[b])].reshape(3, 3)
+        v = B @ (Rp @ m.body_pos[b])
+        if v.any():
+            steps.append(("body", float(v[0]), float(v[1])))
+        Rb = d.xmat[b].reshape(3, 3)
+        for j in range(int(m.body_jntadr[b]), int(m.body_jntadr[b]) + int(m.body_jntnum[b])):
+            kind = mdl.joint_kind(m, j)
+            a = Rb @ m.jnt_axis[j]
+            w = B @ (Rb @ m.jnt_pos[j])
+            if kind == "hinge":
+                sig = float(a @ n)
+                if np.linalg.norm(a - sig * n) > tol:
+                    return None
+                ab = (1.0 if sig > 0 else -1.0, 0.0)
+            elif kind == "slide":
+                if abs(float(a @ n)) > tol:
+                    return None
+                u = B @ a
+                ab = (float(u[0]), float(u[1]))
+            else:
+                return None
+            qa = int(m.jnt_qposadr[j])
+            order[j] = len(order)
+            sigma[j] = ab[0] if kind == "hinge" else 0.0
+            steps.append((kind, j, qa, float(m.qpos0[qa]), *ab, float(w[0]), float(w[1]),
+                          j in wanted))
+    R = d.xmat[mp.body].reshape(3, 3)
+    columns = tuple((j, sigma.get(j, 0.0), j in order,
+                     tuple(j in order and order[s] < order[j] for s in mp.slides)) for j in cols)
+    return _PlanePlan(tuple(steps), xhat.copy(), up.copy(), n.copy(), B @ R,
+                      float(n @ d.xpos[mp.body]), R.T @ n, columns)
+
+
+def _plane_walk(plan: _PlanePlan, qpos: np.ndarray):
+    """The chain of ``plan`` at configurations qpos (N, nq): (the contact body's position in
+    the plane (x̂, up), cos φ, sin φ of its angle, {joint: anchor} of the recorded joints,
+    {joint: in-plane axis} of the recorded slides), each an (N,) array or a constant where
+    nothing above it moves. MuJoCo's forward kinematics restricted to the plane: a hinge
+    turns the frame by σ (q − q₀) about its anchor, a slide moves it by (q − q₀) along its
+    axis."""
+    P0: float | np.ndarray = 0.0
+    P1: float | np.ndarray = 0.0
+    phi: float | np.ndarray = 0.0
+    c: float | np.ndarray = 1.0
+    s: float | np.ndarray = 0.0
+    stale = False
+    anchors: dict[int, tuple] = {}
+    axes: dict[int, tuple] = {}
+    for st in plan.steps:
+        if st[0] == "body":
+            if stale:
+                c, s, stale = np.cos(phi), np.sin(phi), False
+            P0, P1 = P0 + (c * st[1] - s * st[2]), P1 + (s * st[1] + c * st[2])
+            continue
+        kind, j, qa, q0, a, b, w0, w1, record = st
+        off = bool(w0 or w1)
+        if stale and (off or kind == "slide"):
+            c, s, stale = np.cos(phi), np.sin(phi), False
+        A0, A1 = (P0 + (c * w0 - s * w1), P1 + (s * w0 + c * w1)) if off else (P0, P1)
+        if kind == "hinge":
+            if record:
+                anchors[j] = (A0, A1)
+            phi = phi + a * (qpos[:, qa] - q0)
+            stale = True
+            if off:
+                c, s, stale = np.cos(phi), np.sin(phi), False
+                P0, P1 = A0 - (c * w0 - s * w1), A1 - (s * w0 + c * w1)
+        else:
+            U0, U1 = c * a - s * b, s * a + c * b
+            if record:
+                anchors[j], axes[j] = (A0, A1), (U0, U1)
+            dq = qpos[:, qa] - q0
+            P0, P1 = P0 + U0 * dq, P1 + U1 * dq
+    if stale:
+        c, s = np.cos(phi), np.sin(phi)
+    return P0, P1, c, s, anchors, axes
 
 
 @register("point", form="a body point or site of a planar floating base (two slides and a hinge: "
