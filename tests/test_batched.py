@@ -351,13 +351,15 @@ _FK_XML = """<mujoco><worldbody>
 </worldbody></mujoco>"""
 
 
-def test_chain_kinematics_equal_mujocos():
+@pytest.mark.parametrize("held", ["none", "some", "all"])
+def test_chain_kinematics_equal_mujocos(held):
     """The numpy forward kinematics along chains equal mj_kinematics on the user's model at
     random configurations: slides and hinges with ref, a ball, off-centre joint anchors, body
     rotations, a free body with unnormalised quaternions, several joints on one body, URDF-like
     links (no offset, no rotation, negative coordinate axes); balls, hinges and slides straight on
     root bodies (turned or not: their frames constant until the joint), a root welded to the
-    world; bodies alone as well."""
+    world; bodies alone as well. ``held``: joints whose value is the same at every point (a
+    map's fixed joints: their frames stay constants), the free joint's zero quaternion too."""
     from velgain_cli.dynamics import chain_kinematics
 
     m = mujoco.MjModel.from_xml_string(_FK_XML)
@@ -379,6 +381,12 @@ def test_chain_kinematics_equal_mujocos():
             q[:3, a + 3:a + 7] = 0.0
         elif t == mujoco.mjtJoint.mjJNT_BALL:
             q[3:6, a:a + 4] = 0.0
+    if held != "none":  # every joint, or the free one, a ball, the hinge after it and a slide
+        names = None if held == "all" else {"rb", "h", "h2", "s2", "fh", "zn", "rs"}
+        for j in range(m.njnt):
+            if names is None or m.joint(j).name in names or m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+                a, nq = m.jnt_qposadr[j], {0: 7, 1: 4}.get(int(m.jnt_type[j]), 1)
+                q[:, a:a + nq] = q[0, a:a + nq]
     bodies, joints = list(range(m.nbody - 1, 0, -1)), list(range(m.njnt))
     k = chain_kinematics(m, q, bodies, joints)
     k0 = chain_kinematics(m, q, bodies[:3])

@@ -472,7 +472,9 @@ def chain_kinematics(model: mujoco.MjModel, qpos: np.ndarray, bodies=(), joints=
     ball: about the world anchor); a free joint's body takes its pose from qpos. World
     positions, as ``mj_kinematics`` gives them on the user's model (to round-off). Identity
     body rotations, zero offsets and the axes of joints nobody asked for are skipped, and a
-    frame stays one constant (3,), (3, 3) until a joint moves it."""
+    frame stays one constant (3,), (3, 3) until a joint moves it — a joint whose value is the
+    same at every point (a map's fixed joints: a stance leg, the base) moves it by a
+    constant."""
     bodies, joints = [int(b) for b in bodies], [int(j) for j in joints]
     if chain is None:
         chain = _chain_plan(model, bodies, joints)
@@ -488,8 +490,11 @@ def chain_kinematics(model: mujoco.MjModel, qpos: np.ndarray, bodies=(), joints=
         adr, num = int(model.body_jntadr[b]), int(model.body_jntnum[b])
         if num == 1 and joint_kind(model, adr) == "free":
             a = int(model.jnt_qposadr[adr])
-            pos = qpos[:, a:a + 3].copy()
-            R = _quat_mat(qpos[:, a + 3:a + 7])
+            if _same(qpos[:, a:a + 7]):
+                pos, R = qpos[0, a:a + 3].copy(), _quat_mat(qpos[0, a + 3:a + 7])
+            else:
+                pos = qpos[:, a:a + 3].copy()
+                R = _quat_mat(qpos[:, a + 3:a + 7])
             anchor[adr] = pos
             axis[adr] = np.broadcast_to(np.asarray(model.jnt_axis[adr], float), (N, 3))
             frames[b] = (pos, R)
@@ -514,17 +519,21 @@ def chain_kinematics(model: mujoco.MjModel, qpos: np.ndarray, bodies=(), joints=
                 anchor[j], axis[j] = anc, ax
             if kind == "slide":
                 dq = qpos[:, a] - model.qpos0[a]
-                if ax.ndim == 1:  # a constant axis: its nonzero components, column by column
+                if ax.ndim == 1 and np.ndim(pos) == 1 and _same(qpos[:, a:a + 1]):
+                    pos = pos + ax * dq[0]  # a constant frame moved by a constant
+                elif ax.ndim == 1:  # a constant axis: its nonzero components, column by column
                     pos = np.array(np.broadcast_to(pos, (N, 3)))
                     for e in np.flatnonzero(ax):
                         pos[:, e] += ax[e] * dq
                 else:
                     pos = pos + ax * dq[:, None]
             else:
+                fixed = R.ndim == 2 and _same(qpos[:, a:a + JOINT_NQ[kind]])
                 if kind == "hinge":
-                    R = _hinge(R, jax, qpos[:, a] - model.qpos0[a])
+                    ang = qpos[:1 if fixed else N, a] - model.qpos0[a]
+                    R = _hinge(R, jax, ang)[0] if fixed else _hinge(R, jax, ang)
                 else:  # ball
-                    Q = _quat_mat(qpos[:, a:a + 4])
+                    Q = _quat_mat(qpos[0 if fixed else slice(None), a:a + 4])
                     R = Q if R.ndim == 2 and np.array_equal(R, np.eye(3)) else R @ Q
                 if off:
                     pos = anc - _rot(R, jpos)
@@ -538,6 +547,12 @@ def chain_kinematics(model: mujoco.MjModel, qpos: np.ndarray, bodies=(), joints=
     for i, j in enumerate(joints):
         xanchor[:, i], xaxis[:, i] = anchor[j], axis[j]
     return Kinematics(xpos, xmat, xanchor, xaxis, None, None)
+
+
+def _same(cols: np.ndarray) -> bool:
+    """The columns (N, c) hold one value each at every point (NaN counts as varying; no
+    points: no value)."""
+    return len(cols) > 0 and bool((cols == cols[:1]).all())
 
 
 def dof_chain(model: mujoco.MjModel, body: int, dofs) -> np.ndarray:

@@ -47,7 +47,6 @@ from .pose import (
     axis_angle_many,
     balance_rotation,
     balance_rotation_many,
-    cross_many,
     rotation_between,
     rotation_between_many,
     turn_base,
@@ -197,11 +196,12 @@ class FloatingContact(Mapping):
         orientations R (N, 3, 3), and the support derivatives (N, 3, 3) or None."""
         return np.broadcast_to(self.point, R.shape[:-1]), None
 
-    def _turn(self, out: np.ndarray, kin) -> np.ndarray | None:
+    def _turn(self, out: np.ndarray, kin, p0: tuple | None = None) -> np.ndarray | None:
         """:meth:`pose`'s base turns for the configurations ``out`` (N, nq), batched: their
         quaternions turned in place; returns the total world rotation (N, 3, 3) about the base
         origin (None: no turn). ``kin``: kinematics of ``out`` before the turns (bodies: the
-        contact body, the root, the second body, then ``_mass_bodies`` for ``balanced``)."""
+        contact body, the root, the second body, then ``_mass_bodies`` for ``balanced``);
+        ``p0``: the contact point's components before the turns, when known."""
         xb, R0 = kin.xpos[:, 1], kin.xmat[:, 0]
         N = len(out)
         total: np.ndarray | None = None
@@ -215,10 +215,13 @@ class FloatingContact(Mapping):
 
         def line() -> np.ndarray:  # the line's direction, turned so far
             assert self.point2 is not None
-            p = kin.xpos[:, 0] + _mv(R0, self._local_many(R0)[0])
-            v = kin.xpos[:, 2] + _mv(kin.xmat[:, 2], self.point2) - p
-            v = v / np.linalg.norm(v, axis=1, keepdims=True)
-            return v if total is None else _mv(total, v)
+            p = _parts(kin.xpos[:, 0] + _mv(R0, self._local_many(R0)[0])) if p0 is None else p0
+            v = _sub(_add(_parts(kin.xpos[:, 2]), _parts(kin.xmat[:, 2] @ self.point2)), p)
+            inv = 1.0 / np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            v = (v[0] * inv, v[1] * inv, v[2] * inv)
+            if total is not None:
+                v = _mv_parts(total, v)
+            return np.stack(v, axis=1)
 
         if self.level:
             if self.body2 == self.body:  # the contact body back to its reference orientation
@@ -245,16 +248,20 @@ class FloatingContact(Mapping):
 
     def apply(self, qpos: np.ndarray) -> MapResult:
         """Batched over the points: one multi-copy kinematics pass; the base turns of a line
-        contact or of ``level``/``balanced`` (:meth:`pose`) as batched rotations of its
-        results (the whole robot turns rigidly about the base origin); the contact Jacobian's
-        columns from the joint axes (as ``mj_jac``: ω = axis, v = axis × (p − anchor); the free
-        joint's rotations about the base's own axes); the base velocities in closed form.
+        contact or of ``level``/``balanced`` (:meth:`pose`) as batched rotations (the whole
+        robot turns rigidly about the base origin); the contact Jacobian's columns from the
+        joint axes (as ``mj_jac``: ω = axis, v = axis × (p − anchor); the free joint's
+        rotations about the base's own axes); the base velocities in closed form.
 
         The base solve: rows (contact body's angular velocity, contact point's velocity),
         columns (free joint's world linear velocity v, body-frame angular velocity w):
         ``[[0, R_b], [I, −[r]× R_b]] [v; w] = [a; b]`` with r = p − x_base, so w = R_bᵀ a and
-        v = b − a × r. The configurations are translated at the end so that the contact point
-        is at the origin; the Jacobians, being differences of positions, do not change."""
+        v = b − a × r. With a turn T about the base origin the solve is made before it (every
+        vector of the turned robot is T times its vector before: v = T (b' − a' × r'), w =
+        R_b'ᵀ a' with a' = Tᵀ a), so that only the contact point and the base velocities are
+        turned. Component by component on (N,) arrays. The configurations are translated at
+        the end so that the contact point is at the origin; the Jacobians, being differences
+        of positions, do not change."""
         from ..dynamics import kinematics
 
         cols, slide, jids = self._chain()
@@ -264,56 +271,76 @@ class FloatingContact(Mapping):
         out = qpos.copy()
         bodies = (self.body, self.root, self.body2) + (self._mass_bodies if self.balanced else ())
         kin = kinematics(self.model, self.root, out, bodies=bodies, joints=jids)
-        xpos, xmat = kin.xpos[:, :3], kin.xmat[:, :3]
-        xanchor, xaxis = kin.xanchor, kin.xaxis
-        total = self._turn(out, kin) if self.level or self.n_ref is not None else None
-        if total is not None:  # every frame turned about the base origin
-            xb, tT = xpos[:, 1:2], np.swapaxes(total, 1, 2)
-            xpos = xb + (xpos - xb) @ tT
-            xmat = total[:, None] @ xmat
-            xanchor = xb + (xanchor - xb) @ tT
-            xaxis = xaxis @ tT
-        R, Rb = xmat[:, 0], xmat[:, 1]
-        p_b, Js = self._local_many(R)
-        pw = xpos[:, 0] + _mv(R, p_b)
-        out[:, self.qadr:self.qadr + 3] -= pw
+        R0 = kin.xmat[:, 0]
+        xb = _parts(kin.xpos[:, 1])
+        # a contact point fixed on the body (no _local_many of a subclass): the same before
+        # and after the turns
+        fixed = type(self)._local_many is FloatingContact._local_many
+        p0 = _add(_parts(kin.xpos[:, 0]), _parts(R0 @ self.point)) if fixed else None
+        total = self._turn(out, kin, p0) if self.level or self.n_ref is not None else None
+        Js = None
+        if fixed:
+            assert p0 is not None
+            pu = p0
+        else:  # the point on the body where it touches, from its turned orientation
+            R = R0 if total is None else total @ R0
+            p_b, Js = self._local_many(R)
+            pu = _add(_parts(kin.xpos[:, 0]), _mv_parts(R0, _parts(p_b)))
+        ru = _sub(pu, xb)  # the contact point from the base origin, before the turns
+        r = ru if total is None else _mv_parts(total, ru)
+        pw = _add(xb, r)
+        for e in range(3):
+            out[:, self.qadr + e] -= pw[e]
         status = np.zeros(N, np.uint8)
-        # the θ that move the contact body (the passive ones, the joints above it): a (N, c, 3)
-        # its angular velocity per unit θ̇, b its point's velocity; the other joints leave the
-        # base still
-        nc = npass + len(cols)
-        a = np.empty((N, nc, 3))
-        b = np.zeros((N, nc, 3))
+        # the θ that move the contact body (the passive ones, the joints above it): a its
+        # angular velocity per unit θ̇, b its point's velocity, both before the turns; the
+        # other joints leave the base still
+        zero = (0.0, 0.0, 0.0)
+        cols_ab: list[tuple] = []
         if self.line:
             assert self.point2 is not None
-            v = xpos[:, 2] + _mv(xmat[:, 2], self.point2) - pw
-            B = v / np.linalg.norm(v, axis=1, keepdims=True)
-            a[:, 0] = B
-            status[np.abs(B @ self.up) > LINE_TOL] = CONTACT_TILTED
-        else:
-            a[:, :3] = np.eye(3)
-        if len(cols):
-            hinge = ~slide
-            a[:, npass:][:, hinge] = -xaxis[:, hinge]
-            a[:, npass:][:, slide] = 0.0
-            b[:, npass:][:, hinge] = -cross_many(xaxis[:, hinge], pw[:, None, :] - xanchor[:, hinge])
-            b[:, npass:][:, slide] = -xaxis[:, slide]
-        base = np.empty((N, 6, nc))
-        r = pw - xpos[:, 1]
-        base[:, 0:3] = np.swapaxes(b - cross_many(a, r[:, None, :]), 1, 2)  # v = b − a × r
-        base[:, 3:6] = np.swapaxes(Rb, 1, 2) @ np.swapaxes(a, 1, 2)  # w = R_bᵀ a
-        G = np.zeros((N, self.nr, k))
-        G[:, self._base_sl, :npass] = base[:, :, :npass]
-        if len(cols):
-            if isinstance(self._base_sl, slice):
-                G[:, self._base_sl, npass + cols] = base[:, :, npass:]
+            R2 = kin.xmat[:, 2]
+            v = _sub(_add(_parts(kin.xpos[:, 2]), _parts(R2 @ self.point2)), pu)
+            inv = 1.0 / np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            a_line = (v[0] * inv, v[1] * inv, v[2] * inv)
+            up = self.up if total is None else _mtv_parts(total, tuple(self.up))
+            tilt = a_line[0] * up[0] + a_line[1] * up[1] + a_line[2] * up[2]
+            status[np.abs(tilt) > LINE_TOL] = CONTACT_TILTED
+            cols_ab.append((a_line, zero))
+        else:  # the world axes (before the turns: the rows of T)
+            for e in range(3):
+                ex = tuple(1.0 if i == e else 0.0 for i in range(3))
+                cols_ab.append((ex if total is None else _mtv_parts(total, ex), zero))
+        xaxis, xanchor = kin.xaxis, kin.xanchor
+        for i in range(len(cols)):
+            ax = _parts(xaxis[:, i])
+            if slide[i]:
+                cols_ab.append((zero, _neg(ax)))
             else:
-                G[:, self._base_sl[:, None], (npass + cols)[None, :]] = base[:, :, npass:]
+                na_ = _neg(ax)
+                cols_ab.append((na_, _cross(na_, _sub(pu, _parts(xanchor[:, i])))))
+        G = np.zeros((N, self.nr, k))
+        Rb = kin.xmat[:, 1]
+        br = self.base_rows
+        for c, (a, b) in enumerate(cols_ab):
+            col = c if c < npass else npass + int(cols[c - npass])
+            vb = _sub(b, _cross(a, ru))  # v = b − a × r
+            if total is not None:
+                vb = _mv_parts(total, vb)
+            w = _mtv_parts(Rb, a)  # w = R_bᵀ a
+            for e in range(3):
+                G[:, br[e], col] = vb[e]
+                G[:, br[3 + e], col] = w[e]
         G[:, self.rows_a, np.arange(npass, k)] = 1.0
         P: np.ndarray | None = None
         if Js is not None:  # the contact point moves over the foot as it turns (Eq. 44)
+            R = R0 if total is None else total @ R0
             d_b = _mv(np.swapaxes(R, 1, 2), -self.up)
-            wf = np.swapaxes(R, 1, 2) @ np.swapaxes(a[:, :npass], 1, 2)  # (N, 3, npass)
+            a = np.empty((N, 3, npass))  # the passive columns' a, before the turns
+            for c in range(npass):
+                for e in range(3):
+                    a[:, e, c] = cols_ab[c][0][e]
+            wf = np.swapaxes(R0, 1, 2) @ a  # the body-frame angular velocity
             P = np.zeros((N, 3, k))
             P[:, :, :npass] = R @ (Js @ -np.cross(wf, d_b[:, :, None], axis=1))
         return MapResult(out, G, np.zeros((N, 3)), P, status if status.any() else None)
@@ -347,6 +374,37 @@ class FloatingContact(Mapping):
         if self.point2 is not None:
             pts.append((model.body(self.body2).name, self.point2))
         return SimConstraints(points=tuple(pts))
+
+
+def _parts(x: np.ndarray) -> tuple:
+    """The components (x[..., 0], x[..., 1], x[..., 2]) of vectors (N, 3)."""
+    return x[..., 0], x[..., 1], x[..., 2]
+
+
+def _add(a: tuple, b: tuple) -> tuple:
+    return a[0] + b[0], a[1] + b[1], a[2] + b[2]
+
+
+def _sub(a: tuple, b: tuple) -> tuple:
+    return a[0] - b[0], a[1] - b[1], a[2] - b[2]
+
+
+def _neg(a: tuple) -> tuple:
+    return -a[0], -a[1], -a[2]
+
+
+def _cross(a: tuple, b: tuple) -> tuple:
+    return a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
+
+
+def _mv_parts(A: np.ndarray, x: tuple) -> tuple:
+    """A x for matrices A (N, 3, 3) and a vector's components x, entry by entry."""
+    return tuple(A[:, i, 0] * x[0] + A[:, i, 1] * x[1] + A[:, i, 2] * x[2] for i in range(3))
+
+
+def _mtv_parts(A: np.ndarray, x: tuple) -> tuple:
+    """Aᵀ x for matrices A (N, 3, 3) and a vector's components x, entry by entry."""
+    return tuple(A[:, 0, i] * x[0] + A[:, 1, i] * x[1] + A[:, 2, i] * x[2] for i in range(3))
 
 
 def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:

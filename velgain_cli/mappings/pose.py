@@ -82,27 +82,51 @@ def skew_many(k: np.ndarray) -> np.ndarray:
 def axis_angle_many(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """:func:`axis_angle` of unit axes (N, 3) (or one (3,)) and angles (N,): (N, 3, 3)."""
     angle = np.asarray(angle, float)
-    K = skew_many(np.broadcast_to(np.asarray(axis, float), angle.shape + (3,)))
-    return np.eye(3) + np.sin(angle)[:, None, None] * K \
-        + (1 - np.cos(angle))[:, None, None] * (K @ K)
+    k = np.asarray(axis, float)
+    if k.ndim == 1:
+        x, y, z = (float(v) for v in k)
+        return _axis_angle_parts(x, y, z, angle)
+    return _axis_angle_parts(k[..., 0], k[..., 1], k[..., 2], angle)
+
+
+def _axis_angle_parts(x, y, z, angle: np.ndarray) -> np.ndarray:
+    """I + sin K + (1 − cos) K² (K = [k]×, K² = k kᵀ − |k|² I) entry by entry, for the axis'
+    components x, y, z ((N,) arrays or numbers) and angles (N,): no stacked 3×3 products."""
+    s, c1 = np.sin(angle), 1 - np.cos(angle)
+    xx, yy, zz = x * x, y * y, z * z
+    cxy, cxz, cyz = c1 * (x * y), c1 * (x * z), c1 * (y * z)
+    sx, sy, sz = s * x, s * y, s * z
+    R = np.empty(angle.shape + (3, 3))
+    R[..., 0, 0] = 1 - c1 * (yy + zz)
+    R[..., 1, 1] = 1 - c1 * (xx + zz)
+    R[..., 2, 2] = 1 - c1 * (xx + yy)
+    R[..., 0, 1], R[..., 1, 0] = cxy - sz, cxy + sz
+    R[..., 0, 2], R[..., 2, 0] = cxz + sy, cxz - sy
+    R[..., 1, 2], R[..., 2, 1] = cyz - sx, cyz + sx
+    return R
 
 
 def rotation_between_many(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """:func:`rotation_between` of unit vectors a (N, 3) and b (N, 3) or (3,): (N, 3, 3)."""
-    b = np.broadcast_to(np.asarray(b, float), a.shape)
-    w = np.cross(a, b)
-    s = np.sqrt(np.einsum("ni,ni->n", w, w))
-    c = np.einsum("ni,ni->n", a, b)
+    """:func:`rotation_between` of unit vectors a (N, 3) and b (N, 3) or (3,): (N, 3, 3).
+    Component by component (a constant b as numbers)."""
+    b = np.asarray(b, float)
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = (float(v) for v in b) if b.ndim == 1 else (b[:, 0], b[:, 1], b[:, 2])
+    w0, w1, w2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    s = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    c = a0 * b0 + a1 * b1 + a2 * b2
     small = s < 1e-15
-    k = w / np.where(small, 1.0, s)[:, None]
     angle = np.arctan2(s, c)
-    if small.any():  # parallel: the identity; opposite: a half turn about an axis across a
-        ref = np.where((np.abs(a[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-        p = np.cross(a, ref)
-        pn = np.linalg.norm(p, axis=1, keepdims=True)
-        p = p / np.where(pn > 0, pn, 1.0)  # a zero a (a CoM on the contact): no axis, no turn
-        k = np.where(small[:, None], np.where((c > 0)[:, None], 0.0, p), k)
-        angle = np.where(small, np.where(c > 0, 0.0, math.pi), angle)
+    if not small.any():
+        return _axis_angle_parts(w0 / s, w1 / s, w2 / s, angle)
+    k = np.stack([w0, w1, w2], axis=1) / np.where(small, 1.0, s)[:, None]
+    # parallel: the identity; opposite: a half turn about an axis across a
+    ref = np.where((np.abs(a0) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    p = np.cross(a, ref)
+    pn = np.linalg.norm(p, axis=1, keepdims=True)
+    p = p / np.where(pn > 0, pn, 1.0)  # a zero a (a CoM on the contact): no axis, no turn
+    k = np.where(small[:, None], np.where((c > 0)[:, None], 0.0, p), k)
+    angle = np.where(small, np.where(c > 0, 0.0, math.pi), angle)
     return axis_angle_many(k, angle)
 
 
@@ -123,10 +147,21 @@ def balance_rotation_many(c: np.ndarray, up: np.ndarray, n: np.ndarray | None) -
 def mat2quat_many(R: np.ndarray) -> np.ndarray:
     """Unit quaternions (N, 4) (w, x, y, z) of rotation matrices (N, 3, 3): MuJoCo's
     ``mju_mat2Quat`` (the same branches, so the same sign)."""
+    return np.stack(_mat2quat_parts(R), axis=1)
+
+
+def _mat2quat_parts(R: np.ndarray) -> tuple:
+    """:func:`mat2quat_many` as its four components (N,) each."""
     m = R.reshape(-1, 9)
-    q = np.empty((len(m), 4))
     tr = m[:, 0] + m[:, 4] + m[:, 8]
     b0 = tr > 0
+    if b0.all():  # every turn below 120°: the first branch, entry by entry
+        qb = 0.5 * np.sqrt(1 + m[:, 0] + m[:, 4] + m[:, 8])
+        parts = [qb] + [0.25 * (m[:, x] - m[:, y]) / qb for x, y in ((7, 5), (2, 6), (3, 1))]
+        inv = 1.0 / np.sqrt(parts[0] * parts[0] + parts[1] * parts[1] + parts[2] * parts[2]
+                            + parts[3] * parts[3])
+        return tuple(c * inv for c in parts)
+    q = np.empty((len(m), 4))
     b1 = ~b0 & (m[:, 0] > m[:, 4]) & (m[:, 0] > m[:, 8])
     b2 = ~b0 & ~b1 & (m[:, 4] > m[:, 8])
     b3 = ~b0 & ~b1 & ~b2
@@ -144,7 +179,8 @@ def mat2quat_many(R: np.ndarray) -> np.ndarray:
         for i, x, y, sgn in rest:
             qs[:, i] = 0.25 * (ms[:, x] + sgn * ms[:, y]) / qb
         q[sel] = qs
-    return q / np.linalg.norm(q, axis=1, keepdims=True)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return q[:, 0], q[:, 1], q[:, 2], q[:, 3]
 
 
 def mul_quat_many(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -168,5 +204,10 @@ def turn_base_many(q: np.ndarray, qadr: int, R: np.ndarray,
             turn_base_many(sub, qadr, R[rows])
             q[rows, sl] = sub[:, sl]
         return
-    out = mul_quat_many(mat2quat_many(R), q[:, sl])
-    q[:, sl] = out / np.linalg.norm(out, axis=1, keepdims=True)
+    aw, ax, ay, az = _mat2quat_parts(R)  # the product a ⊗ b entry by entry, normalised
+    bw, bx, by, bz = (q[:, qadr + 3 + i] for i in range(4))
+    out = (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+           aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+    inv = 1.0 / np.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2] + out[3] * out[3])
+    for i in range(4):
+        q[:, qadr + 3 + i] = out[i] * inv
