@@ -458,6 +458,17 @@ def test_batched_rotations_equal_the_scalar_ones():
     P.turn_base_many(turned, 2, R[:60], rows)
     for i in range(60):
         _close(turned[i], P.turn_base(Q[i], 2, R[i]) if rows[i] else Q[i])
+    # every turn below 120° (trace > 0: MuJoCo's first branch for all, taken without selection)
+    small = P.axis_angle_many(a, rng.uniform(-2, 2, 60))
+    assert (np.trace(small, axis1=1, axis2=2) > 0).all()
+    got = P.mat2quat_many(small)
+    turned = Q.copy()
+    P.turn_base_many(turned, 2, small)
+    for i in range(60):
+        ref = np.empty(4)
+        mujoco.mju_mat2Quat(ref, small[i].ravel())
+        _close(got[i], ref)
+        _close(turned[i], P.turn_base(Q[i], 2, small[i]))
 
 
 QUAD = """<mujoco model="quad"><compiler angle="radian"/><worldbody>
