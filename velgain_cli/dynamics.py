@@ -694,7 +694,7 @@ class BatchDynamics:
         xaxis = np.empty((N, len(joints), 3))
         cd = np.empty((N, len(self.dofs), 6)) if cdof else None
         ref = np.empty((N, 3)) if cdof else None
-        qr = qpos[:, self.qidx]
+        qr = qpos[:, _span(self.qidx)]
         qp = d.qpos.reshape(K, self.nq_c)
         qp[:, :off] = 0.0
         for s in range(0, N, K):
@@ -859,7 +859,7 @@ class BatchDynamics:
         """
         N = qpos.shape[0]
         n, off = self.nv_c, self.off
-        qr = qpos[:, self.qidx]
+        qr = qpos[:, _span(self.qidx)]
         Hc = np.empty((N, n, n))
         com = np.empty((N, 3))
         self._batches(self._run, N, qr, Hc, com, self._gather_map())
@@ -894,12 +894,14 @@ class BatchDynamics:
         nr = G.shape[1]
         rows = np.flatnonzero(np.any(G.reshape(N, -1) != 0, axis=0).reshape(nr, nth).any(axis=1))
         slides = np.arange(3)  # copy dofs: the fictitious slides, or a free root's translation
-        need = np.array(sorted({*slides.tolist(), *(off + rows).tolist()}), np.intp)  # no np.ma
-        at_slides, at_rows = _span(np.searchsorted(need, slides)), \
-            _span(np.searchsorted(need, off + rows))
+        # G's rows first (H G over them is a view), then the slides not among them
+        need = np.array([*(off + rows).tolist(), *(s for s in slides.tolist() if s - off not in
+                                                       set(rows.tolist()))], np.intp)
+        pos = {int(v): i for i, v in enumerate(need)}
+        at_slides, at_rows = _span(np.array([pos[s] for s in slides])), slice(0, len(rows))
         Gr = np.ascontiguousarray(G if len(rows) == nr else np.take(G, rows, axis=1))
         com = np.empty((N, 3))
-        qr = qpos[:, self.qidx]
+        qr = qpos[:, _span(self.qidx)]
         kernel = kernel or self.kernel(nth, len(rows))
         if kernel == "mulm":
             nb = -(-N // K)
@@ -957,32 +959,43 @@ class BatchDynamics:
         qp = d.qpos.reshape(K, self.nq_c)
         qp[:, :off] = 0.0
         N = qr.shape[0]
+        kin, compos, crb = mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_crb
         for s in starts:
             e = min(N, s + K)
             qp[:e - s, off:] = qr[s:e]
-            mujoco.mj_kinematics(bm, d)
-            mujoco.mj_comPos(bm, d)
-            mujoco.mj_crb(bm, d)
+            kin(bm, d)
+            compos(bm, d)
+            crb(bm, d)
             yield s, e, e - s
+
+    def _com_index(self) -> np.ndarray:
+        """(K·3,) indices of the copies' root subtree CoMs in ``subtree_com`` flattened."""
+        idx = self.__dict__.get("_com_idx")
+        if idx is None:
+            idx = (3 * self._roots[:, None] + np.arange(3)[None, :]).reshape(-1)
+            self._com_idx = idx
+        return idx
 
     def _run(self, d: mujoco.MjData, starts, qr, Hc, com, idx) -> None:
         nn = self.nv_c * self.nv_c
         Mext = np.zeros(self.batch_model.nC + 1)
+        M, sc, ci = d.M, d.subtree_com.reshape(-1), self._com_index()  # views, fetched once
         for s, e, k in self._passes(d, starts, qr):
-            Mext[1:] = d.M
+            Mext[1:] = M
             # the dense blocks gathered in one take (mode="clip": no per-element bounds check,
             # the indices are valid by construction), straight into the output rows
             np.take(Mext, idx[:k * nn], out=Hc[s:e].reshape(-1), mode="clip")
-            com[s:e] = d.subtree_com[self._roots[:k]]
+            np.take(sc, ci[:3 * k], out=com[s:e].reshape(-1), mode="clip")
 
     def _run_mulm(self, d: mujoco.MjData, starts, qr, V, R, com) -> None:
         """M v per θ column for the batches at ``starts``: V, R (nθ, batches, K·nv_c)."""
         bm, nth = self.batch_model, V.shape[0]
+        sc, ci = d.subtree_com.reshape(-1), self._com_index()
         for s, e, k in self._passes(d, starts, qr):
             b = s // self.K
             for j in range(nth):
                 mujoco.mj_mulM(bm, d, R[j, b], V[j, b])
-            com[s:e] = d.subtree_com[self._roots[:k]]
+            np.take(sc, ci[:3 * k], out=com[s:e].reshape(-1), mode="clip")
 
     def _run_block(self, d: mujoco.MjData, starts, qr, Gr, HG, com, idx, m: int) -> None:
         """H[need, rows] G_r (N, m, nθ) for the batches at ``starts``: each batch's blocks of H
@@ -993,8 +1006,9 @@ class BatchDynamics:
         Mext = np.zeros(self.batch_model.nC + 1)
         blk = np.empty((self.K, m, r))
         flat = blk.reshape(-1)
+        M, sc, ci = d.M, d.subtree_com.reshape(-1), self._com_index()  # views, fetched once
         for s, e, k in self._passes(d, starts, qr):
-            Mext[1:] = d.M
+            Mext[1:] = M
             np.take(Mext, idx[:k * nn], out=flat[:k * nn], mode="clip")
             np.matmul(blk[:k], Gr[s:e], out=HG[s:e])
-            com[s:e] = d.subtree_com[self._roots[:k]]
+            np.take(sc, ci[:3 * k], out=com[s:e].reshape(-1), mode="clip")
