@@ -538,6 +538,46 @@ def test_floating_sole_batched_equals_per_point(tmp_path, extra):
     assert mr.contact_rate is not None
 
 
+@pytest.mark.parametrize("contact, extra", [
+    ("{type: line, points: [[fl_foot, [0, 0, 0]], [hr_foot, [0.01, 0, 0]]]}", ""),
+    ("{type: line, points: [[fl_foot, [0, 0, 0]], [hr_foot, [0.01, 0, 0]]]}", "level: true\n"),
+    ("{type: line, points: [[fl_foot, [0, 0, 0]], [hr_foot, [0.01, 0, 0]]]}", "balanced: true\n"),
+    ("{type: point, body: fl_foot, point: [0.01, 0.02, -0.01]}", "level: true\n"),
+    ("sole", "level: true\n")])
+def test_floating_one_geometry_spread_equals_per_point(tmp_path, contact, extra):
+    """Where the joints that place the contact and the base hold one value at every point (a
+    map over the raised legs), the mapping is evaluated once and spread: equal to the
+    per-point pose and mj_jac and to the batched path point by point. ``balanced`` depends on
+    every joint: spread only when the points are all the same."""
+    from velgain_cli.dynamics import _same
+
+    if contact == "sole":
+        from test_sole3d import _leg
+
+        (tmp_path / "leg.xml").write_text(_leg("1 0 0 0"))
+        p = bind(load_model(tmp_path / "leg.xml"), parse_spec(
+            f"floating_base: true\n{extra}contact: {{type: area, foot: {{body: foot, size: "
+            "[0.24, 0.12], center: [0.05, 0, -0.1]}, stiffness: [4.0e4, 9.0e4]}\n"))
+    else:
+        p = _quad(tmp_path, f"floating_base: true\n{extra}contact: {contact}\n")
+    mp, m = p.mapping, p.model
+    q = _random_q(p, 12, seed=21)
+    geo = mp._geometry_q()
+    q[:, geo] = q[0, geo]  # the base and the legs under the contact held
+    if "balanced" in extra:
+        assert len(geo) == m.nq
+        q[:] = q[0]
+    assert _same(q[:, geo]) and (len(geo) == m.nq or not _same(q))
+    mr = _floating_match(p, q, gains=2)
+    ref = mp._apply(q)  # the batched path at every point
+    for a, b in ((mr.qpos, ref.qpos), (mr.G, ref.G), (mr.contact_rate, ref.contact_rate)):
+        if b is None:
+            assert a is None
+        else:
+            _close(a, b)
+    assert (mr.status is None) == (ref.status is None)
+
+
 def _stance_reference(mp, q):
     """The stance velocity map point by point: mj_jacBody of each supporting foot, lstsq.
     Also returns each point's largest leg-Jacobian condition number."""

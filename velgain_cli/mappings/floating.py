@@ -37,6 +37,7 @@ from .. import model as mdl
 from ..dynamics import robot_root, subtree_bodies
 from ..errors import SpecError
 from ..gainmath import Frame
+from ..names import JOINT_NQ
 from ..status import CONTACT_TILTED
 from .base import Mapping, MapResult, SimConstraints
 from .planar import applies as planar_applies
@@ -247,6 +248,54 @@ class FloatingContact(Mapping):
         return total
 
     def apply(self, qpos: np.ndarray) -> MapResult:
+        """:meth:`_apply` — once, spread over the points, where the joints that place the
+        contact and the base (the free joint, every joint above the contact bodies; for
+        ``balanced`` the whole robot) hold the same values at every point: a map over joints
+        that do not touch the contact (a raised leg, with the stance legs held) has one
+        contact geometry, the same base turn and the same velocity map everywhere."""
+        N = qpos.shape[0]
+        if N > 1:
+            from ..dynamics import _same
+
+            if _same(qpos[:, self._geometry_q()]):
+                one = self._apply(qpos[:1])
+                out = qpos.copy()
+                a = self.qadr
+                out[:, a:a + 7] = one.qpos[0, a:a + 7]  # the only joint the mapping sets
+                assert one.G is not None
+                G = np.empty((N,) + one.G.shape[1:])
+                G[:] = one.G[0]
+                P = None
+                if one.contact_rate is not None:
+                    P = np.empty((N,) + one.contact_rate.shape[1:])
+                    P[:] = one.contact_rate[0]
+                status = None if one.status is None else np.repeat(one.status, N)
+                return MapResult(out, G, np.zeros((N, 3)), P, status)
+        return self._apply(qpos)
+
+    def _geometry_q(self) -> np.ndarray:
+        """qpos indices of the joints :meth:`_apply` depends on (built once): those of the
+        bodies from the world to each body its kinematics asks for."""
+        idx = self.__dict__.get("_geom_q")
+        if idx is None:
+            m = self.model
+            bodies = {self.body, self.root, self.body2, *(self._mass_bodies if self.balanced
+                                                          else ())}
+            up: set[int] = set()
+            for b in bodies:
+                while b > 0 and b not in up:
+                    up.add(b)
+                    b = int(m.body_parentid[b])
+            q: list[int] = []
+            for b in sorted(up):
+                for j in range(int(m.body_jntadr[b]), int(m.body_jntadr[b]) + int(m.body_jntnum[b])):
+                    a = int(m.jnt_qposadr[j])
+                    q += range(a, a + JOINT_NQ[mdl.joint_kind(m, j)])
+            idx = np.array(q, np.intp)
+            self._geom_q = idx
+        return idx
+
+    def _apply(self, qpos: np.ndarray) -> MapResult:
         """Batched over the points: one multi-copy kinematics pass; the base turns of a line
         contact or of ``level``/``balanced`` (:meth:`pose`) as batched rotations (the whole
         robot turns rigidly about the base origin); the contact Jacobian's columns from the
