@@ -893,10 +893,10 @@ class BatchDynamics:
         # the robot rows G moves (NaN counts), and the copy rows wanted: the slides' and those
         nr = G.shape[1]
         rows = np.flatnonzero(np.any(G.reshape(N, -1) != 0, axis=0).reshape(nr, nth).any(axis=1))
-        slides = np.arange(3)  # copy dofs: the fictitious slides, or a free root's translation
+        slides = [0, 1, 2]  # copy dofs: the fictitious slides, or a free root's translation
         # G's rows first (H G over them is a view), then the slides not among them
-        need = np.array([*(off + rows).tolist(), *(s for s in slides.tolist() if s - off not in
-                                                       set(rows.tolist()))], np.intp)
+        wanted = (off + rows).tolist()
+        need = np.array(wanted + [s for s in slides if s not in wanted], np.intp)
         pos = {int(v): i for i, v in enumerate(need)}
         at_slides, at_rows = _span(np.array([pos[s] for s in slides])), slice(0, len(rows))
         Gr = np.ascontiguousarray(G if len(rows) == nr else np.take(G, rows, axis=1))
