@@ -158,6 +158,38 @@ def test_projected_equals_dense(kind, tmp_path):
             np.testing.assert_array_equal(Hp, np.swapaxes(Hp, 1, 2))
 
 
+@pytest.mark.parametrize("kind", KINDS)
+def test_one_velocity_map_broadcast_equals_dense(kind, tmp_path):
+    """One G broadcast over the points (a zero stride, as a mapping spreads one geometry) by
+    either kernel = GᵀHG, H0 G of the dense blocks with that G materialised, armature
+    included; a NaN in it spoils the same entries."""
+    p = _problem(kind, tmp_path)
+    q = _random_q(p, 23, seed=12)
+    mr = p.mapping.apply(q)
+    assert mr.G is not None
+    G0 = mr.G[3].copy()
+    for nan in (False, True):
+        if nan:
+            G0[int(np.flatnonzero(np.any(G0 != 0, axis=1))[0]), 0] = np.nan
+        G = np.broadcast_to(G0, mr.G.shape)
+        assert G.strides[0] == 0
+        for K in (1, 5):
+            bd = BatchDynamics(p.model, p.root, copies=K)
+            H, com, H0 = bd.compute(mr.qpos)
+            Gm = np.array(G)
+            Hd, Jd = np.swapaxes(Gm, 1, 2) @ H @ Gm, H0 @ Gm
+            for kernel in KERNELS:
+                Hp, comp, Jp = bd.compute_theta(mr.qpos, G, kernel)
+                _rel_close(Hp, Hd)
+                _rel_close(Jp, Jd)
+                np.testing.assert_array_equal(comp, com)
+                np.testing.assert_array_equal(Hp, np.swapaxes(Hp, 1, 2))
+                if not nan:  # the general path with the map materialised: the same
+                    Hg, _, Jg = bd.compute_theta(mr.qpos, Gm, kernel)
+                    _rel_close(Hp, Hg)
+                    _rel_close(Jp, Jg)
+
+
 def test_armature_is_in_the_projection(tmp_path):
     """The models above carry armature that changes H_θ (so the comparison sees it), while the
     slides' rows stay m J G."""

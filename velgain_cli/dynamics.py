@@ -885,21 +885,29 @@ class BatchDynamics:
 
         Args:
             qpos: (N, nq) full model configurations.
-            G: (N, nr, nθ) the mapping's velocity map at them.
+            G: (N, nr, nθ) the mapping's velocity map at them; one map broadcast over the
+                points (a zero stride, ``np.broadcast_to``) is read once (its rows, H_θ =
+                G₀ᵀ (H G)).
             kernel: ``"block"`` or ``"mulm"`` (default: :meth:`kernel`'s choice).
         """
         N, nth = qpos.shape[0], G.shape[2]
         n, off, K = self.nv_c, self.off, self.K
+        one = N > 0 and G.strides[0] == 0  # the same G at every point
         # the robot rows G moves (NaN counts), and the copy rows wanted: the slides' and those
         nr = G.shape[1]
-        rows = np.flatnonzero(np.any(G.reshape(N, -1) != 0, axis=0).reshape(nr, nth).any(axis=1))
+        rows = np.flatnonzero(np.any(G[0] != 0, axis=1)) if one else \
+            np.flatnonzero(np.any(G.reshape(N, -1) != 0, axis=0).reshape(nr, nth).any(axis=1))
         slides = [0, 1, 2]  # copy dofs: the fictitious slides, or a free root's translation
         # G's rows first (H G over them is a view), then the slides not among them
         wanted = (off + rows).tolist()
         need = np.array(wanted + [s for s in slides if s not in wanted], np.intp)
         pos = {int(v): i for i, v in enumerate(need)}
         at_slides, at_rows = _span(np.array([pos[s] for s in slides])), slice(0, len(rows))
-        Gr = np.ascontiguousarray(G if len(rows) == nr else np.take(G, rows, axis=1))
+        if one:
+            G0 = np.ascontiguousarray(G[0, rows])  # (r, nθ)
+            Gr = np.broadcast_to(G0, (N,) + G0.shape)
+        else:
+            Gr = np.ascontiguousarray(G if len(rows) == nr else np.take(G, rows, axis=1))
         com = np.empty((N, 3))
         qr = qpos[:, _span(self.qidx)]
         kernel = kernel or self.kernel(nth, len(rows))
@@ -920,9 +928,11 @@ class BatchDynamics:
         # rows of G, which the armature changes: a copy)
         slide_rows = HG[:, at_slides, :]
         com, Jth = self._place(qpos, com, slide_rows.copy() if self.free_root else slide_rows)
-        HGr = HG[:, at_rows, :]  # (H G) over the rows of G (a copy)
+        HGr = HG[:, at_rows, :]  # (H G) over the rows of G (a view: the armature goes into HG)
         self._add_armature_projected(qpos, Gr, HGr, rows)
-        Hth = np.swapaxes(Gr, 1, 2) @ HGr
+        # (stacked products of tiny matrices, not one large 2-D one: BLAS would start threads
+        # for it, which then spin against the rest of the work)
+        Hth = (G0.T if one else np.swapaxes(Gr, 1, 2)) @ HGr
         _symmetrize(Hth)  # symmetric exactly (H is)
         return Hth, com, Jth
 

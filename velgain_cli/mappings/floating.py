@@ -252,7 +252,9 @@ class FloatingContact(Mapping):
         contact and the base (the free joint, every joint above the contact bodies; for
         ``balanced`` the whole robot) hold the same values at every point: a map over joints
         that do not touch the contact (a raised leg, with the stance legs held) has one
-        contact geometry, the same base turn and the same velocity map everywhere."""
+        contact geometry, the same base turn and the same velocity map everywhere (G is then
+        that map broadcast over the points, read-only: ``compute_theta`` takes 2-D products
+        for it)."""
         N = qpos.shape[0]
         if N > 1:
             from ..dynamics import _same
@@ -262,9 +264,8 @@ class FloatingContact(Mapping):
                 out = qpos.copy()
                 a = self.qadr
                 out[:, a:a + 7] = one.qpos[0, a:a + 7]  # the only joint the mapping sets
-                assert one.G is not None
-                G = np.empty((N,) + one.G.shape[1:])
-                G[:] = one.G[0]
+                assert one.G is not None  # one velocity map: broadcast (read-only)
+                G = np.broadcast_to(one.G[0], (N,) + one.G.shape[1:])
                 P = None
                 if one.contact_rate is not None:
                     P = np.empty((N,) + one.contact_rate.shape[1:])
