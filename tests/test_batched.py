@@ -686,7 +686,7 @@ def _odd_planar_xml(order: str, foot_axis: str = "0 1 0") -> str:
             "h": '<joint name="rooty" type="hinge" axis="0 -1 0" pos="0.03 0.02 -0.05" ref="0.2"/>'}
     return f"""
 <mujoco><worldbody>
-  <body name="torso" pos="0.3 -0.2 1.25" quat="0.9659258 0 0 0.2588190">
+  <body name="torso" pos="0.3 -0.2 1.25" quat="0.96592582628906829 0 0 0.25881904510252076">
     {''.join(root[c] for c in order)}
     <geom type="capsule" fromto="0 0 0.2 0 0 -0.2" size=".05"/>
     <body name="arm" pos="0.1 0 0.15"><joint name="arm" axis="0 1 0"/>
@@ -709,17 +709,18 @@ def _odd_planar_xml(order: str, foot_axis: str = "0 1 0") -> str:
 </worldbody></mujoco>"""
 
 
-@pytest.mark.parametrize("order", ["xzh", "hxz", "zhx"])
-def test_planar_floating_plane_coordinates_equal_the_general_path(tmp_path, order):
+@pytest.mark.parametrize("order, up", [("xzh", ""), ("hxz", ""), ("zhx", ""),
+                                       ("xzh", "up: [0.6928203230275509, 0.4, 0.6]\n")])
+def test_planar_floating_plane_coordinates_equal_the_general_path(tmp_path, order, up):
     """The closed form in the plane's coordinates (:meth:`PlanarFloating._batched_plane`) =
     the general batched path and MuJoCo's mj_jac point by point, on a turned plane with
     turned bodies, offset anchors, reference angles, non-orthogonal slides, an actuated slide
-    and a joint off the chain; a held joint out of the plane on the chain takes the general
-    path (and still matches mj_jac)."""
+    and a joint off the chain, with up along z or tilted in the plane; a held joint out of the
+    plane on the chain takes the general path (and still matches mj_jac)."""
     for foot_axis, planar in (("0 1 0", True), ("0.3 1 0", False)):
         (tmp_path / "h.xml").write_text(_odd_planar_xml(order, foot_axis))
         p = bind(load_model(tmp_path / "h.xml"), parse_spec(
-            "floating_base: true\ncontact: {type: point, site: toe}\n"
+            f"floating_base: true\n{up}contact: {{type: point, site: toe}}\n"
             "actuated: [thigh_joint, leg_joint, leg_slide, arm]\n"))
         mp = p.mapping
         assert (mp._plane_plan() is not None) == planar
