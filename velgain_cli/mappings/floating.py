@@ -97,9 +97,6 @@ class FloatingContact(Mapping):
         da = int(model.jnt_dofadr[free])
         self.base_dofs = list(range(da, da + 6))
         self.base_rows = [pos[v] for v in self.base_dofs]
-        r0 = self.base_rows[0]
-        self._base_sl: slice | np.ndarray = slice(r0, r0 + 6) \
-            if self.base_rows == list(range(r0, r0 + 6)) else np.array(self.base_rows)
         self.up = np.asarray(up, float)
         self.level = level or balanced
         self.balanced = balanced
@@ -253,8 +250,7 @@ class FloatingContact(Mapping):
         ``balanced`` the whole robot) hold the same values at every point: a map over joints
         that do not touch the contact (a raised leg, with the stance legs held) has one
         contact geometry, the same base turn and the same velocity map everywhere (G is then
-        that map broadcast over the points, read-only: ``compute_theta`` takes 2-D products
-        for it)."""
+        that map broadcast over the points, read-only, which ``compute_theta`` reads once)."""
         N = qpos.shape[0]
         if N > 1:
             from ..dynamics import _same
