@@ -176,28 +176,29 @@ def test_table_interrupted_while_a_helper_formats(tmp_path):
     _interrupt(TABLE_ARGS, "table", signal.SIGTERM, tmp_path, (), expect_worker=True)
 
 
-@pytest.mark.slow
-def test_table_stops_when_its_helper_dies(tmp_path):
-    p = paused(TABLE_ARGS, "table", tmp_path)
+def _kill_workers(args: list[str], stage: str, tmp_path: Path) -> bytes:
+    """Stop velgain at ``stage``, SIGKILL its forked workers; it must end with exit 2. Its
+    stderr."""
+    p = paused(args, stage, tmp_path)
     kids = children(p.pid)
     assert kids
     for k in kids:
         os.kill(k, signal.SIGKILL)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 2
+    return err
+
+
+@pytest.mark.slow
+def test_table_stops_when_its_helper_dies(tmp_path):
+    err = _kill_workers(TABLE_ARGS, "table", tmp_path)
     one_line(err, "worker process formatting the table", "SIGKILL", "incomplete")
 
 
 @pytest.mark.slow
 def test_parent_stops_when_worker_dies(tmp_path):
     old = old_files(tmp_path, "out.h5", "out.png")
-    p = paused(MAP_ARGS, "compute", tmp_path)
-    kids = children(p.pid)
-    assert kids
-    for k in kids:
-        os.kill(k, signal.SIGKILL)
-    _, err = p.communicate(timeout=120)
-    assert p.returncode == 2
+    err = _kill_workers(MAP_ARGS, "compute", tmp_path)
     one_line(err, "worker process", "SIGKILL")
     for f in old:
         assert f.read_bytes() == OLD

@@ -239,9 +239,7 @@ def _write_whole(items: list, workers: int | None, budget: int | None = None
             os.close(r)
             child_after_fork()
             for rec in _compressed_chunks(layout, [items[i][1] for i in theirs]):
-                view = memoryview(len(rec).to_bytes(8, "little") + rec)
-                while view:
-                    view = view[os.write(w, view):]
+                send_record(w, rec)
         except BaseException:
             code = 1
         os._exit(code)
@@ -325,6 +323,16 @@ class _PendingChunks:
             os.waitpid(self.pid, 0)
         with contextlib.suppress(OSError):
             os.close(self.fd)
+
+
+def send_record(fd: int, data: bytes) -> None:
+    """Write ``data`` to a pipe, its length (8 bytes) first: a record the reader takes with
+    :func:`_read_exact` (the length, then that many bytes)."""
+    import os
+
+    for view in (memoryview(len(data).to_bytes(8, "little")), memoryview(data)):
+        while view:
+            view = view[os.write(fd, view):]
 
 
 def _read_exact(fd: int, n: int) -> bytes:

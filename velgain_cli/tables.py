@@ -394,7 +394,7 @@ class TableWriter:
         import os
 
         from .evaluate import WorkerFailed, _describe, _Worker
-        from .h5stream import _read_exact
+        from .h5stream import _read_exact, send_record
         from .signals import checkpoint, test_pause
 
         workers = workers or min(2, os.cpu_count() or 1)
@@ -417,10 +417,7 @@ class TableWriter:
                 os.close(r)
                 child_after_fork()
                 for i in range(1, count, 2):
-                    data = self.text(block(i))
-                    for view in (memoryview(len(data).to_bytes(8, "little")), memoryview(data)):
-                        while view:
-                            view = view[os.write(w, view):]
+                    send_record(w, self.text(block(i)))
             except BaseException:
                 code = 1
             os._exit(code)
