@@ -52,6 +52,21 @@ def two_r_xml(m1, r1, c1x, c1y, m2, r2, c2, l, extra1: str = "", extra2: str = "
 SPEC_2R = "contact: {type: point, joint: q1}\nactuated: [q2]\n"
 
 
+def named_chain(*names: str, up: float = 1.0) -> str:
+    """A planar chain (hinges about -y) on a contact joint 'foot', then one link per joint of
+    ``names`` (odd names on purpose); ``up`` -1 hangs it below the contact."""
+    def link(k: int, name: str, com: str, mass: str) -> str:
+        return (f'<body name="l{k}" pos="0 0 {0.5 * up!r}"><joint name="{name}" axis="0 -1 0"/>'
+                f'<inertial pos="{com}" mass="{mass}" diaginertia="0.01 0.01 0.01"/>')
+
+    body = (f'<body name="l1"><joint name="foot" axis="0 -1 0"/><inertial pos="0 0 {0.3 * up!r}" '
+            'mass="1" diaginertia="0.01 0.01 0.01"/>')
+    body += "".join(link(k + 2, n, f"0.1 0 {0.3 * up!r}" if k == 0 else f"0 0 {0.2 * up!r}",
+                         "1" if k == 0 else "0.5") for k, n in enumerate(names))
+    return ('<mujoco><compiler angle="radian" inertiafromgeom="false"/><worldbody>' + body
+            + "</body>" * (len(names) + 1) + "</worldbody></mujoco>")
+
+
 def rot2(a: float) -> np.ndarray:
     return np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
 

@@ -9,7 +9,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import MODELS
+from conftest import MODELS, named_chain
 
 from velgain_cli.cli import main
 
@@ -175,14 +175,7 @@ def test_bad_input_subprocess_no_traceback(tmp_path):
     assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
 
 
-EQ_NAMED = """<mujoco><compiler angle="radian" inertiafromgeom="false"/><worldbody>
-<body name="l1"><joint name="foot" axis="0 -1 0"/>
- <inertial pos="0 0 0.3" mass="1" diaginertia="0.01 0.01 0.01"/>
- <body name="l2" pos="0 0 0.5"><joint name="a=b" axis="0 -1 0"/>
-  <inertial pos="0.1 0 0.3" mass="1" diaginertia="0.01 0.01 0.01"/>
-  <body name="l3" pos="0 0 0.5"><joint name="c" axis="0 -1 0"/>
-   <inertial pos="0 0 0.2" mass="0.5" diaginertia="0.01 0.01 0.01"/>
-</body></body></body></worldbody></mujoco>"""
+EQ_NAMED = named_chain("a=b", "c")
 
 
 def test_a_joint_named_with_an_equals_sign(tmp_path, capsys):
@@ -215,10 +208,7 @@ def test_gains_table_undefined_t_c_has_no_unit(tmp_path, capsys):
     """A hanging pendulum (CoM below the contact) has no T_c: the table says 'T_c undefined',
     not 'T_c undefined s'."""
     m = tmp_path / "hang.xml"
-    m.write_text(EQ_NAMED.replace('pos="0 0 0.5"', 'pos="0 0 -0.5"')
-                 .replace('pos="0 0 0.3"', 'pos="0 0 -0.3"')
-                 .replace('pos="0.1 0 0.3"', 'pos="0.1 0 -0.3"')
-                 .replace('pos="0 0 0.2"', 'pos="0 0 -0.2"'))
+    m.write_text(named_chain("a=b", "c", up=-1.0))
     code, out, err = run(["gains", str(m), "-q", "a=b=0.1"], capsys)
     assert code == 0, err
     line = next(x for x in out.splitlines() if "T_c" in x)

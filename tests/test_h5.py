@@ -5,6 +5,7 @@ from __future__ import annotations
 import h5py
 import numpy as np
 import pytest
+from conftest import named_chain
 
 import velgain_cli as vg
 from velgain_cli.tables import write_h5
@@ -198,16 +199,7 @@ def test_compression_helper_only_where_it_pays_and_fits(tmp_path):
 #: a planar chain whose joints are named like the results around them: an axis named
 #: 'status' or 'G_omega' beside the /status and G_omega datasets, a direction named 'base_pose'
 #: beside the /base_pose dataset
-NAMED_LIKE_RESULTS = """<mujoco><compiler angle="radian" inertiafromgeom="false"/><worldbody>
-<body name="l1"><joint name="foot" axis="0 -1 0"/>
- <inertial pos="0 0 0.3" mass="1" diaginertia="0.01 0.01 0.01"/>
- <body name="l2" pos="0 0 0.5"><joint name="status" axis="0 -1 0"/>
-  <inertial pos="0.1 0 0.3" mass="1" diaginertia="0.01 0.01 0.01"/>
-  <body name="l3" pos="0 0 0.5"><joint name="G_omega" axis="0 -1 0"/>
-   <inertial pos="0 0 0.2" mass="0.5" diaginertia="0.01 0.01 0.01"/>
-   <body name="l4" pos="0 0 0.5"><joint name="base_pose" axis="0 -1 0"/>
-    <inertial pos="0 0 0.2" mass="0.5" diaginertia="0.01 0.01 0.01"/>
-</body></body></body></body></worldbody></mujoco>"""
+NAMED_LIKE_RESULTS = named_chain("status", "G_omega", "base_pose")
 
 
 @pytest.mark.parametrize("plot", [False, True], ids=["streamed", "in-memory"])
