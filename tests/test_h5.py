@@ -202,7 +202,8 @@ def test_compression_helper_only_where_it_pays_and_fits(tmp_path):
 NAMED_LIKE_RESULTS = named_chain("status", "G_omega", "base_pose")
 
 
-@pytest.mark.parametrize("plot", [False, True], ids=["streamed", "in-memory"])
+@pytest.mark.parametrize("plot", [False, pytest.param(True, marks=pytest.mark.slow)],
+                         ids=["streamed", "in-memory"])
 def test_axes_and_directions_named_like_results(tmp_path, plot):
     """Axes named 'status' and 'G_omega' were left out of the root and gains groups (xarray
     could not open the file: KeyError 'status') or ended the map with an internal error (a

@@ -290,6 +290,7 @@ def test_two_joint_legs_without_knee_limits_span_their_heights(tmp_path):
     assert len({r.height for r in res.rows}) == S.DEFAULT_HEIGHTS
 
 
+@pytest.mark.slow
 def test_one_reachable_height_is_one_row(tmp_path):
     """Knees limited to ±0.5 mrad reach only the straight leg's height (the next scan step,
     2 l − 1 mm, needs the knee at 2 acos(1 − 1/320) ≈ 0.16 rad): the default table has that one
