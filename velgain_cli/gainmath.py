@@ -334,10 +334,10 @@ def _rmul(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     return (np.ascontiguousarray(A).reshape(N * i, j) @ B).reshape(N, i, B.shape[1])
 
 
-def com_step(J: np.ndarray, dtheta: np.ndarray, passive=None, actuated=None,
-             S=None) -> np.ndarray:
-    """Δċ = J Δθ̇ (Eq. 22) for (N, 3, nθ) J: one stacked product (Δθ̇'s actuated rows hold S;
-    ``passive``, ``actuated`` and ``S`` are not needed)."""
+def com_step(J: np.ndarray, dtheta: np.ndarray) -> np.ndarray:
+    """Δċ = J Δθ̇ (Eq. 22) for (N, 3, nθ) J: one stacked product (Δθ̇'s actuated rows hold S).
+    From the augmented inertia matrix (Eqs. 9–10, 23–24), J is the fictitious slides' rows H0
+    divided by the mass: ι0 = H0 Δθ̇ = m Δċ_o."""
     return J @ dtheta
 
 
@@ -485,19 +485,6 @@ def finish(dth, dc, c, inertia, bad, frame: Frame, mass: float,
     if flat is not None:
         status |= np.where(flat.any(axis=1), ZERO_INERTIA, OK)
     return GainResult(dth, dc, c, G_v, G_w, inertia, G_m, G_o, status.astype(np.uint8))
-
-
-def augmented_com_step(H0, dtheta, passive, actuated, S, mass: float) -> np.ndarray:
-    """Δċ of the CoM from the augmented inertia matrix (Eqs. 9–10, 23–24).
-
-    With fictitious slides along the three world axes between the ground and the robot, their
-    rows ``H0`` (N, 3, nθ) of the inertia matrix give the ground-reaction impulse
-    ``ι0 = H0 Δθ̇ = m Δċ_o``.
-
-    Returns:
-        (N, 3, k) absolute CoM velocity steps [m/rad].
-    """
-    return com_step(H0 / mass, dtheta)
 
 
 def dual_norm(v: np.ndarray, norm: str, axis: int = -1) -> np.ndarray:

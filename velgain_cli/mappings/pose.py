@@ -185,12 +185,16 @@ def _mat2quat_parts(R: np.ndarray) -> tuple:
 
 def mul_quat_many(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Quaternion products a ⊗ b (N, 4) (MuJoCo's ``mju_mulQuat``)."""
-    aw, ax, ay, az = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
-    bw, bx, by, bz = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
-                     aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw], axis=1)
+    return np.stack(_mul_quat_parts(tuple(a[:, i] for i in range(4)),
+                                    tuple(b[:, i] for i in range(4))), axis=1)
+
+
+def _mul_quat_parts(a: tuple, b: tuple) -> tuple:
+    """a ⊗ b of quaternions given as their four components (N,) each."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
 
 
 def turn_base_many(q: np.ndarray, qadr: int, R: np.ndarray,
@@ -204,10 +208,8 @@ def turn_base_many(q: np.ndarray, qadr: int, R: np.ndarray,
             turn_base_many(sub, qadr, R[rows])
             q[rows, sl] = sub[:, sl]
         return
-    aw, ax, ay, az = _mat2quat_parts(R)  # the product a ⊗ b entry by entry, normalised
-    bw, bx, by, bz = (q[:, qadr + 3 + i] for i in range(4))
-    out = (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-           aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+    # the product entry by entry, normalised
+    out = _mul_quat_parts(_mat2quat_parts(R), tuple(q[:, qadr + 3 + i] for i in range(4)))
     inv = 1.0 / np.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2] + out[3] * out[3])
     for i in range(4):
         q[:, qadr + 3 + i] = out[i] * inv

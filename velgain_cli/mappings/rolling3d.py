@@ -19,7 +19,6 @@ from ..gainmath import Frame
 from .base import Mapping, MapResult, SimConstraints
 from .pose import cross_many, skew_many
 from .registry import register
-from .shapes import ellipsoid_support
 
 if TYPE_CHECKING:
     from ..model import LoadedModel
@@ -79,9 +78,6 @@ class Rolling3D(Mapping):
         return SimConstraints(rolling_ellipsoid=(model.body(self.foot).name, np.sqrt(self.A2),
                                                  self.center.copy()),
                               impulse=1e-4, subtract_unforced=True)
-
-    def _support(self, d_b: np.ndarray):
-        return ellipsoid_support(self.A2, self.center, d_b)
 
     def apply(self, qpos: np.ndarray) -> MapResult:
         """Batched: the frames from one kinematics pass, the support point and its motion in
