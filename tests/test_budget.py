@@ -194,14 +194,19 @@ def test_sweep_streamed_from_the_evaluation_equals_the_in_memory_table(fmt, tmp_
 
 
 @pytest.mark.parametrize("fmt", ["csv", "json"])
-def test_table_by_two_processes_is_the_same_text(fmt):
-    """The blocks a forked helper formats come back in order: the same text as one process
-    writes, through a text stream and through the binary file under one."""
+def test_table_by_two_processes_is_the_same_text(fmt, monkeypatch):
+    """The blocks a forked helper formats come back in order, piece by piece: the same text as
+    one process writes, through a text stream and through the binary file under one, and as
+    the whole table formatted at once."""
     import io
 
+    from velgain_cli import tables
     from velgain_cli.tables import stream_grid
 
     run = vg.sweep(vg.load("spatial_double_pendulum"), "hx=-1:1:301")
+    whole = io.StringIO()
+    stream_grid(whole, run.grid, fmt, rows=1000, workers=1)
+    monkeypatch.setattr(tables, "PIECE_ROWS", 7)  # blocks of 40 rows: pieces of 7, ..., 5
     one, two = io.StringIO(), io.StringIO()
     stream_grid(one, run.grid, fmt, rows=40, workers=1)
     stream_grid(two, run.grid, fmt, rows=40, workers=2)
@@ -210,7 +215,7 @@ def test_table_by_two_processes_is_the_same_text(fmt):
     stream_grid(text, run.grid, fmt, rows=40, workers=2)
     text.flush()
     assert len(one.getvalue().splitlines()) == 301 + (fmt == "csv")
-    assert two.getvalue() == one.getvalue() == raw.getvalue().decode()
+    assert two.getvalue() == one.getvalue() == raw.getvalue().decode() == whole.getvalue()
 
 
 def test_table_helper_failure_is_one_error():

@@ -327,12 +327,28 @@ class _PendingChunks:
 
 def send_record(fd: int, data: bytes) -> None:
     """Write ``data`` to a pipe, its length (8 bytes) first: a record the reader takes with
-    :func:`_read_exact` (the length, then that many bytes)."""
+    :func:`_read_exact` or :func:`read_into` (the length, then that many bytes)."""
     import os
 
     for view in (memoryview(len(data).to_bytes(8, "little")), memoryview(data)):
         while view:
             view = view[os.write(fd, view):]
+
+
+def read_into(fd: int, n: int, buf: bytearray) -> memoryview:
+    """``n`` bytes from ``fd`` (fewer only at its end) read into ``buf``, grown to ``n`` if it
+    is shorter: a buffer reused for record after record takes no fresh memory."""
+    import os
+
+    if len(buf) < n:  # with room to spare: the next record may be a little longer
+        buf.extend(bytes(max(n, len(buf) * 5 // 4) - len(buf)))
+    view, got = memoryview(buf), 0
+    while got < n:
+        k = os.readv(fd, [view[got:min(n, got + (1 << 20))]])
+        if not k:
+            break
+        got += k
+    return view[:got]
 
 
 def _read_exact(fd: int, n: int) -> bytes:

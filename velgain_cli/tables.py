@@ -332,6 +332,11 @@ def grid_block(grid, parts, s: int, e: int, fields: dict | None = None) -> np.nd
 
 #: rows formatted together by :func:`stream_grid`
 STREAM_ROWS = 32768
+#: Rows of a block made into text at a time (:meth:`TableWriter.parts`): the text of a few
+#: hundred rows, and a JSON block's value strings, stay in the CPU's caches and in memory the
+#: process already holds. A whole block at once took twice the time (JSON, 31 keys: 8.4 against
+#: 3.9 µs a row), most of it the kernel mapping fresh pages for a million short-lived strings.
+PIECE_ROWS = 512
 
 
 def stream_grid(out: TextIO, grid, fmt: str, rows: int = STREAM_ROWS,
@@ -362,6 +367,7 @@ class TableWriter:
 
         self.out, self.fmt = out, fmt
         self._raw = getattr(out, "buffer", None)  # a text file over bytes: no decode + encode
+        self._buf = bytearray()  # what a helper sends (TableWriter.blocks), reused
         if fmt == "csv":
             out.write(",".join(csv_quote(n) for n in names) + "\n")
         else:
@@ -370,19 +376,25 @@ class TableWriter:
 
     def text(self, M: np.ndarray) -> bytes:
         """The block's lines, UTF-8."""
+        return b"".join(self.parts(M))
+
+    def parts(self, M: np.ndarray) -> list[bytes]:
+        """The block's lines, UTF-8, formatted :data:`PIECE_ROWS` rows at a time."""
         if self.fmt == "csv":
-            return csv_bytes(M)
-        return json_rows(M, self._pieces).encode()
+            return [csv_bytes(M[i:i + PIECE_ROWS]) for i in range(0, len(M), PIECE_ROWS)]
+        return [json_rows(M[i:i + PIECE_ROWS], self._pieces).encode()
+                for i in range(0, len(M), PIECE_ROWS)]
 
     def __call__(self, M: np.ndarray) -> None:
-        self._emit(self.text(M))
+        self._emit(self.parts(M))
 
-    def _emit(self, data: bytes) -> None:
+    def _emit(self, parts: list[bytes] | list[memoryview]) -> None:
         if self._raw is None:
-            self.out.write(data.decode())
+            self.out.write(b"".join(parts).decode())
             return
         self.out.flush()  # what was written as text first
-        self._raw.write(data)
+        for data in parts:
+            self._raw.write(data)
 
     def blocks(self, count: int, block: Callable[[int], np.ndarray],
                workers: int | None = 1) -> None:
@@ -390,11 +402,12 @@ class TableWriter:
         With ``workers`` 2 (None: the number of cores, at most 2) and fork available, a forked
         helper formats the odd blocks while this process formats the even ones and writes
         both, so the text costs about half the time; the helper's text comes through a pipe,
-        one block at a time, and it dies with this process."""
+        a piece of :data:`PIECE_ROWS` rows at a time (the table stops at the end of a line if
+        it dies), and it dies with this process."""
         import os
 
         from .evaluate import WorkerFailed, _describe, _Worker
-        from .h5stream import _read_exact, send_record
+        from .h5stream import _read_exact, read_into, send_record
         from .signals import checkpoint, test_pause
 
         workers = workers or min(2, os.cpu_count() or 1)
@@ -416,26 +429,34 @@ class TableWriter:
 
                 os.close(r)
                 child_after_fork()
-                for i in range(1, count, 2):
-                    send_record(w, self.text(block(i)))
+                for i in range(1, count, 2):  # a block: its pieces, then an empty record
+                    for piece in (*self.parts(block(i)), b""):
+                        send_record(w, piece)
             except BaseException:
                 code = 1
             os._exit(code)
         os.close(w)
         worker = _Worker(pid, "formatting the table", "the table written is incomplete")
+        # the helper's pieces, one after another: a small buffer, the same pages every time
+        # (after a fork, every page this process writes first costs the kernel a copy)
+        buf = self._buf
         try:
             test_pause("table", worker.poll)
             for i in range(count):
                 if i % 2 == 0:
-                    self._emit(self.text(block(i)))
-                else:
+                    self._emit(self.parts(block(i)))
+                    checkpoint()
+                    continue
+                while True:  # the helper's pieces, each read into the same small buffer
                     head = _read_exact(r, 8)
                     size = int.from_bytes(head, "little") if len(head) == 8 else -1
-                    data = _read_exact(r, size) if size >= 0 else b""
-                    if size < 0 or len(data) != size:  # its pipe ended early: it died
-                        worker.finish()
-                        raise WorkerFailed(_describe(1 << 8, *worker.words))
-                    self._emit(data)
+                    with read_into(r, max(size, 0), buf) as data:
+                        if size < 0 or len(data) != size:  # its pipe ended early: it died
+                            worker.finish()
+                            raise WorkerFailed(_describe(1 << 8, *worker.words))
+                        if not size:
+                            break
+                        self._emit([data])
                 checkpoint()
             worker.finish()
         finally:
