@@ -396,7 +396,7 @@ def sweep_to_text(problem: Problem, param, out, fmt: str, series=None, gains=("G
     names, parts = grid_columns(SimpleNamespace(axes=axes, fields=one))
     # per row: the results, the table's float copy, its text (~25 characters a value)
     per_row = sum(v.nbytes for v in one.values()) + 8 * len(names) + 2 * 25 * len(names)
-    block = int(max(1, min(64 * STREAM_ROWS, (budget // 2) // per_row)))
+    block = int(max(1, min(1 << 21, (budget // 2) // per_row)))  # rows computed at a time
     chunk = int(min(ev.CHUNK, max(1, (budget // 4) // (2 * ev._work_bytes(problem)))))
     m = problem.model
     cols = [int(m.jnt_qposadr[joint_id(m, a.name)]) for a in axes]

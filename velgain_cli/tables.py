@@ -330,8 +330,11 @@ def grid_block(grid, parts, s: int, e: int, fields: dict | None = None) -> np.nd
     return np.hstack(cols)
 
 
-#: rows formatted together by :func:`stream_grid`
-STREAM_ROWS = 32768
+#: Rows of a table's block (:func:`stream_grid`, :meth:`TableWriter.blocks`): what this process
+#: and a helper take turns at. Small, so that neither waits long for the other at the end of a
+#: run or of a streamed sweep's stretch (32768 rows left one of them idle for up to a tenth of
+#: a second there; JSON with every gain, 10⁶ rows: 8% slower).
+STREAM_ROWS = 4096
 #: Rows of a block made into text at a time (:meth:`TableWriter.parts`): the text of a few
 #: hundred rows, and a JSON block's value strings, stay in the CPU's caches and in memory the
 #: process already holds. A whole block at once took twice the time (JSON, 31 keys: 8.4 against
@@ -372,7 +375,8 @@ class TableWriter:
             out.write(",".join(csv_quote(n) for n in names) + "\n")
         else:
             keys = [json.dumps(n) for n in names]
-            self._pieces = ["{" + keys[0] + ": "] + [f", {k}: " for k in keys[1:]]
+            self._pieces = [p.encode() for p in
+                            ["{" + keys[0] + ": "] + [f", {k}: " for k in keys[1:]]]
 
     def text(self, M: np.ndarray) -> bytes:
         """The block's lines, UTF-8."""
@@ -382,7 +386,7 @@ class TableWriter:
         """The block's lines, UTF-8, formatted :data:`PIECE_ROWS` rows at a time."""
         if self.fmt == "csv":
             return [csv_bytes(M[i:i + PIECE_ROWS]) for i in range(0, len(M), PIECE_ROWS)]
-        return [json_rows(M[i:i + PIECE_ROWS], self._pieces).encode()
+        return [json_bytes(M[i:i + PIECE_ROWS], self._pieces)
                 for i in range(0, len(M), PIECE_ROWS)]
 
     def __call__(self, M: np.ndarray) -> None:
@@ -473,11 +477,16 @@ def table_writer(out: TextIO, names: list[str], fmt: str) -> TableWriter:
 def json_rows(M: np.ndarray, pieces: list[str]) -> str:
     """JSON lines of a block ``M`` (rows, columns; status bits last): each row ``{pieces[0]
     v0 pieces[1] v1 ... status}``, the floats as :func:`value_rows` writes them (``null`` where
-    undefined), the status an integer. Made of one orjson text of the block, split once and
-    joined with the keys (no per-row step in Python)."""
+    undefined), the status an integer (:func:`json_bytes` as text)."""
+    return json_bytes(M, [p.encode() for p in pieces]).decode()
+
+
+def json_bytes(M: np.ndarray, pieces: list[bytes]) -> bytes:
+    """:func:`json_rows` in UTF-8, made of one orjson text of the block, split once and joined
+    with the keys (no per-row step in Python, no text decoded or encoded)."""
     n, c = M.shape
     if n == 0:
-        return ""
+        return b""
     cells: list = [None] * (2 * c * n)  # per row: key, value, key, value, ...
     m = c - 1
     if m:
@@ -485,15 +494,15 @@ def json_rows(M: np.ndarray, pieces: list[str]) -> str:
         # "[0.0" (the first "[[0.0"), its m values, "0.0]" (the last "0.0]]")
         A = np.zeros((n, m + 2))
         A[:, 1:-1] = M[:, :-1]
-        flat = _dumps(A, "null").split(",")
+        flat = _dumps_bytes(A, "null").split(b",")
         for j in range(m):
             cells[2 * j::2 * c] = [pieces[j]] * n
             cells[2 * j + 1::2 * c] = flat[1 + j::m + 2]
     cells[2 * m::2 * c] = [pieces[m]] * n
     status = np.nan_to_num(M[:, -1]).astype(np.int64)
-    cells[2 * m + 1::2 * c] = [f"{s}}}\n" for s in status.tolist()] if status.any() \
-        else ["0}\n"] * n
-    return "".join(cells)
+    cells[2 * m + 1::2 * c] = [b"%d}\n" % s for s in status.tolist()] if status.any() \
+        else [b"0}\n"] * n
+    return b"".join(cells)
 
 
 @contextlib.contextmanager
