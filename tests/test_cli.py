@@ -215,3 +215,40 @@ def test_gains_table_undefined_t_c_has_no_unit(tmp_path, capsys):
     assert line.rstrip().endswith("T_c undefined"), line
     code, out, err = run(["gains", str(m), "-f", "json"], capsys)
     assert json.loads(out)["T_c"] is None
+
+
+_BLAS_PROBE = """
+import os, sys
+from velgain_cli.cli import core
+
+def main():
+    import numpy, scipy.linalg
+    numpy.ones((300, 300)) @ numpy.ones((300, 300))
+    tasks = len(os.listdir("/proc/self/task")) if os.path.isdir("/proc/self/task") else -1
+    print(os.environ.get("OPENBLAS_NUM_THREADS"), tasks)
+    return 0
+
+core.main = main
+core.run()
+"""
+
+
+@pytest.mark.parametrize("env, want", [({}, "1"), ({"OPENBLAS_NUM_THREADS": "2"}, "2"),
+                                       ({"OMP_NUM_THREADS": "2"}, "None"),
+                                       ({"MKL_NUM_THREADS": "3"}, "None"),
+                                       ({"OPENBLAS_NUM_THREADS": ""}, "1")])
+def test_cli_process_runs_one_blas_thread_unless_told(env, want):
+    """The console entry asks numpy's (and scipy's) OpenBLAS for one thread before either is
+    imported, unless the user set a BLAS thread count: with it the process runs one thread
+    after a large product (Linux: /proc/self/task), where numpy and scipy each start a pool
+    otherwise."""
+    import os
+
+    base = {k: v for k, v in os.environ.items()
+            if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    r = subprocess.run([sys.executable, "-c", _BLAS_PROBE], env=base | env, capture_output=True,
+                       text=True, check=True)
+    value, tasks = r.stdout.split()
+    assert value == want
+    if want == "1" and sys.platform.startswith("linux"):
+        assert tasks == "1"

@@ -17,6 +17,7 @@ import contextlib
 import os
 import sys
 import warnings
+from collections.abc import MutableMapping
 from typing import Any
 
 import typer
@@ -219,9 +220,25 @@ def _quiet_stdout() -> None:
         pass
 
 
+#: Environment variables that set how many threads numpy's BLAS runs (OpenBLAS, which numpy's
+#: and scipy's wheels bundle; OpenMP builds; MKL). If none is set, a velgain process asks
+#: OpenBLAS for one.
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def one_blas_thread(environ: MutableMapping[str, str]) -> None:
+    """One BLAS thread unless the user chose a number: velgain's matrices are small and it runs
+    its own worker processes, so a BLAS thread pool only competes with them (starting one costs
+    ~0.1 s of CPU in every process, spinning after large products more). Must run before numpy
+    is imported."""
+    if not any(environ.get(v) for v in BLAS_THREAD_VARS):
+        environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
 def run() -> None:
     """Console entry point. Exits without the interpreter's teardown (freeing every array and
     module of a large map takes a noticeable part of a second); output is flushed first."""
+    one_blas_thread(os.environ)
     code = main()
     try:
         sys.stdout.flush()
