@@ -19,8 +19,14 @@ import tempfile
 import time
 from pathlib import Path
 
-import mujoco
-import numpy as np
+# this process's in-process figures (per point on one core) run as a velgain process does: one
+# BLAS thread unless the user set a count (velgain_cli.cli.core.one_blas_thread)
+if not any(os.environ.get(v) for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
+                                       "MKL_NUM_THREADS")):
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 VELGAIN = [sys.executable, "-m", "velgain_cli"]
@@ -220,8 +226,8 @@ def main() -> None:
     floor = min(_wall(imp, env) for _ in range(a.repeat))
     bare_imp = min(_wall(imp, {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"})
                    for _ in range(a.repeat))
-    rows.append(("python -c 'import numpy, mujoco', MUJOCO_GL=disable as velgain sets it "
-                 "(what any velgain process pays first)",
+    rows.append(("python -c 'import numpy, mujoco', MUJOCO_GL=disable and one BLAS thread as "
+                 "velgain sets them (what any velgain process pays first)",
                  f"{floor * 1e3:.0f} ms (with MuJoCo's OpenGL backend: {bare_imp * 1e3:.0f} ms)"))
     t, _ = proc(["--help"], a.repeat)
     rows.append(("velgain --help (whole process)", f"{t * 1e3:.0f} ms"))
