@@ -13,7 +13,7 @@ from conftest import problem_from, two_r_xml
 import velgain_cli as vg
 from velgain_cli.cli import main
 from velgain_cli.errors import SpecError
-from velgain_cli.model import load_model
+from velgain_cli.model import ModelWarning, load_model
 from velgain_cli.problem import bind
 from velgain_cli.spec import Spec
 
@@ -212,26 +212,92 @@ def test_map_mark_drawing_never_hides_its_mark(mx, my):
     plt.close(fig)
 
 
-def test_a_hinge_rounded_off_the_plane_says_by_how_much(tmp_path):
-    """A knee whose axis is 2e-5 rad off the hip's (a URDF's rpy rounded to 1.5708, as iCub's
-    legs are) was 'not planar' without a number: the message gives the angle and both ways out,
-    and the 3D line analysis it names binds the same robot."""
-    xml = two_r_xml(1.0, 0.05, 0.1, 0.0, 2.0, 0.05, 0.5, 0.2).replace(
-        '<joint name="q2" axis="0 -1 0"/>', f'<joint name="q2" axis="{math.sin(2e-5)!r} -1 0"/>')
+def _rounded(xml: str, joint: str, axis: str) -> str:
+    return xml.replace(f'<joint name="{joint}" axis="0 -1 0"/>',
+                       f'<joint name="{joint}" axis="{axis}"/>')
+
+
+def _planar_values(p, q) -> np.ndarray:
+    from conftest import gains_at
+
+    r = gains_at(p, q)
+    return np.concatenate([np.ravel(getattr(r.result, k)) for k in
+                           ("G_omega", "G_v", "G_m", "G_o")] + [np.ravel(r.T_c), np.ravel(r.Y1)])
+
+
+@pytest.mark.parametrize("off", [4e-6, 2e-5, 8e-4])
+def test_axes_off_by_rounded_angles_are_analysed_with_a_warning(off, tmp_path):
+    """A contact hinge off horizontal, or a knee off the hip's axis, by what a model's rounded
+    angles leave (URDF rpy 1.5708: 3.7e-6 rad; example-robot-data's Borinot arm 4e-6, iCub's
+    knees 7e-6; rpy 1.57: 8e-4) is analysed with a warning giving the angle; the gains are
+    those of the model with exact axes (independent: the untilted model) to within that
+    fraction."""
+    base = two_r_xml(1.0, 0.05, 0.1, 0.0, 2.0, 0.05, 0.5, 0.2)
+    q = np.array([0.3, -0.7])
+    exact = _planar_values(problem_from(base, "contact: {type: point, joint: q1}\n", tmp_path), q)
+    s = repr(math.sin(off))
+    for joint, axis, what in (("q1", f"0 -1 {s}", "the contact hinge axis"),
+                              ("q2", f"{s} -1 0", "joint 'q2' turns about an axis off")):
+        xml = _rounded(base, joint, axis)
+        with pytest.warns(ModelWarning, match=rf"{what}.* by {off:.2g} rad \(a rounded angle"):
+            p = problem_from(xml, "contact: {type: point, joint: q1}\n", tmp_path)
+        dev = np.max(np.abs(_planar_values(p, q) - exact) / np.abs(exact))
+        assert 0 < dev < 10 * off  # the tilted model itself ran, and agrees
+
+
+def test_axes_off_by_more_than_rounding_are_refused_with_the_angle(tmp_path):
+    """Beyond 1e-3 rad (more than a rounded angle explains) the planar analysis is refused,
+    naming the joint, the angle, the limit and the ways out; the 3D line analysis the message
+    names binds the robot with the tilted knee."""
+    base = two_r_xml(1.0, 0.05, 0.1, 0.0, 2.0, 0.05, 0.5, 0.2)
+    s = repr(math.sin(2e-3))
+    knee = _rounded(base, "q2", f"{s} -1 0")
     with pytest.raises(SpecError) as e:
-        problem_from(xml, "contact: {type: point, joint: q1}\n", tmp_path)
+        problem_from(knee, "contact: {type: point, joint: q1}\n", tmp_path)
     msg = str(e.value)
-    assert "joint 'q2'" in msg and "its axis is 2e-05 rad off the hinge axis" in msg
+    assert "joint 'q2'" in msg and "by 0.002 rad, more than the 0.001 rad" in msg
     assert "use type: line" in msg and "actuated:" in msg and "\n" not in msg
-    p = problem_from(xml, "contact: {type: line, joint: q1}\n", tmp_path)
+    p = problem_from(knee, "contact: {type: line, joint: q1}\n", tmp_path)
     assert p.actuated_names == ("q2",)
+    with pytest.raises(SpecError, match=r"contact.joint: the contact hinge axis \[0.0, -0.999998, "
+                                        r"0.002\] is off horizontal \(up = \[0.0, 0.0, 1.0\]\) by "
+                                        r"0.002 rad, more than the 0.001 rad a rounded angle "
+                                        r"explains: a planar or line analysis needs a horizontal"):
+        problem_from(_rounded(base, "q1", f"0 -1 {s}"), "contact: {type: point, joint: q1}\n",
+                     tmp_path)
 
 
-def test_a_contact_hinge_rounded_off_horizontal_says_by_how_much(tmp_path):
-    """A contact hinge 4e-6 rad off horizontal (example-robot-data's Borinot arm) is refused
-    with the angle and the tolerance, not only its rounded axis [-7e-06, -1.0, 4e-06]."""
-    xml = two_r_xml(1.0, 0.05, 0.1, 0.0, 2.0, 0.05, 0.5, 0.2).replace(
-        '<joint name="q1" axis="0 -1 0"/>', f'<joint name="q1" axis="0 -1 {math.sin(4e-6)!r}"/>')
-    with pytest.raises(SpecError, match=r"is not horizontal \(up = \[0.0, 0.0, 1.0\]; 4e-06 rad "
-                                        r"off, a planar or line analysis allows 1e-09\)"):
-        problem_from(xml, "contact: {type: point, joint: q1}\n", tmp_path)
+@pytest.mark.parametrize("kind", ["planar floating root", "rolling wheel"])
+def test_root_axes_off_by_rounded_angles_are_analysed_with_a_warning(kind, tmp_path):
+    """The planar floating root (an RL-suite hopper on its toe) and planar rolling (the shipped
+    wheel pendulum) with their root hinge and a slide off by 2e-5 rad: warned, and the gains
+    those of the exact model to within that fraction."""
+    from conftest import MODELS
+    from test_contacts_planar_welded import HOP_Q, hopper_xml
+
+    s = repr(math.sin(2e-5))
+    if kind == "planar floating root":
+        base = hopper_xml()
+        tilted = base.replace('name="rooty" type="hinge" axis="0 1 0"',
+                              f'name="rooty" type="hinge" axis="0 1 {s}"').replace(
+            'name="rootx" type="slide" axis="1 0 0"', f'name="rootx" type="slide" axis="1 {s} 0"')
+        spec = "floating_base: true\ncontact: {type: point, site: touch_toe}\n"
+        hinge, slide = "hinge 'rooty' axis", "slide 'rootx' of the planar root moves out"
+    else:
+        base = (MODELS / "wheel_pendulum.xml").read_text()
+        tilted = base.replace('name="roll" type="hinge" axis="0 -1 0"',
+                              f'name="roll" type="hinge" axis="0 -1 {s}"').replace(
+            'name="z" type="slide" axis="0 0 1"', f'name="z" type="slide" axis="{s} 0 1"')
+        spec = (MODELS / "wheel_pendulum.yaml").read_text().replace("model: wheel_pendulum.xml\n",
+                                                                   "")
+        hinge, slide = "roll hinge axis", "slide 'z' is off up"
+    exact = problem_from(base, spec, tmp_path, "exact")
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        p = problem_from(tilted, spec, tmp_path, "tilted")
+    said = " | ".join(str(x.message) for x in w if issubclass(x.category, ModelWarning))
+    assert hinge in said and slide in said and "by 2e-05 rad (a rounded angle" in said
+    q = exact.configuration(HOP_Q if kind == "planar floating root" else {"tilt": 0.4})
+    a, b = _planar_values(exact, q), _planar_values(p, q)
+    dev = np.max(np.abs(b - a) / np.abs(a))
+    assert 0 < dev < 2e-4

@@ -332,21 +332,45 @@ def actuated_joints(m, spec: Spec, robot_jids, contact_names) -> list[str]:
     return act
 
 
+#: An axis that a planar or line analysis needs in a given direction (a contact hinge
+#: horizontal, a joint parallel to it, a slide along the plane) may be off it by up to this
+#: angle [rad], with a warning: what a model's rounded angles leave (URDF rpy 1.5708 is 3.7e-6
+#: rad off π/2, 1.57 is 8e-4). The analysis then runs on the model as it is, and its gains
+#: differ from those of the model with exact axes by about that angle, relatively.
+AXIS_ROUNDED = 1e-3
+
+
+def axis_tolerance(sin_off: float, exact: float, where: str, what: str, refusal: str) -> None:
+    """Accept an axis off where the analysis needs it by the angle whose sine is ``sin_off``:
+    silently up to ``exact`` [rad], with a :class:`~velgain_cli.model.ModelWarning` up to
+    :data:`AXIS_ROUNDED`; beyond it refuse: ``{where}: {what} by <angle> rad, ...{refusal}``."""
+    import warnings
+
+    angle = math.asin(min(1.0, abs(float(sin_off))))
+    if angle <= exact:
+        return
+    if angle <= AXIS_ROUNDED:
+        warnings.warn(f"{where}: {what} by {angle:.2g} rad (a rounded angle in the model?); "
+                      "analysed as if it were exact: the gains move by about that fraction of "
+                      "their size or less", mdl.ModelWarning, stacklevel=3)
+        return
+    raise SpecError(f"{where}: {what} by {angle:.2g} rad, more than the {AXIS_ROUNDED:g} rad a "
+                    f"rounded angle explains{refusal}")
+
+
 def planar_check(m, d, spec: Spec, act, n) -> None:
     for j in act:
         jid = mdl.joint_id(m, j)
         ax = d.xaxis[jid]
-        kind = mdl.joint_kind(m, jid)
-        off = np.linalg.norm(np.cross(ax, n)) if kind == "hinge" else abs(ax @ n)
-        if off > 1e-6:
-            how = "axis is" if kind == "hinge" else "sliding direction leaves the plane by"
-            raise SpecError(
-                f"{key_path(spec, 'contact.type')}: joint '{j}' moves out of the plane of the "
-                f"contact hinge (its {how} {math.asin(min(off, 1.0)):.2g} rad"
-                f"{' off the hinge axis' if kind == 'hinge' else ''}; a planar analysis allows "
-                "1e-06 rad): the robot is not "
-                "planar; use type: line for a 3D knife edge (the same hinge, analysed about its "
-                "axis in 3D), or list only joints parallel to the contact hinge in actuated:")
+        hinge = mdl.joint_kind(m, jid) == "hinge"
+        how = "turns about an axis off the contact hinge's" if hinge else \
+            "slides out of the plane of the contact hinge"
+        axis_tolerance(
+            float(np.linalg.norm(np.cross(ax, n))) if hinge else float(ax @ n), 1e-6,
+            key_path(spec, "contact.type"), f"joint '{j}' {how}",
+            ": the robot is not planar; use type: line for a 3D knife edge (the same hinge, "
+            "analysed about its axis in 3D), or list only joints parallel to the contact hinge "
+            "in actuated:")
 
 
 def on_body(m, body: int, point, where: str, what: str) -> None:

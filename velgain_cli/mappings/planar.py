@@ -454,15 +454,14 @@ def _planar_setup(m: mujoco.MjModel, spec: Spec, d: mujoco.MjData, body: int):
     up = np.asarray(spec.up, float)
     n = d.xaxis[hinge].copy()
     key = bd.key_path(spec, "contact")
-    if abs(float(n @ up)) > 1e-9:
-        tilt = math.asin(min(1.0, abs(float(n @ up)) / float(np.linalg.norm(up))))
-        raise SpecError(f"{key}: the planar root's hinge '{m.joint(hinge).name}' axis "
-                        f"{np.round(n, 6).tolist()} is not horizontal (up = {list(spec.up)}; "
-                        f"{tilt:.2g} rad off, a planar analysis allows 1e-09)")
+    bd.axis_tolerance(float(n @ up) / float(np.linalg.norm(up)), 1e-9, key,
+                      f"the planar root's hinge '{m.joint(hinge).name}' axis "
+                      f"{np.round(n, 6).tolist()} is off horizontal (up = {list(spec.up)})",
+                      ": a planar analysis needs a horizontal hinge")
     for s in (s1, s2):
-        if abs(float(d.xaxis[s] @ n)) > 1e-9:
-            raise SpecError(f"{key}: slide '{m.joint(s).name}' of the planar root moves out of the "
-                            f"plane of the hinge '{m.joint(hinge).name}'")
+        bd.axis_tolerance(float(d.xaxis[s] @ n), 1e-9, key,
+                          f"slide '{m.joint(s).name}' of the planar root moves out of the "
+                          f"plane of the hinge '{m.joint(hinge).name}'", "")
     xhat = np.cross(up, n)
     A = np.array([[d.xaxis[s] @ xhat, d.xaxis[s] @ up] for s in (s1, s2)])
     if abs(np.linalg.det(A)) < 1e-6:

@@ -106,11 +106,12 @@ def bind_joints(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjD
                  "line": "one hinge (the knife edge)"}[contact.type]
         raise SpecError(f"{bd.key_path(spec, key)}: {contact.type} contact needs {valid}; got "
                         + ", ".join(f"'{m.joint(j).name}' ({k})" for j, k in zip(jids, kinds)))
-    if frame.scalar and abs(float(frame.n @ up)) > 1e-9:
-        raise SpecError(f"{bd.key_path(spec, key)}: the contact hinge axis "
-                        f"{np.round(frame.n, 6).tolist()} is not horizontal (up = {list(spec.up)}; "
-                        f"{_tilt(frame.n, up):.2g} rad off, a planar or line analysis allows "
-                        "1e-09)")
+    if frame.scalar:
+        bd.axis_tolerance(float(frame.n @ up) / float(np.linalg.norm(up)), 1e-9,
+                          bd.key_path(spec, key), f"the contact hinge axis "
+                          f"{np.round(frame.n, 6).tolist()} is off horizontal (up = "
+                          f"{list(spec.up)})", ": a planar or line analysis needs a horizontal "
+                          "hinge")
 
     robot_jids, _, robot_dofs = bd.robot(m, root)
     dof_pos = {int(v): i for i, v in enumerate(robot_dofs)}
@@ -126,11 +127,3 @@ def bind_joints(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjD
     mapping = make(names, np.arange(npass), np.arange(npass, len(theta_dofs)),
                    [dof_pos[v] for v in theta_dofs], anchor, frame)
     return bd.make_problem(loaded, spec, mapping, frame, root, act, contact_names, ground_joints)
-
-
-def _tilt(n: np.ndarray, up: np.ndarray) -> float:
-    """The angle [rad] between axis ``n`` and the horizontal plane of ``up``."""
-    import math
-
-    c = abs(float(n @ up)) / (float(np.linalg.norm(n)) * float(np.linalg.norm(up)))
-    return math.asin(min(1.0, c))

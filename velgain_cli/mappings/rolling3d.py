@@ -184,9 +184,9 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
         lin_d = [int(m.jnt_dofadr[j]) for j in jids[:3]]
         ball = jids[3]
     for j, e in zip(jids[:3] if kinds != ["free"] else [], np.eye(3)):
-        if np.linalg.norm(np.cross(d.xaxis[j], e)) > 1e-9:
-            raise SpecError(f"{bd.key_path(spec, key)}: slide '{m.joint(j).name}' must move along "
-                            f"world {e.tolist()}")
+        bd.axis_tolerance(float(np.linalg.norm(np.cross(d.xaxis[j], e))), 1e-9,
+                          bd.key_path(spec, key), f"slide '{m.joint(j).name}' is off world "
+                          f"{e.tolist()}", f": it must move along world {e.tolist()}")
     if np.linalg.norm(np.cross(up, [0, 0, 1])) > 1e-9:
         raise SpecError(f"{bd.key_path(spec, 'up')}: spatial rolling takes up = [0, 0, 1]")
     fb = bd.foot_body(m, spec, foot.body, body)
