@@ -255,14 +255,14 @@ def test_axes_off_by_more_than_rounding_are_refused_with_the_angle(tmp_path):
     with pytest.raises(SpecError) as e:
         problem_from(knee, "contact: {type: point, joint: q1}\n", tmp_path)
     msg = str(e.value)
-    assert "joint 'q2'" in msg and "by 0.002 rad, more than the 0.001 rad" in msg
+    assert "joint 'q2'" in msg and "by 0.002 rad (up to 0.001 rad is taken for a rounded" in msg
     assert "use type: line" in msg and "actuated:" in msg and "\n" not in msg
     p = problem_from(knee, "contact: {type: line, joint: q1}\n", tmp_path)
     assert p.actuated_names == ("q2",)
     with pytest.raises(SpecError, match=r"contact.joint: the contact hinge axis \[0.0, -0.999998, "
                                         r"0.002\] is off horizontal \(up = \[0.0, 0.0, 1.0\]\) by "
-                                        r"0.002 rad, more than the 0.001 rad a rounded angle "
-                                        r"explains: a planar or line analysis needs a horizontal"):
+                                        r"0.002 rad \(up to 0.001 rad is taken for a rounded "
+                                        r"angle\): a planar or line analysis needs a horizontal"):
         problem_from(_rounded(base, "q1", f"0 -1 {s}"), "contact: {type: point, joint: q1}\n",
                      tmp_path)
 
@@ -301,3 +301,14 @@ def test_root_axes_off_by_rounded_angles_are_analysed_with_a_warning(kind, tmp_p
     a, b = _planar_values(exact, q), _planar_values(p, q)
     dev = np.max(np.abs(b - a) / np.abs(a))
     assert 0 < dev < 2e-4
+
+
+def test_a_contact_hinge_vertical_but_for_rounding_is_called_vertical(tmp_path):
+    """A contact hinge 6e-6 rad off the vertical (a so100 arm's first joint) is refused as
+    vertical, not as 1.6 rad off horizontal."""
+    xml = _rounded(two_r_xml(1.0, 0.05, 0.1, 0.0, 2.0, 0.05, 0.5, 0.2), "q1",
+                   f"0 {math.sin(6e-6)!r} 1")
+    with pytest.raises(SpecError, match=r"contact.joint: the contact hinge axis \[0.0, 6e-06, 1.0\] "
+                                        r"is vertical \(up = \[0.0, 0.0, 1.0\]\): a hinge about "
+                                        r"the vertical cannot topple"):
+        problem_from(xml, "contact: {type: point, joint: q1}\n", tmp_path)

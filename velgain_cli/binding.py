@@ -343,7 +343,7 @@ AXIS_ROUNDED = 1e-3
 def axis_tolerance(sin_off: float, exact: float, where: str, what: str, refusal: str) -> None:
     """Accept an axis off where the analysis needs it by the angle whose sine is ``sin_off``:
     silently up to ``exact`` [rad], with a :class:`~velgain_cli.model.ModelWarning` up to
-    :data:`AXIS_ROUNDED`; beyond it refuse: ``{where}: {what} by <angle> rad, ...{refusal}``."""
+    :data:`AXIS_ROUNDED`; beyond it refuse: ``{where}: {what} by <angle> rad (...){refusal}``."""
     import warnings
 
     angle = math.asin(min(1.0, abs(float(sin_off))))
@@ -354,8 +354,8 @@ def axis_tolerance(sin_off: float, exact: float, where: str, what: str, refusal:
                       "analysed as if it were exact: the gains move by about that fraction of "
                       "their size or less", mdl.ModelWarning, stacklevel=3)
         return
-    raise SpecError(f"{where}: {what} by {angle:.2g} rad, more than the {AXIS_ROUNDED:g} rad a "
-                    f"rounded angle explains{refusal}")
+    raise SpecError(f"{where}: {what} by {angle:.2g} rad (up to {AXIS_ROUNDED:g} rad is taken "
+                    f"for a rounded angle){refusal}")
 
 
 def planar_check(m, d, spec: Spec, act, n) -> None:

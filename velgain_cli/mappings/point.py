@@ -8,6 +8,7 @@ one ball joint or three hinges meeting in a point; line = one hinge, the 3D knif
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
@@ -84,7 +85,8 @@ def bind_joints(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjD
     kinds = [mdl.joint_kind(m, j) for j in jids]
     up = np.asarray(spec.up)
     anchor = d.xanchor[jids[0]].copy()
-    if kinds == ["hinge"] and abs(float(d.xaxis[jids[0]] @ up) / np.linalg.norm(up)) > 1 - 1e-12:
+    if kinds == ["hinge"] and abs(float(d.xaxis[jids[0]] @ up) / np.linalg.norm(up)) > \
+            math.cos(bd.AXIS_ROUNDED):  # vertical, rounded angles included
         raise SpecError(f"{bd.key_path(spec, key)}: the contact hinge axis "
                         f"{np.round(d.xaxis[jids[0]], 6).tolist()} is vertical (up = "
                         f"{list(spec.up)}): a hinge about the vertical cannot topple")
