@@ -320,3 +320,33 @@ def test_forked_workers_equal_single_process():
     assert one.keys() == two.keys()
     for k in one:
         np.testing.assert_array_equal(one[k], two[k])
+
+
+def test_column_crossings_gathered_block_by_block_equal_the_whole_array():
+    """A streamed map's crossings along its first axis, gathered a few rows at a time with what
+    each column carries over, are the whole-array ones (grid._crossings: neighbours of opposite
+    sign, runs of near-zeros between opposite signs, NaN breaking a line) — same points, same
+    order — on random grids full of zeros, NaNs and round-off, split at random rows."""
+    from velgain_cli.grid import ColumnCrossings, _crossings, _masks
+
+    rng = np.random.default_rng(1)
+    found = 0
+    for trial in range(300):
+        nx, ny = int(rng.integers(1, 40)), int(rng.integers(1, 12))
+        Z = rng.normal(size=(nx, ny))
+        Z[rng.random((nx, ny)) < rng.random() * 0.4] = 0.0
+        Z[rng.random((nx, ny)) < rng.random() * 0.2] = np.nan
+        Z[rng.random((nx, ny)) < 0.05] = 1e-14
+        x = np.sort(rng.normal(size=nx)) if trial % 2 else np.linspace(-1.0, 2.0, nx)
+        ref = _crossings(x, Z, 1e-12, axis=0, masks=_masks(Z, 1e-12))
+        cc = ColumnCrossings(x, 1e-12, ny)
+        r = 0
+        while r < nx:
+            k = int(rng.integers(1, 6))
+            cc.add(r, Z[r:r + k])
+            r += k
+        got = cc.result()
+        np.testing.assert_array_equal(got[0], ref[0])
+        np.testing.assert_array_equal(got[1], ref[1])
+        found += len(ref[0])
+    assert found > 1000  # crossings of every kind were compared

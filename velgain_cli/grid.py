@@ -246,6 +246,70 @@ def _masks(Z: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
         return np.abs(Z) > tol, Z < 0
 
 
+class ColumnCrossings:
+    """Sign changes along the first axis of a map whose rows come a block at a time: the same
+    points in the same order as ``_crossings(x, Z, tol, axis=0, masks=_masks(Z, tol))`` of the
+    whole array (its rules: values within ``tol`` of zero are skipped, a run of them between
+    opposite signs is one crossing at the run's middle, NaN breaks a line), with what each
+    column carries from one block to the next — its last value beyond ``tol`` and that row,
+    its last NaN's row — instead of the whole columns."""
+
+    def __init__(self, x: np.ndarray, tol: float, columns: int) -> None:
+        self.x, self.tol = np.asarray(x, float), tol
+        self.last = np.full(columns, -1, np.int64)  # row of the last value beyond tol
+        self.value = np.zeros(columns)  # that value
+        self.nan = np.full(columns, -1, np.int64)  # row of the last NaN
+        self.cols: list[np.ndarray] = []
+        self.pos: list[np.ndarray] = []
+
+    def add(self, r0: int, Z: np.ndarray) -> None:
+        """Rows ``r0``, ``r0 + 1``, ... of the map: ``Z`` (rows, columns)."""
+        Z = np.asarray(Z, float)
+        R, n = Z.shape
+        big, neg = _masks(Z, self.tol)
+        # rows counted from the carried one (0), the block's from 1: per point, the last row
+        # beyond tol before it, that value's sign and the last NaN's row up to it
+        idx = np.arange(1, R + 1, dtype=np.int32)[:, None]
+        seen = np.empty((R + 1, n), np.int32)
+        seen[0] = np.where(self.last >= 0, 0, -1)
+        seen[1:] = np.where(big, idx, -1)
+        np.maximum.accumulate(seen, axis=0, out=seen)
+        sign = np.empty((R + 1, n), np.int8)
+        sign[0] = np.where(self.value < 0, -1, 1)
+        sign[1:] = np.where(neg, -1, 1)
+        prev = seen[:-1]
+        turned = np.take_along_axis(sign, np.maximum(prev, 0), axis=0) != sign[1:]
+        nan = np.empty((R + 1, n), np.int32)
+        nan[0] = np.where(self.nan > self.last, 0, -1)  # a NaN after the carried value breaks it
+        nan[1:] = np.where(np.isnan(Z), idx, -1)
+        np.maximum.accumulate(nan, axis=0, out=nan)
+        k, c = np.nonzero(big & (prev >= 0) & turned & (nan[1:] < prev))
+        pl = prev[k, c]
+        inside = pl > 0
+        p = np.where(inside, pl - 1 + r0, self.last[c])
+        a = np.where(inside, Z[np.maximum(pl - 1, 0), c], self.value[c])
+        b = Z[k, c]
+        i = k + r0
+        x, m = self.x, len(self.x)
+        adjacent = i == p + 1
+        self.cols.append(c)
+        self.pos.append(np.where(adjacent, x[p] + (x[i] - x[p]) * a / np.where(adjacent, a - b, 1.0),
+                                 0.5 * (x[np.minimum(p + 1, m - 1)] + x[np.maximum(i - 1, 0)])))
+        last = seen[-1]
+        moved = np.nonzero(last > 0)[0]
+        self.value[moved] = Z[last[moved] - 1, moved]
+        self.last[moved] = last[moved] - 1 + r0
+        hit = np.nonzero(nan[-1] > 0)[0]
+        self.nan[hit] = nan[-1][hit] - 1 + r0
+
+    def result(self) -> tuple[np.ndarray, np.ndarray]:
+        """(column indices, positions along the first axis), ordered as ``_crossings``'s."""
+        cols = np.concatenate(self.cols) if self.cols else np.zeros(0, np.int64)
+        pos = np.concatenate(self.pos) if self.pos else np.zeros(0)
+        order = np.lexsort((pos, cols))
+        return cols[order], pos[order]
+
+
 def zero_crossings_1d(x: np.ndarray, z: np.ndarray, tol: float = ZERO_TOL) -> np.ndarray:
     """Positions where ``z(x)`` changes sign, linearly interpolated (see :func:`_crossings`)."""
     return _crossings(np.asarray(x, float), z, tol)[1]

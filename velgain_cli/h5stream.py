@@ -62,7 +62,7 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
     from . import api
     from . import evaluate as ev
     from .errors import BudgetError
-    from .grid import SummaryStats, _crossings, _masks, crossable
+    from .grid import ColumnCrossings, SummaryStats, _crossings, _masks, crossable
     from .model import joint_id
     from .names import h5_name
     from .tables import H5Grid, _base_attrs, atomic_path, h5_attrs, h5_header, h5_path, write_h5_extras
@@ -91,6 +91,8 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
         raise BudgetError(
             f"--memory: one row of the {nx} x {ny} grid needs {format_size(ny * per_point)}, more "
             f"than half the memory budget of {format_size(budget)}; raise it (--memory SIZE)")
+    if rows_per_block < nx:  # blocks: each written while the next is evaluated, two in memory
+        rows_per_block = max(1, rows_per_block // 2)
     rows_per_block = min(nx, rows_per_block)
     chunk = int(min(ev.CHUNK, max(1, (budget // 4) // (2 * work))))
     m = problem.model
@@ -98,11 +100,14 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
     stats = SummaryStats(wanted)
     scalar_keys = [k for k, v in one.items() if v.ndim == 1 and crossable(*k) and k[1] in wanted]
     row_zero: dict = {k: [] for k in scalar_keys}
-    done = 0
     first: np.ndarray | None = None
     same = True
     zero = {}
     slab = max(1, min(ny, int((budget // 4) // max(1, nx * 8 * 3))))  # columns read at once
+    # crossings along the first axis of a map in blocks: what each column carries over, and
+    # rows at a time of at most a sixteenth of the budget in transient masks (~32 B a point)
+    columns = {k: ColumnCrossings(ax_x.values, ZERO_TOL, ny) for k in scalar_keys}
+    slab_rows = max(1, int((budget // 16) // max(1, 32 * ny)))
     with contextlib.ExitStack() as stack:
         opened: dict = {}
 
@@ -125,6 +130,38 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
                 dsets[key] = ds
             opened.update(f=f, out=out, dsets=dsets)
 
+        def account(r0: int, r1: int, block: dict, whole: bool) -> None:
+            """A written block's share of the summary, the base pose and the crossings."""
+            nonlocal first, same
+            stats.add(block)
+            if ("base_pose", "") in block:  # the base's pose: shared by every point?
+                bp = block[("base_pose", "")]
+                first = bp[0].copy() if first is None else first
+                same = same and bool(np.allclose(bp, first, rtol=0, atol=1e-12))
+            for key in scalar_keys:
+                Z = block[key].reshape(r1 - r0, ny)
+                r, py = _crossings(ax_y.values, Z, ZERO_TOL, axis=1, masks=_masks(Z, ZERO_TOL))
+                row_zero[key].append(np.column_stack([ax_x.values[r + r0], py]))
+                if whole:  # the columns are in memory too
+                    zero[key] = np.concatenate(row_zero[key] + _column_crossings(
+                        ax_x.values, ax_y.values, Z, slab)).reshape(-1, 2)
+                    continue
+                for s0 in range(0, r1 - r0, slab_rows):  # along the columns, block by block
+                    columns[key].add(r0 + s0, Z[s0:s0 + slab_rows])
+
+        previous: list = []  # the block evaluated last, (r0, r1, results), not yet written
+
+        def write_previous() -> None:
+            """Write and account the previous block: called while the worker evaluates the
+            next one (it takes more of that block's pieces meanwhile), or at the end."""
+            open_file()
+            if not previous:
+                return
+            r0, r1, block = previous.pop()
+            for k, a in block.items():
+                opened["dsets"][k][r0:r1] = a.reshape((r1 - r0, ny) + a.shape[1:])
+            account(r0, r1, block, False)
+
         for r0 in range(0, nx, rows_per_block):
             r1 = min(nx, r0 + rows_per_block)
 
@@ -135,50 +172,40 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
                 qq[:, cols[1]] = ax_y.values[j]
                 return qq
 
-            tick = None if progress is None else (lambda n, d=done: progress(d + n))
+            tick = None if progress is None else (lambda n, d=r0 * ny: progress(d + n))
             block = ev.evaluate_fields(problem, qpos_of, (r1 - r0) * ny, wanted, method,
                                        tick, workers=workers, chunk=chunk, total=nx * ny,
-                                       meanwhile=open_file)
-            open_file()
+                                       meanwhile=write_previous)
+            write_previous()  # where the block was evaluated without a worker
+            if r0 > 0 or r1 < nx:
+                previous.append((r0, r1, block))
+                del block
+                continue
+            # one block: its datasets written whole, half compressed by a forked helper
             dsets = opened["dsets"]
-            whole = r0 == 0 and r1 == nx  # one block: its datasets written whole
             items = [(dsets[k], a.reshape((r1 - r0, ny) + a.shape[1:])) for k, a in block.items()]
-            pending = _write_whole(items, workers, budget) if whole else None
+            pending = _write_whole(items, workers, budget)
             if pending is None:
                 for ds, a in items:
                     ds[r0:r1] = a
             try:
-                stats.add(block)
-                if ("base_pose", "") in block:  # the base's pose: shared by every point?
-                    bp = block[("base_pose", "")]
-                    first = bp[0].copy() if first is None else first
-                    same = same and bool(np.allclose(bp, first, rtol=0, atol=1e-12))
-                for key in scalar_keys:
-                    Z = block[key].reshape(r1 - r0, ny)
-                    r, py = _crossings(ax_y.values, Z, ZERO_TOL, axis=1,
-                                       masks=_masks(Z, ZERO_TOL))
-                    row_zero[key].append(np.column_stack([ax_x.values[r + r0], py]))
-                    if whole:  # the columns are in memory too (not read back from the file)
-                        zero[key] = np.concatenate(row_zero[key] + _column_crossings(
-                            ax_x.values, ax_y.values, Z, slab)
-                        ).reshape(-1, 2)
+                account(r0, r1, block, True)
             except BaseException:
                 if pending is not None:
                     pending.abandon()
                 raise
             if pending is not None:
                 pending.finish()
-            done += (r1 - r0) * ny
             del block, items
+        write_previous()  # the last block
         if not opened:  # no block (cannot happen: nx >= 1), still a valid file
             open_file()
         f, out, dsets = opened["f"], opened["out"], opened["dsets"]
-        # crossings along the first axis: whole columns, in slabs read back from the file
-        for key in scalar_keys:
+        for key in scalar_keys:  # blocks: the crossings along the first axis gathered above
             if key not in zero:
-                zero[key] = np.concatenate(row_zero[key] + _column_crossings(
-                    ax_x.values, ax_y.values, dsets[key], slab)
-                ).reshape(-1, 2)
+                c, px = columns[key].result()
+                zero[key] = np.concatenate(
+                    row_zero[key] + [np.column_stack([px, ax_y.values[c]])]).reshape(-1, 2)
         if first is not None:
             _base_attrs(f, problem, first[None, :], same)
         write_h5_extras(f, out, [ax_x.name, ax_y.name], zero, None, problem)
