@@ -36,6 +36,27 @@ def test_public_api_names():
     assert callable(vg.gains) and callable(vg.map)
 
 
+def test_evaluate_is_the_module_before_and_after_loads(tmp_path):
+    """``vg.evaluate`` is the lower layer's module whenever it is asked for (a cached function
+    of that name once shadowed the module, and the streamed map, which imports the module by
+    that name, then failed)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np, velgain_cli as vg\n"
+        "first = vg.evaluate\n"
+        "p = vg.load('triple_pendulum_initial')\n"
+        "assert first is vg.evaluate and first.__name__ == 'velgain_cli.evaluate'\n"
+        "ev = vg.evaluate.evaluate(p, np.atleast_2d(p.configuration({'q2': 0.3})))\n"
+        "assert isinstance(ev, vg.Evaluation)\n"
+        "from velgain_cli.h5stream import map_to_h5\n"
+        f"map_to_h5(p, 'q2=0:1:5', 'q3=0:1:5', {str(tmp_path / 'm.h5')!r}, 'cmd')\n"
+        "print('ok')\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr
+
+
 @pytest.mark.parametrize("model, q", [
     ("triple_pendulum_initial", {"q2": 0.4, "q3": -0.3}),
     ("spatial_double_pendulum", {"hx": 0.2, "hy": -0.1}),

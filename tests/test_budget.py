@@ -334,3 +334,40 @@ def test_json_rows_with_a_percent_in_a_name():
     write(np.array([[0.25, 0.0], [np.nan, 4.0]]))
     rows = [json.loads(line) for line in out.getvalue().splitlines()]
     assert rows == [{"q%1.G_omega": 0.25, "status": 0}, {"q%1.G_omega": None, "status": 4}]
+
+
+@pytest.mark.parametrize("fmt", ["csv", "json"])
+def test_table_on_a_raw_or_non_utf8_stream_loses_nothing(fmt):
+    """Under an unbuffered stdout (python -u: a text stream straight over a raw file that may
+    take part of each write) every byte arrives; a stream in another encoding gets the rows
+    in its own encoding, like the header (not UTF-8 bytes under UTF-16 text)."""
+    import io
+
+    from velgain_cli.tables import stream_grid
+
+    class Trickle(io.RawIOBase):  # takes at most 4096 bytes a call, as a pipe may
+        def __init__(self) -> None:
+            self.data = bytearray()
+
+        def writable(self) -> bool:
+            return True
+
+        def write(self, b) -> int:
+            b = bytes(b)[:4096]
+            self.data += b
+            return len(b)
+
+    run = vg.sweep(vg.load("spatial_double_pendulum"), "hx=-1:1:3001")
+    ref = io.StringIO()
+    stream_grid(ref, run.grid, fmt, rows=700, workers=1)
+    raw = Trickle()
+    text = io.TextIOWrapper(raw, encoding="utf-8", write_through=True)
+    stream_grid(text, run.grid, fmt, rows=700, workers=2)
+    text.flush()
+    assert raw.data.decode() == ref.getvalue()
+    assert len(ref.getvalue()) > 10 * 4096
+    wide = io.BytesIO()
+    text16 = io.TextIOWrapper(wide, encoding="utf-16", newline="")
+    stream_grid(text16, run.grid, fmt, rows=700, workers=1)
+    text16.flush()
+    assert wide.getvalue().decode("utf-16") == ref.getvalue()

@@ -120,6 +120,39 @@ def test_streamed_map_file_equals_the_in_memory_one(tmp_path, name, x, y, gains,
     xr.open_dataset(b, engine="h5netcdf", group=f"gains/{run.axes[0].name}")
 
 
+def test_streamed_map_in_blocks_with_a_worker_equals_the_in_memory_one(tmp_path, monkeypatch):
+    """Blocks large enough for the forked worker (each written while it evaluates the next):
+    the same file and summary as the in-memory map."""
+    import os
+
+    from velgain_cli import evaluate as ev
+    from velgain_cli.h5stream import map_to_h5
+
+    forks = []
+    real = os.fork
+
+    def fork() -> int:
+        pid = real()
+        if pid:
+            forks.append(pid)
+        return pid
+
+    monkeypatch.setattr(ev.os, "fork", fork)
+    p = vg.load("triple_pendulum_initial")
+    x, y, gains = "q2=-3:3:240", "q3=-3.2:3.2:101", "G_omega,G_v"
+    run = vg.map(p, x, y, gains=gains)
+    a, b = tmp_path / "mem.h5", tmp_path / "stream.h5"
+    write_h5(a, p, run.grid, "cmd", zero=run.zero)
+    res = map_to_h5(p, x, y, b, "cmd", gains=gains, memory=4_000_000, workers=2)
+    assert len(forks) >= 2  # several blocks, each with its worker
+    A, B = _h5_items(a), _h5_items(b)
+    assert A.keys() == B.keys()
+    for k in A:
+        np.testing.assert_array_equal(A[k][0], B[k][0], err_msg=k)
+    assert res.summary() == run.summary()
+    assert sum(len(v) for v in run.zero.values()) > 0
+
+
 def _stored(path):
     """Every dataset's values and, for chunked ones, each stored chunk's offset, filter mask and
     whether it is compressed (smaller than the raw chunk)."""

@@ -303,3 +303,53 @@ def test_area_contact_gravity(tmp_path):
     q = a.configuration({"hip": "0.4"})
     assert gains_at(b, q).result.G_omega[0, 0] == pytest.approx(
         gains_at(a, q).result.G_omega[0, 0], rel=1e-13)
+
+
+@pytest.mark.parametrize("flip", ["x", "y", "z", "xyz"])
+def test_sphere_slides_written_along_minus_axes_give_the_same_gains(tmp_path, capsys, flip):
+    """Spatial rolling with world slides written along −x, −y or −z (the same robot) gives the
+    same gains as the shipped sphere balancer, and MuJoCo's simulation of the flipped model
+    (verify) agrees: the slides' signs are the model's, not assumed."""
+    import json
+
+    from velgain_cli.cli import main
+
+    xml = (MODELS / "sphere_balancer.xml").read_text()
+    for s in flip:
+        e = {"x": "1 0 0", "y": "0 1 0", "z": "0 0 1"}[s]
+        xml = xml.replace(f'<joint name="{s}" type="slide" axis="{e}"/>',
+                          f'<joint name="{s}" type="slide" axis="{e.replace("1", "-1")}"/>')
+    assert xml.count('axis="-1') + xml.count('axis="0 -1') + xml.count('axis="0 0 -1') == len(flip)
+    (tmp_path / "flipped.xml").write_text(xml)
+    spec = (MODELS / "sphere_balancer.yaml").read_text().replace("sphere_balancer.xml",
+                                                                 "flipped.xml")
+    (tmp_path / "flipped.yaml").write_text(spec)
+    q = ["-q", "bx=0.2", "-q", "by=0.3", "-q", "roll=rpy:0.3,-0.2,0.5"]
+    out = {}
+    for name, model in (("shipped", "sphere_balancer"), ("flipped", str(tmp_path / "flipped.xml"))):
+        argv = ["gains", model, "-f", "json", *q]
+        if name == "flipped":
+            argv += ["-s", str(tmp_path / "flipped.yaml")]
+        assert main(argv) == 0
+        out[name] = json.loads(capsys.readouterr().out)["gains"]
+    for d in out["shipped"]:
+        for g in ("G_omega", "G_v", "G_m", "G_o"):
+            np.testing.assert_allclose(out["flipped"][d][g], out["shipped"][d][g], rtol=1e-12,
+                                       atol=1e-14)
+    assert main(["verify", str(tmp_path / "flipped.xml"), "-s", str(tmp_path / "flipped.yaml"),
+                 "-f", "json", *q]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["passed"] and max(c["relative"] for c in rep["checks"]) < 1e-5
+
+
+def test_spatial_rolling_refuses_up_pointing_down():
+    """up = [0, 0, -1] was taken (the check saw only the axis, not its sense)."""
+    from velgain_cli.model import load_model
+    from velgain_cli.problem import bind
+    from velgain_cli.spec import parse_spec
+
+    spec = (MODELS / "sphere_balancer.yaml").read_text().replace("model: sphere_balancer.xml\n",
+                                                                 "up: [0, 0, -1]\n")
+    with pytest.raises(SpecError, match=r"up: spatial rolling takes up = \[0, 0, 1\]; got "
+                                        r"\[0.0, 0.0, -1.0\]"):
+        bind(load_model(MODELS / "sphere_balancer.xml"), parse_spec(spec))

@@ -33,13 +33,17 @@ __version__ = "0.2.0"
 _EXPORTS = {
     "load": "api", "gains": "api", "map": "api", "sweep": "api", "sweep_path": "api",
     "contact_info": "api", "GainsResult": "api", "GridRun": "api",
-    "Problem": "binding", "evaluate": "evaluate", "Evaluation": "evaluate",
+    "Problem": "binding", "Evaluation": "evaluate",
     "parse_spec": "spec", "load_spec": "spec", "Spec": "spec",
     "load_model": "model", "shipped_models": "model",
     "bind": "problem", "build_problem": "problem",
     "VelgainError": "errors", "SpecError": "errors", "ModelError": "errors",
     "InputError": "errors", "UnknownName": "errors",
 }
+
+#: lower layers reached as ``vg.<name>`` (modules: a module and a function of one name cannot
+#: both be the package's attribute — importing the module makes it that, whatever was there)
+_MODULES = ("evaluate",)
 
 __all__ = sorted(_EXPORTS) + ["__version__"]
 
@@ -49,6 +53,8 @@ def __getattr__(name: str) -> Any:
         value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
         globals()[name] = value
         return value
+    if name in _MODULES:
+        return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'velgain_cli' has no attribute {name!r}")
 
 

@@ -354,7 +354,7 @@ def axis_tolerance(sin_off: float, exact: float, where: str, what: str, refusal:
                       "analysed as if it were exact: the gains move by about that fraction of "
                       "their size or less", mdl.ModelWarning, stacklevel=3)
         return
-    raise SpecError(f"{where}: {what} by {angle:.2g} rad (up to {AXIS_ROUNDED:g} rad is taken "
+    raise SpecError(f"{where}: {what} by {angle:.3g} rad (up to {AXIS_ROUNDED:g} rad is taken "
                     f"for a rounded angle){refusal}")
 
 

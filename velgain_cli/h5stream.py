@@ -91,7 +91,10 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
         raise BudgetError(
             f"--memory: one row of the {nx} x {ny} grid needs {format_size(ny * per_point)}, more "
             f"than half the memory budget of {format_size(budget)}; raise it (--memory SIZE)")
-    if rows_per_block < nx:  # blocks: each written while the next is evaluated, two in memory
+    # blocks: each written while the next is evaluated, two in memory (of rows of at most a
+    # quarter of the budget each; a row of more is evaluated and written before the next)
+    overlap = rows_per_block >= 2
+    if rows_per_block < nx:
         rows_per_block = max(1, rows_per_block // 2)
     rows_per_block = min(nx, rows_per_block)
     chunk = int(min(ev.CHUNK, max(1, (budget // 4) // (2 * work))))
@@ -140,6 +143,8 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
                 same = same and bool(np.allclose(bp, first, rtol=0, atol=1e-12))
             for key in scalar_keys:
                 Z = block[key].reshape(r1 - r0, ny)
+                if not np.isfinite(Z).all():  # ±inf breaks a line like NaN (as in memory)
+                    Z = np.where(np.isfinite(Z), Z, np.nan)
                 r, py = _crossings(ax_y.values, Z, ZERO_TOL, axis=1, masks=_masks(Z, ZERO_TOL))
                 row_zero[key].append(np.column_stack([ax_x.values[r + r0], py]))
                 if whole:  # the columns are in memory too
@@ -180,6 +185,8 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
             if r0 > 0 or r1 < nx:
                 previous.append((r0, r1, block))
                 del block
+                if not overlap:
+                    write_previous()
                 continue
             # one block: its datasets written whole, half compressed by a forked helper
             dsets = opened["dsets"]

@@ -4,8 +4,10 @@ a temporary file beside the target, renamed into place only when complete."""
 from __future__ import annotations
 
 import contextlib
+import errno
 import io
 import math
+import os
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
@@ -362,14 +364,26 @@ def stream_grid(out: TextIO, grid, fmt: str, rows: int = STREAM_ROWS,
 
 class TableWriter:
     """A ``csv``/``json`` table of these columns (status last) on ``out``: the header written
-    at once, then blocks of rows, each formatted as a whole (:func:`csv_bytes`,
-    :func:`json_rows`). Calling it with a block ``M`` (rows, columns) writes that block."""
+    at once, then blocks of rows, each formatted a piece at a time (:func:`csv_bytes`,
+    :func:`json_bytes`). Calling it with a block ``M`` (rows, columns) writes that block.
+
+    The rows go straight to the bytes under a UTF-8 text stream (``out.buffer``: no decoding
+    and encoding again), every byte of them (an unbuffered stdout, ``python -u``, may take
+    part of a write); any other stream gets text. A ``TextIOWrapper`` made with
+    ``newline="\r\n"`` is not seen as translating: give such a stream without ``.buffer``."""
 
     def __init__(self, out: TextIO, names: list[str], fmt: str) -> None:
+        import codecs
         import json
 
         self.out, self.fmt = out, fmt
-        self._raw = getattr(out, "buffer", None)  # a text file over bytes: no decode + encode
+        raw = getattr(out, "buffer", None)
+        try:
+            utf8 = codecs.lookup(getattr(out, "encoding", None) or "ascii").name == "utf-8"
+        except LookupError:
+            utf8 = False
+        # a text file over bytes, UTF-8, not turning "\n" into os.linesep: no decode + encode
+        self._raw = raw if utf8 and os.linesep == "\n" else None
         self._buf = bytearray()  # what a helper sends (TableWriter.blocks), reused
         if fmt == "csv":
             out.write(",".join(csv_quote(n) for n in names) + "\n")
@@ -377,10 +391,6 @@ class TableWriter:
             keys = [json.dumps(n) for n in names]
             self._pieces = [p.encode() for p in
                             ["{" + keys[0] + ": "] + [f", {k}: " for k in keys[1:]]]
-
-    def text(self, M: np.ndarray) -> bytes:
-        """The block's lines, UTF-8."""
-        return b"".join(self.parts(M))
 
     def parts(self, M: np.ndarray) -> list[bytes]:
         """The block's lines, UTF-8, formatted :data:`PIECE_ROWS` rows at a time."""
@@ -398,7 +408,13 @@ class TableWriter:
             return
         self.out.flush()  # what was written as text first
         for data in parts:
-            self._raw.write(data)
+            view = memoryview(data)
+            while view:  # a raw (unbuffered) file may take part of it
+                n = self._raw.write(view)
+                if n is None:  # a non-blocking stdout that is full
+                    raise BlockingIOError(errno.EAGAIN, "write could not complete without "
+                                          "blocking")
+                view = view[n:]
 
     def blocks(self, count: int, block: Callable[[int], np.ndarray],
                workers: int | None = 1) -> None:
@@ -408,7 +424,6 @@ class TableWriter:
         both, so the text costs about half the time; the helper's text comes through a pipe,
         a piece of :data:`PIECE_ROWS` rows at a time (the table stops at the end of a line if
         it dies), and it dies with this process."""
-        import os
 
         from .evaluate import WorkerFailed, _describe, _Worker
         from .h5stream import _read_exact, read_into, send_record

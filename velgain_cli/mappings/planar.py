@@ -456,7 +456,7 @@ def _planar_setup(m: mujoco.MjModel, spec: Spec, d: mujoco.MjData, body: int):
     key = bd.key_path(spec, "contact")
     bd.axis_tolerance(float(n @ up) / float(np.linalg.norm(up)), 1e-9, key,
                       f"the planar root's hinge '{m.joint(hinge).name}' axis "
-                      f"{np.round(n, 6).tolist()} is off horizontal (up = {list(spec.up)})",
+                      f"{(np.round(n, 6) + 0.0).tolist()} is off horizontal (up = {list(spec.up)})",
                       ": a planar analysis needs a horizontal hinge")
     for s in (s1, s2):
         bd.axis_tolerance(float(d.xaxis[s] @ n), 1e-9, key,

@@ -88,7 +88,7 @@ def bind_joints(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjD
     if kinds == ["hinge"] and abs(float(d.xaxis[jids[0]] @ up) / np.linalg.norm(up)) > \
             math.cos(bd.AXIS_ROUNDED):  # vertical, rounded angles included
         raise SpecError(f"{bd.key_path(spec, key)}: the contact hinge axis "
-                        f"{np.round(d.xaxis[jids[0]], 6).tolist()} is vertical (up = "
+                        f"{(np.round(d.xaxis[jids[0]], 6) + 0.0).tolist()} is vertical (up = "
                         f"{list(spec.up)}): a hinge about the vertical cannot topple")
     if contact.type == "point" and kinds == ["hinge"]:
         frame = Frame.planar(up, d.xaxis[jids[0]])
@@ -111,7 +111,7 @@ def bind_joints(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjD
     if frame.scalar:
         bd.axis_tolerance(float(frame.n @ up) / float(np.linalg.norm(up)), 1e-9,
                           bd.key_path(spec, key), f"the contact hinge axis "
-                          f"{np.round(frame.n, 6).tolist()} is off horizontal (up = "
+                          f"{(np.round(frame.n, 6) + 0.0).tolist()} is off horizontal (up = "
                           f"{list(spec.up)})", ": a planar or line analysis needs a horizontal "
                           "hinge")
 

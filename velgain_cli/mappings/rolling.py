@@ -250,13 +250,13 @@ def bind_planar(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjD
     up = np.asarray(spec.up)
     n = d.xaxis[jids[2]].copy()
     bd.axis_tolerance(float(n @ up) / float(np.linalg.norm(up)), 1e-9, bd.key_path(spec, key),
-                      f"the roll hinge axis {np.round(n, 6).tolist()} is off horizontal (up = "
+                      f"the roll hinge axis {(np.round(n, 6) + 0.0).tolist()} is off horizontal (up = "
                       f"{list(spec.up)})", ": planar rolling needs a horizontal roll hinge")
     xhat = np.cross(up, n)
     for j, ax, label in ((jids[0], xhat, "up x n"), (jids[1], up, "up")):
         bd.axis_tolerance(float(np.linalg.norm(np.cross(d.xaxis[j], ax / np.linalg.norm(ax)))),
                           1e-9, bd.key_path(spec, key), f"slide '{m.joint(j).name}' is off "
-                          f"{label} = {np.round(ax, 6).tolist()}", f": it must move along {label}")
+                          f"{label} = {(np.round(ax, 6) + 0.0).tolist()}", f": it must move along {label}")
     foot = contact.foot
     assert foot is not None
     fb = bd.foot_body(m, spec, foot.body, body)

@@ -37,12 +37,14 @@ class Rolling3D(Mapping):
     """
 
     def __init__(self, model, lin_qadr, lin_dofs, ball, foot_body, semi_axes, center, up,
-                 robot_dofs, actuated_dofs, names, dependent: tuple[str, ...] = ()) -> None:
+                 robot_dofs, actuated_dofs, names, dependent: tuple[str, ...] = (),
+                 lin_sign=(1.0, 1.0, 1.0)) -> None:
         super().__init__(names, np.arange(3), np.arange(3, 3 + len(actuated_dofs)),
                          dependent=dependent)
         self.model = model
         self.data = mujoco.MjData(model)
         self.lin_qadr = list(lin_qadr)  # qpos addresses of x, y, z
+        self.lin_sign = [float(v) for v in lin_sign]  # +1 a slide along +e, −1 along −e
         pos = {int(v): i for i, v in enumerate(robot_dofs)}
         self.rows_lin = [pos[int(v)] for v in lin_dofs]
         self.ball = ball  # a ball joint, or a free joint (rotation dofs 3..5)
@@ -134,7 +136,7 @@ class Rolling3D(Mapping):
             np.matmul(R, M, out=P[:, :, :3])
         arm = cw - kin.xanchor[:, 0]  # contact − anchor (the height shift below cancels)
         h = cw @ up
-        out[:, self.lin_qadr[2]] = -h
+        out[:, self.lin_qadr[2]] = -h * self.lin_sign[2]
         cw -= h[:, None] * up
         G = np.zeros((N, self.nr, k))
         # −w_j × (contact − anchor) = arm × w_j, column by column (no 3-long inner loops)
@@ -145,6 +147,9 @@ class Rolling3D(Mapping):
             G[:, lx, j] = a1 * b2 - a2 * b1
             G[:, ly, j] = a2 * b0 - a0 * b2
             G[:, lz, j] = a0 * b1 - a1 * b0
+        for row, sign in zip(self.rows_lin, self.lin_sign):
+            if sign < 0:  # a slide written along −e: its rate is minus the velocity along e
+                G[:, row, :3] *= -1.0
         G[:, self.rows_rot, np.arange(3)] = 1.0
         G[:, self.rows_a, np.arange(3, k)] = 1.0
         return MapResult(out, G, cw, P)
@@ -183,12 +188,16 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
         lin_q = [int(m.jnt_qposadr[j]) for j in jids[:3]]
         lin_d = [int(m.jnt_dofadr[j]) for j in jids[:3]]
         ball = jids[3]
-    for j, e in zip(jids[:3] if kinds != ["free"] else [], np.eye(3)):
+    lin_sign = [1.0, 1.0, 1.0]
+    for k, (j, e) in enumerate(zip(jids[:3] if kinds != ["free"] else [], np.eye(3))):
+        lin_sign[k] = 1.0 if float(d.xaxis[j] @ e) >= 0 else -1.0  # along e or along −e
         bd.axis_tolerance(float(np.linalg.norm(np.cross(d.xaxis[j], e))), 1e-9,
                           bd.key_path(spec, key), f"slide '{m.joint(j).name}' is off world "
-                          f"{e.tolist()}", f": it must move along world {e.tolist()}")
-    if np.linalg.norm(np.cross(up, [0, 0, 1])) > 1e-9:
-        raise SpecError(f"{bd.key_path(spec, 'up')}: spatial rolling takes up = [0, 0, 1]")
+                          f"{e.tolist()}", f": it must move along world {e.tolist()} (either "
+                          "way)")
+    if np.linalg.norm(np.cross(up, [0, 0, 1])) > 1e-9 or up[2] <= 0:
+        raise SpecError(f"{bd.key_path(spec, 'up')}: spatial rolling takes up = [0, 0, 1]; got "
+                        f"{list(spec.up)}")
     fb = bd.foot_body(m, spec, foot.body, body)
     robot_jids, _, robot_dofs = bd.robot(m, body)
     contact_names = tuple(m.joint(j).name for j in jids)
@@ -197,5 +206,5 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
     names = [f"{m.joint(ball).name}[{k}]" for k in range(3)] + act
     dependent = tuple(m.joint(j).name for j in jids[:3]) if kinds != ["free"] else ()
     mapping = Rolling3D(m, lin_q, lin_d, ball, fb, semi, foot.center, up, robot_dofs, act_dofs,
-                        names, dependent)
+                        names, dependent, lin_sign)
     return bd.make_problem(loaded, spec, mapping, Frame.spatial(up), body, act, contact_names)
