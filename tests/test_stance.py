@@ -302,3 +302,30 @@ def test_one_reachable_height_is_one_row(tmp_path):
     assert S.reachable_heights(p) == [pytest.approx(0.32, abs=1e-12)]
     res = S.study(p, S.configurations(p))
     assert [r.height for r in res.rows] == [pytest.approx(0.32, abs=1e-12)]
+
+
+def test_humanoid_legs_without_seeds_are_bent_at_their_pitch_hinges():
+    """G1 (six-joint legs: hip pitch, roll, yaw, knee, ankle pitch, roll) on both ankles with no
+    stance.seed: its legs are started bent at the hinges about the torso's lateral axis, so the
+    default table spans crouched to straight heights (it had no reachable height: the 2nd and
+    3rd joints bent are a humanoid's hip roll and yaw). Each height's feet are where they
+    should be (MuJoCo's forward kinematics of the solution: below the hips, on the ground),
+    within the joint limits, knees bent the way their limits allow."""
+    from test_contacts_planar_welded import _erd_urdf
+
+    p = S.load(str(_erd_urdf("g1_29dof_rev_1_0.urdf")),
+               support=["left_ankle_roll_link", "right_ankle_roll_link"])
+    hs = S.reachable_heights(p)
+    assert len(hs) >= 20 and hs[0] < 0.4 < 0.7 < hs[-1]
+    res = S.study(p, S.configurations(p))
+    assert len({r.height for r in res.rows}) == S.DEFAULT_HEIGHTS
+    m, d = p.model, mujoco.MjData(p.model)
+    feet = [m.body(n).id for n in ("left_ankle_roll_link", "right_ankle_roll_link")]
+    knee = m.jnt_qposadr[m.joint("left_knee_joint").id]
+    for r in res.rows:  # the solutions the table was computed at
+        d.qpos[:] = r.qpos
+        mujoco.mj_kinematics(m, d)
+        for f, leg in zip(feet, p.mapping.leg_joints):
+            hip = d.xanchor[leg[0]]
+            np.testing.assert_allclose(d.xpos[f], [hip[0], hip[1], 0.0], atol=1e-8)
+        assert not limit_warnings(m, r.qpos) and r.qpos[knee] > 0.0

@@ -227,6 +227,8 @@ class Stance(Mapping):
             for qa in self.leg_q:
                 s[qa] = start[qa]
             seeds.append(s)
+        if not self.seed:  # legs of more than three joints: bent at their pitch hinges first
+            seeds += self._pitch_seeds(q)
         s = q.copy()
         for leg in self.leg_joints:
             for j in leg:
@@ -242,6 +244,36 @@ class Stance(Mapping):
                     s[a], s[b] = 0.5 * sign, -1.0 * sign
             seeds.append(s)
         return seeds
+
+    def _pitch_seeds(self, q: np.ndarray) -> list[np.ndarray]:
+        """Seeds for legs of more than three joints (a humanoid's hip pitch, roll, yaw, knee,
+        ankle pitch, roll): the leg's hinges about the torso's lateral axis (y, REP 103) bent
+        as hip +a, knee −2a, ankle +a (a = 0.4 rad; two such hinges: +a, −2a) about that
+        axis, each way, where those values lie within the joints' limits; none for shorter
+        legs (their 2nd and 3rd joints are bent, :meth:`_seeds`)."""
+        m, d = self.model, self.data
+        if all(len(qa) <= 3 for qa in self.leg_q):
+            return []
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        lateral = d.xmat[self.torso].reshape(3, 3)[:, 1]
+        out = []
+        for sign in (1.0, -1.0):
+            s, fits = q.copy(), True
+            for leg in self.leg_joints:
+                pitch = [(j, float(np.sign(d.xaxis[j] @ lateral))) for j in leg
+                         if int(m.jnt_type[j]) == mujoco.mjtJoint.mjJNT_HINGE
+                         and abs(float(d.xaxis[j] @ lateral)) > 0.95][:3]
+                if len(pitch) < 2:
+                    continue
+                for (j, ax), v in zip(pitch, (0.4, -0.8, 0.4) if len(pitch) == 3 else (0.4, -0.8)):
+                    value = sign * v * ax
+                    fits = fits and not (m.jnt_limited[j] and
+                                         not m.jnt_range[j][0] <= value <= m.jnt_range[j][1])
+                    s[int(m.jnt_qposadr[j])] = value
+            if fits and not np.array_equal(s, q):
+                out.append(s)
+        return out
 
     def _ik(self, q: np.ndarray, feet: list[np.ndarray], height: float,
             start: np.ndarray | None) -> np.ndarray:
