@@ -19,11 +19,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from velgain_cli.cli.core import one_blas_thread  # imports neither numpy nor mujoco
+
 # this process's in-process figures (per point on one core) run as a velgain process does: one
-# BLAS thread unless the user set a count (velgain_cli.cli.core.one_blas_thread)
-if not any(os.environ.get(v) for v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
-                                       "MKL_NUM_THREADS")):
-    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+# BLAS thread unless the user set a count
+one_blas_thread(os.environ)
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402

@@ -4,7 +4,9 @@ bounded whatever the grid's size (design document §5 layout, the same file as t
 path). Sweeps' CSV/JSON tables: computed and written block by block (:func:`sweep_to_text`).
 
 Zero crossings along the second axis come from each block's rows; along the first axis from
-column slabs read back from the file (each column whole), so both equal the in-memory ones.
+the whole columns of a one-block map (in memory), else gathered block by block, each column
+carrying over what the next block needs (:class:`~velgain_cli.grid.ColumnCrossings`, about
+twice the cost per point of the whole-column pass), so both equal the in-memory ones.
 """
 
 from __future__ import annotations
@@ -79,8 +81,8 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
     base = api._base(problem, q, (ax_x, ax_y))
     budget = memory_budget() if memory is None else parse_size(memory)
     nx, ny = len(ax_x.values), len(ax_y.values)
-    # the shapes of the results, from one point; a block's results, its crossing masks and
-    # the slab read back for the column crossings share the budget with the chunks' work
+    # the shapes of the results, from one point; a block's results and its crossing masks
+    # share the budget with the chunks' work
     mr, H, com, J = ev._dynamics(problem, problem.model.qpos0[None, :], "jacobian")
     one = ev.fields(problem, ev._drop_steps(ev._math(problem, "jacobian", mr, H, com, J,
                                                      need=wanted)), wanted)
@@ -106,7 +108,7 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
     first: np.ndarray | None = None
     same = True
     zero = {}
-    slab = max(1, min(ny, int((budget // 4) // max(1, nx * 8 * 3))))  # columns read at once
+    slab = max(1, min(ny, int((budget // 4) // max(1, nx * 8 * 3))))  # a one-block map's columns
     # crossings along the first axis of a map in blocks: what each column carries over, and
     # rows at a time of at most a sixteenth of the budget in transient masks (~32 B a point)
     columns = {k: ColumnCrossings(ax_x.values, ZERO_TOL, ny) for k in scalar_keys}
@@ -222,8 +224,8 @@ def map_to_h5(problem: Problem, x, y, target: str | Path, command: str,
 
 
 def _column_crossings(xs: np.ndarray, ys: np.ndarray, Z: Any, slab: int) -> list[np.ndarray]:
-    """Zero crossings along the first axis of ``Z`` (an array, or a dataset read back from the
-    file), ``slab`` columns at a time: [(x, y)] arrays in the order of the slabs."""
+    """Zero crossings along the first axis of ``Z`` (rows, columns) in memory, ``slab`` columns
+    at a time: [(x, y)] arrays in the order of the slabs."""
     from .grid import _crossings, _masks
 
     parts = []
