@@ -10,11 +10,26 @@ with defaults that fit a sharp contact.
 from __future__ import annotations
 
 import abc
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+
+
+@dataclass(frozen=True)
+class DenseRows:
+    """A velocity map G given by its parts: the *unit rows* (:attr:`MapResult.unit_rows`) and
+    the other rows, ``rows`` (nd,) of the robot, whose entries can be nonzero only in the θ
+    columns ``cols`` (nc,): ``values`` (N, nd, nc) (a floating base's six rows, nonzero in the
+    passive columns and those of the joints between the contact and the base). Everything
+    else in G is zero; ``shape`` is G's (nr, nθ)."""
+
+    rows: np.ndarray
+    cols: np.ndarray
+    values: np.ndarray
+    shape: tuple[int, int]
 
 
 @dataclass(frozen=True)
@@ -25,21 +40,40 @@ class MapResult:
         qpos: (N, nq) full model configurations (dependent joints filled in).
         G: (N, nr, nθ) velocity map from θ̇ to the robot's dofs, or None when the mapping is a
             plain selection of dofs (:attr:`Mapping.dofs`); use :meth:`Mapping.theta` and
-            :meth:`Mapping.lift` rather than reading it.
+            :meth:`Mapping.lift` rather than reading it. A mapping that gives G by its parts
+            (``dense``) passes None here: the dense G is then formed on first use.
         contact: (N, 3) contact point in the world [m].
         contact_rate: (N, 3, nθ) the contact point's velocity per unit θ̇ [m], or None (fixed).
         status: (N,) reason bits the mapping adds (curvature steps), or None.
         unit_rows: (robot rows, θ columns) where G is one, rows that are zero in every other
             column (a joint that is itself a coordinate), or None: lets the projected inertia
             skip them (:mod:`velgain_cli.dynamics.rows`).
+        dense: G's other rows and the only columns they fill (:class:`DenseRows`), or None.
     """
 
     qpos: np.ndarray
-    G: np.ndarray | None
+    G_given: np.ndarray | None
     contact: np.ndarray
     contact_rate: np.ndarray | None
     status: np.ndarray | None = None
     unit_rows: tuple[np.ndarray, np.ndarray] | None = None
+    dense: DenseRows | None = None
+
+    @functools.cached_property
+    def G(self) -> np.ndarray | None:
+        """The velocity map (N, nr, nθ): as given, or formed from its parts (``dense`` and
+        ``unit_rows``; a broadcast one when ``dense.values`` is)."""
+        if self.G_given is not None or self.dense is None:
+            return self.G_given
+        dn, unit = self.dense, self.unit_rows
+        assert unit is not None
+        v = dn.values
+        one = v.shape[0] > 0 and v.strides[0] == 0
+        N = v.shape[0]
+        G = np.zeros((1 if one else N,) + tuple(dn.shape))
+        G[:, dn.rows[:, None], dn.cols[None, :]] = v[:1] if one else v
+        G[:, unit[0], unit[1]] = 1.0
+        return np.broadcast_to(G[0], (N,) + G.shape[1:]) if one else G
 
 
 @dataclass(frozen=True)

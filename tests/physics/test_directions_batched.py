@@ -9,10 +9,14 @@ import warnings
 import numpy as np
 import pytest
 
+from builders import QUAD_XML, quad_leg_xml
+
 from velgain_cli import gainmath as gm
-from velgain_cli.bind import build_problem
+from velgain_cli.bind import bind, build_problem
 from velgain_cli.dynamics import rows
 from velgain_cli.evaluate import evaluate, evaluate_fields, fields
+from velgain_cli.model import load_model
+from velgain_cli.spec import parse_spec
 
 SOLO = ("schema: 1\nfloating_base: true\ncontact: {type: point, body: FL_FOOT, "
         "point: [0, 0, 0]}\n")
@@ -49,7 +53,7 @@ def test_passive_rows_equal_the_full_projected_inertia(tmp_path, monkeypatch):
     assert len(p.direction_names) == 12
     fast = evaluate(p, q, method="augmented")
     mr = p.mapping.apply(q)
-    assert rows.usable(p.batch_dynamics, mr.unit_rows, mr.G.shape[2], p.mapping.passive, p.S)
+    assert rows.usable(p.batch_dynamics, mr, p.mapping.passive, p.S)
     monkeypatch.setattr(rows, "usable", lambda *a: False)  # the full GᵀHG path
     full = evaluate(p, q, method="augmented")
     for f in ("G_v", "G_omega", "G_m", "G_o", "inertia", "dtheta", "dc"):
@@ -142,3 +146,49 @@ def test_g_min_follows_the_gains_asked_for(tmp_path, need, present, absent):
     for grp in present:
         for n in ("inf", "2"):
             _close(out[(grp, n)], getattr(ref, grp)[n])
+
+
+def _armed_quad(tmp_path, contact: str):
+    """A quadruped with armature on its free joint and on every leg joint (MJCF), every joint
+    balancing: the passive rows must carry the dofs' armature as the dense GᵀHG does."""
+    legs = "".join(quad_leg_xml(nm, x, y) for nm, x, y in (
+        ("fl", 0.2, 0.1), ("fr", 0.2, -0.1), ("hl", -0.2, 0.1), ("hr", -0.2, -0.1)))
+    legs = legs.replace('axis="0 1 0"/>', 'axis="0 1 0" armature="0.02"/>') \
+        .replace('axis="1 0 0"/>', 'axis="1 0 0" armature="0.035"/>')
+    xml = QUAD_XML.format(legs=legs).replace('<freejoint name="root"/>',
+                                             '<joint name="root" type="free" armature="0.1"/>')
+    (tmp_path / "quad.xml").write_text(xml)
+    return bind(load_model(tmp_path / "quad.xml"), parse_spec(f"contact: {contact}\n"))
+
+
+@pytest.mark.parametrize("contact", [
+    "{type: point, body: fl_foot, point: [0.01, 0, 0]}",  # three passive freedoms
+    "{type: line, points: [[fl_foot, [0, 0, 0]], [hr_foot, [0.01, 0, 0]]]}\nlevel: true",  # one
+])
+@pytest.mark.parametrize("need", [("G_omega",), ("G_v", "G_omega", "G_m", "G_o")])
+def test_passive_rows_with_armature_and_chains(tmp_path, monkeypatch, contact, need):
+    """The mapping's parts of G (a free base's six rows, filled only in the passive columns and
+    those of the joints between the contact and the base) and the Δċ of H_pp's three-column
+    solve (G_ω alone) equal the dense GᵀHG route and MuJoCo's own per-point H and J (mj_fullM
+    with the armature, mj_jacSubtreeCom)."""
+    p = _armed_quad(tmp_path, contact)
+    assert p.batch_dynamics.armature._arm_any
+    rng = np.random.default_rng(4)
+    q = np.tile(p.configuration({}), (300, 1))
+    m = p.model
+    for j in range(1, m.njnt):
+        q[:, m.jnt_qposadr[j]] += rng.uniform(-0.6, 0.6, len(q))
+    mr = p.mapping.apply(q)
+    assert mr.dense is not None and rows.usable(p.batch_dynamics, mr, p.mapping.passive, p.S)
+    assert len(mr.dense.cols) < mr.G.shape[2]  # the parts are fewer columns than G
+    streamed = evaluate_fields(p, lambda s, e: q[s:e], len(q), need, method="augmented",
+                               workers=1)
+    point = fields(p, evaluate(p, q[:30], method="jacobian"), need)
+    monkeypatch.setattr(rows, "usable", lambda *a: False)  # the full GᵀHG path
+    whole = fields(p, evaluate(p, q, method="augmented"), need)
+    assert set(streamed) <= set(whole) and set(streamed) <= set(point)  # (+ T_c of a line)
+    assert np.isfinite(streamed[("fr_kfe", "G_omega")]).all()
+    for key, v in streamed.items():
+        _close(v, whole[key])
+        if key[0] != "base_pose":
+            _close(v[:30], point[key], 1e-9)

@@ -126,7 +126,7 @@ class BatchDynamics(MultiCopyModel):
         self.threads = threads or 1
         self._datas = [mujoco.MjData(self.batch_model) for _ in range(self.threads)]
         self._idx_flat: np.ndarray | None = None  # the dense gather map, built on first use
-        self._idx_blocks: dict[tuple[bytes, bytes], np.ndarray] = {}
+        self._idx_blocks: dict[tuple, np.ndarray] = {}
 
     def kernel(self, nth: int, n_rows: int | None = None) -> str:
         """How :meth:`compute_theta` forms H G for nθ columns of which ``n_rows`` robot rows

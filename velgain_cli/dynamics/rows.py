@@ -13,21 +13,24 @@ touch only the rows D.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from velgain_cli.dynamics.copies import _span
 from velgain_cli.gainmath.passive import PassiveRows
+from velgain_cli.mapping import DenseRows
 
 if TYPE_CHECKING:
     from velgain_cli.dynamics.batch import BatchDynamics
+    from velgain_cli.mapping import MapResult
 
 
-def usable(bd: BatchDynamics, unit: tuple[np.ndarray, np.ndarray] | None, nth: int,
-           passive: np.ndarray, S: np.ndarray) -> bool:
+def usable(bd: BatchDynamics, mr: MapResult, passive: np.ndarray, S: np.ndarray) -> bool:
     """Whether :func:`passive_rows` serves this chunk: a map with unit rows (more than four),
     directions of one joint each (one nonzero per column of S), armature only on the dofs."""
+    unit = mr.unit_rows
     if unit is None or len(unit[0]) <= 4 or len(bd.armature._fixed_a) \
             or len(bd.armature._ten_spatial):
         return False
@@ -36,59 +39,117 @@ def usable(bd: BatchDynamics, unit: tuple[np.ndarray, np.ndarray] | None, nth: i
     return bool(np.all(np.count_nonzero(S, axis=0) <= 1))
 
 
-def passive_rows(bd: BatchDynamics, qpos: np.ndarray, G: np.ndarray,
-                 unit: tuple[np.ndarray, np.ndarray], passive: np.ndarray
+def parts_of(mr: MapResult) -> DenseRows:
+    """G's rows that are not unit rows and the columns they fill (:class:`DenseRows`): the
+    mapping's own, else every column of the dense G's other rows."""
+    if mr.dense is not None:
+        return mr.dense
+    G, unit = mr.G, mr.unit_rows
+    assert G is not None and unit is not None
+    N, nr, nth = G.shape
+    D = np.setdiff1d(np.arange(nr), unit[0])
+    one = N > 0 and G.strides[0] == 0
+    v = np.broadcast_to(G[0, D], (N, len(D), nth)) if one else G[:, D]
+    return DenseRows(D, np.arange(nth), v, (nr, nth))
+
+
+def passive_rows(bd: BatchDynamics, mr: MapResult, passive: np.ndarray
                  ) -> tuple[PassiveRows, np.ndarray, np.ndarray]:
     """H_θ's passive rows and diagonal (:class:`PassiveRows`), the CoM (N, 3) and J_θ = H0 G
-    (N, 3, nθ), batch by batch from the multi-copy model as
-    :meth:`~velgain_cli.dynamics.BatchDynamics.compute_theta` (equal to it to round-off).
+    (N, 3, nθ) of the mapping's result ``mr`` (:func:`usable`), batch by batch from the
+    multi-copy model as :meth:`~velgain_cli.dynamics.BatchDynamics.compute_theta` (equal to
+    it to round-off).
+
+    G by its parts (:func:`parts_of`): unit rows U (θ columns c_u) and rows D filled only in
+    the columns C. Each batch's entries of H are gathered in one take straight into the
+    chunk's array ``blk`` (N, m + 1, nd + nθ) (:func:`_layout`): its rows ``need`` (D, then
+    the slides) hold H[need, D] and then, in θ's column order, H[need, u] in the unit columns
+    (zero in the others); its last row holds H[u, u] there. Then for the chunk at once: H G
+    over the rows ``need`` is that plus H[need, D] G_DC in the columns C; H_θ[P, :] =
+    G_DPᵀ (H G)_D; the diagonal is H[u, u] in the unit columns, plus g_tᵀ (H_DD g_t +
+    2 H[D, u]) in a column t of C that is also a unit column.
 
     Args:
-        G: (N, nr, nθ) velocity map (a broadcast one is read once).
-        unit: (robot rows, θ columns) of G's unit rows (:func:`usable`).
-        passive: the passive θ columns (zero on the unit rows).
+        passive: the passive θ columns (zero on the unit rows, among C).
     """
-    N, nr, nth = G.shape
-    n, off = bd.nv_c, bd.off
-    U, cu = np.asarray(unit[0], np.intp), np.asarray(unit[1], np.intp)
-    D = np.setdiff1d(np.arange(nr), U)
-    nd, nu = len(D), len(U)
-    slides = [0, 1, 2]
-    wanted = (off + D).tolist()
-    need = np.array(wanted + [s for s in slides if s not in wanted], np.intp)
-    pos = {int(v): i for i, v in enumerate(need)}
-    at_slides = _span(np.array([pos[s] for s in slides]))
-    one = N > 0 and G.strides[0] == 0
-    GD = np.ascontiguousarray(G[:1, D] if one else G[:, D])  # (N or 1, nd, nθ)
-    cols = off + np.concatenate([D, U])
-    idx = bd._block_map(need, cols)
-    full = bd._gather_map().reshape(bd.K, n, n)
-    didx = np.ascontiguousarray(full[:, off + U, off + U]).reshape(-1)  # H[u, u]
-    m = len(need)
-    HG = np.empty((N, m, nth))
-    HuD = np.empty((N, nu, nd))  # H[u, D]
-    Huu = np.empty((N, nu))
+    return finish(gather(bd, mr, passive))
+
+
+@dataclass(frozen=True)
+class Gathered:
+    """What :func:`gather` read from MuJoCo for :func:`finish` (the MuJoCo part of
+    :func:`passive_rows` and the numpy part, which a pipelined run does in different
+    threads)."""
+
+    bd: BatchDynamics
+    mr: MapResult
+    dense: DenseRows
+    blk: np.ndarray
+    com: np.ndarray
+    need: np.ndarray
+    at_slides: slice | np.ndarray
+    passive: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        N, nth = self.blk.shape[0], self.dense.shape[1]
+        return (N, nth, nth)
+
+
+def gather(bd: BatchDynamics, mr: MapResult, passive: np.ndarray) -> Gathered:
+    """The MuJoCo passes of :func:`passive_rows` and each batch's entries of H (one take per
+    batch into the chunk's ``blk``, :func:`_layout`) and CoMs."""
+    dn, unit = parts_of(mr), mr.unit_rows
+    assert unit is not None
+    qpos = mr.qpos
+    N = qpos.shape[0]
+    D = np.asarray(dn.rows, np.intp)
+    need, at_slides, idx = _layout(bd, D, np.asarray(unit[0], np.intp),
+                                   np.asarray(unit[1], np.intp), dn.shape[1])
+    blk = np.empty((N, len(need) + 1, len(D) + dn.shape[1]))
     com = np.empty((N, 3))
-    qr = qpos[:, _span(bd.qidx)]
-    bd._batches(_run, N, bd, qr, GD, one, cu, HG, HuD, Huu, com, idx, didx, m, nd)
+    bd._batches(_run, N, bd, qpos[:, _span(bd.qidx)], blk, com, idx)
+    return Gathered(bd, mr, dn, blk, com, need, at_slides, np.asarray(passive, np.intp))
+
+
+def finish(ga: Gathered) -> tuple[PassiveRows, np.ndarray, np.ndarray]:
+    """:func:`passive_rows` from what :func:`gather` read."""
+    bd, mr, dn, blk, com, at_slides = ga.bd, ga.mr, ga.dense, ga.blk, ga.com, ga.at_slides
+    unit = mr.unit_rows
+    assert unit is not None
+    qpos = mr.qpos
+    N = qpos.shape[0]
+    cu = np.asarray(unit[1], np.intp)
+    D, C = np.asarray(dn.rows, np.intp), np.asarray(dn.cols, np.intp)
+    nd, m = len(D), len(ga.need)
+    one = N > 0 and dn.values.strides[0] == 0
+    g = np.ascontiguousarray(dn.values[:1] if one else dn.values)  # (N or 1, nd, nc)
+    HG = blk[:, :m, nd:]  # H[need, u] in the unit columns so far
+    X = np.matmul(blk[:, :m, :nd], g)  # H[need, D] G_DC (N, m, nc)
+    arm = bd.armature
+    diag = blk[:, m, nd:]  # H[u, u] in the unit columns
+    if arm._arm_any:
+        diag[:, _span(cu)] += arm._arm[np.asarray(unit[0], np.intp)]
+    # a column t of C that is a unit column (row u): g_tᵀ (H_DD g_t + 2 H[D, u]) (with the
+    # dofs' armature on D: g_tᵀ diag(a_D) g_t)
+    col_u = {int(c) for c in cu}
+    for j, t in enumerate(C.tolist()):
+        if t in col_u:
+            gt = g[:, :, j]
+            x = X[:, :nd, j] + 2.0 * HG[:, :nd, t]
+            if arm._arm_any:
+                x = x + arm._arm[D] * gt
+            diag[:, t] += np.einsum("nd,nd->n", gt, x)
+    sc = _span(C)
+    HG[:, :, sc] += X
     slide_rows = HG[:, at_slides, :]
     com, Jth = bd._place(qpos, com, slide_rows.copy() if bd.free_root else slide_rows)
-    HGD = HG[:, :nd, :]  # (H G) over the rows D
-    arm = bd.armature
-    if arm._arm_any:
-        HGD += arm._arm[D, None] * GD
-    g = GD if not one else np.broadcast_to(GD, (N, nd, nth))
-    P = np.asarray(passive, np.intp)
-    # H_θ[P, :] = G_D[:, P]ᵀ (H G)_D: one stacked product (a loop over the rows D made six
-    # passes over (N, np, nθ) arrays, 7x slower with 35 columns)
-    rows = np.matmul(np.swapaxes(g[:, :, P], 1, 2), HGD)
-    diag = np.einsum("ndt,ndt->nt", g, HGD)
-    # a unit column t (row u) adds H[u, D] G_D[:, t] + H[u, u] (+ the dof's armature)
-    gu = g[:, :, cu]  # (N, nd, nu)
-    add = np.einsum("nud,ndu->nu", HuD, gu) + Huu
-    if arm._arm_any:
-        add += arm._arm[U]
-    diag[:, cu] += add
+    if arm._arm_any:  # H's dof armature, diagonal: in (H G)_D, G_D times it
+        HG[:, :nd, sc] += arm._arm[D, None] * g
+    P = ga.passive
+    iP = np.array([int(np.flatnonzero(C == x)[0]) for x in P], np.intp)
+    gP = g[:, :, iP]  # (N or 1, nd, np)
+    rows = np.matmul(np.swapaxes(gP, 1, 2), HG[:, :nd, :])  # H_θ[P, :] (N, np, nθ)
     pp = rows[:, :, P]  # symmetric exactly (H is)
     for i in range(len(P)):
         for j in range(i + 1, len(P)):
@@ -100,23 +161,41 @@ def passive_rows(bd: BatchDynamics, qpos: np.ndarray, G: np.ndarray,
     return PassiveRows(rows, diag), com, Jth
 
 
-def _run(d, starts, bd, qr, GD, one, cu, HG, HuD, Huu, com, idx, didx, m: int, nd: int) -> None:
-    """Each batch's block H[need, D ∪ U] and diagonal H[u, u] gathered, then H G over the
-    rows ``need``: the block's D columns times G_D, its U columns added into their θ columns."""
-    K = bd.K
-    r = idx.shape[0] // (K * m)
-    nu = r - nd
+def _layout(bd: BatchDynamics, D: np.ndarray, U: np.ndarray, cu: np.ndarray, nth: int
+            ) -> tuple[np.ndarray, slice | np.ndarray, np.ndarray]:
+    """The copy rows wanted (``need``: D, then the slides not among them), where the slides
+    are among them, and the index map (K·(m + 1)·(nd + nθ),) of :func:`passive_rows`'s
+    ``blk`` into [0, d.M...] (0: a zero), kept on ``bd`` for the last few layouts."""
+    off, K, n = bd.off, bd.K, bd.nv_c
+    slides = [0, 1, 2]
+    wanted = (off + D).tolist()
+    need = np.array(wanted + [s for s in slides if s not in wanted], np.intp)
+    pos = {int(v): i for i, v in enumerate(need)}
+    at_slides = _span(np.array([pos[s] for s in slides]))
+    key = (b"rows", need.tobytes(), U.tobytes(), cu.tobytes(), nth)
+    cache = bd._idx_blocks
+    idx = cache.get(key)
+    if idx is None:
+        full = bd._gather_map().reshape(K, n, n)
+        m, nd = len(need), len(D)
+        lay = np.zeros((K, m + 1, nd + nth), full.dtype)
+        lay[:, :m, :nd] = full[:, need[:, None], (off + D)[None, :]]
+        lay[:, :m, nd + cu] = full[:, need[:, None], (off + U)[None, :]]
+        lay[:, m, nd + cu] = full[:, off + U, off + U]
+        idx = lay.reshape(-1)
+        if len(cache) > 8:
+            cache.clear()
+        cache[key] = idx
+    return need, at_slides, idx
+
+
+def _run(d, starts, bd, qr, blk, com, idx) -> None:
+    """Each batch's entries of H gathered straight into the chunk's ``blk`` (one take,
+    :func:`_layout`), and its CoMs."""
+    nn = blk.shape[1] * blk.shape[2]
     Mext = np.zeros(bd.batch_model.nC + 1)
-    blk = np.empty((K, m, r))
-    flat = blk.reshape(-1)
     M, sc, ci = d.M, d.subtree_com.reshape(-1), bd._com_index()
-    nn = m * r
     for s, e, k in bd._passes(d, starts, qr):
         Mext[1:] = M
-        np.take(Mext, idx[:k * nn], out=flat[:k * nn], mode="clip")
-        np.take(Mext, didx[:k * nu], out=Huu[s:e].reshape(-1), mode="clip")
-        b = blk[:k]
-        np.matmul(b[:, :, :nd], GD[0] if one else GD[s:e], out=HG[s:e])
-        HG[s:e][:, :, cu] += b[:, :, nd:]
-        HuD[s:e] = np.swapaxes(b[:, :nd, nd:], 1, 2)
+        np.take(Mext, idx[:k * nn], out=blk[s:e].reshape(-1), mode="clip")
         np.take(sc, ci[:3 * k], out=com[s:e].reshape(-1), mode="clip")

@@ -26,6 +26,7 @@ from velgain_cli.evaluate.core import (
 from velgain_cli.evaluate.parallel import _claims, _fill, _shared
 from velgain_cli.names import MEMORY_BUDGET, PER_DIRECTION, POINT_THRESHOLD
 from velgain_cli.problem import Problem
+from velgain_cli.runtime.heap import keep_heap
 from velgain_cli.runtime.signals import checkpoint
 from velgain_cli.runtime.workers import start_helper
 from velgain_cli.values import budget_words, format_size, memory_budget
@@ -66,6 +67,7 @@ def evaluate(
         raise ArgumentError(f"{arg('method', value=method)}: not a method (one of "
                             f"{', '.join(METHODS)} or auto)")
     if method == "augmented":
+        keep_heap()
         problem.batch_for(N)
     out = None
     step = min(CHUNK, max(1, MEMORY_BUDGET // 4 // work_bytes(problem)))
@@ -217,6 +219,7 @@ def evaluate_fields(
     if N == 0:
         return {}
     if method == "augmented":
+        keep_heap()
         problem.batch_for(max(N, total or 0))
     # a small first chunk tells the shapes of the outputs (and builds the batched model before
     # a worker is forked); the rest is shared, piece by piece (see _claims)

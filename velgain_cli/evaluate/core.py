@@ -75,7 +75,7 @@ def _chunk(problem: Problem, qpos: np.ndarray, method: str, steps: bool = True) 
 
 
 def _dynamics(problem: Problem, qpos: np.ndarray, method: str
-              ) -> tuple[MapResult, np.ndarray | gm.PassiveRows, np.ndarray, np.ndarray]:
+              ) -> tuple[MapResult, np.ndarray | rows.Gathered, np.ndarray, np.ndarray]:
     """The MuJoCo part of a chunk: the mapping, then H_θ = GᵀHG, the CoM, and J_θ — the slides'
     rows H0 G = m J G (augmented) or the CoM Jacobian J G (per point).
 
@@ -87,12 +87,13 @@ def _dynamics(problem: Problem, qpos: np.ndarray, method: str
     mr = problem.mapping.apply(qpos)
     if method == "augmented":
         bd = problem.batch_dynamics
-        if mr.G is not None:
+        if mr.G_given is not None or mr.dense is not None:
             mp = problem.mapping
-            if rows.usable(bd, mr.unit_rows, mr.G.shape[2], mp.passive, problem.S):
-                assert mr.unit_rows is not None
-                Hr, com, Jth = rows.passive_rows(bd, mr.qpos, mr.G, mr.unit_rows, mp.passive)
-                return mr, Hr, com, Jth
+            if rows.usable(bd, mr, mp.passive, problem.S):
+                # the numpy part (rows.finish) is left to _math: a pipelined run does it in
+                # the thread that is not waiting for MuJoCo
+                return mr, rows.gather(bd, mr, mp.passive), np.empty((0, 3)), np.empty((0, 3, 0))
+            assert mr.G is not None
             Hth, com, Jth = bd.compute_theta(mr.qpos, mr.G)
             return mr, Hth, com, Jth
         H, com, H0 = bd.compute(mr.qpos)
@@ -127,6 +128,8 @@ def _math(problem: Problem, method: str, mr, Hth, com, Jth, need=PER_DIRECTION,
     mp, frame, mass = problem.mapping, problem.frame, problem.mass
     momentum = "G_m" in need or "G_o" in need
     params = frame.scalar and ("Y1" in need or "Y2" in need)
+    if isinstance(Hth, rows.Gathered):
+        Hth, com, Jth = rows.finish(Hth)
     reduced = isinstance(Hth, gm.PassiveRows)  # H_θ's passive rows only (dynamics.rows)
     if reduced and method == "augmented":
         return _math_rows(problem, mr, Hth, com, Jth, need, steps)
@@ -183,11 +186,20 @@ def _math_rows(problem: Problem, mr, Hr: gm.PassiveRows, com, Jth, need, steps: 
     mp, frame, mass, S = problem.mapping, problem.frame, problem.mass, problem.S
     momentum = "G_m" in need or "G_o" in need
     params = frame.scalar and ("Y1" in need or "Y2" in need)
-    dth_p, inertia, bad, flat = gm.passive_response_rows(Hr, mp.passive, mp.actuated, S,
-                                                         momentum or params)
     J = Jth / mass
     if mr.contact_rate is not None:
         J = J - mr.contact_rate
+    c = com - mr.contact
+    Hpp = Hr.rows[:, :, mp.passive]
+    length = gm.length_scale(Hpp, mass)
+    if not (steps or momentum or params):  # Δċ alone: no Δθ̇, no inertias
+        dc, bad = gm.com_step_rows(Hr, J, mp.passive, mp.actuated, S)
+        N, k = dc.shape[0], dc.shape[2]
+        res = gm.finish(np.empty((0,)), dc, c, np.full((N, k), np.nan), bad, frame, mass,
+                        momentum=False, length=length)
+        return _finish_math(problem, mr, com, res, dc, None, Hpp, length, False, need, False)
+    dth_p, inertia, bad, flat = gm.passive_response_rows(Hr, mp.passive, mp.actuated, S,
+                                                         momentum or params)
     N, k = J.shape[0], S.shape[1]
     Ja = np.ascontiguousarray(J[:, :, mp.actuated])
     dc = (Ja.reshape(N * 3, -1) @ S).reshape(N, 3, k)
@@ -195,9 +207,6 @@ def _math_rows(problem: Problem, mr, Hr: gm.PassiveRows, com, Jth, need, steps: 
         dc += J[:, :, p, None] * dth_p[:, None, i, :]
     dth = gm.steps_from_passive(dth_p, Hr.shape[1], mp.passive, mp.actuated, S) if steps \
         else np.empty((0,))
-    c = com - mr.contact
-    Hpp = Hr.rows[:, :, mp.passive]
-    length = gm.length_scale(Hpp, mass)
     res = gm.finish(dth, dc, c, inertia, bad, frame, mass, momentum=momentum, length=length,
                     flat=flat)
     return _finish_math(problem, mr, com, res, dc, dth_p[:, 0, :], Hpp, length, params, need,
@@ -289,23 +298,15 @@ def _g_min_spatial(res: gm.GainResult, na: int, w: np.ndarray, of_v: bool = True
     with np.errstate(invalid="ignore", divide="ignore"):  # |c| = 0: G_ω is NaN anyway
         inv = 1.0 / np.sqrt(c[:, 0] * c[:, 0] + c[:, 1] * c[:, 1] + c[:, 2] * c[:, 2])
     if na > 4:  # sorted running sums (gm.g_min_columns): O(na log na), not the pairs
+        N = c.shape[0]
+        parts = [_g_min_block(res, s, min(N, s + gm.BLOCK), na, w, inv, of_v, of_omega)
+                 for s in range(0, N, gm.BLOCK)]
         if of_v:
-            gv = res.G_v[:, :na, :] / w[:, None]  # (N, na, 2): horizontal components
-            gmin = gm.g_min_columns(gv[..., 0], gv[..., 1])
+            gmin = {n: np.concatenate([p[0][n] for p in parts if p[0] is not None])
+                    for n in ("2", "inf")}
         if of_omega:
-            # G_ω in an orthonormal basis (e1, e2) of the plane perpendicular to c, (e1, e2, ĉ)
-            # right-handed: ĉ·(a × b) = a1 b2 − a2 b1
-            ch = c * inv[:, None]
-            ax = np.zeros_like(ch)
-            ax[:, 2] = 1.0
-            ax[np.abs(ch[:, 2]) > 0.9] = (1.0, 0.0, 0.0)
-            e1 = np.cross(ax, ch)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-            e2 = np.cross(ch, e1)
-            gw = res.G_omega[:, :na, :] / w[:, None]  # (N, na, 3)
-            gmin_w = gm.g_min_columns(np.einsum("nki,ni->nk", gw, e1),
-                                      np.einsum("nki,ni->nk", gw, e2))
+            gmin_w = {n: np.concatenate([p[1][n] for p in parts if p[1] is not None])
+                      for n in ("2", "inf")}
         return gmin, gmin_w
     i, j = np.triu_indices(na, 1)
     N = c.shape[0]
@@ -329,6 +330,36 @@ def _g_min_spatial(res: gm.GainResult, na: int, w: np.ndarray, of_v: bool = True
             cross_w[:, n] = (c0 * (a[1] * b[2] - a[2] * b[1]) + c1 * (a[2] * b[0] - a[0] * b[2])
                              + c2 * (a[0] * b[1] - a[1] * b[0]))
         gmin_w = gm.g_min_parts(sq_w, cross_w)
+    return gmin, gmin_w
+
+
+def _g_min_block(res: gm.GainResult, s: int, e: int, na: int, w: np.ndarray, inv: np.ndarray,
+                 of_v: bool, of_omega: bool) -> tuple[dict | None, dict | None]:
+    """:func:`_g_min_spatial` of many columns for the points [s, e) (a block that stays in
+    cache, :data:`~velgain_cli.gainmath.BLOCK`)."""
+    gmin = gmin_w = None
+    unit = bool(np.all(w == 1.0))
+    if of_v:
+        gv = res.G_v[s:e, :na, :]  # (n, na, 2): horizontal components
+        if not unit:
+            gv = gv / w[:, None]
+        gmin = gm.g_min_columns(gv[..., 0], gv[..., 1])
+    if of_omega:
+        # G_ω in an orthonormal basis (e1, e2) of the plane perpendicular to c, (e1, e2, ĉ)
+        # right-handed: ĉ·(a × b) = a1 b2 − a2 b1
+        ch = res.c[s:e] * inv[s:e, None]
+        ax = np.zeros_like(ch)
+        ax[:, 2] = 1.0
+        ax[np.abs(ch[:, 2]) > 0.9] = (1.0, 0.0, 0.0)
+        e1 = np.cross(ax, ch)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+        e2 = np.cross(ch, e1)
+        gw = res.G_omega[s:e, :na, :]  # (n, na, 3)
+        if not unit:
+            gw = gw / w[:, None]
+        gmin_w = gm.g_min_columns(np.einsum("nki,ni->nk", gw, e1),
+                                  np.einsum("nki,ni->nk", gw, e2))
     return gmin, gmin_w
 
 

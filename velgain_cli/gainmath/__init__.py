@@ -25,6 +25,7 @@ from velgain_cli.gainmath.control import (
 from velgain_cli.gainmath.core import GainResult, com_step, finish, gains, length_scale, velocity_gains
 from velgain_cli.gainmath.frame import Frame
 from velgain_cli.gainmath.metrics import (
+    BLOCK,
     best_combination,
     dual_norm,
     g_min,
@@ -34,6 +35,7 @@ from velgain_cli.gainmath.metrics import (
 from velgain_cli.gainmath.passive import (
     SMALL_TERMS,
     PassiveRows,
+    com_step_rows,
     passive_response,
     passive_response_rows,
     steps_from_passive,
@@ -62,7 +64,8 @@ __all__ = [
     "SINGULAR_HPP", "SMALL_TERMS", "ZERO_C", "ZERO_GV", "ZERO_INERTIA",
     "Frame", "GainResult",
     "acceleration_gains", "balance_parameters", "best_combination", "com_step", "dual_norm",
-    "finish", "frozen_linearisation", "g_min", "g_min_columns", "g_min_parts", "gains", "length_scale",
-    "PassiveRows", "passive_response", "passive_response_rows", "reasons", "steps_from_passive",
+    "BLOCK", "finish", "frozen_linearisation", "g_min", "g_min_columns", "g_min_parts", "gains",
+    "length_scale", "PassiveRows", "passive_response", "passive_response_rows", "com_step_rows",
+    "reasons", "steps_from_passive",
     "toppling_time", "velocity_gains",
 ]

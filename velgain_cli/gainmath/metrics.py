@@ -163,7 +163,22 @@ def g_min_columns(x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
     every one before it ≤ 0, so ``Σ_j |m_i × m_j| = m_i × (Σ_{j>i} m_j − Σ_{j<i} m_j)``, from
     running sums. 2-norm: the columns in the principal axes of M Mᵀ (turned by the angle of
     its eigenvectors), where the cross term Σ u v vanishes and det M Mᵀ = Σu² Σv² − (Σuv)²
-    has no cancellation as the columns turn parallel."""
+    has no cancellation as the columns turn parallel.
+
+    Many points go in blocks of :data:`BLOCK` (the dozens of passes over (N, na) arrays then
+    stay in cache: twice as fast for 32 columns)."""
+    N = x.shape[0]
+    if N > BLOCK:
+        parts = [_g_min_columns(x[s:s + BLOCK], y[s:s + BLOCK]) for s in range(0, N, BLOCK)]
+        return {n: np.concatenate([p[n] for p in parts]) for n in ("2", "inf")}
+    return _g_min_columns(x, y)
+
+
+#: points per block of :func:`g_min_columns`
+BLOCK = 1024
+
+
+def _g_min_columns(x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
     sq = x * x + y * y
     undefined = np.isnan(sq).any(axis=1)
     out: dict[str, np.ndarray] = {}
@@ -184,21 +199,30 @@ def g_min_columns(x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
     # a pseudo-angle (−cos-like, monotone in the angle; NaN for a zero column, sorted last)
     sgn = np.copysign(1.0, y)
     xs, ys = x * sgn, np.abs(y)
+    key = np.abs(xs)
+    key += ys
     with np.errstate(invalid="ignore", divide="ignore"):
-        key = xs / (np.abs(xs) + ys)
+        np.divide(xs, key, out=key)
     np.negative(key, out=key)
     N, k = x.shape
     flat = (np.argsort(key, axis=1) + (k * np.arange(N))[:, None]).reshape(-1)
     xs, ys = np.take(xs, flat).reshape(N, k), np.take(ys, flat).reshape(N, k)
-    cx, cy = np.cumsum(xs, axis=1), np.cumsum(ys, axis=1)
-    # Σ_{j>i} − Σ_{j<i}: (T − running sum) − (running sum − m_i)
-    wx = (cx[:, -1:] - cx) - (cx - xs)
-    wy = (cy[:, -1:] - cy) - (cy - ys)
-    side = np.abs(xs * wy - ys * wx)
-    nrm = np.sqrt(xs * xs + ys * ys)
+    nrm = np.sqrt(np.take(sq, flat).reshape(N, k))
+    # Σ_{j>i} − Σ_{j<i} = (T − running sum) − (running sum − m_i) = T − 2 running sum + m_i
+    wx, wy = np.cumsum(xs, axis=1), np.cumsum(ys, axis=1)
+    tx, ty = wx[:, -1:].copy(), wy[:, -1:].copy()
+    for w, t, m in ((wx, tx, xs), (wy, ty, ys)):
+        w *= -2.0
+        w += m
+        w += t
+    side = xs * wy
+    wx *= ys
+    side -= wx
+    np.abs(side, out=side)
     valid = nrm > 1e-300
     with np.errstate(invalid="ignore", divide="ignore"):
-        h = np.where(valid, side / np.where(valid, nrm, 1.0), np.inf)
+        side /= nrm
+    h = np.where(valid, side, np.inf)
     g = h.min(axis=1)
     out["inf"] = np.where(undefined, np.nan, np.where(np.isfinite(g), g, 0.0))
     return out

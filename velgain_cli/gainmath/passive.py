@@ -126,6 +126,39 @@ def passive_response_rows(
     return dth_p, inertia, bad, flat
 
 
+def com_step_rows(H: PassiveRows, J: np.ndarray, passive: np.ndarray, actuated: np.ndarray,
+                  S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Δċ (N, 3, k) for unit steps along ``S`` from H_θ's passive rows and the CoM Jacobian
+    J (N, 3, nθ) without Δθ̇ (for a map that wants neither the steps nor the inertias):
+    Δċ = J_a S + J_p Δθ̇_p = (J_a − J_p H_pp⁻¹ H_pa) S (Eqs. 19, 22), the solve made for J_p's
+    three rows (W = H_pp⁻¹ J_pᵀ) instead of for every column of H_pa. Directions of one joint
+    each (at most one nonzero per column of S, as :func:`passive_response_rows`): S's product
+    is a pick of columns times their entries. Returns Δċ (NaN where H_pp is singular) and
+    the singular mask (N,), as :func:`passive_response_rows`'s."""
+    R, diag = H.rows, H.diag
+    p, a = _as_index(passive), _as_index(actuated)
+    scale = diag.max(axis=1)
+    Hpa = R[:, :, a]
+    Jp, Ja = J[:, :, p], J[:, :, a]
+    if len(passive) == 1:
+        hpp = R[:, 0, passive[0]]
+        bad = ~(hpp > HPP_RCOND * scale)
+        Z = Ja - (Jp[:, :, 0] / np.where(bad, 1.0, hpp)[:, None])[:, :, None] * Hpa[:, 0, None, :]
+    else:
+        Hpp = R[:, :, p]
+        bad = _singular_spd(Hpp, scale)
+        W = _solve_spd(np.where(bad[:, None, None], np.eye(len(passive)), Hpp),
+                       np.swapaxes(Jp, 1, 2))  # (N, np, 3)
+        Z = Ja - np.swapaxes(W, 1, 2) @ Hpa
+    na, k = S.shape
+    if not (na == k and np.array_equal(S, np.eye(na))):
+        j = np.argmax(np.abs(S), axis=0)
+        Z = Z[:, :, j] * S[j, np.arange(k)]
+    if bad.any():
+        Z[bad] = np.nan
+    return Z, bad
+
+
 def steps_from_passive(dth_p: np.ndarray, nth: int, passive: np.ndarray, actuated: np.ndarray,
                        S: np.ndarray) -> np.ndarray:
     """Δθ̇ (N, nθ, k) from its passive rows (:func:`passive_response_rows`): the actuated rows

@@ -19,6 +19,7 @@ map and the binder are here.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -28,7 +29,7 @@ from velgain_cli import model as mdl
 from velgain_cli.dynamics import _same, dof_chain, kinematics, robot_root
 from velgain_cli.errors import SpecError
 from velgain_cli.gainmath import Frame
-from velgain_cli.mapping import MapResult, SimConstraints
+from velgain_cli.mapping import DenseRows, MapResult, SimConstraints
 from velgain_cli.mappings.floating_pose import FloatingPose
 from velgain_cli.mappings.planar import applies as planar_applies
 from velgain_cli.mappings.planar import planar_root
@@ -90,14 +91,16 @@ class FloatingContact(FloatingPose):
                 out = qpos.copy()
                 a = self.qadr
                 out[:, a:a + 7] = one.qpos[0, a:a + 7]  # the only joint the mapping sets
-                assert one.G is not None  # one velocity map: broadcast (read-only)
-                G = np.broadcast_to(one.G[0], (N,) + one.G.shape[1:])
+                dn = one.dense  # one velocity map: broadcast (read-only)
+                assert dn is not None
+                dense = dataclasses.replace(
+                    dn, values=np.broadcast_to(dn.values[0], (N,) + dn.values.shape[1:]))
                 P = None
                 if one.contact_rate is not None:
                     P = np.empty((N,) + one.contact_rate.shape[1:])
                     P[:] = one.contact_rate[0]
                 status = None if one.status is None else np.repeat(one.status, N)
-                return MapResult(out, G, np.zeros((N, 3)), P, status, one.unit_rows)
+                return MapResult(out, None, np.zeros((N, 3)), P, status, one.unit_rows, dense)
         return self._apply(qpos)
 
     def _geometry_q(self) -> np.ndarray:
@@ -193,19 +196,21 @@ class FloatingContact(FloatingPose):
             else:
                 na_ = neg_parts(ax)
                 cols_ab.append((na_, cross_parts(na_, sub_parts(pu, parts(xanchor[:, i])))))
-        G = np.zeros((N, self.nr, k))
+        # G by its parts (MapResult.dense): the base rows, nonzero only in the columns of
+        # cols_ab; every joint's own row a unit row
+        Gb = np.empty((N, 6, len(cols_ab)))
         Rb = kin.xmat[:, 1]
-        br = self.base_rows
         for c, (a, b) in enumerate(cols_ab):
-            col = c if c < npass else npass + int(cols[c - npass])
             vb = sub_parts(b, cross_parts(a, ru))  # v = b − a × r
             if total is not None:
                 vb = mv_parts(total, vb)
             w = mtv_parts(Rb, a)  # w = R_bᵀ a
             for e in range(3):
-                G[:, br[e], col] = vb[e]
-                G[:, br[3 + e], col] = w[e]
-        G[:, self.rows_a, np.arange(npass, k)] = 1.0
+                Gb[:, e, c] = vb[e]
+                Gb[:, 3 + e, c] = w[e]
+        dense = DenseRows(np.asarray(self.base_rows, np.intp),
+                          np.concatenate([np.arange(npass), npass + cols]).astype(np.intp), Gb,
+                          (self.nr, k))
         P: np.ndarray | None = None
         if Js is not None:  # the contact point moves over the foot as it turns (Eq. 44)
             R = R0 if total is None else total @ R0
@@ -218,7 +223,8 @@ class FloatingContact(FloatingPose):
             P = np.zeros((N, 3, k))
             P[:, :, :npass] = R @ (Js @ -np.cross(wf, d_b[:, :, None], axis=1))
         unit = (np.asarray(self.rows_a, np.intp), np.arange(npass, k))
-        return MapResult(out, G, np.zeros((N, 3)), P, status if status.any() else None, unit)
+        return MapResult(out, None, np.zeros((N, 3)), P, status if status.any() else None, unit,
+                         dense)
 
     def _chain(self) -> tuple[np.ndarray, np.ndarray, list[int]]:
         """(indices into the actuated joints of those that move the contact body, which of
