@@ -192,3 +192,34 @@ def test_passive_rows_with_armature_and_chains(tmp_path, monkeypatch, contact, n
         _close(v, whole[key])
         if key[0] != "base_pose":
             _close(v[:30], point[key], 1e-9)
+
+
+@pytest.mark.parametrize("need", [("G_omega",), ("G_v", "G_omega", "G_m", "G_o")])
+def test_working_memory_estimate_of_the_passive_rows(tmp_path, need):
+    """A map's chunk size comes from its working memory per point (evaluate.work_bytes):
+    for H_θ's passive rows it bounds what a chunk really allocates (numpy's allocations as
+    tracemalloc counts them) without overstating it several times over (which would cut a
+    humanoid's map into chunks of a few hundred points, each paying the batch's overhead)."""
+    import tracemalloc
+
+    from velgain_cli.evaluate.chunks import work_bytes
+    from velgain_cli.evaluate.core import _dynamics, _math
+
+    p = _solo(tmp_path)
+    n = 4096
+    q = _grid(p, n=n, seed=5)
+    p.batch_for(n)
+    fields(p, _math(p, "augmented", *_dynamics(p, q[:64], "augmented"), need=need, steps=False),
+           need)  # warm: the index maps built
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        out = fields(p, _math(p, "augmented", *_dynamics(p, q, "augmented"), need=need,
+                              steps=False), need)
+        peak = tracemalloc.get_traced_memory()[1] - base
+    finally:
+        tracemalloc.stop()
+    work = peak - sum(v.nbytes for v in out.values())
+    assert work > 0
+    assert work_bytes(p) * n >= peak
+    assert work_bytes(p) * n <= 6 * work

@@ -28,15 +28,29 @@ if TYPE_CHECKING:
 
 
 def usable(bd: BatchDynamics, mr: MapResult, passive: np.ndarray, S: np.ndarray) -> bool:
-    """Whether :func:`passive_rows` serves this chunk: a map with unit rows (more than four),
-    directions of one joint each (one nonzero per column of S), armature only on the dofs."""
+    """Whether :func:`passive_rows` serves this chunk: :func:`fits` and armature only on the
+    dofs."""
+    return not (len(bd.armature._fixed_a) or len(bd.armature._ten_spatial)) \
+        and fits(mr, passive, S)
+
+
+def fits(mr: MapResult, passive: np.ndarray, S: np.ndarray) -> bool:
+    """Whether the mapping's result and the directions suit :func:`passive_rows`: a map with
+    unit rows (more than four) none of which is passive, directions of one joint each (one
+    nonzero per column of S)."""
     unit = mr.unit_rows
-    if unit is None or len(unit[0]) <= 4 or len(bd.armature._fixed_a) \
-            or len(bd.armature._ten_spatial):
-        return False
-    if np.any(np.isin(unit[1], passive)):
+    if unit is None or len(unit[0]) <= 4 or np.any(np.isin(unit[1], passive)):
         return False
     return bool(np.all(np.count_nonzero(S, axis=0) <= 1))
+
+
+def work_floats(mr: MapResult, S: np.ndarray) -> int:
+    """Floats of :func:`passive_rows`'s and the gains' working arrays for one point: the
+    gathered block (the rows D, the slides, the diagonal; D's columns and θ's), the passive
+    rows, J_θ and a few (3, k) arrays of Δċ and the gains — no nθ × nθ or nθ × k array."""
+    dn = parts_of(mr)
+    nd, nth = len(dn.rows), dn.shape[1]
+    return (nd + 4) * (nd + nth) + nd * len(dn.cols) + 8 * nth + 30 * S.shape[1]
 
 
 def parts_of(mr: MapResult) -> DenseRows:
@@ -89,11 +103,6 @@ class Gathered:
     need: np.ndarray
     at_slides: slice | np.ndarray
     passive: np.ndarray
-
-    @property
-    def shape(self) -> tuple[int, int, int]:
-        N, nth = self.blk.shape[0], self.dense.shape[1]
-        return (N, nth, nth)
 
 
 def gather(bd: BatchDynamics, mr: MapResult, passive: np.ndarray) -> Gathered:

@@ -12,6 +12,7 @@ import numpy as np
 
 from velgain_cli import gainmath as gm
 from velgain_cli.arguments import arg, using_options
+from velgain_cli.dynamics import rows
 from velgain_cli.errors import ArgumentError, BudgetError
 from velgain_cli.evaluate.core import (
     CHUNK,
@@ -126,7 +127,13 @@ def work_bytes(problem: Problem) -> int:
     nr = len(problem.point_dynamics.dofs)
     n = nr + 3  # the batch's block: the robot's dofs and three slides
     k = len(problem.mapping.names)
-    floats = 2 * n * n + 4 * nr * k + 12 * k * k + 6 * m.nq + 12 * nr + 256
+    mr = problem.mapping.apply(m.qpos0[None, :])
+    tendons = m.ntendon and bool(np.any(np.asarray(m.tendon_armature) > 0))
+    if not tendons and rows.fits(mr, problem.mapping.passive, problem.S):
+        # H_θ's passive rows (dynamics.rows): no n × n block, no nθ × nθ or nθ × k array
+        floats = rows.work_floats(mr, problem.S) + 6 * m.nq + 12 * nr + 256
+    else:
+        floats = 2 * n * n + 4 * nr * k + 12 * k * k + 6 * m.nq + 12 * nr + 256
     return int(8 * floats * 1.5)
 
 

@@ -11,9 +11,6 @@ for the process's end. Elsewhere than glibc (macOS, musl) this does nothing.
 
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
-
 _M_TRIM_THRESHOLD, _M_TOP_PAD, _M_MMAP_THRESHOLD = -1, -2, -3
 #: blocks up to this size come from the heap (glibc's largest allowed threshold on 64 bits)
 MMAP_THRESHOLD = 32 << 20
@@ -26,6 +23,9 @@ def keep_heap() -> bool:
     """Set malloc's thresholds once per process (True when they were set, now or before)."""
     if _done:
         return _done[0]
+    import ctypes  # here: only a run of many points pays for the import
+    import ctypes.util
+
     ok = False
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or None)
