@@ -8,7 +8,6 @@ import warnings
 
 import numpy as np
 import pytest
-
 from builders import QUAD_XML, quad_leg_xml
 
 from velgain_cli import gainmath as gm

@@ -18,6 +18,8 @@ frames and joint axes at N configurations (:func:`kinematics`), which pick the c
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
 
@@ -34,6 +36,23 @@ from velgain_cli.dynamics.cost import (
 from velgain_cli.dynamics.gather import _symmetrize, gather_map
 
 _SHARED: dict[tuple[int, int], tuple[mujoco.MjModel, BatchDynamics]] = {}
+
+
+@dataclass(frozen=True)
+class ThetaParts:
+    """What :meth:`BatchDynamics.gather_theta` read from MuJoCo for
+    :meth:`~BatchDynamics.finish_theta` (a pipelined run does the two in different threads):
+    the configurations, G's rows ``rows`` (N or broadcast, r, nθ), where the slides are among
+    the rows wanted, the CoMs (before :meth:`~BatchDynamics._place`), and either the gathered
+    blocks H[need, rows] (N, m, r) or H G by ``mj_mulM`` (N, m, nθ)."""
+
+    qpos: np.ndarray
+    Gr: np.ndarray
+    rows: np.ndarray
+    at_slides: slice | np.ndarray
+    com: np.ndarray
+    blk: np.ndarray | None
+    HG: np.ndarray | None
 
 
 def shared_batch(model: mujoco.MjModel, root: int, points: int | None = None) -> BatchDynamics:
@@ -187,7 +206,7 @@ class BatchDynamics(MultiCopyModel):
         qr = qpos[:, _span(self.qidx)]
         Hc = np.empty((N, n, n))
         com = np.empty((N, 3))
-        self._batches(self._run, N, qr, Hc, com, self._gather_map())
+        self._batches(self._run_take, N, qr, Hc, com, self._gather_map())
         if self.free_root:
             H0 = Hc[:, 0:3, :].copy()
             H = Hc
@@ -206,7 +225,7 @@ class BatchDynamics(MultiCopyModel):
         are H0 G. Only the robot rows where G is not zero anywhere in the chunk matter (H_θ =
         G_rᵀ (H G)_r), so only those rows and columns of H are formed. The armature is added to
         H G (see :meth:`Armature.add_projected`). Equal to ``Mapping.theta`` of
-        :meth:`compute` up to round-off.
+        :meth:`compute` up to round-off. :meth:`gather_theta` then :meth:`finish_theta`.
 
         Args:
             qpos: (N, nq) full model configurations.
@@ -215,6 +234,13 @@ class BatchDynamics(MultiCopyModel):
                 G₀ᵀ (H G)).
             kernel: ``"block"`` or ``"mulm"`` (default: :meth:`kernel`'s choice).
         """
+        return self.finish_theta(self.gather_theta(qpos, G, kernel))
+
+    def gather_theta(self, qpos: np.ndarray, G: np.ndarray, kernel: str | None = None
+                     ) -> ThetaParts:
+        """The MuJoCo part of :meth:`compute_theta`: the passes, and each batch's block of H
+        over the wanted rows and G's rows gathered into the chunk's array (``"block"``: one
+        take per batch; the products are :meth:`finish_theta`'s) or H G by ``mj_mulM``."""
         N, nth = qpos.shape[0], G.shape[2]
         n, off, K = self.nv_c, self.off, self.K
         one = N > 0 and G.strides[0] == 0  # the same G at every point
@@ -227,7 +253,7 @@ class BatchDynamics(MultiCopyModel):
         wanted = (off + rows).tolist()
         need = np.array(wanted + [s for s in slides if s not in wanted], np.intp)
         pos = {int(v): i for i, v in enumerate(need)}
-        at_slides, at_rows = _span(np.array([pos[s] for s in slides])), slice(0, len(rows))
+        at_slides = _span(np.array([pos[s] for s in slides]))
         if one:
             G0 = np.ascontiguousarray(G[0, rows])  # (r, nθ)
             Gr = np.broadcast_to(G0, (N,) + G0.shape)
@@ -245,19 +271,30 @@ class BatchDynamics(MultiCopyModel):
             self._batches(self._run_mulm, N, qr, V.reshape(nth, nb, K * n),
                           R.reshape(nth, nb, K * n), com)
             HG = np.moveaxis(R[:, :N, need], 0, 2)  # (N, len(need), nθ)
+            return ThetaParts(qpos, Gr, rows, at_slides, com, None, HG)
+        blk = np.empty((N, len(need), len(rows)))
+        self._batches(self._run_take, N, qr, blk, com, self._block_map(need, off + rows))
+        return ThetaParts(qpos, Gr, rows, at_slides, com, blk, None)
+
+    def finish_theta(self, parts: ThetaParts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`compute_theta` from what :meth:`gather_theta` read: H G over the wanted rows
+        (one stacked product over the chunk), J_θ, the armature, H_θ."""
+        qpos, Gr, rows, com = parts.qpos, parts.Gr, parts.rows, parts.com
+        one = Gr.shape[0] > 0 and Gr.strides[0] == 0
+        if parts.blk is not None:
+            # (stacked products of tiny matrices, not one large 2-D one: BLAS would start
+            # threads for it, which then spin against the rest of the work)
+            HG = np.matmul(parts.blk, Gr[:1] if one else Gr)
         else:
-            HG = np.empty((N, len(need), nth))
-            self._batches(self._run_block, N, qr, Gr, HG, com,
-                          self._block_map(need, off + rows), len(need))
+            assert parts.HG is not None
+            HG = parts.HG
         # the slides' rows before the armature: exactly m J G (a free root's translations are
         # rows of G, which the armature changes: a copy)
-        slide_rows = HG[:, at_slides, :]
+        slide_rows = HG[:, parts.at_slides, :]
         com, Jth = self._place(qpos, com, slide_rows.copy() if self.free_root else slide_rows)
-        HGr = HG[:, at_rows, :]  # (H G) over the rows of G (a view: the armature goes into HG)
+        HGr = HG[:, :len(rows), :]  # (H G) over the rows of G (a view: the armature goes into HG)
         self.armature.add_projected(qpos, Gr, HGr, rows)
-        # (stacked products of tiny matrices, not one large 2-D one: BLAS would start threads
-        # for it, which then spin against the rest of the work)
-        Hth = (G0.T if one else np.swapaxes(Gr, 1, 2)) @ HGr
+        Hth = (Gr[0].T if one else np.swapaxes(Gr, 1, 2)) @ HGr
         _symmetrize(Hth)  # symmetric exactly (H is)
         return Hth, com, Jth
 
@@ -311,17 +348,6 @@ class BatchDynamics(MultiCopyModel):
             self._com_idx = idx
         return idx
 
-    def _run(self, d: mujoco.MjData, starts, qr, Hc, com, idx) -> None:
-        nn = self.nv_c * self.nv_c
-        Mext = np.zeros(self.batch_model.nC + 1)
-        M, sc, ci = d.M, d.subtree_com.reshape(-1), self._com_index()  # views, fetched once
-        for s, e, k in self._passes(d, starts, qr):
-            Mext[1:] = M
-            # the dense blocks gathered in one take (mode="clip": no per-element bounds check,
-            # the indices are valid by construction), straight into the output rows
-            np.take(Mext, idx[:k * nn], out=Hc[s:e].reshape(-1), mode="clip")
-            np.take(sc, ci[:3 * k], out=com[s:e].reshape(-1), mode="clip")
-
     def _run_mulm(self, d: mujoco.MjData, starts, qr, V, R, com) -> None:
         """M v per θ column for the batches at ``starts``: V, R (nθ, batches, K·nv_c)."""
         bm, nth = self.batch_model, V.shape[0]
@@ -332,18 +358,13 @@ class BatchDynamics(MultiCopyModel):
                 mujoco.mj_mulM(bm, d, R[j, b], V[j, b])
             np.take(sc, ci[:3 * k], out=com[s:e].reshape(-1), mode="clip")
 
-    def _run_block(self, d: mujoco.MjData, starts, qr, Gr, HG, com, idx, m: int) -> None:
-        """H[need, rows] G_r (N, m, nθ) for the batches at ``starts``: each batch's blocks of H
-        over the wanted rows and G's rows (``idx``, :meth:`_block_map`) gathered into a small
-        buffer that stays in cache, and multiplied by the batch's G_r at once."""
-        r = Gr.shape[1]
-        nn = m * r
+    def _run_take(self, d: mujoco.MjData, starts, qr, out, com, idx) -> None:
+        """Each batch's entries of H (``idx``, :meth:`_block_map`) gathered in one take straight
+        into the chunk's ``out`` rows, and its CoMs."""
+        nn = out[0].size
         Mext = np.zeros(self.batch_model.nC + 1)
-        blk = np.empty((self.K, m, r))
-        flat = blk.reshape(-1)
         M, sc, ci = d.M, d.subtree_com.reshape(-1), self._com_index()  # views, fetched once
         for s, e, k in self._passes(d, starts, qr):
             Mext[1:] = M
-            np.take(Mext, idx[:k * nn], out=flat[:k * nn], mode="clip")
-            np.matmul(blk[:k], Gr[s:e], out=HG[s:e])
+            np.take(Mext, idx[:k * nn], out=out[s:e].reshape(-1), mode="clip")
             np.take(sc, ci[:3 * k], out=com[s:e].reshape(-1), mode="clip")

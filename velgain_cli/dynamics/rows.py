@@ -117,7 +117,7 @@ def gather(bd: BatchDynamics, mr: MapResult, passive: np.ndarray) -> Gathered:
                                    np.asarray(unit[1], np.intp), dn.shape[1])
     blk = np.empty((N, len(need) + 1, len(D) + dn.shape[1]))
     com = np.empty((N, 3))
-    bd._batches(_run, N, bd, qpos[:, _span(bd.qidx)], blk, com, idx)
+    bd._batches(bd._run_take, N, qpos[:, _span(bd.qidx)], blk, com, idx)
     return Gathered(bd, mr, dn, blk, com, need, at_slides, np.asarray(passive, np.intp))
 
 
@@ -196,15 +196,3 @@ def _layout(bd: BatchDynamics, D: np.ndarray, U: np.ndarray, cu: np.ndarray, nth
             cache.clear()
         cache[key] = idx
     return need, at_slides, idx
-
-
-def _run(d, starts, bd, qr, blk, com, idx) -> None:
-    """Each batch's entries of H gathered straight into the chunk's ``blk`` (one take,
-    :func:`_layout`), and its CoMs."""
-    nn = blk.shape[1] * blk.shape[2]
-    Mext = np.zeros(bd.batch_model.nC + 1)
-    M, sc, ci = d.M, d.subtree_com.reshape(-1), bd._com_index()
-    for s, e, k in bd._passes(d, starts, qr):
-        Mext[1:] = M
-        np.take(Mext, idx[:k * nn], out=blk[s:e].reshape(-1), mode="clip")
-        np.take(sc, ci[:3 * k], out=com[s:e].reshape(-1), mode="clip")

@@ -19,6 +19,7 @@ import numpy as np
 from velgain_cli import gainmath as gm
 from velgain_cli.arguments import qpos_array
 from velgain_cli.dynamics import rows
+from velgain_cli.dynamics.batch import ThetaParts
 from velgain_cli.mapping import MapResult
 from velgain_cli.model import qpos_labels
 from velgain_cli.names import PER_DIRECTION, field_key
@@ -75,7 +76,8 @@ def _chunk(problem: Problem, qpos: np.ndarray, method: str, steps: bool = True) 
 
 
 def _dynamics(problem: Problem, qpos: np.ndarray, method: str
-              ) -> tuple[MapResult, np.ndarray | rows.Gathered, np.ndarray, np.ndarray]:
+              ) -> tuple[MapResult, np.ndarray | rows.Gathered | ThetaParts, np.ndarray,
+                         np.ndarray]:
     """The MuJoCo part of a chunk: the mapping, then H_θ = GᵀHG, the CoM, and J_θ — the slides'
     rows H0 G = m J G (augmented) or the CoM Jacobian J G (per point).
 
@@ -94,8 +96,8 @@ def _dynamics(problem: Problem, qpos: np.ndarray, method: str
                 # the thread that is not waiting for MuJoCo
                 return mr, rows.gather(bd, mr, mp.passive), np.empty((0, 3)), np.empty((0, 3, 0))
             assert mr.G is not None
-            Hth, com, Jth = bd.compute_theta(mr.qpos, mr.G)
-            return mr, Hth, com, Jth
+            # the products (finish_theta) are _math's, as rows.finish
+            return mr, bd.gather_theta(mr.qpos, mr.G), np.empty((0, 3)), np.empty((0, 3, 0))
         H, com, H0 = bd.compute(mr.qpos)
         Hth, com, Jth = _theta(problem, mr, H, com, H0)
         return mr, Hth, com, Jth
@@ -130,6 +132,8 @@ def _math(problem: Problem, method: str, mr, Hth, com, Jth, need=PER_DIRECTION,
     params = frame.scalar and ("Y1" in need or "Y2" in need)
     if isinstance(Hth, rows.Gathered):
         Hth, com, Jth = rows.finish(Hth)
+    elif isinstance(Hth, ThetaParts):
+        Hth, com, Jth = problem.batch_dynamics.finish_theta(Hth)
     reduced = isinstance(Hth, gm.PassiveRows)  # H_θ's passive rows only (dynamics.rows)
     if reduced and method == "augmented":
         return _math_rows(problem, mr, Hth, com, Jth, need, steps)
