@@ -142,19 +142,25 @@ def finish(ga: Gathered) -> tuple[PassiveRows, np.ndarray, np.ndarray]:
     # a column t of C that is a unit column (row u): g_tᵀ (H_DD g_t + 2 H[D, u]) (with the
     # dofs' armature on D: g_tᵀ diag(a_D) g_t)
     col_u = {int(c) for c in cu}
-    for j, t in enumerate(C.tolist()):
-        if t in col_u:
-            gt = g[:, :, j]
-            x = X[:, :nd, j] + 2.0 * HG[:, :nd, t]
-            if arm._arm_any:
-                x = x + arm._arm[D] * gt
-            diag[:, t] += np.einsum("nd,nd->n", gt, x)
-    sc = _span(C)
-    HG[:, :, sc] += X
+    jj = [j for j, t in enumerate(C.tolist()) if t in col_u]
+    if jj:
+        Cu = C[jj]
+        Gt = g[:, :, jj]  # (N or 1, nd, nch)
+        x = X[:, :nd, jj] + 2.0 * HG[:, :nd, Cu]
+        if arm._arm_any:
+            x += arm._arm[D, None] * Gt
+        x *= Gt
+        diag[:, Cu] += x.sum(axis=1)
+    for (a, b), (c, e) in _runs(C):  # H G = H[·, u] + H[·, D] G_DC: run by run of C
+        HG[:, :, a:b] += X[:, :, c:e]
     slide_rows = HG[:, at_slides, :]
-    com, Jth = bd._place(qpos, com, slide_rows.copy() if bd.free_root else slide_rows)
+    # (a free root's translations are rows of G, which the armature changes: then a copy)
+    com, Jth = bd._place(qpos, com, slide_rows.copy() if bd.free_root and arm._arm_any
+                         else slide_rows)
     if arm._arm_any:  # H's dof armature, diagonal: in (H G)_D, G_D times it
-        HG[:, :nd, sc] += arm._arm[D, None] * g
+        ad = arm._arm[D, None] * g
+        for (a, b), (c, e) in _runs(C):
+            HG[:, :nd, a:b] += ad[:, :, c:e]
     P = ga.passive
     iP = np.array([int(np.flatnonzero(C == x)[0]) for x in P], np.intp)
     gP = g[:, :, iP]  # (N or 1, nd, np)
@@ -168,6 +174,17 @@ def finish(ga: Gathered) -> tuple[PassiveRows, np.ndarray, np.ndarray]:
     for i in range(len(P)):
         diag[:, P[i]] = rows[:, i, P[i]]
     return PassiveRows(rows, diag), com, Jth
+
+
+def _runs(idx: np.ndarray) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """The runs of consecutive values in ``idx``: ((first value, end), (first position, end))
+    each, so that ``A[..., idx] += B`` is a few sliced additions."""
+    out, start = [], 0
+    for i in range(1, len(idx) + 1):
+        if i == len(idx) or idx[i] != idx[i - 1] + 1:
+            out.append(((int(idx[start]), int(idx[i - 1]) + 1), (start, i)))
+            start = i
+    return out
 
 
 def _layout(bd: BatchDynamics, D: np.ndarray, U: np.ndarray, cu: np.ndarray, nth: int

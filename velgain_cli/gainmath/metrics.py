@@ -176,6 +176,15 @@ def g_min_columns(x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
 
 #: points per block of :func:`g_min_columns`
 BLOCK = 1024
+_TRIANGLES: dict[int, np.ndarray] = {}
+
+
+def _ones_triangle(k: int) -> np.ndarray:
+    """(k, k) ones on and above the diagonal: ``x @ T`` is the running sum of x's rows."""
+    t = _TRIANGLES.get(k)
+    if t is None:
+        t = _TRIANGLES[k] = np.triu(np.ones((k, k)))
+    return t
 
 
 def _g_min_columns(x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
@@ -208,8 +217,11 @@ def _g_min_columns(x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
     flat = (np.argsort(key, axis=1) + (k * np.arange(N))[:, None]).reshape(-1)
     xs, ys = np.take(xs, flat).reshape(N, k), np.take(ys, flat).reshape(N, k)
     nrm = np.sqrt(np.take(sq, flat).reshape(N, k))
-    # Σ_{j>i} − Σ_{j<i} = (T − running sum) − (running sum − m_i) = T − 2 running sum + m_i
-    wx, wy = np.cumsum(xs, axis=1), np.cumsum(ys, axis=1)
+    # Σ_{j>i} − Σ_{j<i} = (T − running sum) − (running sum − m_i) = T − 2 running sum + m_i;
+    # the running sums as one product with a triangle of ones (numpy's cumsum along short
+    # rows is four times slower)
+    tri = _ones_triangle(k)
+    wx, wy = xs @ tri, ys @ tri
     tx, ty = wx[:, -1:].copy(), wy[:, -1:].copy()
     for w, t, m in ((wx, tx, xs), (wy, ty, ys)):
         w *= -2.0
