@@ -459,7 +459,7 @@ def main() -> None:
                  f"{t_in:.2f} s ({t_in / (N * N) * 1e6:.2f} us per point)"))
     # a 200-link chain within the default memory budget
     sys.path.insert(0, str(ROOT / "tests"))
-    from test_budget import chain_xml
+    from builders import chain_xml
 
     xml = tmpdir / "chain200.xml"
     xml.write_text(chain_xml(200))

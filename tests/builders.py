@@ -418,3 +418,18 @@ HOPPER = """<mujoco model="hopper">
   </worldbody>
 </mujoco>
 """
+
+
+# ---- a long planar chain (the memory budget, the benchmark's 200 links) -------------------------
+
+
+def chain_xml(n: int) -> str:
+    """A planar chain of n unit links (hinges about -y), each 1 kg at its middle."""
+    body = ""
+    for i in range(n):
+        pos = "0 0 0" if i == 0 else "0 0 0.1"
+        body += (f'<body name="l{i}" pos="{pos}"><joint name="q{i}" axis="0 -1 0"/>'
+                 f'<inertial pos="0 0 0.05" mass="1" diaginertia="0.001 0.001 0.001"/>')
+    body += "</body>" * n
+    return (f'<mujoco><compiler angle="radian" inertiafromgeom="false"/><worldbody>{body}'
+            "</worldbody></mujoco>")

@@ -5,24 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from builders import problem_from
+from builders import chain_xml, problem_from
 
 import velgain_cli as vg
 from velgain_cli.errors import BudgetError, InputError
 from velgain_cli.evaluate import evaluate, plan_chunks, work_bytes
 from velgain_cli.values import format_size, parse_size
-
-
-def chain_xml(n: int) -> str:
-    """A planar chain of n unit links (hinges about -y), each 1 kg at its middle."""
-    body = ""
-    for i in range(n):
-        pos = "0 0 0" if i == 0 else "0 0 0.1"
-        body += (f'<body name="l{i}" pos="{pos}"><joint name="q{i}" axis="0 -1 0"/>'
-                 f'<inertial pos="0 0 0.05" mass="1" diaginertia="0.001 0.001 0.001"/>')
-    body += "</body>" * n
-    return (f'<mujoco><compiler angle="radian" inertiafromgeom="false"/><worldbody>{body}'
-            "</worldbody></mujoco>")
 
 
 @pytest.mark.parametrize("text,expected", [("512M", 512 * 2**20), ("2G", 2 * 2**30),
