@@ -240,3 +240,37 @@ def test_best_combination_switch_is_not_a_zero_crossing():
     assert len(switches) and np.any(np.sign(gv[switches]) != np.sign(gv[switches + 1]))
     assert ("best", "G_v") not in s.zero and not any(k[:2] == ("best", "G_v") for k in s.zero_series)
     assert ("q2", "G_omega") in s.zero  # the joints' own sign changes are still found
+
+
+@pytest.mark.parametrize("extra", [[], ["--plot", "m.png"]])  # streamed, and from memory
+def test_map_compression_option(tmp_path, monkeypatch, capsys, extra):
+    """`--compression` sets the filters of -o's gridded datasets (gzip, none) and nothing else:
+    the same values, names and scales as the default shuffle + LZF file."""
+    import h5py
+
+    monkeypatch.chdir(tmp_path)
+    files = {}
+    for c in ("lzf", "gzip", "none"):
+        argv = ["map", "spatial_double_pendulum", "--x", "hx=0:1:7", "--y", "hy=0:1:6",
+                "-o", f"{c}.h5", *extra, *([] if c == "lzf" else ["--compression", c])]
+        if extra:
+            argv[argv.index("m.png")] = f"{c}.png"
+        code, _, err = run(argv, capsys)
+        assert code == 0, err
+        files[c] = tmp_path / f"{c}.h5"
+
+    def datasets(path):
+        out = {}
+        with h5py.File(path, "r") as f:
+            f.visititems(lambda n, o: out.__setitem__(n, (o[()], o.compression))
+                         if isinstance(o, h5py.Dataset) and o.chunks else None)
+        return out
+
+    ref = datasets(files["lzf"])
+    assert ("gains/hx/G_omega" in ref) and ref["gains/hx/G_omega"][1] == "lzf"
+    for c, want in (("gzip", "gzip"), ("none", None)):
+        got = datasets(files[c])
+        assert set(got) == set(ref)
+        for name, (a, comp) in got.items():
+            assert comp == want, name
+            assert np.array_equal(a, ref[name][0], equal_nan=True), name

@@ -80,6 +80,24 @@ def test_every_joint_balancing_gives_the_two_joints_gains(tmp_path):
             _close(getattr(a.result, f)[:, i], getattr(b.result, f)[:, k])
 
 
+@pytest.mark.parametrize("need", [("G_omega",), ("G_v", "G_omega", "G_m", "G_o")])
+def test_every_joint_maps_the_two_joints_gains(tmp_path, need):
+    """A map's arrays (streamed, as `velgain map` computes them: G_ω alone by H_pp's
+    three-column solve, every gain by the passive rows' steps) with every joint balancing equal
+    those of the map whose spec balances the two joints only, to 1e-12."""
+    allj = _solo(tmp_path)
+    two = _solo(tmp_path, "actuated: [FL_KFE, FL_HFE]\n")
+    q = _grid(allj, n=400, seed=6)
+    a = evaluate_fields(allj, lambda s, e: q[s:e], len(q), need, method="augmented", workers=1)
+    b = evaluate_fields(two, lambda s, e: q[s:e], len(q), need, method="augmented", workers=1)
+    keys = [k for k in b if k[0] in ("FL_KFE", "FL_HFE")]
+    assert len(keys) == 2 * len(need)
+    for key in keys:
+        assert np.isfinite(b[key]).all()
+        _close(a[key], b[key])
+    assert np.array_equal(a[("status", "")], b[("status", "")])
+
+
 @pytest.mark.parametrize("k", [5, 12, 32])
 def test_g_min_columns_equal_the_pairwise_sums(k):
     rng = np.random.default_rng(k)

@@ -48,6 +48,18 @@ class Method(str, enum.Enum):
     augmented = "augmented"
 
 
+class Compression(str, enum.Enum):
+    lzf = "lzf"
+    gzip = "gzip"
+    none = "none"
+
+
+CompressionOpt = Annotated[Compression, typer.Option(
+    "--compression", help="HDF5 compression of -o's gridded datasets: lzf (byte shuffle + LZF; "
+    "gains shrink by 15-25 %), gzip (shuffle + gzip level 1, readable by every HDF5 tool) or "
+    "none (plain: a large map writes about 1.5x faster, its file ~1.3x larger).")]
+
+
 ModelArg = Annotated[
     Optional[str],
     typer.Argument(help="Model file (URDF or MJCF) or a shipped model's name (velgain models); "

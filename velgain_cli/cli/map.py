@@ -11,6 +11,8 @@ import typer
 from velgain_cli.cli.common import (
     BalancedOpt,
     Bands,
+    Compression,
+    CompressionOpt,
     ForceOpt,
     LevelOpt,
     Method,
@@ -69,6 +71,7 @@ def map_cmd(
     method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
     force: ForceOpt = False,
     memory: MemoryOpt = None,
+    compression: CompressionOpt = Compression.lzf,
 ) -> None:
     """2-D maps of the gains over two joints or parameters (IJRR Figure 8), one per balancing
     joint, virtual joint and the best combination."""
@@ -103,7 +106,7 @@ def map_cmd(
                     _size(problem, x, y), f"map {x.rpartition('=')[0]} x {y.rpartition('=')[0]}") as tick:
                 res = map_to_h5(problem, x, y, tmp, command_line(), wanted, fixed,
                                 method.value, tick, workers=None, memory=memory,
-                                label=f"-o {output}")
+                                compression=compression.value, label=f"-o {output}")
             summary(problem, res, output, None)
             return
     with progress_bar(_size(problem, x, y), f"map {x.rpartition('=')[0]} x {y.rpartition('=')[0]}") as tick:
@@ -115,7 +118,8 @@ def map_cmd(
             from velgain_cli.outputs.h5 import write_h5
 
             with tx.writing("-o") as tmp:
-                write_h5(tmp, problem, run.grid, command_line(), zero=run.zero, base=run.base)
+                write_h5(tmp, problem, run.grid, command_line(), zero=run.zero, base=run.base,
+                         compression=compression.value)
         if plot is not None:
             from velgain_cli.plots import map_figure
 

@@ -10,6 +10,8 @@ import typer
 
 from velgain_cli.cli.common import (
     BalancedOpt,
+    Compression,
+    CompressionOpt,
     ForceOpt,
     LevelOpt,
     Method,
@@ -53,6 +55,7 @@ def sweep(
     method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
     force: ForceOpt = False,
     memory: MemoryOpt = None,
+    compression: CompressionOpt = Compression.lzf,
 ) -> None:
     """Gains along one joint or model parameter, or along a path (IJRR Figure 11 style), with
     the position gain (integral of the velocity gain) along joint sweeps and paths."""
@@ -103,7 +106,7 @@ def sweep(
 
             with tx.writing("-o") as tmp:
                 write_h5(tmp, problem, run.grid, command_line(), zero=run.zero,
-                         position=run.position)
+                         position=run.position, compression=compression.value)
         if plot is not None:
             from velgain_cli.plots import sweep_figure
 
