@@ -181,6 +181,9 @@ def _armed_quad(tmp_path, contact: str):
 @pytest.mark.parametrize("contact", [
     "{type: point, body: fl_foot, point: [0.01, 0, 0]}",  # three passive freedoms
     "{type: line, points: [[fl_foot, [0, 0, 0]], [hr_foot, [0.01, 0, 0]]]}\nlevel: true",  # one
+    # a compliant sole: the contact point moves over the foot as it turns (the contact rate)
+    "{type: area, foot: {body: fl_foot, size: [0.04, 0.03], center: [0, 0, -0.02]}, "
+    "stiffness: [2000, 3000]}\nlevel: true",
 ])
 @pytest.mark.parametrize("need", [("G_omega",), ("G_v", "G_omega", "G_m", "G_o")])
 def test_passive_rows_with_armature_and_chains(tmp_path, monkeypatch, contact, need):
