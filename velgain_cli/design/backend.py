@@ -433,3 +433,21 @@ def batch_size(n: int, threads: int) -> int:
     """Designs per batch: about four batches per worker thread, at most 64 designs (~0.3 s of
     work for the triple pendulum), so that scheduling costs little and a stop loses little."""
     return max(1, min(64, -(-n // (4 * max(1, threads)))))
+
+
+def even_batches(n: int, threads: int) -> list[tuple[int, int]]:
+    """(start, stop) of :func:`batch_size`'s batches of ``n`` designs made as even as they can
+    be, their number a multiple of ``threads``: a generation of optimize (a few dozen designs,
+    every worker waiting for the last) then ends with the workers' shares within one design of
+    each other (fixed-size batches with a short last one left a worker one batch behind, ~12 ms
+    of each ~90 ms generation on two workers)."""
+    if n <= 0:
+        return []
+    t = max(1, threads)
+    k = -(-n // batch_size(n, t))
+    k = min(n, -(-k // t) * t)
+    q, r = divmod(n, k)  # the r larger batches first: taken in turn, shares within one design
+    edges = [0]
+    for i in range(k):
+        edges.append(edges[-1] + q + (1 if i < r else 0))
+    return [(edges[i], edges[i + 1]) for i in range(k)]

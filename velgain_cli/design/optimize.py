@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from velgain_cli.arguments import arg
-from velgain_cli.design.backend import Backend, ProblemKey, batch_size, remember
+from velgain_cli.design.backend import Backend, ProblemKey, even_batches, remember
 from velgain_cli.design.scoring import Design
 from velgain_cli.errors import InputError, SpecError
 from velgain_cli.problem import Problem
@@ -81,8 +81,7 @@ def optimize(problem: Problem, progress: Callable[[int, float], None] | None = N
             d.evaluations += len(ok)
             scores = np.full(len(xs), -np.inf)
             rows = np.array([[vals[i][n] for n in names] for i in ok]).reshape(len(ok), len(names))
-            size = batch_size(len(ok), backend.nthreads())
-            batches = [(b, rows[b:b + size]) for b in range(0, len(ok), size)]
+            batches = [(b, rows[b:e]) for b, e in even_batches(len(ok), backend.nthreads())]
             for b, sc, _ in backend.run(key, names, batches):
                 scores[ok[b:b + len(sc)]] = sc
             return [record(x, s) for x, s in zip(xs, scores)]

@@ -55,3 +55,22 @@ def test_optimize_writes_model_and_plot(tmp_path, capsys):
     q[1] = 1.0
     assert json.loads(j1)["gains"]["q2"]["G_omega"] == pytest.approx(
         gains_at(p, q).result.G_omega[0, 0], abs=1e-9)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7, 33, 34, 35, 64, 100, 257, 2048])
+@pytest.mark.parametrize("threads", [1, 2, 3, 8])
+def test_even_batches_share_a_generation_evenly(n, threads):
+    """optimize's batches of a generation: every design once, in order, at most 64 a batch,
+    sizes within one of each other and the larger first, so that the workers' shares (batches
+    taken in turn) end within one design of each other."""
+    from velgain_cli.design.backend import batch_size, even_batches
+
+    b = even_batches(n, threads)
+    assert b[0][0] == 0 and b[-1][1] == n
+    assert all(s1 == e0 for (_, e0), (s1, _) in zip(b, b[1:]))
+    sizes = [e - s for s, e in b]
+    assert min(sizes) >= 1 and max(sizes) <= min(64, batch_size(n, threads))
+    assert max(sizes) - min(sizes) <= 1
+    if n >= threads:
+        shares = [sum(sizes[i::threads]) for i in range(threads)]  # claimed in turn
+        assert max(shares) - min(shares) <= 1
