@@ -243,3 +243,28 @@ def test_working_memory_estimate_of_the_passive_rows(tmp_path, need):
     assert work > 0
     assert work_bytes(p) * n >= peak
     assert work_bytes(p) * n <= 6 * work
+
+
+def test_passive_rows_of_one_contact_geometry(tmp_path, monkeypatch):
+    """A map over the raised legs' joints (the stance leg and the base the same at every
+    point): the mapping's parts of G are one map broadcast over the points, read once; the
+    gains equal the dense route and MuJoCo's per-point H and J."""
+    p = _armed_quad(tmp_path, "{type: point, body: fl_foot, point: [0.01, 0, 0]}")
+    m = p.model
+    q = np.tile(p.configuration({}), (200, 1))
+    rng = np.random.default_rng(7)
+    for name in ("fr_kfe", "hl_hfe"):
+        q[:, m.jnt_qposadr[m.joint(name).id]] += rng.uniform(-0.6, 0.6, len(q))
+    mr = p.mapping.apply(q)
+    assert mr.dense is not None and mr.dense.values.strides[0] == 0
+    need = ("G_v", "G_omega", "G_m", "G_o")
+    streamed = evaluate_fields(p, lambda s, e: q[s:e], len(q), need, method="augmented",
+                               workers=1)
+    point = fields(p, evaluate(p, q[:20], method="jacobian"), need)
+    monkeypatch.setattr(rows, "usable", lambda *a: False)
+    whole = fields(p, evaluate(p, q, method="augmented"), need)
+    assert np.ptp(streamed[("fr_kfe", "G_omega")], axis=0).max() > 1e-3  # the gains vary
+    for key, v in streamed.items():
+        _close(v, whole[key])
+        if key[0] != "base_pose":
+            _close(v[:20], point[key], 1e-9)
