@@ -287,3 +287,25 @@ def test_sweep_rows_keep_an_axis_named_status(tmp_path, capsys):
     assert main(["gains", str(m), "-f", "csv"]) == 0
     header = capsys.readouterr().out.splitlines()[0].split(",")
     assert header.count("status") == 1 and "%status" in header
+
+
+@pytest.mark.parametrize("shape", [(301, 301, 3), (1001, 1001), (145, 301, 3), (7, 5), (3000, 1, 40)])
+def test_chunks_as_even_as_can_be(tmp_path, shape):
+    """A gridded dataset's chunks: whole rows, at most ~1 MiB each, and the last one nearly
+    full, so that an uncompressed file holds little more than its data (a 301-row map in
+    chunks of 145 rows stored 435 rows) and compression has no padding to work through."""
+    from velgain_cli.grid.axes import Axis
+    from velgain_cli.outputs.h5 import H5Grid
+
+    axes = [Axis(f"a{i}", np.arange(n, dtype=float), "joint", "rad")
+            for i, n in enumerate(shape[:2])]
+    with h5py.File(tmp_path / "c.h5", "w") as f:
+        ds = H5Grid(f, axes, "none").dataset("gains/x/G", shape[2:])
+        ds[...] = np.ones(shape)
+        rows = ds.chunks[0]
+        assert ds.chunks[1:] == shape[1:]
+        assert rows * int(np.prod(shape[1:])) * 8 <= max(2**20, int(np.prod(shape[1:])) * 8)
+        n = -(-shape[0] // rows)  # chunks stored
+        assert n * rows - shape[0] < n  # less than a row of padding per chunk
+        assert ds.id.get_storage_size() == n * rows * int(np.prod(shape[1:])) * 8
+        assert ds.id.get_storage_size() < ds.nbytes * (1 + 1 / rows)
