@@ -61,7 +61,11 @@ def measure(label: str, problem, n: int, **backend) -> float:
         batches = [(i, smp.designs[i:i + size]) for i in range(0, n, size)]
         c0, t0 = cpu(), time.perf_counter()
         done = sum(len(sc) for _, sc, _ in b.run(key, smp.names, batches))
-        wall, used = time.perf_counter() - t0, cpu() - c0
+        wall = time.perf_counter() - t0
+        dask = b.client is not None
+        used = cpu() - c0 if dask else 0.0
+    if not dask:  # the forked workers' CPU counts once they are reaped, as the backend ends
+        used = _cpu() - c0
     print(f"{label:<26} {done:6d} designs in {wall:6.2f} s = {done / wall:6.1f} designs/s;"
           f" {done / used:6.1f} per CPU-second; start-up {start:.2f} s", flush=True)
     return done / wall

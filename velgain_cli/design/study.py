@@ -83,8 +83,6 @@ def sample(d: Design, n: int, method: str = "sobol", seed: int = 0) -> Sample:
         InputError: ``n`` < 1, an unknown method, or too few samples for a grid.
         SpecError: no free parameter, or the sums and bounds leave (almost) no feasible design.
     """
-    from scipy.stats import qmc
-
     check_samples(n, seed, method)
     P = len(d.free)
     if P == 0:
@@ -93,8 +91,8 @@ def sample(d: Design, n: int, method: str = "sobol", seed: int = 0) -> Sample:
     lo, hi = d.bounds[:, 0], d.bounds[:, 1]
     names = tuple(d.names)
 
-    def scaled(u: np.ndarray) -> np.ndarray:
-        return np.clip(qmc.scale(u, lo, hi), lo, hi)
+    def scaled(u: np.ndarray) -> np.ndarray:  # as qmc.scale: u (upper - lower) + lower
+        return np.clip(u * (hi - lo) + lo, lo, hi)
 
     if method == "grid":
         k = max(1, int(round(n ** (1.0 / P))))
@@ -113,8 +111,15 @@ def sample(d: Design, n: int, method: str = "sobol", seed: int = 0) -> Sample:
             raise SpecError(f"{d.problem.spec.path}: optimize.sums: no point of a {k}^{P} grid "
                             "satisfies the sums within the bounds")
         return Sample(names, full, k ** P)
-    engine = (qmc.Sobol(P, scramble=True, rng=seed) if method == "sobol"
-              else qmc.LatinHypercube(P, rng=seed))
+    engine: Any
+    if method == "sobol":  # qmc.Sobol's points without scipy.stats's import (design.sobol)
+        from velgain_cli.design.sobol import Sobol
+
+        engine = Sobol(P, seed)
+    else:
+        from scipy.stats import qmc
+
+        engine = qmc.LatinHypercube(P, rng=seed)
     cap = max(1 << 20, 1024 * n)
     kept: list[np.ndarray] = []
     found = drawn = 0
