@@ -12,6 +12,7 @@ The Talos and Solo12 maps need the example-robot-data package.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import subprocess
 import sys
@@ -21,7 +22,7 @@ from pathlib import Path
 
 from velgain_cli.cli.core import one_blas_thread  # imports neither numpy nor mujoco
 
-# this process's in-process figures (per point on one core) run as a velgain process does: one
+# this process's in-process figures (per point in one process, and on one core) run as a velgain process does: one
 # BLAS thread unless the user set a count
 one_blas_thread(os.environ)
 
@@ -181,8 +182,9 @@ def grid_qpos(problem, x: str, y: str) -> np.ndarray:
 
 def map_vs_bare(rows, label, model, spec, x, y, repeat, extra=(), gains=None):
     """One whole-process map (HDF5 written) against the bare loop over its grid, and the same
-    grid evaluated in this process on one core (per point, against the bare loop's); ``gains``
-    the map's ``--gains`` (both runs). Returns the per-point time on one core [s]."""
+    grid evaluated in this process (per point, against the bare loop's: with the pipeline's two
+    threads free to use two cores, and held on one); ``gains`` the map's ``--gains`` (both
+    runs). Returns the per-point times [s] in one process and on one core."""
     import velgain_cli as vg
     from velgain_cli.grid import run_grid
 
@@ -196,7 +198,7 @@ def map_vs_bare(rows, label, model, spec, x, y, repeat, extra=(), gains=None):
         if gains:
             extra = (*extra, "--gains", gains)
         run_grid(p, axes[:1], base, wanted, workers=1)  # the batched model built (start-up)
-    bare = bare_cpu = t = t_in = float("inf")
+    bare = bare_cpu = t = t_in = t_one = float("inf")
     peak, cpu = 0.0, 0.0
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "map.h5"
@@ -208,6 +210,8 @@ def map_vs_bare(rows, label, model, spec, x, y, repeat, extra=(), gains=None):
             with __import__("warnings").catch_warnings():
                 __import__("warnings").simplefilter("ignore")
                 t_in = min(t_in, best_of(lambda: run_grid(p, axes, base, wanted, workers=1), 1))
+                with one_core():  # the pipeline's two threads on one core
+                    t_one = min(t_one, best_of(lambda: run_grid(p, axes, base, wanted, workers=1), 1))
             t1, pk = proc(args, 1)
             if t1 < t:
                 t, cpu = t1, LAST["cpu"]
@@ -218,8 +222,26 @@ def map_vs_bare(rows, label, model, spec, x, y, repeat, extra=(), gains=None):
                  f"{bare / n * 1e6:.1f} us/point; CPU {bare_cpu:.2f} s)",
                  f"{t:.2f} s = {t / bare:.2f} x bare (CPU {LAST['cpu']:.2f} s = "
                  f"{LAST['cpu'] / bare_cpu:.2f} x bare CPU), peak RSS {peak:.0f} MB; "
-                 f"per point on one core {t_in / n * 1e6:.1f} us = {t_in / bare:.2f} x bare"))
-    return t_in / n
+                 f"per point in one process {t_in / n * 1e6:.1f} us = {t_in / bare:.2f} x bare, "
+                 f"on one core {t_one / n * 1e6:.1f} us = {t_one / bare:.2f} x bare"))
+    return t_in / n, t_one / n
+
+
+@contextlib.contextmanager
+def one_core():
+    """This process's threads (and those it starts meanwhile) on one CPU: the in-process
+    pipeline (MuJoCo in one thread, numpy in the other) then costs what it would on one core.
+    Where the affinity cannot be set, nothing changes."""
+    get = getattr(os, "sched_getaffinity", None)
+    before = get(0) if get is not None else None
+    if before is None or len(before) < 2:
+        yield
+        return
+    os.sched_setaffinity(0, {min(before)})
+    try:
+        yield
+    finally:
+        os.sched_setaffinity(0, before)
 
 
 def bare_loop(model: mujoco.MjModel, qpos: np.ndarray, root: int, cpu: bool = False) -> float:
@@ -318,7 +340,8 @@ def main() -> None:
             label = f"{name}, {'every joint' if which == 'all' else 'two joints'} balancing, G_omega"
             per[which] = map_vs_bare(rows, label, model, sp, x, y, a.repeat, gains="G_omega")
         rows.append((f"{name}: per point with every joint balancing / with two (target <= 1.3)",
-                     f"{per['all'] / per['two']:.2f}"))
+                     f"{per['all'][0] / per['two'][0]:.2f} in one process, "
+                     f"{per['all'][1] / per['two'][1]:.2f} on one core"))
     map_vs_bare(rows, "wheel_pendulum (planar rolling)", "wheel_pendulum", None,
                 f"roll=-1:1:{G}", f"tilt=-1.5:1.5:{G}", a.repeat)
     map_vs_bare(rows, "ellipse_foot (planar rolling, ellipse)", "ellipse_foot", None,
