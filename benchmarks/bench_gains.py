@@ -22,8 +22,8 @@ from pathlib import Path
 
 from velgain_cli.cli.core import one_blas_thread  # imports neither numpy nor mujoco
 
-# this process's in-process figures (per point in one process, and on one core) run as a velgain process does: one
-# BLAS thread unless the user set a count
+# this process's in-process figures (per point in one process, and on one core) run as a
+# velgain process does: one BLAS thread unless the user set a count
 one_blas_thread(os.environ)
 
 import mujoco  # noqa: E402

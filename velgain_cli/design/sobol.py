@@ -85,11 +85,18 @@ class Sobol:
         self.d = int(d)
         self._public: Any = None
         sob = _compiled()
-        if sob is None:
+        try:
+            if sob is None:
+                raise LookupError("scipy.stats._sobol")
+            self._start(sob, seed)
+        except Exception:  # the compiled module or scipy's data file is not where expected
             from scipy.stats import qmc
 
             self._public = qmc.Sobol(self.d, scramble=True, rng=seed)
-            return
+
+    def _start(self, sob: ModuleType, seed: int) -> None:
+        """``qmc.Sobol.__init__`` with scramble: the direction numbers, the random shift and
+        the LMS scramble, the first point."""
         self._sob = sob
         # qmc.Sobol: rng=seed is np.random.default_rng(seed), of which the engine spawns one
         # child; the shift and the lower-triangular scramble matrices come from that child

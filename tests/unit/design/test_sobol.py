@@ -52,8 +52,16 @@ def test_direction_numbers_are_scipys(d):
         assert list(v[0]) == [1 << (sobol.BITS - 1 - j) for j in range(sobol.BITS)]
 
 
-def test_without_the_compiled_module_the_public_engine(monkeypatch):
-    monkeypatch.setattr(sobol, "_compiled", lambda: None)
+def _no_data_file(d):
+    raise FileNotFoundError("_sobol_direction_numbers.npz")
+
+
+@pytest.mark.parametrize("missing", ["module", "data file"])
+def test_without_the_compiled_module_the_public_engine(monkeypatch, missing):
+    if missing == "module":
+        monkeypatch.setattr(sobol, "_compiled", lambda: None)
+    else:
+        monkeypatch.setattr(sobol, "direction_numbers", _no_data_file)
     eng = sobol.Sobol(4, 7)
     assert eng._public is not None
     for mine, theirs in zip((eng.random(n) for n in CALLS[1]), _public(4, 7, CALLS[1])):
@@ -75,9 +83,13 @@ def test_a_study_sample_does_not_import_scipy_stats():
     code = ("import sys; from builders import MODELS; from velgain_cli.bind import build_problem; "
             "from velgain_cli.design.scoring import Design; from velgain_cli.design.study import "
             "sample; d = Design(build_problem(None, MODELS / 'triple_pendulum_design.yaml')); "
-            "assert len(sample(d, 64).designs) == 64; print('scipy.stats' in sys.modules)")
+            "assert len(sample(d, 64).designs) == 64; print('scipy.stats' in sys.modules); "
+            # scipy.stats imported afterwards (its _sobol loaded a second time) still works
+            "import numpy as np; from scipy.stats import qmc; from velgain_cli.design.sobol "
+            "import Sobol; print(np.array_equal(Sobol(3, 2).random(64), "
+            "qmc.Sobol(3, rng=2).random(64)))")
     env = child_env()
     env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parents[2]), env["PYTHONPATH"]])
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert r.stdout.strip() == "False"
+    assert r.stdout.split() == ["False", "True"]
