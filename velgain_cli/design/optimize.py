@@ -86,11 +86,11 @@ def optimize(problem: Problem, progress: Callable[[int, float], None] | None = N
                 scores[ok[b:b + len(sc)]] = sc
             return [record(x, s) for x, s in zip(xs, scores)]
 
-        with backend:
+        with backend, sobol_start()(f, d.bounds, rng=opt.seed, maxiter=opt.maxiter,
+                                    polish=False, tol=1e-8, init="sobol", x0=x0,
+                                    updating="deferred", workers=population) as solver:
             backend.check_workers(key)
-            so.differential_evolution(f, d.bounds, seed=opt.seed, maxiter=opt.maxiter,
-                                      polish=False, tol=1e-8, init="sobol", x0=x0,
-                                      updating="deferred", workers=population)
+            solver.solve()
     else:
         span = d.bounds[:, 1] - d.bounds[:, 0]
         simplex = np.vstack([x0] + [x0 + 0.15 * span * np.eye(len(x0))[i]
@@ -101,3 +101,26 @@ def optimize(problem: Problem, progress: Callable[[int, float], None] | None = N
                              "xatol": 1e-5, "fatol": 1e-9})
     return DesignResult(d.full(best_x[0]), float(best_s[0]), d.full(x0), float(s0), d.evaluations,
                         tuple(history))
+
+
+def sobol_start() -> type:
+    """scipy's differential-evolution solver whose ``init="sobol"`` population is drawn by
+    :class:`~velgain_cli.design.sobol.Sobol` (the same points from the same random state, as
+    ``qmc.Sobol(d, seed=state)`` draws them) instead of through ``scipy.stats.qmc``, whose import
+    costs 0.7–0.9 s (decisions.md). ``differential_evolution(f, bounds, seed=s, ...)`` is this
+    solver's ``solve()`` with ``rng=s``: the same run, tested against it."""
+    from scipy.optimize._differentialevolution import DifferentialEvolutionSolver
+
+    from velgain_cli.design.sobol import Sobol
+
+    class SobolStart(DifferentialEvolutionSolver):  # type: ignore[misc]
+        def init_population_qmc(self, qmc_engine: str) -> None:
+            if qmc_engine != "sobol":
+                super().init_population_qmc(qmc_engine)
+                return
+            eng = Sobol(self.parameter_count, self.random_number_generator)
+            self.population = eng.random(self.num_population_members)
+            self.population_energies = np.full(self.num_population_members, np.inf)
+            self._nfev = 0
+
+    return SobolStart

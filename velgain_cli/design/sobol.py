@@ -16,6 +16,7 @@ import importlib.machinery
 import importlib.util
 import os
 import sys
+from collections.abc import Callable
 from types import ModuleType
 from typing import Any
 
@@ -81,33 +82,47 @@ class Sobol:
     """``qmc.Sobol(d, scramble=True, rng=seed)``'s ``random(n)``: the next ``n`` points in
     [0, 1)^d of one scrambled sequence (calls continue it)."""
 
-    def __init__(self, d: int, seed: int) -> None:
+    def __init__(self, d: int, seed: int | np.random.RandomState) -> None:
+        """``seed``: an integer, as ``qmc.Sobol(d, rng=seed)``; or a RandomState, as
+        ``qmc.Sobol(d, seed=state)`` (differential evolution's start), whose draws the scramble
+        then takes."""
         self.d = int(d)
         self._public: Any = None
         sob = _compiled()
         try:
             if sob is None:
                 raise LookupError("scipy.stats._sobol")
-            self._start(sob, seed)
+            sv = direction_numbers(self.d)
         except Exception:  # the compiled module or scipy's data file is not where expected
             from scipy.stats import qmc
 
-            self._public = qmc.Sobol(self.d, scramble=True, rng=seed)
+            self._public = (qmc.Sobol(self.d, scramble=True, seed=seed)
+                            if isinstance(seed, np.random.RandomState)
+                            else qmc.Sobol(self.d, scramble=True, rng=seed))
+            return
+        if isinstance(seed, np.random.RandomState):
+            def bits(size: tuple[int, ...]) -> np.ndarray:  # scipy's rng_integers(state, 2, …)
+                assert isinstance(seed, np.random.RandomState)
+                return seed.randint(2, size=size, dtype=np.uint32)
+        else:
+            # qmc.Sobol: rng=seed is np.random.default_rng(seed), of which the engine spawns
+            # one child; the shift and the scramble matrices come from that child
+            parent = np.random.default_rng(seed)
+            seq = parent.bit_generator.seed_seq
+            assert isinstance(seq, np.random.SeedSequence)  # default_rng's
+            rng = np.random.Generator(type(parent.bit_generator)(seq.spawn(1)[0]))
 
-    def _start(self, sob: ModuleType, seed: int) -> None:
-        """``qmc.Sobol.__init__`` with scramble: the direction numbers, the random shift and
-        the LMS scramble, the first point."""
+            def bits(size: tuple[int, ...]) -> np.ndarray:
+                return rng.integers(2, size=size, dtype=np.uint32)
+
+        self._start(sob, sv, bits)
+
+    def _start(self, sob: ModuleType, sv: np.ndarray, bits: Callable) -> None:
+        """``qmc.Sobol.__init__`` with scramble: the random shift and the lower-triangular
+        LMS scramble matrices (drawn by ``bits``, in that order), the first point."""
         self._sob = sob
-        # qmc.Sobol: rng=seed is np.random.default_rng(seed), of which the engine spawns one
-        # child; the shift and the lower-triangular scramble matrices come from that child
-        parent = np.random.default_rng(seed)
-        seq = parent.bit_generator.seed_seq
-        assert isinstance(seq, np.random.SeedSequence)  # default_rng's
-        rng = np.random.Generator(type(parent.bit_generator)(seq.spawn(1)[0]))
-        sv = direction_numbers(self.d)
-        shift = np.dot(rng.integers(2, size=(self.d, BITS), dtype=np.uint32),
-                       2 ** np.arange(BITS, dtype=np.uint32))
-        ltm = np.tril(rng.integers(2, size=(self.d, BITS, BITS), dtype=np.uint32))
+        shift = np.dot(bits((self.d, BITS)), 2 ** np.arange(BITS, dtype=np.uint32))
+        ltm = np.tril(bits((self.d, BITS, BITS)))
         sob._cscramble(dim=self.d, bits=BITS, ltm=ltm, sv=sv)
         self._sv, self._quasi = sv, shift.copy()
         self._scale = 1.0 / 2 ** BITS
