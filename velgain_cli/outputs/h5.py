@@ -110,7 +110,8 @@ class H5Grid:
         shape = lead + tuple(tail)
         row = max(1, math.prod(shape[1:])) * np.dtype(dtype).itemsize
         most = max(1, min(shape[0], 2**20 // row))  # rows of at most ~1 MiB a chunk,
-        chunks = (-(-shape[0] // -(-shape[0] // most)),) + shape[1:]  # as even as can be
+        count = max(1, -(-shape[0] // most))  # as even as can be
+        chunks = (max(1, -(-shape[0] // count)),) + shape[1:]
         g = self._group(path)
         ds = self.f.create_dataset(path, shape=shape, dtype=dtype, chunks=chunks, **self.filters)
         if self.problem is not None and path.count("/") == 2:  # a result group's real name
