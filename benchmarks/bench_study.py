@@ -72,37 +72,14 @@ def measure(label: str, problem, n: int, **backend) -> float:
 
 
 def with_scheduler(n_workers: int, fn) -> None:
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    with tempfile.TemporaryDirectory() as tmp:
-        sf = Path(tmp) / "scheduler.json"
-        dask = [sys.executable, "-m", "dask"]
-        procs = [subprocess.Popen(dask + ["scheduler", "--host", "127.0.0.1", "--port", "0",
-                                          "--no-dashboard", "--scheduler-file", str(sf),
-                                          "--idle-timeout", "600"],
-                                  env=env, stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL)]
-        try:
-            deadline = time.monotonic() + 60
-            while not sf.exists() or not sf.read_text().strip():
-                if time.monotonic() > deadline:
-                    raise SystemExit("the scheduler did not start")
-                time.sleep(0.1)
-            procs.append(subprocess.Popen(
-                dask + ["worker", "--scheduler-file", str(sf), "--nworkers", str(n_workers),
-                        "--nthreads", "1", "--no-dashboard", "--death-timeout", "60"],
-                env=env, stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL))
-            import distributed
+    """``fn(address)`` with a local Dask scheduler and ``n_workers`` one-thread workers
+    (the tests' cluster, tests/builders.py)."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from builders import scheduler_and_two_workers
 
-            with distributed.Client(scheduler_file=str(sf), timeout=30) as c:
-                c.wait_for_workers(n_workers, timeout=60)
-            fn(json.loads(sf.read_text())["address"])
-        finally:
-            for p in reversed(procs):
-                p.terminate()
-            for p in reversed(procs):
-                try:
-                    p.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    p.kill()
+    with tempfile.TemporaryDirectory() as tmp, \
+            scheduler_and_two_workers(Path(tmp), n_workers) as (_, address):
+        fn(address)
 
 
 def whole_process(args: list[str]) -> tuple[float, str]:

@@ -336,8 +336,10 @@ def child_env() -> dict:
 
 
 @contextlib.contextmanager
-def scheduler_and_two_workers(tmp_path: Path):
-    """``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1 (bounded waits)."""
+def scheduler_and_two_workers(tmp_path: Path, workers: int = 2):
+    """``dask scheduler`` and ``workers`` (two) ``dask worker`` processes on 127.0.0.1, one
+    thread each (bounded waits); yields the scheduler file and address (the tests and
+    benchmarks/bench_study.py)."""
     sf = tmp_path / "scheduler.json"
     dask = [sys.executable, "-m", "dask"]
     procs = []
@@ -352,7 +354,7 @@ def scheduler_and_two_workers(tmp_path: Path):
             assert time.monotonic() < deadline, "the scheduler did not start"
             assert procs[0].poll() is None, "the scheduler exited"
             time.sleep(0.1)
-        for i in range(2):
+        for i in range(workers):
             procs.append(subprocess.Popen(
                 dask + ["worker", "--scheduler-file", str(sf), "--nworkers", "1", "--nthreads",
                         "1", "--no-dashboard", "--death-timeout", "60", "--name", f"w{i}"],
@@ -360,7 +362,7 @@ def scheduler_and_two_workers(tmp_path: Path):
         import distributed
 
         with distributed.Client(scheduler_file=str(sf), timeout=30) as c:
-            c.wait_for_workers(2, timeout=60)
+            c.wait_for_workers(workers, timeout=60)
         yield str(sf), json.loads(sf.read_text())["address"]
     finally:
         for p in reversed(procs):
