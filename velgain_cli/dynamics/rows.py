@@ -89,7 +89,7 @@ def passive_rows(bd: BatchDynamics, mr: MapResult, passive: np.ndarray
     return finish(gather(bd, mr, passive))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Gathered:
     """What :func:`gather` read from MuJoCo for :func:`finish` (the MuJoCo part of
     :func:`passive_rows` and the numpy part, which a pipelined run does in different
@@ -144,13 +144,14 @@ def finish(ga: Gathered) -> tuple[PassiveRows, np.ndarray, np.ndarray]:
     col_u = {int(c) for c in cu}
     jj = [j for j, t in enumerate(C.tolist()) if t in col_u]
     if jj:
-        Cu = C[jj]
-        Gt = g[:, :, jj]  # (N or 1, nd, nch)
-        x = X[:, :nd, jj] + 2.0 * HG[:, :nd, Cu]
+        Cu = _span(C[jj])  # (slices where the columns are consecutive: views, not copies)
+        at = _span(np.asarray(jj, np.intp))
+        Gt = g[:, :, at]  # (N or 1, nd, nch)
+        x = HG[:, :nd, Cu] * 2.0
+        x += X[:, :nd, at]
         if arm._arm_any:
             x += arm._arm[D, None] * Gt
-        x *= Gt
-        diag[:, Cu] += x.sum(axis=1)
+        diag[:, Cu] += np.einsum("...dj,...dj->...j", x, Gt)
     for (a, b), (c, e) in _runs(C):  # H G = H[·, u] + H[·, D] G_DC: run by run of C
         HG[:, :, a:b] += X[:, :, c:e]
     slide_rows = HG[:, at_slides, :]

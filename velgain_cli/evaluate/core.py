@@ -29,7 +29,7 @@ METHODS = ("augmented", "jacobian", "direct")
 CHUNK = 16384  #: the largest chunk of points evaluated together
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Evaluation:
     """Gains of a problem at N configurations.
 
@@ -190,9 +190,9 @@ def _math_rows(problem: Problem, mr, Hr: gm.PassiveRows, com, Jth, need, steps: 
     mp, frame, mass, S = problem.mapping, problem.frame, problem.mass, problem.S
     momentum = "G_m" in need or "G_o" in need
     params = frame.scalar and ("Y1" in need or "Y2" in need)
-    J = Jth / mass
+    J = np.divide(Jth, mass)  # a new array (Jth may be a view of the gathered block)
     if mr.contact_rate is not None:
-        J = J - mr.contact_rate
+        J -= mr.contact_rate
     c = com - mr.contact
     Hpp = Hr.rows[:, :, mp.passive]
     length = gm.length_scale(Hpp, mass)

@@ -69,7 +69,7 @@ def passive_response(
     return dth, inertia, bad, flat
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PassiveRows:
     """Part of H_θ (N, nθ, nθ): ``rows`` (N, np, nθ) its passive rows H_θ[P, :] (the
     P × P block symmetric exactly) and ``diag`` (N, nθ) its diagonal."""
@@ -153,7 +153,10 @@ def com_step_rows(H: PassiveRows, J: np.ndarray, passive: np.ndarray, actuated: 
     na, k = S.shape
     if not (na == k and np.array_equal(S, np.eye(na))):
         j = np.argmax(np.abs(S), axis=0)
-        Z = Z[:, :, j] * S[j, np.arange(k)]
+        if na == k and np.array_equal(j, np.arange(k)):  # S diagonal (axis signs): in place
+            Z *= np.diagonal(S)
+        else:
+            Z = Z[:, :, j] * S[j, np.arange(k)]
     if bad.any():
         Z[bad] = np.nan
     return Z, bad
