@@ -31,8 +31,8 @@ from velgain_cli.version import __version__  # noqa: E402
 
 #: public name → the module that defines it
 _EXPORTS = {
-    "load": "api", "gains": "api", "map": "api", "sweep": "api", "sweep_path": "api",
-    "contact_info": "api", "GainsResult": "api", "GridRun": "api",
+    "load": "api", "gains": "api", "contact_info": "api", "GainsResult": "api",
+    "map": "api_grid", "sweep": "api_grid", "sweep_path": "api_grid", "GridRun": "api_grid",
     "Problem": "problem", "Evaluation": "evaluate",
     "parse_spec": "spec", "load_spec": "spec", "Spec": "spec",
     "load_model": "model", "shipped_models": "model",

@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class DenseRows:
     """A velocity map G given by its parts: the *unit rows* (:attr:`MapResult.unit_rows`) and
     the other rows, ``rows`` (nd,) of the robot, whose entries can be nonzero only in the θ
@@ -32,7 +32,7 @@ class DenseRows:
     shape: tuple[int, int]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MapResult:
     """A mapping evaluated at N configurations.
 
@@ -76,7 +76,7 @@ class MapResult:
         return np.broadcast_to(G[0], (N,) + G.shape[1:]) if one else G
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SimConstraints:
     """What a simulated impulse (``velgain verify``) must add to the model to reproduce the
     mapping's constraints.
@@ -163,7 +163,7 @@ def add_connect(spec: mujoco.MjSpec, body: str, point, solref, solimp) -> None:
     e.solref, e.solimp = solref, solimp
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ContactGeometry:
     """The contact's shape for a drawing (world frame [m]).
 

@@ -41,7 +41,7 @@ def test_evaluate_is_the_module_before_and_after_loads(tmp_path):
         "assert first is vg.evaluate and first.__name__ == 'velgain_cli.evaluate'\n"
         "ev = vg.evaluate.evaluate(p, np.atleast_2d(p.configuration({'q2': 0.3})))\n"
         "assert isinstance(ev, vg.Evaluation)\n"
-        "from velgain_cli.api import map_to_h5\n"
+        "from velgain_cli.api_grid import map_to_h5\n"
         f"map_to_h5(p, 'q2=0:1:5', 'q3=0:1:5', {str(tmp_path / 'm.h5')!r}, 'cmd')\n"
         "print('ok')\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

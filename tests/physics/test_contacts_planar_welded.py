@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from builders import HOP_Q, erd_urdf, gains_at, hopper_xml
 
-from velgain_cli import api
+from velgain_cli import api_grid
 from velgain_cli.bind import bind
 from velgain_cli.check import run_rule
 from velgain_cli.errors import ModelError, SpecError
@@ -366,8 +366,8 @@ check:
 def test_acrobot_elbow_axis_minus_y_same_picture_and_verdicts(tmp_path):
     pos = _load(acrobot_xml("0 1 0"), ACRO_SPEC, tmp_path, "pos")
     neg = _load(acrobot_xml("0 -1 0"), ACRO_SPEC, tmp_path, "neg")
-    rp = api.map(pos, "shoulder=-3:3:25", "elbow=-3:3:25", ("G_omega", "G_v"))
-    rn = api.map(neg, "shoulder=-3:3:25", "elbow=-3:3:25", ("G_omega", "G_v"))
+    rp = api_grid.map(pos, "shoulder=-3:3:25", "elbow=-3:3:25", ("G_omega", "G_v"))
+    rn = api_grid.map(neg, "shoulder=-3:3:25", "elbow=-3:3:25", ("G_omega", "G_v"))
     for g in ("G_omega", "G_v"):  # the same configuration is elbow = e in one, −e in the other
         np.testing.assert_allclose(rn.gain("elbow", g), rp.gain("elbow", g)[:, ::-1], rtol=0,
                                    atol=1e-12)

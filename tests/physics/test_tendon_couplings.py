@@ -209,11 +209,11 @@ def test_spatial_tendon_equality_is_refused_with_the_reason(tmp_path):
 def test_a_map_over_coupled_joints_moves_their_dependents(tmp_path):
     """A grid over two balancing joints of the coupled legs: every point equals the gains at
     the configuration built with those values (the ankles recomputed at each point)."""
-    from velgain_cli import api
+    from velgain_cli import api_grid
 
     p = quad(tmp_path)
     rest = {k: v for k, v in Q.items() if k not in ("knee_fl", "hip_fr")}
-    run = api.map(p, "knee_fl=-0.9:-0.3:3", "hip_fr=-0.4:0.2:2", gains="G_omega", q=rest)
+    run = api_grid.map(p, "knee_fl=-0.9:-0.3:3", "hip_fr=-0.4:0.2:2", gains="G_omega", q=rest)
     k = list(p.direction_names).index("hip_hl")
     for i, kn in enumerate(np.linspace(-0.9, -0.3, 3)):
         for j, hf in enumerate(np.linspace(-0.4, 0.2, 2)):

@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from builders import gains_at, problem_from
 
-from velgain_cli import api
+from velgain_cli import api_grid
 from velgain_cli.check import run_checks
 
 # world points at the reference pose (x, z) [m]; the toe is the world origin
@@ -263,7 +263,7 @@ def _map(pr, name, base):
     s = 1.0 if name == "foot" else -1.0
     kx = np.linspace(*KNEE_RANGE, N) * s
     hy = np.linspace(*HIP_RANGE, N) * s
-    run = api.map(pr, ("knee", kx), ("hip", hy), gains=("G_omega", "G_v"), q=base)
+    run = api_grid.map(pr, ("knee", kx), ("hip", hy), gains=("G_omega", "G_v"), q=base)
     return {(g, gain): run.grid.get(g, gain) for g in PATH + OFF for gain in ("G_omega", "G_v")}
 
 

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from velgain_cli import api
+from velgain_cli import api, api_grid
 from velgain_cli.bind import bind
 from velgain_cli.errors import SpecError
 from velgain_cli.model import load_model
@@ -160,7 +160,7 @@ def test_gains_and_a_sweep_identical_with_and_without_meshes(files):
         for j, rec in g["stripped"].items():
             for name in ("G_v", "G_omega"):
                 np.testing.assert_allclose(rec[name], g[k][j][name], rtol=1e-10, atol=1e-13)
-    s = {k: api.sweep(problems[k], "pelvis_mass=3:9:4", gains="G_omega", q=Q).grid
+    s = {k: api_grid.sweep(problems[k], "pelvis_mass=3:9:4", gains="G_omega", q=Q).grid
          for k in ("stripped", "twin")}
     assert set(s["stripped"].fields) == set(s["twin"].fields)
     for key in s["stripped"].fields:

@@ -16,7 +16,7 @@ from builders import MODELS
 import velgain_cli as vg
 from velgain_cli import hyq
 from velgain_cli import stance as S
-from velgain_cli.api import sweep_path
+from velgain_cli.api_grid import sweep_path
 from velgain_cli.arguments import OPTIONS, arg, cli_names, using_options
 from velgain_cli.balance import balance, balanced_configuration
 from velgain_cli.cli import main

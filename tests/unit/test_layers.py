@@ -33,7 +33,7 @@ FLOORS: list[tuple[str, ...]] = [
     ("grid",),
     ("verify", "check"),
     ("outputs",),
-    ("api",),
+    ("api", "api_grid"),
     ("design",),
     ("balance", "stance"),
     ("hyq",),

@@ -75,10 +75,10 @@ def map_cmd(
 ) -> None:
     """2-D maps of the gains over two joints or parameters (IJRR Figure 8), one per balancing
     joint, virtual joint and the best combination."""
-    from velgain_cli import api
+    from velgain_cli import api, api_grid
     from velgain_cli.runtime.progress import progress_bar
 
-    wanted = api.parse_gains(gains_, extras=MAP_EXTRAS)
+    wanted = api_grid.parse_gains(gains_, extras=MAP_EXTRAS)
     if plot is not None and plot_gain not in wanted:
         raise InputError(f"--plot-gain {plot_gain}: not among --gains {','.join(wanted)}")
     tx = begin_outputs([("-o", output), ("--plot", plot)], model, spec, force)
@@ -99,7 +99,7 @@ def map_cmd(
             raise InputError(f"--plot-gain {plot_gain}: nothing to draw: {why}")
     fixed = assignments(q)
     if output is not None and plot is None and format_ is None and not mark:
-        from velgain_cli.api import can_stream, map_to_h5
+        from velgain_cli.api_grid import can_stream, map_to_h5
 
         if can_stream(problem, x, y):  # only the file: stream it, one block of rows at a time
             with tx, tx.writing("-o") as tmp, progress_bar(
@@ -110,7 +110,7 @@ def map_cmd(
             summary(problem, res, output, None)
             return
     with progress_bar(_size(problem, x, y), f"map {x.rpartition('=')[0]} x {y.rpartition('=')[0]}") as tick:
-        run = api.map(problem, x, y, wanted, fixed, method.value, tick, workers=None,
+        run = api_grid.map(problem, x, y, wanted, fixed, method.value, tick, workers=None,
                       memory=memory)
     marks = _marks(problem, run, mark, fixed)
     with tx:

@@ -61,11 +61,11 @@ def sweep(
     the position gain (integral of the velocity gain) along joint sweeps and paths."""
     import numpy as np
 
-    from velgain_cli import api
+    from velgain_cli import api, api_grid
     from velgain_cli.runtime.progress import progress_bar
     from velgain_cli.values import parse_number, split_assignment
 
-    wanted = api.parse_gains(gains_)
+    wanted = api_grid.parse_gains(gains_)
     if (param is None) == (path is None):
         raise InputError("--param: give exactly one of --param NAME=START:STOP:N or --path FILE")
     tx = begin_outputs([("-o", output), ("--plot", plot)], model, spec, force,
@@ -77,7 +77,7 @@ def sweep(
         if series is not None:
             raise InputError("--series: not with --path (a path is one curve)")
         qpos = _read_path(problem, path, fixed)
-        run = api.sweep_path(problem, qpos, wanted, method.value)
+        run = api_grid.sweep_path(problem, qpos, wanted, method.value)
         label = f"along {path.name} ({len(qpos)} points, {{gain}})"
     else:
         assert param is not None  # exactly one of --param, --path (checked above)
@@ -87,7 +87,7 @@ def sweep(
             ser = (name, np.array([parse_number(v, f"--series {name}") for v in vals.split(",")]))
         n = _size(problem, param) * (len(ser[1]) if ser is not None else 1)
         if format_ is not None and output is None and plot is None:
-            from velgain_cli.api import sweep_to_text
+            from velgain_cli.api_grid import sweep_to_text
 
             if _joint_axes(problem, [param.rpartition("=")[0]] + ([] if ser is None else [ser[0]])):
                 # only the table: compute and write it block by block
@@ -96,7 +96,7 @@ def sweep(
                                   method.value, tick, workers=None, memory=memory)
                 return
         with progress_bar(n, f"sweep {param.rpartition('=')[0]}") as tick:
-            run = api.sweep(problem, param, ser, wanted, fixed, method.value, tick, workers=None,
+            run = api_grid.sweep(problem, param, ser, wanted, fixed, method.value, tick, workers=None,
                             memory=memory)
         ax = run.axes[0]
         label = f"of {{g}} ({{gain}}) over {ax.name} = {ax.values[0]:.4g}..{ax.values[-1]:.4g}"

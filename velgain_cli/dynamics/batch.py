@@ -38,7 +38,7 @@ from velgain_cli.dynamics.gather import _symmetrize, gather_map
 _SHARED: dict[tuple[int, int], tuple[mujoco.MjModel, BatchDynamics]] = {}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ThetaParts:
     """What :meth:`BatchDynamics.gather_theta` read from MuJoCo for
     :meth:`~BatchDynamics.finish_theta` (a pipelined run does the two in different threads):

@@ -14,7 +14,7 @@ from velgain_cli.model import joint_kind
 from velgain_cli.names import JOINT_NQ
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Kinematics:
     """Forward kinematics of N configurations (:meth:`BatchDynamics.kinematics`).
 

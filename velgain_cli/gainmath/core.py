@@ -23,7 +23,7 @@ from velgain_cli.gainmath.passive import passive_response
 from velgain_cli.status import OK, REL_TOL, SINGULAR_HPP, ZERO_C, ZERO_INERTIA
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class GainResult:
     """Gains at N configurations for k balancing directions.
 

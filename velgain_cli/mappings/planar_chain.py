@@ -20,7 +20,7 @@ from velgain_cli import model as mdl
 PLANE_TOL = 1e-12
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PlanePlan:
     """The contact body's chain from the world in the plane's coordinates (x̂, up; n the
     normal), for :func:`plane_walk`.

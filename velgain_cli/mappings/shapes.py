@@ -18,7 +18,7 @@ import numpy as np
 from velgain_cli.errors import SpecError
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Support:
     p: np.ndarray  # (2,) support point, body (x, z) [m] (the left one where the curvature steps)
     dp: np.ndarray  # (2,) dp/dpsi [m/rad]

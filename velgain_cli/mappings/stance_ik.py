@@ -25,7 +25,7 @@ LM_ITERS = 200
 LEVEL = 1e3
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Leg:
     """One supporting leg: its foot body and point in that body's frame [m], its joints' qpos
     and dof addresses, and whether the foot is held flat (orientation too)."""

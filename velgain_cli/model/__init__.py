@@ -34,7 +34,7 @@ from velgain_cli.model.joints import (
 )
 from velgain_cli.model.keyframes import KEY, keyframe_names, keyframe_qpos
 from velgain_cli.model.load import LoadedModel, load_model
-from velgain_cli.model.messages import ModelWarning, MujocoWarning
+from velgain_cli.model.messages import ModelWarning, MujocoWarning, warn_model
 from velgain_cli.model.shipped import MODELS_DIR, ROBOTS, hyq_urdf, resolve_model, robot_urdf, shipped_models
 from velgain_cli.runtime.cache import cache_dir, cache_read, cache_write
 
@@ -44,5 +44,5 @@ __all__ = [
     "cache_read", "cache_write", "hyq_urdf", "joint_couplings", "joint_dofs", "joint_id",
     "joint_kind", "joint_names", "joint_qpos", "keyframe_names", "keyframe_qpos",
     "limit_warnings", "load_model", "qpos_labels", "resolve_model", "robot_urdf",
-    "shipped_models",
+    "shipped_models", "warn_model",
 ]

@@ -27,7 +27,7 @@ from velgain_cli.model.shipped import resolve_model
 from velgain_cli.model.urdf import _urdf_spec
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LoadedModel:
     """A compiled model and where it came from.
 

@@ -5,6 +5,7 @@ the first line of a MuJoCo error and the body it names."""
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterable
 
 import mujoco
 
@@ -15,6 +16,13 @@ class ModelWarning(UserWarning):
 
 class MujocoWarning(UserWarning):
     """A warning MuJoCo raised (shown as a velgain warning; no MUJOCO_LOG.TXT is written)."""
+
+
+def warn_model(messages: Iterable[str], stacklevel: int = 2) -> None:
+    """Each of ``messages`` as a :class:`ModelWarning`; ``stacklevel`` as :func:`warnings.warn`'s
+    for a call in this function's caller (2: the line that called the caller)."""
+    for w in messages:
+        warnings.warn(w, ModelWarning, stacklevel=stacklevel + 1)
 
 
 def _mujoco_warning(message: str) -> None:

@@ -94,7 +94,7 @@ def _h5_items(path):
 def test_streamed_map_file_equals_the_in_memory_one(tmp_path, name, x, y, gains, blocks):
     """Tiny blocks (a memory budget of a few rows) and one block (whose column crossings come
     from memory, not from the file) give the same file and summary."""
-    from velgain_cli.api import map_to_h5
+    from velgain_cli.api_grid import map_to_h5
 
     p = vg.load(name)
     run = vg.map(p, x, y, gains=gains)
@@ -124,7 +124,7 @@ def test_streamed_map_in_blocks_with_a_worker_equals_the_in_memory_one(tmp_path,
     the same file and summary as the in-memory map."""
     import os
 
-    from velgain_cli.api import map_to_h5
+    from velgain_cli.api_grid import map_to_h5
     from velgain_cli.evaluate import chunks as ev
 
     forks = []
@@ -178,7 +178,7 @@ def test_map_compressed_in_two_processes_equals_the_serial_file(tmp_path, monkey
     fails leaves its datasets to this process (nothing lost). (LZF's bytes themselves need not
     repeat: liblzf leaves its hash table uninitialised.)"""
     import velgain_cli.outputs.streamed as hs
-    from velgain_cli.api import map_to_h5
+    from velgain_cli.api_grid import map_to_h5
 
     p = vg.load("spatial_double_pendulum")
     args = (p, "hx=-1:1:41", "hy=-1:1:37")

@@ -109,7 +109,7 @@ def test_sweep_streamed_from_the_evaluation_equals_the_in_memory_table(fmt, tmp_
     the same rows as the in-memory sweep's table; and the CLI takes that path."""
     import io
 
-    from velgain_cli.api import sweep_to_text
+    from velgain_cli.api_grid import sweep_to_text
     from velgain_cli.outputs.text import stream_grid
 
     p = vg.load("triple_pendulum_initial")
@@ -196,7 +196,7 @@ def test_json_rows_of_awkward_blocks():
 
 
 def test_sweep_format_on_the_command_line_streams(capsys, monkeypatch):
-    import velgain_cli.api as hs
+    import velgain_cli.api_grid as hs
     from velgain_cli.cli import main
 
     calls = []
