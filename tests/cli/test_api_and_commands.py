@@ -250,9 +250,9 @@ def test_map_compression_option(tmp_path, monkeypatch, capsys, extra):
 
     monkeypatch.chdir(tmp_path)
     files = {}
-    for c in ("lzf", "gzip", "none"):
+    for c in ("auto", "lzf", "gzip", "none"):  # auto: the default
         argv = ["map", "spatial_double_pendulum", "--x", "hx=0:1:7", "--y", "hy=0:1:6",
-                "-o", f"{c}.h5", *extra, *([] if c == "lzf" else ["--compression", c])]
+                "-o", f"{c}.h5", *extra, *([] if c == "auto" else ["--compression", c])]
         if extra:
             argv[argv.index("m.png")] = f"{c}.png"
         code, _, err = run(argv, capsys)
@@ -268,9 +268,13 @@ def test_map_compression_option(tmp_path, monkeypatch, capsys, extra):
 
     ref = datasets(files["lzf"])
     assert ("gains/hx/G_omega" in ref) and ref["gains/hx/G_omega"][1] == "lzf"
-    for c, want in (("gzip", "gzip"), ("none", None)):
+    for c, want in (("gzip", "gzip"), ("none", None), ("auto", None)):
         got = datasets(files[c])
         assert set(got) == set(ref)
         for name, (a, comp) in got.items():
+            if c == "auto":  # shuffle + LZF for the status bits, else where it pays
+                want = "lzf" if a.dtype.kind != "f" else comp
+                assert comp in ("lzf", None), name
             assert comp == want, name
             assert np.array_equal(a, ref[name][0], equal_nan=True), name
+    assert datasets(files["auto"])["status"][1] == "lzf"

@@ -49,15 +49,18 @@ class Method(str, enum.Enum):
 
 
 class Compression(str, enum.Enum):
+    auto = "auto"
     lzf = "lzf"
     gzip = "gzip"
     none = "none"
 
 
 CompressionOpt = Annotated[Compression, typer.Option(
-    "--compression", help="HDF5 compression of -o's gridded datasets: lzf (byte shuffle + LZF; "
-    "gains shrink by 15-25 %), gzip (shuffle + gzip level 1, readable by every HDF5 tool) or "
-    "none (plain: a large map writes about 1.5x faster, its file ~1.3x larger).")]
+    "--compression", help="HDF5 compression of -o's gridded datasets: auto (byte shuffle + LZF "
+    "where a sample of the data shrinks by a quarter or more: the status bits, masks and gains "
+    "with many NaN, zeros or repeats; smooth gains, which shrink by only 15-20 %, are stored "
+    "plain and written ~1.2x faster), lzf (every dataset), gzip (shuffle + gzip level 1, "
+    "readable by every HDF5 tool) or none (plain).")]
 
 
 ModelArg = Annotated[

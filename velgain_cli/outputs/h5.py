@@ -11,6 +11,7 @@ import io
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -56,14 +57,26 @@ def base_attrs(f, problem: Problem, poses: np.ndarray, same: bool | None = None)
         f.attrs["base_pose"] = [float(x) for x in poses[0]]
 
 
-#: HDF5 compression of the gridded datasets: ``lzf`` (with byte shuffle; fast), ``gzip``
-#: (shuffle + gzip level 1; readable by every HDF5 tool) or ``none`` (chunked, uncompressed)
-COMPRESSIONS = ("lzf", "gzip", "none")
+#: HDF5 compression of the gridded datasets: ``auto`` (LZF with byte shuffle where it pays,
+#: :data:`AUTO_STORED`), ``lzf`` (every dataset; fast), ``gzip`` (shuffle + gzip level 1;
+#: readable by every HDF5 tool) or ``none`` (chunked, uncompressed)
+COMPRESSIONS = ("auto", "lzf", "gzip", "none")
+#: ``auto``: a dataset of floats is stored with LZF when LZF stores a sample of its values in
+#: at most this share of their bytes (a gain's smooth float64 values shrink only to ~0.8-0.85,
+#: which costs a humanoid's map a fifth of its run; NaN, zeros and repeated values shrink
+#: far more); the status bits and masks (integers, booleans) always are
+AUTO_STORED = 0.75
+#: ``auto``: the sample's segments, and the values in each (evenly spaced along the rows)
+SAMPLE_SEGMENTS, SAMPLE_VALUES = 8, 1024
+_FILTERS = {"lzf": {"compression": "lzf", "shuffle": True},
+            "gzip": {"compression": "gzip", "compression_opts": 1, "shuffle": True},
+            "none": {}}
 
 
 class H5Grid:
     """Gridded datasets of a map or sweep in an open HDF5 file (design document §5): chunked in
-    blocks of rows (about 1 MiB each), losslessly compressed, and labelled for xarray — the
+    blocks of rows (about 1 MiB each), losslessly compressed where that pays (``compression``,
+    :data:`COMPRESSIONS`), and labelled for xarray — the
     axes are HDF5 dimension scales at ``/axes/<name>``, hard-linked into every group that holds
     gridded data (h5netcdf finds a group's coordinates among its own members), vector gains'
     last dimension a scale ``<gain>_component`` of its own.
@@ -71,7 +84,7 @@ class H5Grid:
     ``dataset(path, tail, dtype)`` creates one; its rows can then be written block by block.
     """
 
-    def __init__(self, f, axes, compression: str = "lzf", axis_labels: dict | None = None,
+    def __init__(self, f, axes, compression: str = "auto", axis_labels: dict | None = None,
                  problem: Problem | None = None) -> None:
         self.problem = problem
         self.keys: dict[str, str] = {}  # escaped group name -> the result key
@@ -80,9 +93,9 @@ class H5Grid:
                              f"{', '.join(COMPRESSIONS)}")
         self.f, self.axes = f, list(axes)
         self.shape = tuple(len(a.values) for a in self.axes)
-        self.filters: dict = {"lzf": {"compression": "lzf", "shuffle": True},
-                              "gzip": {"compression": "gzip", "compression_opts": 1, "shuffle": True},
-                              "none": {}}[compression]
+        self.compression = compression
+        self.filters: dict = _FILTERS["lzf" if compression == "auto" else compression]
+        self._probe: Any = None  # auto: the in-memory h5py file samples are compressed in
         self.scales = []
         for a in self.axes:
             ds = f.create_dataset(f"axes/{h5_name(axis_key(a.name))}", data=a.values)
@@ -103,9 +116,12 @@ class H5Grid:
                 g[link] = sc  # a hard link: the same dataset, visible in this group
         return g
 
-    def dataset(self, path: str, tail: tuple[int, ...] = (), dtype=np.float64, ndim: int | None = None):
+    def dataset(self, path: str, tail: tuple[int, ...] = (), dtype=np.float64, ndim: int | None = None,
+                sample: np.ndarray | None = None):
         """A chunked, compressed dataset shaped by the first ``ndim`` axes (default all) plus
-        ``tail``, its dimensions attached to the axes' scales."""
+        ``tail``, its dimensions attached to the axes' scales. Under ``auto`` a dataset of
+        floats is compressed only if ``sample`` (its values, or its first block's: rows along
+        the first axis) shows that LZF pays (:meth:`pays`); without one it is."""
         lead = self.shape[:len(self.shape) if ndim is None else ndim]
         shape = lead + tuple(tail)
         row = max(1, math.prod(shape[1:])) * np.dtype(dtype).itemsize
@@ -113,7 +129,11 @@ class H5Grid:
         count = max(1, -(-shape[0] // most))  # as even as can be
         chunks = (max(1, -(-shape[0] // count)),) + shape[1:]
         g = self._group(path)
-        ds = self.f.create_dataset(path, shape=shape, dtype=dtype, chunks=chunks, **self.filters)
+        filters = self.filters
+        if self.compression == "auto" and np.dtype(dtype).kind == "f" and sample is not None \
+                and not self.pays(sample):
+            filters = _FILTERS["none"]
+        ds = self.f.create_dataset(path, shape=shape, dtype=dtype, chunks=chunks, **filters)
         if self.problem is not None and path.count("/") == 2:  # a result group's real name
             _name_group(g, self.keys.get(path.split("/")[1], path.split("/")[1]), self.problem)
         for i in range(len(lead)):
@@ -126,6 +146,35 @@ class H5Grid:
             ds.dims[len(lead)].attach_scale(g[name])
         ds.attrs["axes"] = [a.name for a in self.axes[:len(lead)]]
         return ds
+
+
+    def pays(self, values: np.ndarray) -> bool:
+        """Whether LZF (with byte shuffle) stores :data:`SAMPLE_SEGMENTS` runs of
+        :data:`SAMPLE_VALUES` values of ``values``, evenly spaced along its first axis, in at
+        most :data:`AUTO_STORED` of their bytes (HDF5's own filter, on a file in memory)."""
+        a = np.asarray(values)
+        if a.size == 0:
+            return True
+        per_row = max(1, a.size // max(1, a.shape[0]))
+        rows = max(1, -(-SAMPLE_VALUES // per_row))  # rows per run
+        starts = np.unique(np.linspace(0, max(0, a.shape[0] - rows), SAMPLE_SEGMENTS).astype(int))
+        sample = np.concatenate([np.ravel(a[s:s + rows]) for s in starts])
+        probe = self._probe
+        if probe is None:
+            import h5py
+
+            probe = self._probe = h5py.File(io.BytesIO(), "w")
+        name = f"s{len(probe)}"
+        ds = probe.create_dataset(name, data=sample, chunks=sample.shape, **_FILTERS["lzf"])
+        stored = ds.id.get_storage_size()
+        del probe[name]
+        return stored <= AUTO_STORED * sample.nbytes
+
+    def close(self) -> None:
+        """Close the sample file of ``auto`` (if any)."""
+        if self._probe is not None:
+            self._probe.close()
+            self._probe = None
 
 
 def h5_path(group: str, gain: str) -> str:
@@ -182,7 +231,7 @@ def h5_header(f, problem: Problem, command: str, base: np.ndarray | None = None)
 
 def write_h5(target: str | Path, problem: Problem, grid, command: str,
              zero: dict | None = None, position: dict | None = None,
-             axis_labels: dict | None = None, compression: str = "lzf",
+             axis_labels: dict | None = None, compression: str = "auto",
              base: np.ndarray | None = None) -> None:
     """Write a map or sweep in the HDF5 layout of design document §5 (atomically).
 
@@ -204,7 +253,7 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
             out.keys.update({h5_name(g): g for g, _ in grid.fields})
             for n, ((group, gain), arr) in enumerate(grid.fields.items()):
                 data = arr.reshape(grid.shape + arr.shape[1:])
-                ds = out.dataset(h5_path(group, gain), arr.shape[1:], arr.dtype)
+                ds = out.dataset(h5_path(group, gain), arr.shape[1:], arr.dtype, sample=data)
                 step = ds.chunks[0] * 16
                 for s in range(0, data.shape[0], step):
                     ds[s:s + step] = data[s:s + step]
@@ -215,6 +264,7 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
                 if group == "base_pose":
                     base_attrs(f, problem, arr)
             write_h5_extras(f, out, axes, zero, position, problem)
+            out.close()
         write_image(tmp, image)
 
 
@@ -228,7 +278,7 @@ def write_h5_extras(f, out: H5Grid, axes: list[str], zero: dict | None,
         ds.attrs["meaning"] = "points where the gain changes sign (balancing impossible)"
     for (group, gain), arr in (position or {}).items():
         ds = out.dataset(f"position_gain/{h5_name(group)}/{gain}", arr.shape[1:], arr.dtype,
-                         ndim=1)
+                         ndim=1, sample=arr)
         _name_group(f[f"position_gain/{h5_name(group)}"], group, problem)
         ds[...] = arr
         ds.attrs["total"] = arr[-1] if arr.ndim == 1 else arr[-1].tolist()

@@ -36,7 +36,7 @@ class StreamedH5:
     """
 
     def __init__(self, target: str | Path, problem: Problem, axes, command: str,
-                 compression: str = "lzf", workers: int | None = 1,
+                 compression: str = "auto", workers: int | None = 1,
                  budget: int | None = None, base: np.ndarray | None = None,
                  label: str | None = None) -> None:
         self.target, self.problem, self.axes, self.command = target, problem, tuple(axes), command
@@ -45,6 +45,7 @@ class StreamedH5:
         self.compression, self.workers, self.budget = compression, workers, budget
         self.shape = tuple(len(a.values) for a in self.axes)
         self.dsets: dict | None = None
+        self.later: dict = {}  # auto: datasets of floats made at the first write, from its data
         self.first: np.ndarray | None = None  # the first point's base pose
         self.same = True  # whether every point shares it
         self._stack = contextlib.ExitStack()
@@ -78,12 +79,19 @@ class StreamedH5:
         h5_header(f, self.problem, self.command, self.base)
         out = H5Grid(f, self.axes, self.compression, problem=self.problem)
         out.keys.update({h5_name(g): g for g, _ in example})
+        self.f, self.out = f, out
         dsets = {}
         for key, v in example.items():
-            ds = out.dataset(h5_path(*key), v.shape[1:], v.dtype)
-            h5_attrs(ds, self.problem, *key)
-            dsets[key] = ds
-        self.f, self.out, self.dsets = f, out, dsets
+            if self.compression == "auto" and v.dtype.kind == "f":
+                self.later[key] = (v.shape[1:], v.dtype)  # whether LZF pays: seen in its data
+                continue
+            dsets[key] = self._dataset(key, v.shape[1:], v.dtype)
+        self.dsets = dsets
+
+    def _dataset(self, key, tail: tuple[int, ...], dtype, sample: np.ndarray | None = None):
+        ds = self.out.dataset(h5_path(*key), tail, dtype, sample=sample)
+        h5_attrs(ds, self.problem, *key)
+        return ds
 
     def write(self, start: int, stop: int, block: dict,
               meanwhile: Callable[[], None] | None = None) -> None:
@@ -96,6 +104,9 @@ class StreamedH5:
             bp = block[("base_pose", "")]
             self.first = bp[0].copy() if self.first is None else self.first
             self.same = self.same and bool(np.allclose(bp, self.first, rtol=0, atol=1e-12))
+        for k in [k for k in self.later if k in block]:  # auto: the first block decides
+            tail, dtype = self.later.pop(k)
+            self.dsets[k] = self._dataset(k, tail, dtype, block[k].reshape((r1 - r0, ny) + tail))
         items = [(self.dsets[k], a.reshape((r1 - r0, ny) + a.shape[1:])) for k, a in block.items()]
         pending = _write_whole(items, self.workers, self.budget) if r1 - r0 == nx else None
         if pending is None:
@@ -118,6 +129,7 @@ class StreamedH5:
         if self.first is not None:
             base_attrs(self.f, self.problem, self.first[None, :], self.same)
         write_h5_extras(self.f, self.out, [a.name for a in self.axes], zero, None, self.problem)
+        self.out.close()
 
 
 #: fewest bytes of a map's datasets worth compressing in two processes (a fork costs ~10 ms)
@@ -126,22 +138,24 @@ PARALLEL_BYTES = 4 << 20
 
 def _write_whole(items: list, workers: int | None, budget: int | None = None
                  ) -> _PendingChunks | None:
-    """Write whole datasets ``[(dataset, array)]``, compressing about half of the bytes in a
-    forked helper process at the same time (HDF5 compresses in one thread: LZF on float64 runs
-    at ~100 MB/s); :meth:`_PendingChunks.finish` stores the helper's chunks as they arrive
-    (``write_direct_chunk``), as HDF5 itself would have stored them. None where the data is
-    small or uncompressed, its helper's copy (at most half the data, in its in-memory file)
+    """Write whole datasets ``[(dataset, array)]``, compressing about half of the compressed
+    datasets' bytes in a forked helper process at the same time (HDF5 compresses in one
+    thread: LZF on float64 runs at ~100 MB/s; uncompressed datasets are written here);
+    :meth:`_PendingChunks.finish` stores the helper's chunks as they arrive
+    (``write_direct_chunk``), as HDF5 itself would have stored them. None where the
+    compressed data is small, its helper's copy (at most half the data, in its in-memory file)
     would not fit a quarter of the memory ``budget``, ``workers`` is 1 or there is no fork:
     the caller writes serially."""
-    total = sum(a.nbytes for _, a in items)
-    if workers == 1 or total < PARALLEL_BYTES or not hasattr(os, "fork") or len(items) < 2 \
-            or any(ds.chunks is None or ds.compression is None for ds, _ in items) \
+    packed = [i for i, (ds, _) in enumerate(items) if ds.chunks is not None
+              and ds.compression is not None]  # the others are copied: no helper for them
+    total = sum(items[i][1].nbytes for i in packed)
+    if workers == 1 or total < PARALLEL_BYTES or not hasattr(os, "fork") or len(packed) < 2 \
             or (budget is not None and total > budget // 4):
         return None
-    mine: list[int] = []
+    mine: list[int] = sorted(set(range(len(items))) - set(packed))
     theirs: list[int] = []
     load = [0, 0]
-    for i in sorted(range(len(items)), key=lambda i: -items[i][1].nbytes):
+    for i in sorted(packed, key=lambda i: -items[i][1].nbytes):
         side = 0 if load[0] <= load[1] else 1
         (mine if side == 0 else theirs).append(i)
         load[side] += items[i][1].nbytes

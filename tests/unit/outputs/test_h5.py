@@ -13,7 +13,7 @@ import velgain_cli as vg
 from velgain_cli.outputs.h5 import write_h5
 
 
-@pytest.mark.parametrize("compression", ["lzf", "gzip", "none"])
+@pytest.mark.parametrize("compression", ["auto", "lzf", "gzip", "none"])
 def test_xarray_round_trip_of_a_map(tmp_path, compression):
     p = vg.load("triple_pendulum_initial")
     run = vg.map(p, ("q2", np.linspace(0, 3, 13)), ("q3", np.linspace(-3, 3, 17)),
@@ -40,9 +40,25 @@ def test_xarray_round_trip_of_a_map(tmp_path, compression):
         d = f["gains/q2/G_omega"]
         np.testing.assert_array_equal(d[()], run.gain("q2", "G_omega"))
         assert d.chunks is not None and list(d.attrs["axes"]) == ["q2", "q3"]
-        assert d.compression == {"lzf": "lzf", "gzip": "gzip", "none": None}[compression]
+        if compression == "auto":  # LZF where a sample of the values shrinks enough
+            assert d.compression == ("lzf" if out_pays(f, d) else None)
+            assert f["status"].compression == "lzf"
+        else:
+            assert d.compression == {"lzf": "lzf", "gzip": "gzip", "none": None}[compression]
         assert d.dims[0][0] == f["axes/q2"]  # the axis is the dimension scale
         np.testing.assert_array_equal(f["status"][()], run.status)
+
+
+def out_pays(f, d) -> bool:
+    """Whether ``auto`` would compress the dataset ``d`` (its writer's own rule, on its values)."""
+    from velgain_cli.outputs.h5 import H5Grid
+
+    g = H5Grid.__new__(H5Grid)
+    g._probe = None
+    try:
+        return g.pays(d[()])
+    finally:
+        g.close()
 
 
 def test_xarray_vector_gains_have_a_component_dimension(tmp_path):
@@ -183,7 +199,8 @@ def test_map_compressed_in_two_processes_equals_the_serial_file(tmp_path, monkey
     p = vg.load("spatial_double_pendulum")
     args = (p, "hx=-1:1:41", "hy=-1:1:37")
     monkeypatch.setattr(hs, "PARALLEL_BYTES", 1 << 62)
-    map_to_h5(*args, tmp_path / "serial.h5", "test", gains="G_omega,G_v", workers=None)
+    map_to_h5(*args, tmp_path / "serial.h5", "test", gains="G_omega,G_v", workers=None,
+              compression="lzf")
     monkeypatch.setattr(hs, "PARALLEL_BYTES", 0)
     if helper_fails:
         def boom(*a):
@@ -196,7 +213,8 @@ def test_map_compressed_in_two_processes_equals_the_serial_file(tmp_path, monkey
         finish(self)
         done.append(self.stored)
     monkeypatch.setattr(hs._PendingChunks, "finish", spy)
-    map_to_h5(*args, tmp_path / "split.h5", "test", gains="G_omega,G_v", workers=None)
+    map_to_h5(*args, tmp_path / "split.h5", "test", gains="G_omega,G_v", workers=None,
+              compression="lzf")
     assert len(done) == 1 and (done[0] == 0 if helper_fails else done[0] > 0)
     a, b = _stored(tmp_path / "serial.h5"), _stored(tmp_path / "split.h5")
     assert a.keys() == b.keys() and sum(bool(v[2]) for v in a.values()) >= 6
@@ -309,3 +327,87 @@ def test_chunks_as_even_as_can_be(tmp_path, shape):
         assert n * rows - shape[0] < n  # less than a row of padding per chunk
         assert ds.id.get_storage_size() == n * rows * int(np.prod(shape[1:])) * 8
         assert ds.id.get_storage_size() < ds.nbytes * (1 + 1 / rows)
+
+
+def _lzf_share(a: np.ndarray) -> float:
+    """The share of its bytes a whole array takes stored with shuffle + LZF in whole-row chunks
+    of ~1 MiB (written independently of velgain's writer)."""
+    import io
+
+    row = max(1, int(np.prod(a.shape[1:]))) * a.dtype.itemsize
+    with h5py.File(io.BytesIO(), "w") as f:
+        d = f.create_dataset("d", data=a, chunks=(max(1, min(a.shape[0], 2**20 // row)),)
+                             + a.shape[1:], compression="lzf", shuffle=True)
+        return d.id.get_storage_size() / a.nbytes
+
+
+def test_auto_compression_only_where_it_pays(tmp_path):
+    """``auto``: a dataset of floats gets shuffle + LZF when that stores its values in at most
+    AUTO_STORED of their bytes, judged from a sample of them; integers and booleans (status
+    bits, masks) always; a dataset made before its values are known, too. The datasets are
+    chosen so that the whole array's own LZF share is far from the threshold on either side."""
+    from velgain_cli.grid.axes import Axis
+    from velgain_cli.outputs.h5 import AUTO_STORED, H5Grid
+
+    rng = np.random.default_rng(3)
+    nx, ny = 401, 257
+    smooth = np.cumsum(rng.normal(size=(nx, ny, 3)), axis=1)  # a gain's float noise
+    sparse = np.full((nx, ny), np.nan)  # mostly undefined
+    sparse[::7, ::5] = rng.normal(size=sparse[::7, ::5].shape)
+    steps = np.repeat(rng.normal(size=(nx, 1)), ny, axis=1)  # constant along each row
+    cases = {"smooth": (smooth, None), "sparse": (sparse, "lzf"), "steps": (steps, "lzf"),
+             "zeros": (np.zeros((nx, ny)), "lzf"),
+             "status": (np.where(rng.random((nx, ny)) < 0.05, 4, 0).astype(np.uint8), "lzf")}
+    assert _lzf_share(smooth) > AUTO_STORED + 0.1
+    for name in ("sparse", "steps", "zeros", "status"):
+        assert _lzf_share(cases[name][0]) < AUTO_STORED - 0.3, name
+    axes = [Axis("a", np.arange(nx, dtype=float), "joint", "rad"),
+            Axis("b", np.arange(ny, dtype=float), "joint", "rad")]
+    with h5py.File(tmp_path / "auto.h5", "w") as f:
+        out = H5Grid(f, axes, "auto")
+        for name, (a, want) in cases.items():
+            ds = out.dataset(f"gains/{name}/G", a.shape[2:], a.dtype, sample=a)
+            ds[...] = a
+            assert ds.compression == want, name
+            np.testing.assert_array_equal(ds[()], a)
+        unseen = out.dataset("gains/unseen/G", (3,))  # no sample: compressed, as lzf
+        assert unseen.compression == "lzf"
+        out.close()
+        for c in ("lzf", "none"):  # the other choices are not affected by samples
+            g = H5Grid(f.create_group(c), axes, c)
+            assert g.dataset(f"{c}/gains/s/G", (3,), sample=smooth).compression == \
+                {"lzf": "lzf", "none": None}[c]
+            assert g.dataset(f"{c}/gains/z/G", (), sample=np.zeros((nx, ny))).compression == \
+                {"lzf": "lzf", "none": None}[c]
+
+
+def test_auto_streamed_map_equals_the_lzf_file(tmp_path, monkeypatch):
+    """A map streamed in several blocks under ``auto`` (the default): the same values, names,
+    attributes and scales as under ``lzf``; its float datasets made at the first block (whose
+    values decide), the status bits compressed, this robot's smooth gains stored plain."""
+    import velgain_cli.outputs.streamed as hs
+    from velgain_cli.api_grid import map_to_h5
+
+    writes = []
+    real = hs.StreamedH5.write
+    monkeypatch.setattr(hs.StreamedH5, "write",
+                        lambda self, *a, **k: writes.append(a[:2]) or real(self, *a, **k))
+    p = vg.load("spatial_double_pendulum")
+    args = (p, "hx=-1:1:61", "hy=-1:1:53")
+    for c in ("auto", "lzf"):
+        map_to_h5(*args, tmp_path / f"{c}.h5", "test", gains="G_omega,G_v", compression=c,
+                  memory=53 * 400 * 5)  # a few rows a block
+    assert len(writes) > 4  # blocks, of both files
+    a, b = _stored(tmp_path / "auto.h5"), _stored(tmp_path / "lzf.h5")
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k][0].tobytes() == b[k][0].tobytes(), k  # bit for bit
+    with h5py.File(tmp_path / "auto.h5") as f, h5py.File(tmp_path / "lzf.h5") as g:
+        assert f["status"].compression == "lzf"
+        G = f["gains/hx/G_omega"]
+        assert G.compression is None and _lzf_share(G[()]) > 0.75
+        assert g["gains/hx/G_omega"].compression == "lzf"
+        assert dict(G.attrs).keys() == dict(g["gains/hx/G_omega"].attrs).keys()
+        assert all(np.array_equal(G.attrs[n], g["gains/hx/G_omega"].attrs[n]) for n in G.attrs
+                   if n not in ("DIMENSION_LIST",))
+        assert G.dims[0][0] == f["axes/hx"] and G.dims[1][0] == f["axes/hy"]
