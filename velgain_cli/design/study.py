@@ -308,6 +308,25 @@ class Sensitivity:
     means: np.ndarray
 
 
+def quantiles(x: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``np.quantile(x, q)`` of a finite 1-D ``x`` (numpy's default linear method, its
+    operations bit for bit) without ``np.unique``, whose first call imports ``numpy.ma``
+    (~10 ms of every study's start)."""
+    s = np.sort(x)
+    n = s.size
+    v = (n - 1) * q  # the virtual index
+    lo, hi = np.floor(v), np.floor(v) + 1
+    top = v >= n - 1  # past the last value: the last value
+    lo[top] = hi[top] = -1
+    lo[v < 0] = hi[v < 0] = 0
+    t = v - lo.astype(np.intp)
+    a, b = s[lo.astype(np.intp)], s[hi.astype(np.intp)]
+    d = b - a
+    out = a + d * t
+    np.subtract(b, d * (1 - t), out=out, where=t >= 0.5)
+    return out
+
+
 def sensitivity(designs: np.ndarray, score: np.ndarray, bins: int = 8) -> list[Sensitivity]:
     """Per column of ``designs`` (N, P): correlation and binned mean score.
 
@@ -328,7 +347,7 @@ def sensitivity(designs: np.ndarray, score: np.ndarray, bins: int = 8) -> list[S
         if len(y) == 0:
             out.append(Sensitivity(r, float("nan"), np.empty(0), np.empty(0)))
             continue
-        edges = np.quantile(x, np.linspace(0.0, 1.0, bins + 1)[1:-1])
+        edges = quantiles(x, np.linspace(0.0, 1.0, bins + 1)[1:-1])
         idx = np.searchsorted(edges, x, side="right")  # equal values share a bin
         parts = [p for p in (np.flatnonzero(idx == k) for k in range(bins)) if len(p)]
         centers = np.array([x[p].mean() for p in parts])

@@ -157,7 +157,8 @@ class H5Grid:
             return True
         per_row = max(1, a.size // max(1, a.shape[0]))
         rows = max(1, -(-SAMPLE_VALUES // per_row))  # rows per run
-        starts = np.unique(np.linspace(0, max(0, a.shape[0] - rows), SAMPLE_SEGMENTS).astype(int))
+        # (not np.unique: its first call imports numpy.ma, ~10 ms)
+        starts = sorted({int(s) for s in np.linspace(0, max(0, a.shape[0] - rows), SAMPLE_SEGMENTS)})
         sample = np.concatenate([np.ravel(a[s:s + rows]) for s in starts])
         probe = self._probe
         if probe is None:

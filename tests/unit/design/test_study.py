@@ -18,7 +18,7 @@ from builders import MODELS, child_env, scheduler_and_two_workers, small_spec
 from velgain_cli.bind import build_problem
 from velgain_cli.design.optimize import optimize
 from velgain_cli.design.scoring import Design
-from velgain_cli.design.study import complete, run_study, sample, sensitivity
+from velgain_cli.design.study import complete, quantiles, run_study, sample, sensitivity
 from velgain_cli.errors import InputError
 from velgain_cli.parameters import with_values
 
@@ -268,6 +268,28 @@ def test_sensitivity_closed_form():
 
 
 @pytest.mark.slow
+def test_quantiles_are_numpys():
+    """The sensitivity's bin edges equal ``np.quantile``'s (its default method) on samples with
+    ties, one or two values and any quantiles; unlike it, they import no ``numpy.ma``."""
+    rng = np.random.default_rng(5)
+    for trial in range(3000):
+        n = int(rng.integers(1, 80))
+        x = rng.normal(size=n) * 10 ** rng.uniform(-3, 3)
+        if trial % 3 == 0:
+            x = np.round(x, 1)  # ties
+        q = np.linspace(0, 1, int(rng.integers(2, 12)))[1:-1] if trial % 2 else \
+            rng.random(int(rng.integers(1, 9)))
+        got = quantiles(x, q)
+        assert got.shape == q.shape and np.array_equal(got, np.quantile(x, q)), (x, q)
+    code = ("import sys, numpy as np\n"
+            "from velgain_cli.design.study import sensitivity\n"
+            "r = np.random.default_rng(0)\n"
+            "sensitivity(r.random((50, 3)), r.random(50))\n"
+            "print('numpy.ma' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
 def test_same_study_serially_on_a_local_cluster_and_on_a_scheduler(tmp_path):
     spec = small_spec(tmp_path)
     p = build_problem(None, spec)
