@@ -180,11 +180,13 @@ def grid_qpos(problem, x: str, y: str) -> np.ndarray:
     return problem.mapping.apply(q).qpos
 
 
-def map_vs_bare(rows, label, model, spec, x, y, repeat, extra=(), gains=None):
+def map_vs_bare(rows, label, model, spec, x, y, repeat, extra=(), gains=None, variants=()):
     """One whole-process map (HDF5 written) against the bare loop over its grid, and the same
     grid evaluated in this process (per point, against the bare loop's: with the pipeline's two
     threads free to use two cores, and held on one); ``gains`` the map's ``--gains`` (both
-    runs). Returns the per-point times [s] in one process and on one core."""
+    runs); ``variants`` ``(label, arguments)`` more whole-process maps with those arguments
+    added (interleaved, a row each). Returns the per-point times [s] in one process and on one
+    core."""
     import velgain_cli as vg
     from velgain_cli.grid import run_grid
 
@@ -200,6 +202,7 @@ def map_vs_bare(rows, label, model, spec, x, y, repeat, extra=(), gains=None):
         run_grid(p, axes[:1], base, wanted, workers=1)  # the batched model built (start-up)
     bare = bare_cpu = t = t_in = t_one = float("inf")
     peak, cpu = 0.0, 0.0
+    more = {v: float("inf") for v, _ in variants}
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "map.h5"
         args = ["map", str(model), *(["-s", str(spec)] if spec else []), "--x", x, "--y", y,
@@ -216,6 +219,8 @@ def map_vs_bare(rows, label, model, spec, x, y, repeat, extra=(), gains=None):
             if t1 < t:
                 t, cpu = t1, LAST["cpu"]
             peak = max(peak, pk)
+            for v, va in variants:
+                more[v] = min(more[v], proc([*args, *va], 1)[0])
     LAST["cpu"] = cpu
     n = len(q)
     rows.append((f"{label}: map {n} points, whole process (bare loop {bare:.2f} s, "
@@ -224,6 +229,9 @@ def map_vs_bare(rows, label, model, spec, x, y, repeat, extra=(), gains=None):
                  f"{LAST['cpu'] / bare_cpu:.2f} x bare CPU), peak RSS {peak:.0f} MB; "
                  f"per point in one process {t_in / n * 1e6:.1f} us = {t_in / bare:.2f} x bare, "
                  f"on one core {t_one / n * 1e6:.1f} us = {t_one / bare:.2f} x bare"))
+    for v, tv in more.items():
+        rows.append((f"{label}: the same map with {v}, whole process",
+                     f"{tv:.2f} s = {tv / bare:.2f} x bare"))
     return t_in / n, t_one / n
 
 
@@ -338,7 +346,9 @@ def main() -> None:
             sp.write_text("schema: 1\nfloating_base: true\ncontact: {type: point, body: "
                           f"{body}, point: {point}}}\n{act}")
             label = f"{name}, {'every joint' if which == 'all' else 'two joints'} balancing, G_omega"
-            per[which] = map_vs_bare(rows, label, model, sp, x, y, a.repeat, gains="G_omega")
+            per[which] = map_vs_bare(rows, label, model, sp, x, y, a.repeat, gains="G_omega",
+                                     variants=(("--compression auto", ("--compression", "auto")),)
+                                     if which == "all" else ())
         rows.append((f"{name}: per point with every joint balancing / with two (target <= 1.3)",
                      f"{per['all'][0] / per['two'][0]:.2f} in one process, "
                      f"{per['all'][1] / per['two'][1]:.2f} on one core"))

@@ -211,7 +211,7 @@ def map_to_h5(problem: Problem, x: AxisSpec, y: AxisSpec, target: str | Path, co
               gains: str | Sequence[str] = ("G_omega",), q: Mapping[str, JointValue] | None = None,
               method: str = "augmented", progress: Callable[[int], None] | None = None,
               workers: int | None = 1, memory: int | str | None = None,
-              compression: str = "auto", label: str | None = None) -> StreamedMap:
+              compression: str = "lzf", label: str | None = None) -> StreamedMap:
     """A map written straight to ``target`` (atomically), in blocks of rows sized to the
     memory budget: only one block's results are in memory at a time.
 

@@ -250,9 +250,9 @@ def test_map_compression_option(tmp_path, monkeypatch, capsys, extra):
 
     monkeypatch.chdir(tmp_path)
     files = {}
-    for c in ("auto", "lzf", "gzip", "none"):  # auto: the default
+    for c in ("lzf", "auto", "gzip", "none"):  # lzf: the default
         argv = ["map", "spatial_double_pendulum", "--x", "hx=0:1:7", "--y", "hy=0:1:6",
-                "-o", f"{c}.h5", *extra, *([] if c == "auto" else ["--compression", c])]
+                "-o", f"{c}.h5", *extra, *([] if c == "lzf" else ["--compression", c])]
         if extra:
             argv[argv.index("m.png")] = f"{c}.png"
         code, _, err = run(argv, capsys)

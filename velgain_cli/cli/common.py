@@ -49,17 +49,17 @@ class Method(str, enum.Enum):
 
 
 class Compression(str, enum.Enum):
-    auto = "auto"
     lzf = "lzf"
+    auto = "auto"
     gzip = "gzip"
     none = "none"
 
 
 CompressionOpt = Annotated[Compression, typer.Option(
-    "--compression", help="HDF5 compression of -o's gridded datasets: auto (byte shuffle + LZF "
-    "where a sample of the data shrinks by a quarter or more: the status bits, masks and gains "
-    "with many NaN, zeros or repeats; smooth gains, which shrink by only 15-20 %, are stored "
-    "plain and written ~1.2x faster), lzf (every dataset), gzip (shuffle + gzip level 1, "
+    "--compression", help="HDF5 compression of -o's gridded datasets: lzf (byte shuffle + LZF, "
+    "every dataset; smooth gains shrink by 15-20 %), auto (LZF for the status bits and masks, "
+    "and for gains where a sample shrinks by a quarter or more - many NaN, zeros or repeats; "
+    "smooth gains stored plain: a humanoid's map ~1.2x faster), gzip (shuffle + gzip level 1, "
     "readable by every HDF5 tool) or none (plain).")]
 
 

@@ -71,7 +71,7 @@ def map_cmd(
     method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
     force: ForceOpt = False,
     memory: MemoryOpt = None,
-    compression: CompressionOpt = Compression.auto,
+    compression: CompressionOpt = Compression.lzf,
 ) -> None:
     """2-D maps of the gains over two joints or parameters (IJRR Figure 8), one per balancing
     joint, virtual joint and the best combination."""

@@ -55,7 +55,7 @@ def sweep(
     method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
     force: ForceOpt = False,
     memory: MemoryOpt = None,
-    compression: CompressionOpt = Compression.auto,
+    compression: CompressionOpt = Compression.lzf,
 ) -> None:
     """Gains along one joint or model parameter, or along a path (IJRR Figure 11 style), with
     the position gain (integral of the velocity gain) along joint sweeps and paths."""

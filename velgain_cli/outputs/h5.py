@@ -57,10 +57,11 @@ def base_attrs(f, problem: Problem, poses: np.ndarray, same: bool | None = None)
         f.attrs["base_pose"] = [float(x) for x in poses[0]]
 
 
-#: HDF5 compression of the gridded datasets: ``auto`` (LZF with byte shuffle where it pays,
-#: :data:`AUTO_STORED`), ``lzf`` (every dataset; fast), ``gzip`` (shuffle + gzip level 1;
-#: readable by every HDF5 tool) or ``none`` (chunked, uncompressed)
-COMPRESSIONS = ("auto", "lzf", "gzip", "none")
+#: HDF5 compression of the gridded datasets: ``lzf`` (with byte shuffle, every dataset: the
+#: layout's default, "losslessly compressed"; fast), ``auto`` (LZF where it pays,
+#: :data:`AUTO_STORED`), ``gzip`` (shuffle + gzip level 1; readable by every HDF5 tool) or
+#: ``none`` (chunked, uncompressed)
+COMPRESSIONS = ("lzf", "auto", "gzip", "none")
 #: ``auto``: a dataset of floats is stored with LZF when LZF stores a sample of its values in
 #: at most this share of their bytes (a gain's smooth float64 values shrink only to ~0.8-0.85,
 #: which costs a humanoid's map a fifth of its run; NaN, zeros and repeated values shrink
@@ -84,7 +85,7 @@ class H5Grid:
     ``dataset(path, tail, dtype)`` creates one; its rows can then be written block by block.
     """
 
-    def __init__(self, f, axes, compression: str = "auto", axis_labels: dict | None = None,
+    def __init__(self, f, axes, compression: str = "lzf", axis_labels: dict | None = None,
                  problem: Problem | None = None) -> None:
         self.problem = problem
         self.keys: dict[str, str] = {}  # escaped group name -> the result key
@@ -232,7 +233,7 @@ def h5_header(f, problem: Problem, command: str, base: np.ndarray | None = None)
 
 def write_h5(target: str | Path, problem: Problem, grid, command: str,
              zero: dict | None = None, position: dict | None = None,
-             axis_labels: dict | None = None, compression: str = "auto",
+             axis_labels: dict | None = None, compression: str = "lzf",
              base: np.ndarray | None = None) -> None:
     """Write a map or sweep in the HDF5 layout of design document §5 (atomically).
 

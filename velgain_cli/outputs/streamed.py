@@ -36,7 +36,7 @@ class StreamedH5:
     """
 
     def __init__(self, target: str | Path, problem: Problem, axes, command: str,
-                 compression: str = "auto", workers: int | None = 1,
+                 compression: str = "lzf", workers: int | None = 1,
                  budget: int | None = None, base: np.ndarray | None = None,
                  label: str | None = None) -> None:
         self.target, self.problem, self.axes, self.command = target, problem, tuple(axes), command

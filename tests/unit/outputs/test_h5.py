@@ -382,7 +382,7 @@ def test_auto_compression_only_where_it_pays(tmp_path):
 
 
 def test_auto_streamed_map_equals_the_lzf_file(tmp_path, monkeypatch):
-    """A map streamed in several blocks under ``auto`` (the default): the same values, names,
+    """A map streamed in several blocks under ``auto``: the same values, names,
     attributes and scales as under ``lzf``; its float datasets made at the first block (whose
     values decide), the status bits compressed, this robot's smooth gains stored plain."""
     import velgain_cli.outputs.streamed as hs
