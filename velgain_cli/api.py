@@ -160,4 +160,19 @@ def _add_gyroscopic(problem: Problem, qpos: np.ndarray, rec: dict,
         rec["qvel"] = qvel
 
 
+#: the grid half of the API, which moved to :mod:`velgain_cli.api_grid` (so that ``velgain
+#: gains`` does not import the grid engine): still reachable here (``from velgain_cli.api
+#: import map_to_h5``), imported on first use
+MOVED = ("AxisSpec", "GridRun", "StreamedMap", "can_stream", "map", "map_to_h5", "parse_gains",
+         "sweep", "sweep_path", "sweep_to_text", "zero_crossings", "zero_crossings_series")
+
+
+def __getattr__(name: str) -> object:
+    if name in MOVED:
+        from velgain_cli import api_grid
+
+        return getattr(api_grid, name)
+    raise AttributeError(f"module 'velgain_cli.api' has no attribute {name!r}")
+
+
 __all__ = ["GainsResult", "contact_info", "gains", "load"]

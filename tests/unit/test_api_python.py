@@ -332,3 +332,19 @@ def test_the_other_array_entry_points_check_their_arrays(p):
         vg.sweep(p, param=("q2", [0.0, np.nan]))
     with pytest.raises(ArgumentError, match=r"^param: expected 'NAME=START:STOP:N' or"):
         vg.sweep(p, param=("q2",))  # type: ignore[arg-type]
+
+
+def test_the_grid_api_is_still_reachable_from_api():
+    """The maps' and sweeps' names that moved to ``api_grid`` are the same objects when taken
+    from ``velgain_cli.api`` (code written against 0.2 keeps working); other names fail."""
+    import velgain_cli.api as api
+    import velgain_cli.api_grid as api_grid
+    from velgain_cli.api import map_to_h5 as m
+
+    assert m is api_grid.map_to_h5
+    for name in api.MOVED:
+        assert getattr(api, name) is getattr(api_grid, name), name
+    assert vg.map is api_grid.map and vg.GridRun is api_grid.GridRun
+    with pytest.raises(AttributeError):
+        api.no_such_name  # noqa: B018
+

@@ -33,7 +33,8 @@ FLOORS: list[tuple[str, ...]] = [
     ("grid",),
     ("verify", "check"),
     ("outputs",),
-    ("api", "api_grid"),
+    ("api_grid",),
+    ("api",),
     ("design",),
     ("balance", "stance"),
     ("hyq",),
@@ -180,7 +181,7 @@ def test_the_contract_catches_an_upward_import_even_deferred(tmp_path):
     })
     g = graph(root)
     assert g["velgain_cli.model.load"] == {"velgain_cli.api"}
-    assert violations(g) == ["velgain_cli.model.load (floor 4) imports velgain_cli.api (floor 15)"]
+    assert violations(g) == ["velgain_cli.model.load (floor 4) imports velgain_cli.api (floor 16)"]
 
 
 def test_the_contract_catches_a_circle_and_a_sideways_import(tmp_path):

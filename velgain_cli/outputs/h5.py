@@ -150,17 +150,22 @@ class H5Grid:
 
 
     def pays(self, values: np.ndarray) -> bool:
-        """Whether LZF (with byte shuffle) stores :data:`SAMPLE_SEGMENTS` runs of
-        :data:`SAMPLE_VALUES` values of ``values``, evenly spaced along its first axis, in at
-        most :data:`AUTO_STORED` of their bytes (HDF5's own filter, on a file in memory)."""
+        """Whether LZF (with byte shuffle) stores ``values`` in at most :data:`AUTO_STORED` of
+        their bytes (HDF5's own filter, on a file in memory): all of them up to
+        :data:`SAMPLE_SEGMENTS` × :data:`SAMPLE_VALUES`, else that many runs of whole rows,
+        about :data:`SAMPLE_VALUES` values each, disjoint and evenly spaced along the first
+        axis."""
         a = np.asarray(values)
         if a.size == 0:
             return True
-        per_row = max(1, a.size // max(1, a.shape[0]))
-        rows = max(1, -(-SAMPLE_VALUES // per_row))  # rows per run
-        # (not np.unique: its first call imports numpy.ma, ~10 ms)
-        starts = sorted({int(s) for s in np.linspace(0, max(0, a.shape[0] - rows), SAMPLE_SEGMENTS)})
-        sample = np.concatenate([np.ravel(a[s:s + rows]) for s in starts])
+        if a.size <= SAMPLE_SEGMENTS * SAMPLE_VALUES:  # small: all of it
+            sample = np.ravel(a)
+        else:  # runs that do not overlap (LZF would find one in the next)
+            per_row = max(1, a.size // a.shape[0])
+            rows = max(1, min(-(-SAMPLE_VALUES // per_row), a.shape[0] // SAMPLE_SEGMENTS))
+            # (not np.unique: its first call imports numpy.ma, ~10 ms)
+            starts = sorted({int(s) for s in np.linspace(0, a.shape[0] - rows, SAMPLE_SEGMENTS)})
+            sample = np.concatenate([np.ravel(a[s:s + rows]) for s in starts])
         probe = self._probe
         if probe is None:
             import h5py

@@ -264,10 +264,6 @@ def test_sensitivity_closed_form():
     assert np.isnan(const.correlation) and const.effect == 0.0
 
 
-# ---- Dask -----------------------------------------------------------------------------------
-
-
-@pytest.mark.slow
 def test_quantiles_are_numpys():
     """The sensitivity's bin edges equal ``np.quantile``'s (its default method) on samples with
     ties, one or two values and any quantiles; unlike it, they import no ``numpy.ma``."""
@@ -290,6 +286,10 @@ def test_quantiles_are_numpys():
     assert out.stdout.strip() == "False"
 
 
+# ---- Dask -----------------------------------------------------------------------------------
+
+
+@pytest.mark.slow
 def test_same_study_serially_on_a_local_cluster_and_on_a_scheduler(tmp_path):
     spec = small_spec(tmp_path)
     p = build_problem(None, spec)

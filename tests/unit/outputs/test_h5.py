@@ -411,3 +411,63 @@ def test_auto_streamed_map_equals_the_lzf_file(tmp_path, monkeypatch):
         assert all(np.array_equal(G.attrs[n], g["gains/hx/G_omega"].attrs[n]) for n in G.attrs
                    if n not in ("DIMENSION_LIST",))
         assert G.dims[0][0] == f["axes/hx"] and G.dims[1][0] == f["axes/hy"]
+
+
+@pytest.mark.parametrize("shape", [(1500,), (2000,), (6000,), (9000,), (60, 60), (500, 3),
+                                   (2000, 3), (20, 1000), (5, 3000), (301, 301, 3)])
+def test_auto_judges_small_and_short_datasets_by_their_values(shape):
+    """``auto`` at the sizes of sweeps, small maps and arrays of a few long rows: the values it
+    judges are all of a small dataset or runs that do not overlap, so noise (whose own LZF share
+    is ~0.9) is stored plain and a mostly-NaN copy of it compressed."""
+    from velgain_cli.outputs.h5 import AUTO_STORED, H5Grid
+
+    noise = np.random.default_rng(7).random(shape)
+    holes = noise.copy()
+    holes.reshape(-1)[np.arange(holes.size) % 8 != 0] = np.nan
+    assert _lzf_share(noise) > AUTO_STORED + 0.1 and _lzf_share(holes) < AUTO_STORED - 0.3
+    g = H5Grid.__new__(H5Grid)
+    g._probe = None
+    try:
+        assert not g.pays(noise) and g.pays(holes)
+    finally:
+        g.close()
+
+
+@pytest.mark.parametrize("helper_fails", [False, True])
+def test_auto_map_compressed_in_two_processes_mixes_plain_and_lzf(tmp_path, monkeypatch,
+                                                                   helper_fails):
+    """Under ``auto`` a map of one block whose datasets are partly plain, partly compressed:
+    the forked helper takes only compressed ones, and the file equals the serial one bit for
+    bit (values, filters, stored chunks); should the helper fail, its datasets are written
+    here (nothing lost)."""
+    import velgain_cli.outputs.streamed as hs
+    from velgain_cli.api_grid import map_to_h5
+
+    p = vg.load("triple_pendulum_initial")  # its best combination compresses, most gains not
+    args = (p, "q2=-1:1:61", "q3=-1:1:53")
+    monkeypatch.setattr(hs, "PARALLEL_BYTES", 1 << 62)
+    map_to_h5(*args, tmp_path / "serial.h5", "test", gains="all", workers=None,
+              compression="auto")
+    monkeypatch.setattr(hs, "PARALLEL_BYTES", 0)
+    if helper_fails:
+        def boom(*a):
+            raise RuntimeError("helper fails")
+        monkeypatch.setattr(hs, "_compressed_chunks", boom)
+    seen = []
+    finish = hs._PendingChunks.finish
+
+    def spy(self):
+        seen.append(([self.items[i][0].compression for i in self.theirs], len(self.items)))
+        finish(self)
+        seen.append(self.stored)
+    monkeypatch.setattr(hs._PendingChunks, "finish", spy)
+    map_to_h5(*args, tmp_path / "split.h5", "test", gains="all", workers=None, compression="auto")
+    a, b = _stored(tmp_path / "serial.h5"), _stored(tmp_path / "split.h5")
+    assert {v[1] for v in a.values() if v[2] is not None} == {"lzf", None}  # both kinds
+    (theirs, n), stored = seen
+    assert theirs and set(theirs) == {"lzf"} and len(theirs) < n
+    assert stored == 0 if helper_fails else stored > 0
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k][1] == b[k][1] and a[k][2] == b[k][2], k
+        assert a[k][0].tobytes() == b[k][0].tobytes(), k
