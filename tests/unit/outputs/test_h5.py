@@ -187,37 +187,50 @@ def _stored(path):
     return out
 
 
+@pytest.mark.parametrize("compression", ["lzf", "auto"])
 @pytest.mark.parametrize("helper_fails", [False, True])
-def test_map_compressed_in_two_processes_equals_the_serial_file(tmp_path, monkeypatch, helper_fails):
+def test_map_compressed_in_two_processes_equals_the_serial_file(tmp_path, monkeypatch, helper_fails,
+                                                                compression):
     """A map's datasets compressed half in a forked helper (chunks stored as it made them) hold
     bit for bit the values of a serial write, in the same compressed chunks; a helper that
-    fails leaves its datasets to this process (nothing lost). (LZF's bytes themselves need not
-    repeat: liblzf leaves its hash table uninitialised.)"""
+    fails leaves its datasets to this process (nothing lost). Under ``auto`` a file of both
+    kinds (the triple pendulum's best combination compresses, most of its gains do not): the
+    helper takes compressed datasets only. (LZF's bytes themselves need not repeat: liblzf
+    leaves its hash table uninitialised.)"""
     import velgain_cli.outputs.streamed as hs
     from velgain_cli.api_grid import map_to_h5
 
-    p = vg.load("spatial_double_pendulum")
-    args = (p, "hx=-1:1:41", "hy=-1:1:37")
+    if compression == "lzf":
+        p, gains = vg.load("spatial_double_pendulum"), "G_omega,G_v"
+        args = (p, "hx=-1:1:41", "hy=-1:1:37")
+    else:
+        p, gains = vg.load("triple_pendulum_initial"), "all"
+        args = (p, "q2=-1:1:61", "q3=-1:1:53")
     monkeypatch.setattr(hs, "PARALLEL_BYTES", 1 << 62)
-    map_to_h5(*args, tmp_path / "serial.h5", "test", gains="G_omega,G_v", workers=None,
-              compression="lzf")
+    map_to_h5(*args, tmp_path / "serial.h5", "test", gains=gains, workers=None,
+              compression=compression)
     monkeypatch.setattr(hs, "PARALLEL_BYTES", 0)
     if helper_fails:
         def boom(*a):
             raise RuntimeError("helper fails")
         monkeypatch.setattr(hs, "_compressed_chunks", boom)
-    done = []
+    done, theirs = [], []
     finish = hs._PendingChunks.finish
 
     def spy(self):
+        theirs.append(([self.items[i][0].compression for i in self.theirs], len(self.items)))
         finish(self)
         done.append(self.stored)
     monkeypatch.setattr(hs._PendingChunks, "finish", spy)
-    map_to_h5(*args, tmp_path / "split.h5", "test", gains="G_omega,G_v", workers=None,
-              compression="lzf")
+    map_to_h5(*args, tmp_path / "split.h5", "test", gains=gains, workers=None,
+              compression=compression)
     assert len(done) == 1 and (done[0] == 0 if helper_fails else done[0] > 0)
+    taken, n = theirs[0]
+    assert taken and set(taken) == {"lzf"} and len(taken) < n
     a, b = _stored(tmp_path / "serial.h5"), _stored(tmp_path / "split.h5")
     assert a.keys() == b.keys() and sum(bool(v[2]) for v in a.values()) >= 6
+    if compression == "auto":
+        assert {v[1] for v in a.values() if v[2] is not None} == {"lzf", None}  # both kinds
     for k in a:
         (va, ca, sa), (vb, cb, sb) = a[k], b[k]
         assert ca == cb and sa == sb, k
@@ -431,43 +444,3 @@ def test_auto_judges_small_and_short_datasets_by_their_values(shape):
         assert not g.pays(noise) and g.pays(holes)
     finally:
         g.close()
-
-
-@pytest.mark.parametrize("helper_fails", [False, True])
-def test_auto_map_compressed_in_two_processes_mixes_plain_and_lzf(tmp_path, monkeypatch,
-                                                                   helper_fails):
-    """Under ``auto`` a map of one block whose datasets are partly plain, partly compressed:
-    the forked helper takes only compressed ones, and the file equals the serial one bit for
-    bit (values, filters, stored chunks); should the helper fail, its datasets are written
-    here (nothing lost)."""
-    import velgain_cli.outputs.streamed as hs
-    from velgain_cli.api_grid import map_to_h5
-
-    p = vg.load("triple_pendulum_initial")  # its best combination compresses, most gains not
-    args = (p, "q2=-1:1:61", "q3=-1:1:53")
-    monkeypatch.setattr(hs, "PARALLEL_BYTES", 1 << 62)
-    map_to_h5(*args, tmp_path / "serial.h5", "test", gains="all", workers=None,
-              compression="auto")
-    monkeypatch.setattr(hs, "PARALLEL_BYTES", 0)
-    if helper_fails:
-        def boom(*a):
-            raise RuntimeError("helper fails")
-        monkeypatch.setattr(hs, "_compressed_chunks", boom)
-    seen = []
-    finish = hs._PendingChunks.finish
-
-    def spy(self):
-        seen.append(([self.items[i][0].compression for i in self.theirs], len(self.items)))
-        finish(self)
-        seen.append(self.stored)
-    monkeypatch.setattr(hs._PendingChunks, "finish", spy)
-    map_to_h5(*args, tmp_path / "split.h5", "test", gains="all", workers=None, compression="auto")
-    a, b = _stored(tmp_path / "serial.h5"), _stored(tmp_path / "split.h5")
-    assert {v[1] for v in a.values() if v[2] is not None} == {"lzf", None}  # both kinds
-    (theirs, n), stored = seen
-    assert theirs and set(theirs) == {"lzf"} and len(theirs) < n
-    assert stored == 0 if helper_fails else stored > 0
-    assert a.keys() == b.keys()
-    for k in a:
-        assert a[k][1] == b[k][1] and a[k][2] == b[k][2], k
-        assert a[k][0].tobytes() == b[k][0].tobytes(), k
