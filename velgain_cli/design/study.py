@@ -315,12 +315,14 @@ def quantiles(x: np.ndarray, q: np.ndarray) -> np.ndarray:
     s = np.sort(x)
     n = s.size
     v = (n - 1) * q  # the virtual index
-    lo, hi = np.floor(v), np.floor(v) + 1
+    lo = np.floor(v)
+    hi = lo + 1
     top = v >= n - 1  # past the last value: the last value
     lo[top] = hi[top] = -1
     lo[v < 0] = hi[v < 0] = 0
-    t = v - lo.astype(np.intp)
-    a, b = s[lo.astype(np.intp)], s[hi.astype(np.intp)]
+    i, j = lo.astype(np.intp), hi.astype(np.intp)
+    t = v - i
+    a, b = s[i], s[j]
     d = b - a
     out = a + d * t
     np.subtract(b, d * (1 - t), out=out, where=t >= 0.5)

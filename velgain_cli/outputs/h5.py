@@ -148,7 +148,6 @@ class H5Grid:
         ds.attrs["axes"] = [a.name for a in self.axes[:len(lead)]]
         return ds
 
-
     def pays(self, values: np.ndarray) -> bool:
         """Whether LZF (with byte shuffle) stores ``values`` in at most :data:`AUTO_STORED` of
         their bytes (HDF5's own filter, on a file in memory): all of them up to
