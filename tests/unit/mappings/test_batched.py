@@ -621,6 +621,39 @@ def test_batched_lstsq_equals_numpy():
             _close(x[i], np.linalg.lstsq(A[i], b[i], rcond=None)[0], 1e-9 if i == 4 else TOL)
 
 
+def _exact_solve(A, b):
+    """The solution of a 3 × 3 system in exact rational arithmetic (Gauss-Jordan), rounded."""
+    from fractions import Fraction
+
+    M = [[Fraction(float(v)) for v in row] + [Fraction(float(r))] for row, r in zip(A, b)]
+    for c in range(3):
+        p = max(range(c, 3), key=lambda i: abs(M[i][c]))
+        M[c], M[p] = M[p], M[c]
+        for i in range(3):
+            if i != c:
+                f = M[i][c] / M[c][c]
+                M[i] = [x - f * y for x, y in zip(M[i], M[c])]
+    return np.array([float(M[i][3] / M[i][i]) for i in range(3)])
+
+
+def test_batched_3x3_solve_is_exact_to_rounding():
+    """The closed-form 3 × 3 solve (a point foot on a three-joint leg) against the exact
+    rational solution, rows scaled over six decades (each row is a joint's velocity at the
+    foot: lengths differ): within 1e-12 of the solution's size. np.linalg.lstsq misses these by
+    up to ~1e-10, so the reference is exact arithmetic, not LAPACK."""
+    from velgain_cli.mappings.stance import _lstsq
+
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(300, 3, 3)) * 10.0 ** rng.uniform(-3, 3, size=(300, 3, 1))
+    b = rng.normal(size=(300, 3))
+    x = _lstsq(A, b)
+    det = np.linalg.det(A)
+    solved = np.abs(det) > 1e-3 * np.prod(np.linalg.norm(A, axis=2), axis=1)
+    assert solved.sum() > 250  # the closed form, not the pseudo-inverse, for most
+    for i in np.flatnonzero(solved):
+        _close(x[i], _exact_solve(A[i], b[i]))
+
+
 def _planar_reference(mp, q):
     """A planar floating base point by point: its own placement (mj_kinematics, the slides'
     2×2 solve) and mj_jac velocity map."""
