@@ -108,7 +108,8 @@ class StreamedH5:
             tail, dtype = self.later.pop(k)
             self.dsets[k] = self._dataset(k, tail, dtype, block[k].reshape((r1 - r0, ny) + tail))
         items = [(self.dsets[k], a.reshape((r1 - r0, ny) + a.shape[1:])) for k, a in block.items()]
-        pending = _write_whole(items, self.workers, self.budget) if r1 - r0 == nx else None
+        pending = _write_whole(items, self.workers, self.budget, meanwhile is not None) \
+            if r1 - r0 == nx else None
         if pending is None:
             for ds, a in items:
                 ds[r0:r1] = a
@@ -134,18 +135,25 @@ class StreamedH5:
 
 #: fewest bytes of a map's datasets worth compressing in two processes (a fork costs ~10 ms)
 PARALLEL_BYTES = 4 << 20
+#: what this process does besides compressing its share, in bytes compressed per byte: the
+#: block's summary and crossings (``meanwhile``, per byte of the compressed data: 0.08 s
+#: against LZF's 0.66 s on a humanoid's every-joint map) and storing the helper's chunks (per
+#: byte of its share); the helper's share is sized so that both finish together
+MEANWHILE_COST, STORE_COST = 0.12, 0.05
 
 
-def _write_whole(items: list, workers: int | None, budget: int | None = None
-                 ) -> _PendingChunks | None:
-    """Write whole datasets ``[(dataset, array)]``, compressing about half of the compressed
+def _write_whole(items: list, workers: int | None, budget: int | None = None,
+                 meanwhile: bool = False) -> _PendingChunks | None:
+    """Write whole datasets ``[(dataset, array)]``, compressing part of the compressed
     datasets' bytes in a forked helper process at the same time (HDF5 compresses in one
-    thread: LZF on float64 runs at ~100 MB/s; uncompressed datasets are written here);
-    :meth:`_PendingChunks.finish` stores the helper's chunks as they arrive
+    thread: LZF on float64 runs at ~100 MB/s; uncompressed datasets are written here), the
+    parts sized so that both processes finish together, this one also doing the caller's
+    ``meanwhile`` work (:data:`MEANWHILE_COST`) and storing the helper's chunks
+    (:data:`STORE_COST`): :meth:`_PendingChunks.finish` stores them as they arrive
     (``write_direct_chunk``), as HDF5 itself would have stored them. None where the
-    compressed data is small, its helper's copy (at most half the data, in its in-memory file)
-    would not fit a quarter of the memory ``budget``, ``workers`` is 1 or there is no fork:
-    the caller writes serially."""
+    compressed data is small or would not fit a quarter of the memory ``budget`` (the helper
+    copies its share into an in-memory file), ``workers`` is 1 or there is no fork: the caller
+    writes serially."""
     packed = [i for i, (ds, _) in enumerate(items) if ds.chunks is not None
               and ds.compression is not None]  # the others are copied: no helper for them
     total = sum(items[i][1].nbytes for i in packed)
@@ -154,11 +162,15 @@ def _write_whole(items: list, workers: int | None, budget: int | None = None
         return None
     mine: list[int] = sorted(set(range(len(items))) - set(packed))
     theirs: list[int] = []
-    load = [0, 0]
-    for i in sorted(packed, key=lambda i: -items[i][1].nbytes):
-        side = 0 if load[0] <= load[1] else 1
-        (mine if side == 0 else theirs).append(i)
-        load[side] += items[i][1].nbytes
+    here, there = (MEANWHILE_COST * total if meanwhile else 0.0), 0.0  # the two processes' work
+    for i in sorted(packed, key=lambda i: -items[i][1].nbytes):  # each to where it ends sooner
+        b = items[i][1].nbytes
+        if max(here + b, there) <= max(here + STORE_COST * b, there + b):
+            mine.append(i)
+            here += b
+        else:
+            theirs.append(i)
+            here, there = here + STORE_COST * b, there + b
     layout = [(items[i][0].shape, items[i][0].dtype, items[i][0].chunks, items[i][0].compression,
                items[i][0].compression_opts, items[i][0].shuffle) for i in theirs]
 
