@@ -260,6 +260,32 @@ def test_summary_rows_are_numbers_computed_from_the_arrays(p):
     assert math.isnan(v.share_le) and math.isnan(v.share_reversed)
 
 
+def test_summary_of_a_vector_gain_is_its_norms_extremes_bit_for_bit():
+    """A vector gain's row (|G_omega|) holds np.linalg.norm's extremes over its finite rows,
+    exactly, whether the points come in one block or several; NaN and inf rows are not
+    counted; a signed gain's shares are unchanged by the vector gains beside it."""
+    from velgain_cli.grid.summary import SummaryStats
+
+    rng = np.random.default_rng(8)
+    G = rng.normal(size=(5000, 3)) * 10.0 ** rng.uniform(-8, 3, size=(5000, 1))
+    G[7] = np.nan
+    G[11, 1] = np.inf
+    y = rng.normal(size=5000)
+    fields = {("a", "G_omega"): G, ("a", "G_o"): y, ("status", ""): np.zeros(5000, np.uint8)}
+    whole, parts = SummaryStats(("G_omega", "G_o")), SummaryStats(("G_omega", "G_o"))
+    whole.add(fields)
+    for s0 in range(0, 5000, 1300):
+        parts.add({k: v[s0:s0 + 1300] for k, v in fields.items()})
+    n = np.linalg.norm(G, axis=1)
+    ok = n[np.isfinite(n)]
+    for st in (whole, parts):
+        rows = {r.label: r for r in st.rows({})[0]}
+        r = rows["|G_omega|"]
+        assert (r.count, r.min, r.max) == (ok.size, float(ok.min()), float(ok.max()))
+        assert math.isnan(r.share_le) and math.isnan(r.share_reversed)
+        assert rows["G_o"].share_reversed == np.count_nonzero(y > 1e-10) / y.size
+
+
 def test_summary_of_a_gain_undefined_everywhere_is_nan():
     """The impossible balancer at q2 = 0 (G_v = 0): Y1, Y2 = f(1/G_v) are undefined there."""
     s = vg.sweep(vg.load("impossible_balancer"), param=("q2", [0.0]), gains="Y1,G_v")

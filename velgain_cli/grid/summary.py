@@ -77,17 +77,23 @@ class SummaryStats:
                 continue
             elif arr.ndim == 1:
                 label, a = gain, arr
-            else:
-                label, a = f"|{gain}|", np.linalg.norm(arr, axis=1)
+            else:  # the norm's extremes from the squares' (sqrt is monotonic, correctly rounded)
+                label, a = f"|{gain}|", _squares(arr)
             signed = arr.ndim == 1 and g not in ("G_min", "G_min_omega")
-            v = a[np.isfinite(a)]
+            fin = np.isfinite(a)
+            n = int(np.count_nonzero(fin))
+            v = a if n == len(a) else a[fin]
             st = self.acc.setdefault((g, gain), [label, signed, 0, np.inf, -np.inf, 0, 0])
-            if len(v):
-                st[2] += len(v)
-                st[3] = min(st[3], float(v.min()))
-                st[4] = max(st[4], float(v.max()))
-                st[5] += int(np.count_nonzero(v <= -0.1))
-                st[6] += int(np.count_nonzero(v > ZERO_TOL))
+            if n:
+                lo, hi = float(v.min()), float(v.max())
+                if arr.ndim > 1:
+                    lo, hi = math.sqrt(lo), math.sqrt(hi)
+                st[2] += n
+                st[3] = min(st[3], lo)
+                st[4] = max(st[4], hi)
+                if signed:  # (the shares of the signed gains only)
+                    st[5] += int(np.count_nonzero(v <= -0.1))
+                    st[6] += int(np.count_nonzero(v > ZERO_TOL))
         st = np.asarray(fields[("status", "")], int)
         self.bad += int(np.count_nonzero(st))
         for bit, k in status_counts(st).items():
@@ -106,6 +112,16 @@ class SummaryStats:
                 gt / n if n and signed and gain in ("G_omega", "G_o") else nan,
                 len(zero.get((g, gain), [])) if signed else nan))
         return out, self.bad
+
+
+def _squares(arr: np.ndarray) -> np.ndarray:
+    """The squared 2-norms of the rows of ``arr`` (N, k), summed column by column: bit for bit
+    the squares ``np.linalg.norm(arr, axis=1)`` takes the root of, ~6 times faster (numpy's
+    reduction along a short last axis is slow)."""
+    sq = arr[:, 0] * arr[:, 0]
+    for k in range(1, arr.shape[1]):
+        sq += arr[:, k] * arr[:, k]
+    return sq
 
 
 def status_counts(status: np.ndarray) -> dict[int, int]:
