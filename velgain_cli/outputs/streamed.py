@@ -136,10 +136,10 @@ class StreamedH5:
 #: fewest bytes of a map's datasets worth compressing in two processes (a fork costs ~10 ms)
 PARALLEL_BYTES = 4 << 20
 #: what this process does besides compressing its share, in bytes compressed per byte: the
-#: block's summary and crossings (``meanwhile``, per byte of the compressed data: 0.08 s
+#: block's summary and crossings (``meanwhile``, per byte of the compressed data: ~0.03 s
 #: against LZF's 0.66 s on a humanoid's every-joint map) and storing the helper's chunks (per
 #: byte of its share); the helper's share is sized so that both finish together
-MEANWHILE_COST, STORE_COST = 0.12, 0.05
+MEANWHILE_COST, STORE_COST = 0.05, 0.05
 
 
 def _write_whole(items: list, workers: int | None, budget: int | None = None,
