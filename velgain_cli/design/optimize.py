@@ -1,5 +1,6 @@
-"""``velgain optimize``: automated design over the spec's ``parameters:`` (scipy), maximising
-the score of :class:`~velgain_cli.design.scoring.Design`."""
+"""``velgain optimize``: automated design over the spec's ``parameters:`` (differential evolution
+of :mod:`velgain_cli.design.evolution`, or scipy's Nelder-Mead), maximising the score of
+:class:`~velgain_cli.design.scoring.Design`."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import numpy as np
 
 from velgain_cli.arguments import arg
 from velgain_cli.design.backend import Backend, ProblemKey, even_batches, remember
+from velgain_cli.design.evolution import DifferentialEvolution
 from velgain_cli.design.scoring import Design
 from velgain_cli.errors import InputError, SpecError
 from velgain_cli.problem import Problem
@@ -36,8 +38,6 @@ def optimize(problem: Problem, progress: Callable[[int, float], None] | None = N
     ``workers`` processes forked from this one or on the Dask ``scheduler``; the result is the
     same on all. Nelder-Mead is sequential and runs in-process only.
     """
-    from scipy import optimize as so
-
     backend = Backend(workers, scheduler)
     d = Design(problem)
     opt = d.opt
@@ -73,7 +73,7 @@ def optimize(problem: Problem, progress: Callable[[int, float], None] | None = N
         names = tuple(d.names)
 
         def population(func: object, xs: Iterable[np.ndarray]) -> list[float]:
-            """scipy's map-like ``workers``: a whole population's objective values (``f``'s,
+            """The solver's map-like ``workers``: a whole population's objective values (``f``'s,
             with the feasible designs scored on the backend)."""
             xs = [np.array(x, float) for x in xs]
             vals = [d.full(x) for x in xs]
@@ -86,12 +86,15 @@ def optimize(problem: Problem, progress: Callable[[int, float], None] | None = N
                 scores[ok[b:b + len(sc)]] = sc
             return [record(x, s) for x, s in zip(xs, scores)]
 
-        with backend, sobol_start()(f, d.bounds, rng=opt.seed, maxiter=opt.maxiter,
-                                    polish=False, tol=1e-8, init="sobol", x0=x0,
-                                    updating="deferred", workers=population) as solver:
+        # scipy's differential_evolution(f, d.bounds, seed=opt.seed, ...) with these options
+        with backend, DifferentialEvolution(f, d.bounds, rng=opt.seed, maxiter=opt.maxiter,
+                                            polish=False, tol=1e-8, init="sobol", x0=x0,
+                                            updating="deferred", workers=population) as solver:
             backend.check_workers(key)
             solver.solve()
     else:
+        from scipy import optimize as so
+
         span = d.bounds[:, 1] - d.bounds[:, 0]
         simplex = np.vstack([x0] + [x0 + 0.15 * span * np.eye(len(x0))[i]
                                     for i in range(len(x0))])
@@ -102,25 +105,3 @@ def optimize(problem: Problem, progress: Callable[[int, float], None] | None = N
     return DesignResult(d.full(best_x[0]), float(best_s[0]), d.full(x0), float(s0), d.evaluations,
                         tuple(history))
 
-
-def sobol_start() -> type:
-    """scipy's differential-evolution solver whose ``init="sobol"`` population is drawn by
-    :class:`~velgain_cli.design.sobol.Sobol` (the same points from the same random state, as
-    ``qmc.Sobol(d, seed=state)`` draws them) instead of through ``scipy.stats.qmc``, whose import
-    costs 0.7–0.9 s (decisions.md). ``differential_evolution(f, bounds, seed=s, ...)`` is this
-    solver's ``solve()`` with ``rng=s``: the same run, tested against it."""
-    from scipy.optimize._differentialevolution import DifferentialEvolutionSolver
-
-    from velgain_cli.design.sobol import Sobol
-
-    class SobolStart(DifferentialEvolutionSolver):  # type: ignore[misc]
-        def init_population_qmc(self, qmc_engine: str) -> None:
-            if qmc_engine != "sobol":
-                super().init_population_qmc(qmc_engine)
-                return
-            eng = Sobol(self.parameter_count, self.random_number_generator)
-            self.population = eng.random(self.num_population_members)
-            self.population_energies = np.full(self.num_population_members, np.inf)
-            self._nfev = 0
-
-    return SobolStart

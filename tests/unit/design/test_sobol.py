@@ -95,34 +95,6 @@ def test_a_study_sample_does_not_import_scipy_stats():
     assert r.stdout.split() == ["False", "True"]
 
 
-def _bowl(x):
-    return float(np.sum((x - np.array([0.3, -0.2, 0.7])[:len(x)]) ** 2) + np.sin(5 * x[0]))
-
-
-@pytest.mark.parametrize("seed", [0, 11])
-def test_differential_evolution_starts_and_runs_as_scipys(seed):
-    """optimize's solver (design.optimize.sobol_start) against scipy's own: the same first
-    population from the same random state (left in the same state), then the same run."""
-    from scipy.optimize import differential_evolution
-    from scipy.optimize._differentialevolution import DifferentialEvolutionSolver
-
-    from velgain_cli.design.optimize import sobol_start
-
-    bounds = [(-1.0, 1.0), (-2.0, 0.5), (0.0, 3.0)]
-    x0 = np.array([0.1, -0.5, 1.0])
-    kw = dict(maxiter=12, polish=False, tol=1e-8, init="sobol", x0=x0, updating="deferred",
-              workers=map)
-    mine, theirs = sobol_start()(_bowl, bounds, rng=seed, **kw), \
-        DifferentialEvolutionSolver(_bowl, bounds, rng=seed, **kw)
-    assert np.array_equal(mine.population, theirs.population)
-    a, b = (s.random_number_generator.get_state() for s in (mine, theirs))
-    assert a[0] == b[0] and np.array_equal(a[1], b[1]) and a[2:] == b[2:]
-    got = mine.solve()
-    want = differential_evolution(_bowl, bounds, seed=seed, **kw)
-    assert np.array_equal(got.x, want.x) and got.fun == want.fun and got.nfev == want.nfev
-    assert got.nit == want.nit
-
-
 @pytest.mark.parametrize("compiled", [True, False])
 def test_a_random_state_seeds_it_as_qmc_sobols_seed_keyword(monkeypatch, compiled):
     if not compiled:
