@@ -96,11 +96,14 @@ def cli_rows(samples: int, repeat: int) -> None:
     (issue 27, target 4: >= 1.6)."""
     with tempfile.TemporaryDirectory() as tmp:
         # the shipped spec with differential evolution (its population is what workers share)
-        de = Path(tmp) / "design_de.yaml"
+        # (5 generations: ~180 designs, as much start-up as work; 40: ~1400 designs)
         text = SPEC.read_text().replace("model: triple_pendulum_initial.xml",
                                         f"model: {SPEC.parent / 'triple_pendulum_initial.xml'}")
-        de.write_text(text.replace("method: nelder-mead", "method: differential-evolution")
-                      .replace("maxiter: 300", "maxiter: 5"))
+        de = {}
+        for gens in (5, 40):
+            de[gens] = Path(tmp) / f"design_de{gens}.yaml"
+            de[gens].write_text(text.replace("method: nelder-mead", "method: differential-evolution")
+                                .replace("maxiter: 300", f"maxiter: {gens}"))
         rate: dict[tuple[str, int], float] = {}
         for _ in range(repeat):
             for w in (1, 2):
@@ -109,15 +112,18 @@ def cli_rows(samples: int, repeat: int) -> None:
                                       "--workers", str(w), "-o", str(out), "-f", "json"])
                 out.unlink()
                 rate["study", w] = max(rate.get(("study", w), 0.0), samples / t)
-                t, text = whole_process(["optimize", "-s", str(de), "--workers", str(w),
-                                         "-f", "json"])
-                ev = json.loads(text)["evaluations"]
-                rate["optimize", w] = max(rate.get(("optimize", w), 0.0), ev / t)
-        for what in ("study", "optimize"):
+                for gens, spec in de.items():
+                    t, text = whole_process(["optimize", "-s", str(spec), "--workers", str(w),
+                                             "-f", "json"])
+                    ev = json.loads(text)["evaluations"]
+                    rate[f"optimize {gens}", w] = max(rate.get((f"optimize {gens}", w), 0.0), ev / t)
+        for what in ("study", *(f"optimize {gens}" for gens in de)):
             one, two = rate[what, 1], rate[what, 2]
-            n = f"{samples} designs" if what == "study" else "differential evolution, 5 generations"
-            print(f"velgain {what} ({n}), whole process: --workers 1 {one:6.1f} designs/s, "
-                  f"--workers 2 {two:6.1f} designs/s = {two / one:.2f} x one worker", flush=True)
+            n = f"{samples} designs" if what == "study" else \
+                f"differential evolution, {what.split()[1]} generations"
+            print(f"velgain {what.split()[0]} ({n}), whole process: --workers 1 {one:6.1f} "
+                  f"designs/s, --workers 2 {two:6.1f} designs/s = {two / one:.2f} x one worker",
+                  flush=True)
 
 
 def main() -> None:
