@@ -8,8 +8,10 @@ from __future__ import annotations
 import contextlib
 import datetime
 import io
+import itertools
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +25,19 @@ from velgain_cli.problem import Problem, g_v_direction
 from velgain_cli.runtime.signals import checkpoint, test_pause
 from velgain_cli.runtime.transaction import OutputTransaction, atomic_path
 from velgain_cli.version import __version__
+
+_MEMORY_FILES = itertools.count()
+
+
+def memory_file() -> Any:
+    """A new HDF5 file in memory only (HDF5's core driver, no backing store: nothing on disk,
+    whatever its name): ~20 % less CPU to compress into than a file on an ``io.BytesIO``,
+    whose every write HDF5 hands back to Python. Each has a name of its own (HDF5 tells open
+    files apart by it)."""
+    import h5py
+
+    return h5py.File(f"velgain-memory-{os.getpid()}-{next(_MEMORY_FILES)}.h5", "w",
+                     driver="core", backing_store=False)
 
 
 @contextlib.contextmanager
@@ -167,9 +182,7 @@ class H5Grid:
             sample = np.concatenate([np.ravel(a[s:s + rows]) for s in starts])
         probe = self._probe
         if probe is None:
-            import h5py
-
-            probe = self._probe = h5py.File(io.BytesIO(), "w")
+            probe = self._probe = memory_file()
         name = f"s{len(probe)}"
         ds = probe.create_dataset(name, data=sample, chunks=sample.shape, **_FILTERS["lzf"])
         stored = ds.id.get_storage_size()
@@ -319,4 +332,4 @@ def write_image(tmp: Path, image: io.BytesIO) -> None:
 
 
 __all__ = ["COMPRESSIONS", "H5Grid", "atomic_paths", "base_attrs", "h5_attrs", "h5_header", "h5_path",
-           "probe_writable", "write_h5", "write_h5_extras", "write_image"]
+           "memory_file", "probe_writable", "write_h5", "write_h5_extras", "write_image"]

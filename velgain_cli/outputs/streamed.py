@@ -7,7 +7,6 @@ A map of one block is written whole, about half of its bytes compressed by a for
 from __future__ import annotations
 
 import contextlib
-import io
 import os
 import pickle
 from collections.abc import Callable
@@ -18,7 +17,15 @@ import numpy as np
 
 from velgain_cli.arguments import arg
 from velgain_cli.names import h5_name
-from velgain_cli.outputs.h5 import H5Grid, base_attrs, h5_attrs, h5_header, h5_path, write_h5_extras
+from velgain_cli.outputs.h5 import (
+    H5Grid,
+    base_attrs,
+    h5_attrs,
+    h5_header,
+    h5_path,
+    memory_file,
+    write_h5_extras,
+)
 from velgain_cli.problem import Problem
 from velgain_cli.runtime.transaction import OutputError, atomic_path, real
 from velgain_cli.runtime.workers import Helper, WorkerFailed, send_record, start_helper
@@ -135,11 +142,11 @@ class StreamedH5:
 
 #: fewest bytes of a map's datasets worth compressing in two processes (a fork costs ~10 ms)
 PARALLEL_BYTES = 4 << 20
-#: what this process does besides compressing its share, in bytes compressed per byte: the
-#: block's summary and crossings (``meanwhile``, per byte of the compressed data: ~0.03 s
-#: against LZF's 0.66 s on a humanoid's every-joint map) and storing the helper's chunks (per
-#: byte of its share); the helper's share is sized so that both finish together
-MEANWHILE_COST, STORE_COST = 0.05, 0.05
+#: what this process does besides compressing its share, in bytes compressed per byte of the
+#: compressed data: the block's summary and crossings (``meanwhile``: ~0.02 s against LZF's
+#: 0.66 s on a humanoid's every-joint map); the helper's share is sized so that both are done
+#: together (its chunks then come over, stored as they arrive)
+MEANWHILE_COST = 0.03
 
 
 def _write_whole(items: list, workers: int | None, budget: int | None = None,
@@ -147,10 +154,10 @@ def _write_whole(items: list, workers: int | None, budget: int | None = None,
     """Write whole datasets ``[(dataset, array)]``, compressing part of the compressed
     datasets' bytes in a forked helper process at the same time (HDF5 compresses in one
     thread: LZF on float64 runs at ~100 MB/s; uncompressed datasets are written here), the
-    parts sized so that both processes finish together, this one also doing the caller's
-    ``meanwhile`` work (:data:`MEANWHILE_COST`) and storing the helper's chunks
-    (:data:`STORE_COST`): :meth:`_PendingChunks.finish` stores them as they arrive
-    (``write_direct_chunk``), as HDF5 itself would have stored them. None where the
+    parts sized so that both processes are done together, this one also doing the caller's
+    ``meanwhile`` work (:data:`MEANWHILE_COST`); :meth:`_PendingChunks.finish` then stores the
+    helper's chunks as they arrive (``write_direct_chunk``), as HDF5 itself would have stored
+    them. None where the
     compressed data is small or would not fit a quarter of the memory ``budget`` (the helper
     copies its share into an in-memory file), ``workers`` is 1 or there is no fork: the caller
     writes serially."""
@@ -163,14 +170,13 @@ def _write_whole(items: list, workers: int | None, budget: int | None = None,
     mine: list[int] = sorted(set(range(len(items))) - set(packed))
     theirs: list[int] = []
     here, there = (MEANWHILE_COST * total if meanwhile else 0.0), 0.0  # the two processes' work
-    for i in sorted(packed, key=lambda i: -items[i][1].nbytes):  # each to where it ends sooner
-        b = items[i][1].nbytes
-        if max(here + b, there) <= max(here + STORE_COST * b, there + b):
+    for i in sorted(packed, key=lambda i: -items[i][1].nbytes):  # each to the one less busy
+        if here <= there:
             mine.append(i)
-            here += b
+            here += items[i][1].nbytes
         else:
             theirs.append(i)
-            here, there = here + STORE_COST * b, there + b
+            there += items[i][1].nbytes
     layout = [(items[i][0].shape, items[i][0].dtype, items[i][0].chunks, items[i][0].compression,
                items[i][0].compression_opts, items[i][0].shuffle) for i in theirs]
 
@@ -195,9 +201,7 @@ def _compressed_chunks(layout: list, arrays: list):
     """The stored chunks (index, offset, filter mask, bytes) of ``arrays`` written with the
     given layouts (shape, dtype, chunks, compression, options, shuffle), each pickled, one at
     a time (the reader stores each as it arrives)."""
-    import h5py
-
-    with h5py.File(io.BytesIO(), "w") as f:
+    with memory_file() as f:
         for n, ((shape, dtype, chunks, comp, opts, shuffle), a) in enumerate(zip(layout, arrays)):
             f.create_dataset(f"d{n}", shape=shape, dtype=dtype, chunks=chunks, compression=comp,
                              compression_opts=opts, shuffle=shuffle)[...] = a

@@ -241,9 +241,9 @@ def test_map_compressed_in_two_processes_equals_the_serial_file(tmp_path, monkey
 @pytest.mark.parametrize("meanwhile", [False, True])
 def test_compression_helper_share_ends_both_together(tmp_path, monkeypatch, meanwhile):
     """The helper's share of the compressed datasets is sized so that, in the cost model of
-    _write_whole (this process compresses its share, does the caller's meanwhile work and
-    stores the helper's chunks; the helper compresses its share), neither process finishes
-    more than one dataset's work after the other; the uncompressed dataset stays here."""
+    _write_whole (this process compresses its share and does the caller's meanwhile work; the
+    helper compresses its share), neither process is done more than one dataset's work after
+    the other; the uncompressed dataset stays here."""
     import velgain_cli.outputs.streamed as hs
 
     class Idle:  # no fork: only the split is looked at
@@ -251,6 +251,7 @@ def test_compression_helper_share_ends_both_together(tmp_path, monkeypatch, mean
         def close(self) -> None: ...
 
     monkeypatch.setattr(hs, "start_helper", lambda *a, **k: Idle())
+    monkeypatch.setattr(hs, "MEANWHILE_COST", 0.25)  # a quarter of the compression's work
     a = np.zeros((64, 2048))  # 1 MiB each
     with h5py.File(tmp_path / "x.h5", "w") as f:
         items = [(f.create_dataset(f"d{i}", shape=a.shape, dtype="f8", chunks=(16, 2048),
@@ -262,9 +263,9 @@ def test_compression_helper_share_ends_both_together(tmp_path, monkeypatch, mean
     theirs = set(pending.theirs)
     assert 32 not in theirs
     total, share, b = 32 * a.nbytes, len(theirs) * a.nbytes, a.nbytes
-    here = (total - share) + hs.MEANWHILE_COST * total * meanwhile + hs.STORE_COST * share
+    here = (total - share) + hs.MEANWHILE_COST * total * meanwhile
     assert abs(here - share) <= b
-    assert (len(theirs) > 16) == meanwhile  # the meanwhile work moves datasets to the helper
+    assert len(theirs) == (20 if meanwhile else 16)  # 32 + 8 datasets' work, shared evenly
 
 
 def test_compression_helper_only_where_it_pays_and_fits(tmp_path):
