@@ -121,6 +121,13 @@ def test_map_interrupted_in_hdf5_write(tmp_path, sig):
     _interrupt(args, "h5", sig, tmp_path, ("out.h5", "out.png"))
 
 
+def test_map_interrupted_while_a_helper_compresses_its_file(tmp_path):
+    """map -o with --plot writes its file in memory, part of it compressed by a forked helper
+    when it is large (outputs/compress.py): interrupted there, the helper does not outlive the
+    map and no file is left."""
+    _interrupt(MAP_ARGS, "h5", signal.SIGINT, tmp_path, ("out.h5", "out.png"), expect_worker=True)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["INT", "TERM"])
 @pytest.mark.parametrize("stage", ["compute", "plot"])

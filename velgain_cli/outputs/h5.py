@@ -8,10 +8,8 @@ from __future__ import annotations
 import contextlib
 import datetime
 import io
-import itertools
 import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
@@ -20,24 +18,12 @@ import numpy as np
 from velgain_cli import gainmath as gm
 from velgain_cli.errors import InputError
 from velgain_cli.names import UNITS, axis_key, field_key, h5_name
+from velgain_cli.outputs.compress import memory_file, write_whole
 from velgain_cli.outputs.records import joint_values
 from velgain_cli.problem import Problem, g_v_direction
 from velgain_cli.runtime.signals import checkpoint, test_pause
 from velgain_cli.runtime.transaction import OutputTransaction, atomic_path
 from velgain_cli.version import __version__
-
-_MEMORY_FILES = itertools.count()
-
-
-def memory_file() -> Any:
-    """A new HDF5 file in memory only (HDF5's core driver, no backing store: nothing on disk,
-    whatever its name): ~20 % less CPU to compress into than a file on an ``io.BytesIO``,
-    whose every write HDF5 hands back to Python. Each has a name of its own (HDF5 tells open
-    files apart by it)."""
-    import h5py
-
-    return h5py.File(f"velgain-memory-{os.getpid()}-{next(_MEMORY_FILES)}.h5", "w",
-                     driver="core", backing_store=False)
 
 
 @contextlib.contextmanager
@@ -270,18 +256,29 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
             h5_header(f, problem, command, base)
             out = H5Grid(f, grid.axes, compression, axis_labels, problem)
             out.keys.update({h5_name(g): g for g, _ in grid.fields})
-            for n, ((group, gain), arr) in enumerate(grid.fields.items()):
+            items = []
+            for (group, gain), arr in grid.fields.items():
                 data = arr.reshape(grid.shape + arr.shape[1:])
                 ds = out.dataset(h5_path(group, gain), arr.shape[1:], arr.dtype, sample=data)
+                h5_attrs(ds, problem, group, gain)
+                if group == "base_pose":
+                    base_attrs(f, problem, arr)
+                items.append((ds, data))
+            pending = write_whole(items, None)  # part compressed in a forked helper, or None
+            if pending is not None:
+                try:
+                    test_pause("h5")
+                except BaseException:
+                    pending.abandon()
+                    raise
+                pending.finish()
+            for n, (ds, data) in enumerate([] if pending is not None else items):
                 step = ds.chunks[0] * 16
                 for s in range(0, data.shape[0], step):
                     ds[s:s + step] = data[s:s + step]
                     checkpoint()
                 if n == 0:
                     test_pause("h5")
-                h5_attrs(ds, problem, group, gain)
-                if group == "base_pose":
-                    base_attrs(f, problem, arr)
             write_h5_extras(f, out, axes, zero, position, problem)
             out.close()
         write_image(tmp, image)
@@ -332,4 +329,4 @@ def write_image(tmp: Path, image: io.BytesIO) -> None:
 
 
 __all__ = ["COMPRESSIONS", "H5Grid", "atomic_paths", "base_attrs", "h5_attrs", "h5_header", "h5_path",
-           "memory_file", "probe_writable", "write_h5", "write_h5_extras", "write_image"]
+           "probe_writable", "write_h5", "write_h5_extras", "write_image"]

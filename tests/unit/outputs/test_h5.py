@@ -187,17 +187,19 @@ def _stored(path):
     return out
 
 
-@pytest.mark.parametrize("compression", ["lzf", "auto"])
+@pytest.mark.parametrize(("path", "compression"),
+                         [("streamed", "lzf"), ("streamed", "auto"), ("in memory", "lzf")])
 @pytest.mark.parametrize("helper_fails", [False, True])
 def test_map_compressed_in_two_processes_equals_the_serial_file(tmp_path, monkeypatch, helper_fails,
-                                                                compression):
+                                                                path, compression):
     """A map's datasets compressed half in a forked helper (chunks stored as it made them) hold
     bit for bit the values of a serial write, in the same compressed chunks; a helper that
     fails leaves its datasets to this process (nothing lost). Under ``auto`` a file of both
     kinds (the triple pendulum's best combination compresses, most of its gains do not): the
-    helper takes compressed datasets only. (LZF's bytes themselves need not repeat: liblzf
-    leaves its hash table uninitialised.)"""
-    import velgain_cli.outputs.streamed as hs
+    helper takes compressed datasets only. The streamed map's one block (map_to_h5) and the
+    in-memory map's file (write_h5, as map -o with --plot writes it) alike. (LZF's bytes
+    themselves need not repeat: liblzf leaves its hash table uninitialised.)"""
+    import velgain_cli.outputs.compress as hs
     from velgain_cli.api_grid import map_to_h5
 
     if compression == "lzf":
@@ -206,24 +208,30 @@ def test_map_compressed_in_two_processes_equals_the_serial_file(tmp_path, monkey
     else:
         p, gains = vg.load("triple_pendulum_initial"), "all"
         args = (p, "q2=-1:1:61", "q3=-1:1:53")
+    run = vg.map(*args, gains=gains) if path == "in memory" else None
+
+    def write(target):
+        if run is None:
+            map_to_h5(*args, target, "test", gains=gains, workers=None, compression=compression)
+        else:
+            write_h5(target, p, run.grid, "test", zero=run.zero, compression=compression)
+
     monkeypatch.setattr(hs, "PARALLEL_BYTES", 1 << 62)
-    map_to_h5(*args, tmp_path / "serial.h5", "test", gains=gains, workers=None,
-              compression=compression)
+    write(tmp_path / "serial.h5")
     monkeypatch.setattr(hs, "PARALLEL_BYTES", 0)
     if helper_fails:
         def boom(*a):
             raise RuntimeError("helper fails")
         monkeypatch.setattr(hs, "_compressed_chunks", boom)
     done, theirs = [], []
-    finish = hs._PendingChunks.finish
+    finish = hs.PendingChunks.finish
 
     def spy(self):
         theirs.append(([self.items[i][0].compression for i in self.theirs], len(self.items)))
         finish(self)
         done.append(self.stored)
-    monkeypatch.setattr(hs._PendingChunks, "finish", spy)
-    map_to_h5(*args, tmp_path / "split.h5", "test", gains=gains, workers=None,
-              compression=compression)
+    monkeypatch.setattr(hs.PendingChunks, "finish", spy)
+    write(tmp_path / "split.h5")
     assert len(done) == 1 and (done[0] == 0 if helper_fails else done[0] > 0)
     taken, n = theirs[0]
     assert taken and set(taken) == {"lzf"} and len(taken) < n
@@ -244,7 +252,7 @@ def test_compression_helper_share_ends_both_together(tmp_path, monkeypatch, mean
     _write_whole (this process compresses its share and does the caller's meanwhile work; the
     helper compresses its share), neither process is done more than one dataset's work after
     the other; the uncompressed dataset stays here."""
-    import velgain_cli.outputs.streamed as hs
+    import velgain_cli.outputs.compress as hs
 
     class Idle:  # no fork: only the split is looked at
         def stop(self) -> None: ...
@@ -257,7 +265,7 @@ def test_compression_helper_share_ends_both_together(tmp_path, monkeypatch, mean
         items = [(f.create_dataset(f"d{i}", shape=a.shape, dtype="f8", chunks=(16, 2048),
                                    compression="lzf"), a) for i in range(32)]
         items.append((f.create_dataset("plain", shape=a.shape, dtype="f8", chunks=(16, 2048)), a))
-        pending = hs._write_whole(items, None, None, meanwhile)
+        pending = hs.write_whole(items, None, None, meanwhile)
         assert pending is not None
         pending.abandon()
     theirs = set(pending.theirs)
@@ -271,16 +279,16 @@ def test_compression_helper_share_ends_both_together(tmp_path, monkeypatch, mean
 def test_compression_helper_only_where_it_pays_and_fits(tmp_path):
     """The forked compression helper is not used for uncompressed files, nor where its copy of
     the data would not fit a quarter of the memory budget (the caller then writes serially)."""
-    import velgain_cli.outputs.streamed as hs
+    import velgain_cli.outputs.compress as hs
 
     a = np.zeros((512, 2048))  # 8 MiB
     with h5py.File(tmp_path / "x.h5", "w") as f:
         plain = f.create_dataset("plain", shape=a.shape, dtype="f8", chunks=(64, 2048))
         lzf = f.create_dataset("lzf", shape=a.shape, dtype="f8", chunks=(64, 2048), compression="lzf")
-        assert hs._write_whole([(plain, a)], None) is None
-        assert hs._write_whole([(lzf, a)], None, budget=16 << 20) is None  # 8 MiB > 16 MiB / 4
-        assert hs._write_whole([(lzf, a)], 1) is None
-        pending = hs._write_whole([(lzf, a), (f.create_dataset(
+        assert hs.write_whole([(plain, a)], None) is None
+        assert hs.write_whole([(lzf, a)], None, budget=16 << 20) is None  # 8 MiB > 16 MiB / 4
+        assert hs.write_whole([(lzf, a)], 1) is None
+        pending = hs.write_whole([(lzf, a), (f.create_dataset(
             "lzf2", shape=a.shape, dtype="f8", chunks=(64, 2048), compression="lzf"), a + 1)], None,
             budget=1 << 30)
         assert pending is not None
