@@ -43,7 +43,7 @@ from velgain_cli.names import MAP_EXTRAS, MAP_GAINS, POINT_THRESHOLD, field_key
 from velgain_cli.outputs.streamed import StreamedH5
 from velgain_cli.outputs.text import TableStream
 from velgain_cli.problem import JointValue, Problem
-from velgain_cli.values import memory_budget, parse_size
+from velgain_cli.values import budget_of
 
 
 @dataclass(frozen=True)
@@ -223,7 +223,7 @@ def map_to_h5(problem: Problem, x: AxisSpec, y: AxisSpec, target: str | Path, co
     if ax_x.kind != "joint" or ax_y.kind != "joint":
         raise ArgumentError(f"{arg('x')}, {arg('y')}: map_to_h5 streams grids over two joints; "
                             "a parameter axis goes through map()")
-    budget = memory_budget() if memory is None else parse_size(memory)
+    budget = budget_of(memory)
     with StreamedH5(target, problem, (ax_x, ax_y), command, compression, workers, budget,
                     base=base, label=label or arg("target")) as sink:
         res, zero = map_in_blocks(problem, ax_x, ax_y, base, wanted, method, progress, workers,
@@ -248,7 +248,7 @@ def sweep_to_text(problem: Problem, param: AxisSpec, out: TextIO, fmt: str,
         raise ArgumentError(f"{arg('param')}: sweep_to_text streams sweeps over joints; a "
                             "parameter axis goes through sweep()")
     base = base_configuration(problem, q, axes)
-    budget = memory_budget() if memory is None else parse_size(memory)
+    budget = budget_of(memory)
     return sweep_in_blocks(problem, axes, base, wanted, method, progress, workers, budget,
                            TableStream(out, fmt, axes, workers))
 

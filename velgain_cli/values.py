@@ -134,6 +134,12 @@ def memory_budget() -> int:
     return parse_size(text, "VELGAIN_MEMORY") if text else MEMORY_BUDGET
 
 
+def budget_of(memory: int | str | None) -> int:
+    """The memory budget [bytes] of a run given ``memory`` (bytes or text such as ``512M``; None:
+    :func:`memory_budget`)."""
+    return memory_budget() if memory is None else parse_size(memory)
+
+
 def budget_name() -> str:
     """What set the memory budget of a run without a ``memory`` argument, for messages: ``the
     memory budget VELGAIN_MEMORY`` when the variable is set, else ``the default memory

@@ -125,7 +125,8 @@ def test_map_interrupted_while_a_helper_compresses_its_file(tmp_path):
     """map -o with --plot writes its file in memory, part of it compressed by a forked helper
     when it is large (outputs/compress.py): interrupted there, the helper does not outlive the
     map and no file is left."""
-    _interrupt(MAP_ARGS, "h5", signal.SIGINT, tmp_path, ("out.h5", "out.png"), expect_worker=True)
+    two = len(os.sched_getaffinity(0)) >= 2 if hasattr(os, "sched_getaffinity") else True
+    _interrupt(MAP_ARGS, "h5", signal.SIGINT, tmp_path, ("out.h5", "out.png"), expect_worker=two)
 
 
 @pytest.mark.slow

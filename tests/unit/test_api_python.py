@@ -263,27 +263,38 @@ def test_summary_rows_are_numbers_computed_from_the_arrays(p):
 def test_summary_of_a_vector_gain_is_its_norms_extremes_bit_for_bit():
     """A vector gain's row (|G_omega|) holds np.linalg.norm's extremes over its finite rows,
     exactly, whether the points come in one block or several; NaN and inf rows are not
-    counted; a signed gain's shares are unchanged by the vector gains beside it."""
+    counted; a signed gain's shares are unchanged by the vector gains beside it. Also for
+    gains of 8 or more components, where numpy's own sum of the squares is pairwise."""
+    from velgain_cli.grid.summary import _squares
+
+    G = np.random.default_rng(9).normal(size=(20000, 7))
+    for k in range(1, 8):  # the squares numpy takes the root of, bit for bit
+        assert np.array_equal(np.sqrt(_squares(G[:, :k])), np.linalg.norm(G[:, :k], axis=1))
     from velgain_cli.grid.summary import SummaryStats
 
     rng = np.random.default_rng(8)
-    G = rng.normal(size=(5000, 3)) * 10.0 ** rng.uniform(-8, 3, size=(5000, 1))
-    G[7] = np.nan
-    G[11, 1] = np.inf
-    y = rng.normal(size=5000)
-    fields = {("a", "G_omega"): G, ("a", "G_o"): y, ("status", ""): np.zeros(5000, np.uint8)}
-    whole, parts = SummaryStats(("G_omega", "G_o")), SummaryStats(("G_omega", "G_o"))
-    whole.add(fields)
-    for s0 in range(0, 5000, 1300):
-        parts.add({k: v[s0:s0 + 1300] for k, v in fields.items()})
-    n = np.linalg.norm(G, axis=1)
-    ok = n[np.isfinite(n)]
-    for st in (whole, parts):
-        rows = {r.label: r for r in st.rows({})[0]}
-        r = rows["|G_omega|"]
-        assert (r.count, r.min, r.max) == (ok.size, float(ok.min()), float(ok.max()))
-        assert math.isnan(r.share_le) and math.isnan(r.share_reversed)
-        assert rows["G_o"].share_reversed == np.count_nonzero(y > 1e-10) / y.size
+    for k in (2, 3, 7, 8, 12):  # (numpy's own sum turns pairwise from 8 values)
+        G = rng.normal(size=(5000, k)) * 10.0 ** rng.uniform(-8, 3, size=(5000, 1))
+        G[7] = np.nan
+        G[11, 1] = np.inf
+        if k >= 8:  # the largest row one whose sum in order rounds otherwise than numpy's
+            row = next(r for r in rng.normal(size=(10000, k))
+                       if np.sqrt(sum(v * v for v in r)) != np.linalg.norm(r[None], axis=1)[0])
+            G[13] = row * 2.0**20  # (a power of two: the same roundings)
+        y = rng.normal(size=5000)
+        fields = {("a", "G_omega"): G, ("a", "G_o"): y, ("status", ""): np.zeros(5000, np.uint8)}
+        whole, parts = SummaryStats(("G_omega", "G_o")), SummaryStats(("G_omega", "G_o"))
+        whole.add(fields)
+        for s0 in range(0, 5000, 1300):
+            parts.add({key: v[s0:s0 + 1300] for key, v in fields.items()})
+        n = np.linalg.norm(G, axis=1)
+        ok = n[np.isfinite(n)]
+        for st in (whole, parts):
+            rows = {r.label: r for r in st.rows({})[0]}
+            r = rows["|G_omega|"]
+            assert (r.count, r.min, r.max) == (ok.size, float(ok.min()), float(ok.max())), k
+            assert math.isnan(r.share_le) and math.isnan(r.share_reversed)
+            assert rows["G_o"].share_reversed == np.count_nonzero(y > 1e-10) / y.size
 
 
 def test_summary_of_a_gain_undefined_everywhere_is_nan():

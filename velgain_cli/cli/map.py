@@ -32,6 +32,7 @@ from velgain_cli.cli.common import (
 from velgain_cli.cli.core import app
 from velgain_cli.errors import InputError
 from velgain_cli.names import MAP_EXTRAS
+from velgain_cli.values import budget_of
 
 MemoryOpt = Annotated[Optional[str], typer.Option(
     "--memory", metavar="SIZE", help="Memory budget (e.g. 512M, 2G; default 512M): chunk sizes "
@@ -119,7 +120,7 @@ def map_cmd(
 
             with tx.writing("-o") as tmp:
                 write_h5(tmp, problem, run.grid, command_line(), zero=run.zero, base=run.base,
-                         compression=compression.value)
+                         compression=compression.value, workers=None, budget=budget_of(memory))
         if plot is not None:
             from velgain_cli.plots import map_figure
 

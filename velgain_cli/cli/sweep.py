@@ -29,6 +29,7 @@ from velgain_cli.cli.common import (
 from velgain_cli.cli.core import app
 from velgain_cli.cli.map import MemoryOpt, _size, summary
 from velgain_cli.errors import InputError
+from velgain_cli.values import budget_of
 
 if TYPE_CHECKING:
     import numpy as np
@@ -106,7 +107,8 @@ def sweep(
 
             with tx.writing("-o") as tmp:
                 write_h5(tmp, problem, run.grid, command_line(), zero=run.zero,
-                         position=run.position, compression=compression.value)
+                         position=run.position, compression=compression.value, workers=None,
+                         budget=budget_of(memory))
         if plot is not None:
             from velgain_cli.plots import sweep_figure
 

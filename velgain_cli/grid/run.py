@@ -19,7 +19,7 @@ from velgain_cli.model import joint_id
 from velgain_cli.names import PER_DIRECTION, POINT_THRESHOLD
 from velgain_cli.parameters import with_values
 from velgain_cli.problem import Problem
-from velgain_cli.values import budget_words, memory_budget, parse_size
+from velgain_cli.values import budget_of, budget_words, memory_budget
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ def plan_grid(problem: Problem, axes: Sequence[Axis], wanted: tuple[str, ...],
               memory: int | str | None) -> tuple[int, int]:
     """(chunk size, budget [bytes]) within the memory budget; grids too large for it are refused
     here, before any point is computed."""
-    budget = memory_budget() if memory is None else parse_size(memory)
+    budget = budget_of(memory)
     n = math.prod(len(a.values) for a in axes)
     shape = " x ".join(str(len(a.values)) for a in axes)
     return plan_chunks(problem, n, wanted, budget, what=f"the {shape} grid",

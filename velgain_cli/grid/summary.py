@@ -77,8 +77,10 @@ class SummaryStats:
                 continue
             elif arr.ndim == 1:
                 label, a = gain, arr
-            else:  # the norm's extremes from the squares' (sqrt is monotonic, correctly rounded)
-                label, a = f"|{gain}|", _squares(arr)
+            elif arr.shape[1] < 8:  # the norm's extremes from the squares' (sqrt is monotonic,
+                label, a = f"|{gain}|", _squares(arr)  # correctly rounded)
+            else:
+                label, a = f"|{gain}|", np.linalg.norm(arr, axis=1)
             signed = arr.ndim == 1 and g not in ("G_min", "G_min_omega")
             fin = np.isfinite(a)
             n = int(np.count_nonzero(fin))
@@ -86,7 +88,7 @@ class SummaryStats:
             st = self.acc.setdefault((g, gain), [label, signed, 0, np.inf, -np.inf, 0, 0])
             if n:
                 lo, hi = float(v.min()), float(v.max())
-                if arr.ndim > 1:
+                if arr.ndim > 1 and arr.shape[1] < 8:
                     lo, hi = math.sqrt(lo), math.sqrt(hi)
                 st[2] += n
                 st[3] = min(st[3], lo)
@@ -115,9 +117,10 @@ class SummaryStats:
 
 
 def _squares(arr: np.ndarray) -> np.ndarray:
-    """The squared 2-norms of the rows of ``arr`` (N, k), summed column by column: bit for bit
-    the squares ``np.linalg.norm(arr, axis=1)`` takes the root of, ~6 times faster (numpy's
-    reduction along a short last axis is slow)."""
+    """The squared 2-norms of the rows of ``arr`` (N, k < 8), summed column by column: bit for
+    bit the squares ``np.linalg.norm(arr, axis=1)`` takes the root of (numpy sums fewer than 8
+    values in order; from 8 on, pairwise), ~6 times faster (its reduction along a short last
+    axis is slow)."""
     sq = arr[:, 0] * arr[:, 0]
     for k in range(1, arr.shape[1]):
         sq += arr[:, k] * arr[:, k]

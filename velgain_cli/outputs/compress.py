@@ -7,9 +7,11 @@ and sweeps (:func:`~velgain_cli.outputs.h5.write_h5`)."""
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 import pickle
+from collections.abc import Iterator
 from typing import Any
 
 from velgain_cli.runtime.workers import Helper, WorkerFailed, send_record, start_helper
@@ -18,10 +20,11 @@ _MEMORY_FILES = itertools.count()
 
 
 def memory_file() -> Any:
-    """A new HDF5 file in memory only (HDF5's core driver, no backing store: nothing on disk,
-    whatever its name): ~20 % less CPU to compress into than a file on an ``io.BytesIO``,
-    whose every write HDF5 hands back to Python. Each has a name of its own (HDF5 tells open
-    files apart by it)."""
+    """A new, empty HDF5 file in memory only (HDF5's core driver, no backing store: nothing is
+    written to disk; HDF5 does look for a file of its name in the working directory first,
+    and "w" starts it empty whatever it finds): ~20 % less CPU to compress into than a file
+    on an ``io.BytesIO``, whose every write HDF5 hands back to Python. Each has a name of its
+    own (HDF5 tells open files apart by it), unlikely to be a file's."""
     import h5py
 
     return h5py.File(f"velgain-memory-{os.getpid()}-{next(_MEMORY_FILES)}.h5", "w",
@@ -74,13 +77,10 @@ def write_whole(items: list, workers: int | None, budget: int | None = None,
             send_record(w, rec)
 
     pending = PendingChunks(start_helper(compress, "compressing the map"), items, theirs)
-    try:
+    with pending.abandoned_on_error():
         for i in mine:  # compressed now (a flush), while the helper compresses its part
             items[i][0][...] = items[i][1]
             items[i][0].flush()
-    except BaseException:
-        pending.abandon()
-        raise
     return pending
 
 
@@ -103,7 +103,9 @@ def _compressed_chunks(layout: list, arrays: list):
 
 
 class PendingChunks:
-    """The helper process of :func:`_write_whole` and its datasets."""
+    """The helper process of :func:`write_whole` and its datasets. Until :meth:`finish` the
+    caller holds a running helper: whatever it does meanwhile goes in
+    :meth:`abandoned_on_error`, so that an error or a signal there stops the helper."""
 
     def __init__(self, helper: Helper, items: list, theirs: list[int]) -> None:
         self.helper, self.items, self.theirs = helper, items, theirs
@@ -132,6 +134,15 @@ class PendingChunks:
             self.stored = 0
             for i in self.theirs:
                 self.items[i][0][...] = self.items[i][1]
+
+    @contextlib.contextmanager
+    def abandoned_on_error(self) -> Iterator[None]:
+        """Stop the helper (:meth:`abandon`) if the block raises."""
+        try:
+            yield
+        except BaseException:
+            self.abandon()
+            raise
 
     def abandon(self) -> None:
         self.helper.stop()

@@ -237,7 +237,8 @@ def h5_header(f, problem: Problem, command: str, base: np.ndarray | None = None)
 def write_h5(target: str | Path, problem: Problem, grid, command: str,
              zero: dict | None = None, position: dict | None = None,
              axis_labels: dict | None = None, compression: str = "lzf",
-             base: np.ndarray | None = None) -> None:
+             base: np.ndarray | None = None, workers: int | None = 1,
+             budget: int | None = None) -> None:
     """Write a map or sweep in the HDF5 layout of design document §5 (atomically).
 
     Args:
@@ -246,6 +247,10 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
         position: ``{(group, gain): cumulative position gain}`` (sweeps).
         compression: one of :data:`COMPRESSIONS`.
         base: (nq,) the configuration the axes vary (root attribute ``base_q``).
+        workers, budget: whether part of a large file may be compressed in a forked helper
+            (:func:`~velgain_cli.outputs.compress.write_whole`): 1 (the default) compresses
+            here; None forks one where two processors are free and its copy fits a quarter
+            of the memory ``budget`` [bytes].
     """
     import h5py
 
@@ -264,13 +269,10 @@ def write_h5(target: str | Path, problem: Problem, grid, command: str,
                 if group == "base_pose":
                     base_attrs(f, problem, arr)
                 items.append((ds, data))
-            pending = write_whole(items, None)  # part compressed in a forked helper, or None
+            pending = write_whole(items, workers, budget)  # part compressed in a helper
             if pending is not None:
-                try:
+                with pending.abandoned_on_error():
                     test_pause("h5")
-                except BaseException:
-                    pending.abandon()
-                    raise
                 pending.finish()
             for n, (ds, data) in enumerate([] if pending is not None else items):
                 step = ds.chunks[0] * 16

@@ -1,7 +1,7 @@
 """Streamed maps to HDF5: each block of rows, as the grid evaluates it, written into the
 chunked, compressed datasets, so that memory stays bounded whatever the grid's size (design
 document §5 layout, the same file as the in-memory path, :func:`~velgain_cli.outputs.h5.write_h5`).
-A map of one block is written whole, about half of its bytes compressed by a forked helper
+A map of one block is written whole, part of its datasets compressed by a forked helper
 (:mod:`~velgain_cli.outputs.compress`).
 """
 
@@ -115,12 +115,9 @@ class StreamedH5:
             if meanwhile is not None:
                 meanwhile()
             return
-        try:
+        with pending.abandoned_on_error():
             if meanwhile is not None:
                 meanwhile()
-        except BaseException:
-            pending.abandon()
-            raise
         pending.finish()
 
     def finish(self, zero: dict) -> None:

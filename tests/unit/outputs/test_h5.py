@@ -209,12 +209,14 @@ def test_map_compressed_in_two_processes_equals_the_serial_file(tmp_path, monkey
         p, gains = vg.load("triple_pendulum_initial"), "all"
         args = (p, "q2=-1:1:61", "q3=-1:1:53")
     run = vg.map(*args, gains=gains) if path == "in memory" else None
+    monkeypatch.setattr(hs, "_cpus", lambda: 2)  # (whatever this machine has)
 
     def write(target):
         if run is None:
             map_to_h5(*args, target, "test", gains=gains, workers=None, compression=compression)
         else:
-            write_h5(target, p, run.grid, "test", zero=run.zero, compression=compression)
+            write_h5(target, p, run.grid, "test", zero=run.zero, compression=compression,
+                     workers=None)
 
     monkeypatch.setattr(hs, "PARALLEL_BYTES", 1 << 62)
     write(tmp_path / "serial.h5")
@@ -259,6 +261,7 @@ def test_compression_helper_share_ends_both_together(tmp_path, monkeypatch, mean
         def close(self) -> None: ...
 
     monkeypatch.setattr(hs, "start_helper", lambda *a, **k: Idle())
+    monkeypatch.setattr(hs, "_cpus", lambda: 2)  # (whatever this machine has)
     monkeypatch.setattr(hs, "MEANWHILE_COST", 0.25)  # a quarter of the compression's work
     a = np.zeros((64, 2048))  # 1 MiB each
     with h5py.File(tmp_path / "x.h5", "w") as f:
@@ -276,21 +279,52 @@ def test_compression_helper_share_ends_both_together(tmp_path, monkeypatch, mean
     assert len(theirs) == (20 if meanwhile else 16)  # 32 + 8 datasets' work, shared evenly
 
 
-def test_compression_helper_only_where_it_pays_and_fits(tmp_path):
-    """The forked compression helper is not used for uncompressed files, nor where its copy of
-    the data would not fit a quarter of the memory budget (the caller then writes serially)."""
+def test_in_memory_file_forks_its_helper_only_when_asked_and_within_the_budget(tmp_path,
+                                                                              monkeypatch):
+    """write_h5 (map -o with --plot, sweep -o) compresses in one process unless asked
+    (``workers=None``, as the CLI asks), and then only where the helper's copy fits a quarter
+    of the run's memory budget; the file is the same either way."""
     import velgain_cli.outputs.compress as hs
 
+    monkeypatch.setattr(hs, "_cpus", lambda: 2)
+    monkeypatch.setattr(hs, "PARALLEL_BYTES", 0)
+    forks = []
+    real = hs.start_helper
+    monkeypatch.setattr(hs, "start_helper", lambda *a, **k: forks.append(1) or real(*a, **k))
+    p = vg.load("spatial_double_pendulum")
+    run = vg.map(p, "hx=-1:1:21", "hy=-1:1:19", gains="G_omega,G_v")
+    files = []
+    for n, kw in enumerate([{}, {"workers": None, "budget": 1 << 10}, {"workers": None}]):
+        write_h5(tmp_path / f"{n}.h5", p, run.grid, "test", zero=run.zero, **kw)
+        files.append(_stored(tmp_path / f"{n}.h5"))
+        assert len(forks) == (1 if n == 2 else 0), kw
+    for k in files[0]:
+        assert all(f[k][0].tobytes() == files[0][k][0].tobytes() for f in files[1:]), k
+
+
+def test_compression_helper_only_where_it_pays_and_fits(tmp_path, monkeypatch):
+    """The forked compression helper is not used for uncompressed files, nor where its copy of
+    the data would not fit a quarter of the memory budget, nor when asked for one process
+    (``workers=1``) or, asked for none in particular, with one processor free (the caller
+    then writes serially); with ``workers=2`` it is, even on one processor."""
+    import velgain_cli.outputs.compress as hs
+
+    monkeypatch.setattr(hs, "_cpus", lambda: 2)
     a = np.zeros((512, 2048))  # 8 MiB
     with h5py.File(tmp_path / "x.h5", "w") as f:
-        plain = f.create_dataset("plain", shape=a.shape, dtype="f8", chunks=(64, 2048))
-        lzf = f.create_dataset("lzf", shape=a.shape, dtype="f8", chunks=(64, 2048), compression="lzf")
-        assert hs.write_whole([(plain, a)], None) is None
-        assert hs.write_whole([(lzf, a)], None, budget=16 << 20) is None  # 8 MiB > 16 MiB / 4
-        assert hs.write_whole([(lzf, a)], 1) is None
-        pending = hs.write_whole([(lzf, a), (f.create_dataset(
-            "lzf2", shape=a.shape, dtype="f8", chunks=(64, 2048), compression="lzf"), a + 1)], None,
-            budget=1 << 30)
+        def lzf(name):
+            return f.create_dataset(name, shape=a.shape, dtype="f8", chunks=(64, 2048),
+                                    compression="lzf")
+
+        plain = [(f.create_dataset(f"plain{i}", shape=a.shape, dtype="f8", chunks=(64, 2048)), a)
+                 for i in range(2)]
+        two = [(lzf("lzf"), a), (lzf("lzf2"), a + 1)]
+        assert hs.write_whole(plain, None) is None
+        assert hs.write_whole(two, None, budget=32 << 20) is None  # 16 MiB > 32 MiB / 4
+        assert hs.write_whole(two, 1) is None
+        monkeypatch.setattr(hs, "_cpus", lambda: 1)
+        assert hs.write_whole(two, None) is None
+        pending = hs.write_whole(two, 2, budget=1 << 30)
         assert pending is not None
         pending.finish()
         assert pending.stored > 0
