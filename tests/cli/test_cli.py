@@ -221,7 +221,7 @@ _BLAS_PROBE = """
 import os, sys
 from velgain_cli.cli import core
 
-def main():
+def main(**kw):
     import numpy, scipy.linalg
     numpy.ones((300, 300)) @ numpy.ones((300, 300))
     tasks = len(os.listdir("/proc/self/task")) if os.path.isdir("/proc/self/task") else -1

@@ -121,6 +121,41 @@ def test_map_interrupted_in_hdf5_write(tmp_path, sig):
     _interrupt(args, "h5", sig, tmp_path, ("out.h5", "out.png"))
 
 
+def test_a_signal_after_the_work_is_no_traceback(tmp_path):
+    """A SIGINT that arrives once the command's work is done (its outputs written) but before
+    the process exits is taken by velgain's handler, which stays installed to the end (Python's
+    own, put back, raised KeyboardInterrupt with a traceback): on the way out of the command,
+    exit 130 and one line saying every output was written; after it, only noted."""
+    code = ("import os, signal, sys, time\n"
+            "import velgain_cli.cli.core as c\n"
+            "work = c._main\n"
+            "def late(*a):\n"
+            "    rv = work(*a)\n"
+            "    os.kill(os.getpid(), signal.SIGINT)\n"
+            "    time.sleep(0.2)\n"
+            "    return rv\n"
+            "c._main = late\n"
+            "sys.argv = ['velgain', 'gains', 'double_pendulum', '-f', 'json']\n"
+            "c.run()\n")
+    p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=_env(),
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 130, p.stderr
+    one_line(p.stderr.encode(), "interrupted by SIGINT", "every output was written first")
+    assert json.loads(p.stdout)
+    after = code.replace("c._main = late\n",
+                         "import velgain_cli.runtime.signals as s\n"
+                         "hold = s.hold_to_exit\n"
+                         "def held():\n"
+                         "    hold()\n"
+                         "    os.kill(os.getpid(), signal.SIGINT)\n"
+                         "    time.sleep(0.2)\n"
+                         "s.hold_to_exit = held\n")
+    p = subprocess.run([sys.executable, "-c", after], cwd=tmp_path, env=_env(),
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and p.stderr == "", p.stderr
+    assert json.loads(p.stdout)
+
+
 def test_map_interrupted_while_a_helper_compresses_its_file(tmp_path):
     """map -o with --plot writes its file in memory, part of it compressed by a forked helper
     when it is large (outputs/compress.py): interrupted there, the helper does not outlive the

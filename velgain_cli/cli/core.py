@@ -17,7 +17,7 @@ import contextlib
 import os
 import sys
 import warnings
-from collections.abc import MutableMapping
+from collections.abc import Callable, MutableMapping
 from typing import Any
 
 import typer
@@ -82,19 +82,43 @@ def one_line(msg: object) -> str:
     return " ".join(str(msg).split())
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the CLI and return its exit code (see the module docstring)."""
+def main(argv: list[str] | None = None, *, to_exit: bool = False) -> int:
+    """Run the CLI and return its exit code (see the module docstring); the caller's signal
+    handlers are put back afterwards. ``to_exit`` (the console entry point, :func:`run`):
+    velgain's handlers stay to the process's exit instead, where Python's own would raise
+    KeyboardInterrupt, with a traceback, into the last steps; a signal on the way out of a
+    finished command is one line (every output was written), after it only noted."""
+    signals, restore = _prepare()
+    try:
+        code = _main(argv, signals)
+        if to_exit:
+            signals.hold_to_exit()
+    except signals.Interrupted as e:
+        if not to_exit:
+            restore()
+            raise
+        signals.hold_to_exit()
+        sys.stderr.write(f"velgain: {e}; every output was written first\n")
+        return e.exit_code
+    except BaseException:
+        if not to_exit:
+            restore()
+        raise
+    if not to_exit:
+        restore()
+    return code
+
+
+def _prepare() -> tuple[Any, Callable[[], None]]:
+    """Warnings as one line each, velgain's signal handlers installed: the signals module and
+    the function that puts the previous handlers back."""
 
     def _warn(message, category, filename, lineno, file=None, line=None):  # type: ignore[no-untyped-def]
         sys.stderr.write(f"velgain: warning: {one_line(message)}\n")
 
     warnings.showwarning = _warn
     from velgain_cli.runtime import signals
-    restore = signals.install()
-    try:
-        return _main(argv, signals)
-    finally:
-        restore()
+    return signals, signals.install()
 
 
 def _main(argv: list[str] | None, signals: Any) -> int:
@@ -253,7 +277,7 @@ def run() -> None:
     """Console entry point. Exits without the interpreter's teardown (freeing every array and
     module of a large map takes a noticeable part of a second); output is flushed first."""
     one_blas_thread(os.environ)
-    code = main()
+    code = main(to_exit=True)
     try:
         sys.stdout.flush()
     except BrokenPipeError:

@@ -106,6 +106,12 @@ def deferred() -> Iterator[None]:
         raise Interrupted(int(_state["signum"]), committed=True)
 
 
+def hold_to_exit() -> None:
+    """From here to the process's exit a signal is only noted (the work is done: nothing is left
+    to stop)."""
+    _state["defer"] += 1
+
+
 def child_after_fork() -> None:
     """In a forked worker: die with the parent (Linux ``PR_SET_PDEATHSIG``), and if the parent
     is already gone, stop now."""
