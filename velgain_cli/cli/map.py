@@ -32,7 +32,6 @@ from velgain_cli.cli.common import (
 from velgain_cli.cli.core import app
 from velgain_cli.errors import InputError
 from velgain_cli.names import MAP_EXTRAS
-from velgain_cli.values import budget_of
 
 MemoryOpt = Annotated[Optional[str], typer.Option(
     "--memory", metavar="SIZE", help="Memory budget (e.g. 512M, 2G; default 512M): chunk sizes "
@@ -117,6 +116,7 @@ def map_cmd(
     with tx:
         if output is not None:
             from velgain_cli.outputs.h5 import write_h5
+            from velgain_cli.values import budget_of
 
             with tx.writing("-o") as tmp:
                 write_h5(tmp, problem, run.grid, command_line(), zero=run.zero, base=run.base,

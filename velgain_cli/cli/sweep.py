@@ -29,7 +29,6 @@ from velgain_cli.cli.common import (
 from velgain_cli.cli.core import app
 from velgain_cli.cli.map import MemoryOpt, _size, summary
 from velgain_cli.errors import InputError
-from velgain_cli.values import budget_of
 
 if TYPE_CHECKING:
     import numpy as np
@@ -104,6 +103,7 @@ def sweep(
     with tx:
         if output is not None:
             from velgain_cli.outputs.h5 import write_h5
+            from velgain_cli.values import budget_of
 
             with tx.writing("-o") as tmp:
                 write_h5(tmp, problem, run.grid, command_line(), zero=run.zero,
