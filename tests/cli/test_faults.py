@@ -126,34 +126,34 @@ def test_a_signal_after_the_work_is_no_traceback(tmp_path):
     the process exits is taken by velgain's handler, which stays installed to the end (Python's
     own, put back, raised KeyboardInterrupt with a traceback): on the way out of the command,
     exit 130 and one line saying every output was written; after it, only noted."""
+    on_the_way_out = _late_sigint(tmp_path, "c._main = late(c._main)")
+    assert on_the_way_out.returncode == 130, on_the_way_out.stderr
+    one_line(on_the_way_out.stderr.encode(), "interrupted by SIGINT",
+             "every output was written first")
+    assert json.loads(on_the_way_out.stdout)
+    after = _late_sigint(tmp_path, "import velgain_cli.runtime.signals as s\n"
+                                   "s.hold_to_exit = late(s.hold_to_exit)")
+    assert after.returncode == 0 and after.stderr == "", after.stderr
+    assert json.loads(after.stdout)
+
+
+def _late_sigint(tmp_path: Path, patch: str) -> subprocess.CompletedProcess:
+    """``velgain gains`` run by the console entry point with ``patch`` applied: ``late(f)`` is
+    ``f`` that sends this process a SIGINT once it has returned."""
     code = ("import os, signal, sys, time\n"
             "import velgain_cli.cli.core as c\n"
-            "work = c._main\n"
-            "def late(*a):\n"
-            "    rv = work(*a)\n"
-            "    os.kill(os.getpid(), signal.SIGINT)\n"
-            "    time.sleep(0.2)\n"
-            "    return rv\n"
-            "c._main = late\n"
+            "def late(f):\n"
+            "    def g(*a):\n"
+            "        rv = f(*a)\n"
+            "        os.kill(os.getpid(), signal.SIGINT)\n"
+            "        time.sleep(0.2)\n"
+            "        return rv\n"
+            "    return g\n"
+            f"{patch}\n"
             "sys.argv = ['velgain', 'gains', 'double_pendulum', '-f', 'json']\n"
             "c.run()\n")
-    p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=_env(),
-                       capture_output=True, text=True, timeout=120)
-    assert p.returncode == 130, p.stderr
-    one_line(p.stderr.encode(), "interrupted by SIGINT", "every output was written first")
-    assert json.loads(p.stdout)
-    after = code.replace("c._main = late\n",
-                         "import velgain_cli.runtime.signals as s\n"
-                         "hold = s.hold_to_exit\n"
-                         "def held():\n"
-                         "    hold()\n"
-                         "    os.kill(os.getpid(), signal.SIGINT)\n"
-                         "    time.sleep(0.2)\n"
-                         "s.hold_to_exit = held\n")
-    p = subprocess.run([sys.executable, "-c", after], cwd=tmp_path, env=_env(),
-                       capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0 and p.stderr == "", p.stderr
-    assert json.loads(p.stdout)
+    return subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=_env(),
+                          capture_output=True, text=True, timeout=120)
 
 
 def test_map_interrupted_while_a_helper_compresses_its_file(tmp_path):
