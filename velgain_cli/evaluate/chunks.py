@@ -29,7 +29,7 @@ from velgain_cli.names import MEMORY_BUDGET, PER_DIRECTION, POINT_THRESHOLD
 from velgain_cli.problem import Problem
 from velgain_cli.runtime.heap import keep_heap
 from velgain_cli.runtime.signals import checkpoint
-from velgain_cli.runtime.workers import start_helper
+from velgain_cli.runtime.workers import start_helper, usable_cpus
 from velgain_cli.values import budget_words, format_size, memory_budget
 
 #: the example of a memory size in messages
@@ -205,10 +205,10 @@ def evaluate_fields(
 ) -> dict:
     """Like :func:`fields` of :func:`evaluate`, streaming: only the wanted arrays are kept.
 
-    Large runs are split between ``workers`` processes (default: the number of cores, at most
-    2; fork-based, so only where ``os.fork`` exists) writing into shared memory; a single
-    process pipelines instead (MuJoCo, which releases the GIL, works on the next chunk while
-    numpy does the current one).
+    Large runs are split between ``workers`` processes (default: the processors this process
+    may use, at most 2; fork-based, so only where ``os.fork`` exists) writing into shared
+    memory; a single process pipelines instead (MuJoCo, which releases the GIL, works on the
+    next chunk while numpy does the current one).
 
     Args:
         qpos_of: ``qpos_of(start, stop)`` → (stop - start, nq) configurations of those points.
@@ -233,7 +233,7 @@ def evaluate_fields(
     e0 = min(N, chunk, _FIRST)
     first = fields(problem, _math(problem, method, *_dynamics(
         problem, qpos_of(0, e0), method), need=gains_wanted, steps=False), gains_wanted)
-    workers = workers or min(2, os.cpu_count() or 1)
+    workers = workers or min(2, usable_cpus())
     split = N - e0 >= 4 * max(chunk, 1024) and workers > 1 and hasattr(os, "fork")
     make = _shared if split else np.empty
     out = {k: make((N,) + v.shape[1:], v.dtype) for k, v in first.items()}

@@ -14,7 +14,7 @@ import pickle
 from collections.abc import Iterator
 from typing import Any
 
-from velgain_cli.runtime.workers import Helper, WorkerFailed, send_record, start_helper
+from velgain_cli.runtime.workers import Helper, WorkerFailed, send_record, start_helper, usable_cpus
 
 _MEMORY_FILES = itertools.count()
 
@@ -150,9 +150,9 @@ class PendingChunks:
 
 
 def _cpus() -> int:
-    """The processors this process may run on."""
-    get = getattr(os, "sched_getaffinity", None)
-    return len(get(0)) if get is not None else (os.cpu_count() or 1)
+    """The processors this process may run on (:func:`~velgain_cli.runtime.workers.usable_cpus`;
+    a function of this module's, for the tests to set)."""
+    return usable_cpus()
 
 
 __all__ = ["MEANWHILE_COST", "PARALLEL_BYTES", "PendingChunks", "memory_file", "write_whole"]

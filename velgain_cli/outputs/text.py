@@ -25,7 +25,7 @@ from velgain_cli.outputs.strict import dumps as strict_dumps
 from velgain_cli.problem import Problem
 from velgain_cli.runtime.signals import checkpoint, test_pause
 from velgain_cli.runtime.textio import blocks
-from velgain_cli.runtime.workers import Helper, send_record, start_helper
+from velgain_cli.runtime.workers import Helper, send_record, start_helper, usable_cpus
 
 
 def csv_columns(problem: Problem, ev: Evaluation) -> list[str]:
@@ -238,7 +238,7 @@ def stream_grid(out: TextIO, grid, fmt: str, rows: int = STREAM_ROWS,
     Written block by block (``rows`` at a time, never the whole table); each block's values are
     formatted together in C (:func:`value_rows`: the shortest text that reads back to the same
     float), ``nan`` (CSV) or ``null`` (JSON) where undefined; with ``workers`` 2 (None: the
-    number of cores, at most 2) every other block is formatted by a forked helper
+    processors this process may use, at most 2) every other block is formatted by a forked helper
     (:meth:`TableWriter.blocks`)."""
     names, parts = grid_columns(grid)
     N = int(np.prod(grid.shape))
@@ -344,12 +344,12 @@ class TableWriter:
     def blocks(self, count: int, block: Callable[[int], np.ndarray],
                workers: int | None = 1) -> None:
         """Write ``block(0)``, ..., ``block(count - 1)`` (each a rows × columns array) in order.
-        With ``workers`` 2 (None: the number of cores, at most 2) and fork available, a forked
+        With ``workers`` 2 (None: the processors this process may use, at most 2) and fork available, a forked
         helper formats the odd blocks while this process formats the even ones and writes
         both, so the text costs about half the time; the helper's text comes through a pipe,
         a piece of :data:`PIECE_ROWS` rows at a time (the table stops at the end of a line if
         it dies), and it dies with this process."""
-        workers = workers or min(2, os.cpu_count() or 1)
+        workers = workers or min(2, usable_cpus())
         if workers < 2 or count < 2 or not hasattr(os, "fork"):
             for i in range(count):
                 self(block(i))

@@ -36,6 +36,17 @@ def describe(status: int, doing: str = "evaluating the grid",
     return f"the worker process {doing} {cause}; {then}"
 
 
+def usable_cpus() -> int:
+    """The processors this process may run on (its affinity: ``taskset``, a container's CPU
+    set), else the machine's count: how many processes a run splits its work between, at
+    most."""
+    get = getattr(os, "sched_getaffinity", None)
+    if get is not None:
+        with contextlib.suppress(OSError):
+            return max(1, len(get(0)))
+    return os.cpu_count() or 1
+
+
 def start_helper(job: Callable[[int | None], object], doing: str = "evaluating the grid",
                  then: str = "no output was written", pipe: bool = True,
                  pipe_size: int | None = None) -> Helper:
@@ -205,4 +216,4 @@ def _read_exact(fd: int, n: int) -> bytes:
 
 
 __all__ = ["Helper", "WorkerFailed", "describe", "read_into", "read_record", "send_record",
-           "start_helper"]
+           "start_helper", "usable_cpus"]
