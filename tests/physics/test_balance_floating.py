@@ -216,3 +216,61 @@ def test_spatial_point_contact_refused_with_what_would_work():
     p = build_problem(MODELS / "spatial_double_pendulum.xml", MODELS / "spatial_double_pendulum.yaml")
     with pytest.raises(InputError, match="one passive rotation.*contact line"):
         balance(p, p.configuration(), p.actuated_names[0], 0.1)
+
+
+TWO_LINK_HOPPER = """<mujoco model="two_link_hopper">
+  <worldbody>
+    <body name="body" pos="0 0 1">
+      <joint name="rootx" type="slide" axis="1 0 0"/>
+      <joint name="rootz" type="slide" axis="0 0 1"/>
+      <joint name="rooty" type="hinge" axis="0 1 0"/>
+      <inertial pos="0 0 0.5" mass="2" diaginertia="0.2 0.2 0.01"/>
+      <body name="leg">
+        <joint name="hip" type="hinge" axis="0 1 0"/>
+        <inertial pos="0 0 -0.5" mass="1" diaginertia="0.1 0.1 0.01"/>
+        <site name="foot" pos="0 0 -1"/>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_planar_ties_keep_their_terms_from_a_straight_leg(tmp_path):
+    """The planar contact's ties name every joint that moves the foot, also where a coefficient
+    is zero (the vertical row's hip term with the leg straight below the body): a balance run
+    re-linearises them in place, so they must have the same terms at every configuration. Their
+    coefficients are the foot point's Jacobian rows in the plane's two axes (a finite
+    difference of its position)."""
+    p = problem_from(TWO_LINK_HOPPER, "schema: 1\nfloating_base: true\ncontact: {type: point, "
+                     "site: foot}\n", tmp_path, "hop")
+    m = p.model
+    d = mujoco.MjData(m)
+    site = m.site("foot").id
+    for q in (p.configuration(), p.configuration({"hip": -0.4, "rooty": 0.2})):
+        ties = p.mapping.sim_constraints(m, q).linear_ties
+        assert [[j for j, _ in t] for t in ties] == [["rootx", "rootz", "rooty", "hip"]] * 2
+        plane = np.asarray(p.mapping.plane)  # (2, 3): the plane's axes in the world
+        assert np.allclose(plane @ plane.T, np.eye(2)) and abs(plane[:, 1]).max() < 1e-12
+        for axis, tie in zip(plane, ties):  # d(foot)/dq along each axis, central differences
+            for name, coef in tie:
+                a = m.jnt_qposadr[m.joint(name).id]
+                pos = []
+                for s in (-1e-6, 1e-6):
+                    d.qpos[:] = q
+                    d.qpos[a] += s
+                    mujoco.mj_kinematics(m, d)
+                    pos.append(axis @ d.site_xpos[site])
+                assert coef == pytest.approx((pos[1] - pos[0]) / 2e-6, abs=1e-8), name
+
+
+@pytest.mark.slow
+def test_planar_floating_base_balances_from_a_straight_leg(tmp_path):
+    """From the straight pose (the foot below the body: the ties' hip terms start at zero) the
+    run re-linearises the ties as the leg turns, and balances at the target (checked on raw
+    MuJoCo at the end)."""
+    p = problem_from(TWO_LINK_HOPPER, "schema: 1\nfloating_base: true\ncontact: {type: point, "
+                     "site: foot}\n", tmp_path, "hop")
+    r = balance(p, p.configuration(), "hip", -0.5)
+    assert "tendon" in r.contact_model
+    _check_final(r, p.model, "hip", -0.5, [("leg", [0, 0, -1])])

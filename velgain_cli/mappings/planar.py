@@ -284,10 +284,14 @@ class PlanarFloating(Mapping):
         jp = np.zeros((3, m.nv))
         mujoco.mj_jac(m, d, jp, None, self._point_world(), self.body)
         Jpl = self.plane @ jp
+        # every dof that moves the contact body, its coefficient zero where it is now (at a
+        # straight leg a row's hip term): the same terms at every configuration, so that a
+        # balance run re-linearising the ties updates them in place
+        chain = np.flatnonzero(dof_chain(m, self.body, range(m.nv)))
         ties = []
         for row in Jpl:
             terms = []
-            for v in np.flatnonzero(np.abs(row) > 1e-15 * np.abs(row).max()):
+            for v in chain:
                 jid = int(m.dof_jntid[v])
                 assert mdl.joint_kind(m, jid) in ("hinge", "slide")  # planar robots: 1-dof joints
                 terms.append((model.joint(jid).name, float(row[v])))
