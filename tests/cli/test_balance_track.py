@@ -59,3 +59,19 @@ def test_csv_command_interpolates_and_holds(tmp_path):
 def test_track_bad_input_exit_2(argv, msg, capsys):
     code, out, err = _cli(["balance", "double_pendulum", "-j", "q2", *argv], capsys)
     assert code == 2 and msg in err and err.count("\n") == 1, err
+
+
+@pytest.mark.parametrize("argv", [
+    ["hyq", "-j", "theta2", "--to", "0.05"],  # a stance's own direction, with a target
+    ["go1", "-j", "FL_hip_joint"],            # a model joint (not a stance direction)
+    ["solo12", "-j", "theta2", "--over", "height=0.2:0.25:2"],
+])
+def test_balance_refuses_a_stance_before_reading_its_options(argv, capsys):
+    """A stance preset (two supporting feet: the virtual double pendulum of IJRR Sec. 7.2) is
+    refused with the same line as controller's, whatever the joint and options (a stance's
+    direction theta2 used to reach the model's joint table: exit 70), and nothing is written."""
+    code, out, err = _cli(["balance", *argv], capsys)
+    lines = [ln for ln in err.splitlines() if "warning" not in ln]
+    assert code == 2 and len(lines) == 1, err
+    assert "balance cannot run a stance" in lines[0] and "contact type line" in lines[0]
+    assert out == ""

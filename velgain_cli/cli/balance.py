@@ -99,7 +99,7 @@ def balance_cmd(
     from velgain_cli import api
     from velgain_cli.balance import balance
     from velgain_cli.balance.records import balance_record, tracking_record, write_balance_h5
-    from velgain_cli.balance.start import check_joint
+    from velgain_cli.balance.start import check_joint, check_problem
     from velgain_cli.balance.track import parse_track
     from velgain_cli.errors import InputError
     from velgain_cli.problem import joint_value
@@ -108,6 +108,7 @@ def balance_cmd(
     tx = begin_outputs([("-o", output), ("--plot", plot)], model, spec, force)
     problem = api.load(model, spec)
     bind_inputs(tx, problem)
+    check_problem(problem)  # a spec balance cannot run is refused before its options are read
     check_joint(problem, joint)
     m = problem.model
     qpos = problem.configuration(assignments(q))
