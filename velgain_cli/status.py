@@ -9,7 +9,9 @@ denominator                   scale                                           bi
 ============================  ==============================================  ==============
 H_pp (Eq. 19)                 its largest eigenvalue (ratio :data:`HPP_RCOND`) SINGULAR_HPP
 |c| (G_ω, G_o)                ℓ = sqrt(tr H_pp / m), the frozen robot's        ZERO_C
-                              radius of gyration about the contact
+                              radius of gyration about the contact; also
+                              where c's rounding could move G_ω by more
+                              than 1e-6 of it (gainmath.unresolved_c)
 effective inertia (G_m, G_o)  sᵀ H_aa s, the same without the passive          ZERO_INERTIA
                               response
 G_v (Y1, Y2)                  sqrt(inertia / m): ½ m |Δċ|² ≤ ½ inertia, so     ZERO_GV
@@ -32,7 +34,9 @@ CONTACT_TILTED = 64  #: a floating base's contact line is not horizontal here: e
 UNREACHABLE = 128  #: a stance's supporting legs cannot reach their feet at this torso height.
 
 REASONS = {
-    ZERO_C: "|c| = 0: the CoM is at the contact point, so G_omega is undefined",
+    ZERO_C: "|c| = 0: the CoM is at the contact point (or nearer than G_omega can be formed "
+            "from: c's rounding would move it by more than 1e-6 of itself), so G_omega is "
+            "undefined",
     SINGULAR_HPP: "H_pp is singular: the passive freedoms have no inertia (Eq. 19 undefined)",
     CURVATURE_STEP: "step change of foot curvature at the contact: gains undefined",
     ZERO_GV: "G_v = 0 for a balancing direction: its Y1 and Y2 (Eq. 46, 1/G_v) are undefined",

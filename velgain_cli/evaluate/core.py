@@ -159,7 +159,7 @@ def _math(problem: Problem, method: str, mr, Hth, com, Jth, need=PER_DIRECTION,
         Hth[:, mp.passive[:, None], mp.passive[None, :]]
     length = gm.length_scale(Hpp, mass)
     res = gm.finish(dth, dc, c, inertia, bad, frame, mass, momentum=momentum, length=length,
-                    flat=flat)
+                    flat=flat, place=_place(com, mr.contact))
     return _finish_math(problem, mr, com, res, dc, dth[:, mp.passive[0], :], Hpp, length,
                         params, need, steps)
 
@@ -200,7 +200,7 @@ def _math_rows(problem: Problem, mr, Hr: gm.PassiveRows, com, Jth, need, steps: 
         dc, bad = gm.com_step_rows(Hr, J, mp.passive, mp.actuated, S)
         N, k = dc.shape[0], dc.shape[2]
         res = gm.finish(np.empty((0,)), dc, c, np.full((N, k), np.nan), bad, frame, mass,
-                        momentum=False, length=length)
+                        momentum=False, length=length, place=_place(com, mr.contact))
         return _finish_math(problem, mr, com, res, dc, None, Hpp, length, False, need, False)
     dth_p, inertia, bad, flat = gm.passive_response_rows(Hr, mp.passive, mp.actuated, S,
                                                          momentum or params)
@@ -212,9 +212,15 @@ def _math_rows(problem: Problem, mr, Hr: gm.PassiveRows, com, Jth, need, steps: 
     dth = gm.steps_from_passive(dth_p, Hr.shape[1], mp.passive, mp.actuated, S) if steps \
         else np.empty((0,))
     res = gm.finish(dth, dc, c, inertia, bad, frame, mass, momentum=momentum, length=length,
-                    flat=flat)
+                    flat=flat, place=_place(com, mr.contact))
     return _finish_math(problem, mr, com, res, dc, dth_p[:, 0, :], Hpp, length, params, need,
                         steps)
+
+
+def _place(com: np.ndarray, contact: np.ndarray) -> np.ndarray:
+    """(N,) the size of the world positions c = com − contact is formed from [m] (the scale of
+    its rounding: :func:`~velgain_cli.gainmath.unresolved_c`)."""
+    return np.maximum(np.abs(com).max(axis=1), np.abs(np.broadcast_to(contact, com.shape)).max(axis=1))
 
 
 def _mapping_status(mr, res: gm.GainResult, h, G):

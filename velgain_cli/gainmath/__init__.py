@@ -22,7 +22,15 @@ from velgain_cli.gainmath.control import (
     frozen_linearisation,
     toppling_time,
 )
-from velgain_cli.gainmath.core import GainResult, com_step, finish, gains, length_scale, velocity_gains
+from velgain_cli.gainmath.core import (
+    GainResult,
+    com_step,
+    finish,
+    gains,
+    length_scale,
+    unresolved_c,
+    velocity_gains,
+)
 from velgain_cli.gainmath.frame import Frame
 from velgain_cli.gainmath.metrics import (
     BLOCK,
@@ -67,5 +75,5 @@ __all__ = [
     "BLOCK", "finish", "frozen_linearisation", "g_min", "g_min_columns", "g_min_parts", "gains",
     "length_scale", "PassiveRows", "passive_response", "passive_response_rows", "com_step_rows",
     "reasons", "steps_from_passive",
-    "toppling_time", "velocity_gains",
+    "toppling_time", "unresolved_c", "velocity_gains",
 ]

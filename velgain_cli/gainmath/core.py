@@ -59,8 +59,19 @@ def com_step(J: np.ndarray, dtheta: np.ndarray) -> np.ndarray:
     return J @ dtheta
 
 
+#: c is a difference of positions, rounded to about this many units in the last place of the
+#: positions it is formed from (:func:`unresolved_c`)
+C_ROUNDING = 2.0 * float(np.finfo(float).eps)
+#: G_ω is reported where c's rounding moves it by at most this share of itself, or this much
+G_OMEGA_REL, G_OMEGA_ABS = 1e-6, 1e-9
+#: only points with |c| below this share of the length scale can fail that (module docstring
+#: of :func:`unresolved_c`)
+C_SCREEN = 0.1
+
+
 def velocity_gains(
-    c: np.ndarray, dc: np.ndarray, frame: Frame, length: np.ndarray | None = None
+    c: np.ndarray, dc: np.ndarray, frame: Frame, length: np.ndarray | None = None,
+    place: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """G_v and G_ω from c and Δċ (Eq. 7/17, Eq. 32).
 
@@ -69,9 +80,12 @@ def velocity_gains(
         dc: (N, 3, k) CoM velocity steps [m/rad].
         length: (N,) the robot's length scale [m] (:func:`length_scale`): |c| at or below
             :data:`REL_TOL` times it counts as zero; None: only |c| = 0 does.
+        place: (N,) the size of the world positions c was formed from [m] (the CoM's and the
+            contact's), for :func:`unresolved_c`; None: 0.
 
     Returns:
-        G_v, G_omega (NaN where |c| = 0), zero-|c| mask (N,).
+        G_v, G_omega (NaN where |c| = 0, or too small for G_ω to be formed:
+        :func:`unresolved_c`), zero-|c| mask (N,).
     """
     tol = 0.0 if length is None else REL_TOL * np.asarray(length)
     if frame.scalar:  # in-plane coordinates: (x̂, up, n) is right-handed
@@ -82,7 +96,7 @@ def velocity_gains(
         G_v = _along(frame.xhat, dc)
         dy = _along(frame.up, dc)
         G_w = (cx[:, None] * dy - cy[:, None] * G_v) * inv[:, None]
-        return G_v, G_w, zero
+        return G_v, G_w, _unresolved(c2, dc, G_w, zero, length, place)
     c0, c1, c2_ = c[:, 0], c[:, 1], c[:, 2]
     c2 = c0 * c0 + c1 * c1 + c2_ * c2_
     zero = ~(np.sqrt(c2) > tol)
@@ -93,7 +107,7 @@ def velocity_gains(
         d0, d1, d2 = dc[:, 0, :], dc[:, 1, :], dc[:, 2, :]
         x, y, z = (c[:, i, None] * inv[:, None] for i in range(3))
         G_w = np.stack([y * d2 - z * d1, z * d0 - x * d2, x * d1 - y * d0], axis=-1)  # c × Δċ/|c|²
-        return G_v, G_w, zero
+        return G_v, G_w, _unresolved(c2, dc, G_w, zero, length, place)
     # direction by direction on (N,) columns (no 2- and 3-long inner loops)
     G_v, G_w = np.empty((N, k, 2)), np.empty((N, k, 3))
     x, y, z = c0 * inv, c1 * inv, c2_ * inv
@@ -105,7 +119,48 @@ def velocity_gains(
         G_w[:, j, 0] = y * d2 - z * d1  # c × Δċ/|c|²
         G_w[:, j, 1] = z * d0 - x * d2
         G_w[:, j, 2] = x * d1 - y * d0
-    return G_v, G_w, zero
+    return G_v, G_w, _unresolved(c2, dc, G_w, zero, length, place)
+
+
+def unresolved_c(c2: np.ndarray, dc: np.ndarray, G_w: np.ndarray, scale: np.ndarray
+                 ) -> np.ndarray:
+    """(n,) True where the CoM lies too close to the contact for G_ω = c × Δċ/|c|² to be formed
+    from the rounded c: c, a difference of positions of size about ``scale`` (n,) [m], is off
+    by up to δ = :data:`C_ROUNDING` · (scale + |c|), which moves G_ω by up to δ |Δċ_j|/|c|²
+    — more than :data:`G_OMEGA_REL` of |G_ω| (or :data:`G_OMEGA_ABS`) in some direction j.
+    Near |c| = 0 with Δċ along c, c's smallest component decides G_ω and is lost first: a
+    pendulum whose CoM passes through the contact had G_ω 70 % off at |c| = 7.5e-9 m while
+    the 1e-10 rule still passed it. Beyond |c| = :data:`C_SCREEN` times the length scale
+    the bound is below 1e-12 |Δċ|/ℓ, so only nearer points are tested (:func:`_unresolved`).
+
+    Args:
+        c2: (n,) |c|² [m²]; dc: (n, 3, k) the CoM velocity steps [m/rad]; G_w: (n, k) or
+            (n, k, 3) G_ω.
+    """
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        delta = C_ROUNDING * (scale + np.sqrt(c2))
+        err = (delta / c2)[:, None] * np.sqrt(np.einsum("nik,nik->nk", dc, dc))
+        size = np.abs(G_w) if G_w.ndim == 2 else np.sqrt(np.einsum("nkj,nkj->nk", G_w, G_w))
+        ok = err <= np.maximum(G_OMEGA_REL * size, G_OMEGA_ABS)
+    return ~ok.all(axis=1)
+
+
+def _unresolved(c2, dc, G_w, zero, length, place) -> np.ndarray:
+    """``zero`` or'd with :func:`unresolved_c` at the points with |c| below :data:`C_SCREEN`
+    times the length scale (the others cannot fail it), G_ω made NaN there."""
+    scale = np.zeros_like(c2) if length is None else np.broadcast_to(length, c2.shape)
+    if place is not None:
+        scale = scale + place
+    near = np.flatnonzero(~zero & (c2 < (C_SCREEN * scale) ** 2))
+    if len(near) == 0:
+        return zero
+    bad = near[unresolved_c(c2[near], dc[near], G_w[near], scale[near])]
+    if len(bad) == 0:
+        return zero
+    G_w[bad] = np.nan
+    zero = zero.copy()
+    zero[bad] = True
+    return zero
 
 
 def gains(
@@ -150,16 +205,17 @@ def length_scale(H_pp: np.ndarray, mass: float) -> np.ndarray:
 
 def finish(dth, dc, c, inertia, bad, frame: Frame, mass: float,
            momentum: bool = True, length: np.ndarray | None = None,
-           flat: np.ndarray | None = None) -> GainResult:
+           flat: np.ndarray | None = None, place: np.ndarray | None = None) -> GainResult:
     """Gains from already computed velocity steps (shared by the three calculation methods).
 
     ``momentum=False`` skips G_m and G_o (left as empty arrays) when nobody asked for them.
     ``length`` (N,) is the scale |c| is compared with (:func:`length_scale`); ``flat`` (N, k)
     marks directions without effective inertia (:func:`passive_response`): their G_m, G_o are
-    NaN and the point's status gets :data:`ZERO_INERTIA`.
+    NaN and the point's status gets :data:`ZERO_INERTIA`. ``place`` (N,) the size of the world
+    positions c was formed from [m] (:func:`velocity_gains`).
     """
     c = frame.relative(c)
-    G_v, G_w, zero = velocity_gains(c, dc, frame, length)
+    G_v, G_w, zero = velocity_gains(c, dc, frame, length, place)
     c2 = np.einsum("ni,ni->n", c, c)
     if not momentum:
         G_m = G_o = np.empty((0,))
