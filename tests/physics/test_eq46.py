@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 import pytest
 import sympy as sp
-from builders import MODELS, gains_at
+from builders import MODELS, gains_at, problem_from
 
 from velgain_cli.bind import build_problem
 
@@ -194,6 +194,55 @@ def test_rolling_off_balance_equals_lagrangian(case, tmp_path):
     assert abs(ev.result.c[0, 0]) > 0.02
     A, B = _lagrangian_model(q, qd, T, V, qv, p.S)
     _check(ev, A, B)
+
+
+
+#: a two-link robot on a rolling foot (radius 5 cm), written rooted at the foot and rooted at
+#: the body (a planar floating base), the same bodies and inertias
+FOOT_ROOTED = """<mujoco model="foot_rooted"><worldbody>
+  <body name="foot">
+    <joint name="x" type="slide" axis="1 0 0"/><joint name="z" type="slide" axis="0 0 1"/>
+    <joint name="roll" type="hinge" axis="0 -1 0"/>
+    <inertial pos="0 0 0.5" mass="1" diaginertia="0.1 0.1 0.01"/>
+    <body name="body" pos="0 0 1"><joint name="hip" type="hinge" axis="0 -1 0"/>
+      <inertial pos="0 0 0.5" mass="2" diaginertia="0.2 0.2 0.01"/></body>
+  </body></worldbody></mujoco>"""
+FOOT_ROOTED_SPEC = """schema: 1
+contact: {type: rolling, joints: [x, z, roll], foot: {body: foot, shape: circle, radius: 0.05,
+          center: [0, 0, 0.05]}}
+"""
+BASE_ROOTED = """<mujoco model="base_rooted"><worldbody>
+  <body name="body" pos="0 0 1">
+    <joint name="rootx" type="slide" axis="1 0 0"/><joint name="rootz" type="slide" axis="0 0 1"/>
+    <joint name="rooty" type="hinge" axis="0 -1 0"/>
+    <inertial pos="0 0 0.5" mass="2" diaginertia="0.2 0.2 0.01"/>
+    <body name="foot"><joint name="hip" type="hinge" axis="0 -1 0"/>
+      <inertial pos="0 0 -0.5" mass="1" diaginertia="0.1 0.1 0.01"/></body>
+  </body></worldbody></mujoco>"""
+BASE_ROOTED_SPEC = """schema: 1
+floating_base: true
+contact: {type: rolling, foot: {body: foot, shape: circle, radius: 0.05, center: [0, 0, -0.95]}}
+"""
+
+
+@pytest.mark.parametrize("roll,hip", [(0.1, 0.3), (-0.2, 0.5), (0.25, -0.4)])
+def test_rolling_foot_below_a_balancing_joint_equals_lagrangian(roll, hip, tmp_path):
+    """Off balance on a rolling foot, rooted at the foot or at the body: the same Y1, Y2 —
+    the Lagrangian's (of the foot-rooted chain). Rooted at the body, the balancing hip lies
+    between the passive coordinate and the foot, so it turns the foot and moves the contact
+    point too (Y1, Y2 were off by the contact's rolling for one radian of foot rotation)."""
+    foot = problem_from(FOOT_ROOTED, FOOT_ROOTED_SPEC, tmp_path, "foot")
+    base = problem_from(BASE_ROOTED, BASE_ROOTED_SPEC, tmp_path, "base")
+    q, qd, T, V, _ = _chain(foot.model, (0.05, (0.0, 0.05)))
+    A, B = _lagrangian_model(q, qd, T, V, [roll, hip], foot.S)
+    ev_f = gains_at(foot, _qpos(foot, {"roll": roll, "hip": hip}))
+    # the same pose: the body turned by roll + hip, the foot by roll (hip = foot − body)
+    ev_b = gains_at(base, _qpos(base, {"rooty": roll + hip, "hip": -hip}))
+    assert abs(ev_b.result.c[0, 0]) > 0.02
+    np.testing.assert_allclose(ev_b.result.c, ev_f.result.c, atol=1e-12)
+    np.testing.assert_allclose(ev_b.result.G_v, ev_f.result.G_v, rtol=1e-10)
+    _check(ev_f, A, B)
+    _check(ev_b, A, B)
 
 
 # ---- MuJoCo simulation ---------------------------------------------------------------------

@@ -172,9 +172,15 @@ def _finish_math(problem: Problem, mr, com, res: gm.GainResult, dc, dphi, Hpp, l
     h = G = None
     if params:  # the frozen robot's first-order model (Eq. 46)
         mp = problem.mapping
-        rate = None if mr.contact_rate is None else mr.contact_rate[:, :, mp.passive[0]]
+        rate = dvp = None
+        if mr.contact_rate is not None:
+            rate = mr.contact_rate[:, :, mp.passive[0]]
+            # the contact point's step: the passive coordinate's and the directions' own (a
+            # balancing joint between the passive coordinate and a rolling foot turns the foot)
+            rx = np.einsum("i,nij->nj", problem.frame.xhat, mr.contact_rate)  # (N, nθ)
+            dvp = rx[:, mp.passive[0], None] * dphi + rx[:, mp.actuated] @ problem.S
         h, G = gm.frozen_linearisation(res.c, dc, dphi, Hpp[:, 0, 0], problem.frame,
-                                       problem.mass, rate)
+                                       problem.mass, rate, dvp)
     res, h, G = _mapping_status(mr, res, h, G)
     if not steps:
         res = dataclasses.replace(res, dtheta=np.empty((0,)), dc=np.empty((0,)))

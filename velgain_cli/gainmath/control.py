@@ -14,7 +14,7 @@ from velgain_cli.status import REL_TOL
 
 def frozen_linearisation(
     c: np.ndarray, dc: np.ndarray, dphi: np.ndarray, H_pp: np.ndarray, frame: Frame,
-    mass: float, rate: np.ndarray | None = None,
+    mass: float, rate: np.ndarray | None = None, dvp: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The frozen robot's first-order model ``L̈ = (m g h/H_pp) L − m g G q̇`` (Eq. 46).
 
@@ -29,10 +29,15 @@ def frozen_linearisation(
     ground's): ``L̇ = −m g c_x − m (v_P × v_c)·n``, and with ``φ̈ = −m g c_x/H_pp`` off
     balance the second term is first order too. With ``κ = m r c_x / H_pp``::
 
-        h = c_z + r + 2 κ c_x,      G = G_v − κ (Δċ_z + c_x Δφ̇)
+        h = c_z + r + 2 κ c_x,      G = G_v − κ Δċ_z − (m c_x²/H_pp) Δv_P
 
-    At balance (c_x = 0) this is ``h = c_z − ρ``, the CoM height above the centre of curvature,
-    and ``G = G_v``: Eq. 46 as printed.
+    where Δv_P is the contact point's (horizontal) velocity step: ``r Δφ̇_f``, Δφ̇_f the foot's
+    own rotation step. Where the passive coordinate is the foot's rotation (a foot-rooted
+    model) Δφ̇_f = Δφ̇ and ``G = G_v − κ (Δċ_z + c_x Δφ̇)``; where a balancing joint lies between
+    the passive coordinate and the foot (a base-rooted model: the hip of a hopper on a rolling
+    foot) it also turns the foot, and Δv_P counts that. At balance (c_x = 0) this is
+    ``h = c_z − ρ``, the CoM height above the centre of curvature, and ``G = G_v``: Eq. 46 as
+    printed.
 
     Args:
         c: (N, 3) CoM relative to the contact point [m].
@@ -40,6 +45,9 @@ def frozen_linearisation(
         dphi: (N, k) the passive velocity step Δφ̇ per unit balancing velocity (Eq. 19).
         H_pp: (N,) the frozen robot's inertia about the contact [kg m²].
         rate: (N, 3) the contact point's velocity per unit φ̇ [m], or None (fixed contact).
+        dvp: (N, k) x̂·Δv_P, the contact point's velocity step per unit balancing velocity [m]
+            (the passive step's and the direction's own); None: ``r Δφ̇`` (only the passive
+            coordinate moves the contact).
 
     Returns:
         h (N,) [m], G (N, k) [m].
@@ -53,8 +61,11 @@ def frozen_linearisation(
     with np.errstate(divide="ignore", invalid="ignore"):
         kappa = mass * r * cx / H_pp
     h = cz + r + 2.0 * kappa * cx
-    G = G_v - kappa[:, None] * (_along(frame.up, dc) + cx[:, None] * dphi)
-    return h, G
+    if dvp is None:
+        return h, G_v - kappa[:, None] * (_along(frame.up, dc) + cx[:, None] * dphi)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lever = mass * cx * cx / H_pp
+    return h, G_v - kappa[:, None] * _along(frame.up, dc) - lever[:, None] * dvp
 
 
 def toppling_time(H_pp: np.ndarray, mass: float, g: float, h: np.ndarray,
