@@ -18,7 +18,7 @@ Library calls never fork worker processes unless asked (``workers=2``).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +28,7 @@ from velgain_cli.arguments import arg
 from velgain_cli.bind import build_problem
 from velgain_cli.errors import InputError, UnknownName
 from velgain_cli.evaluate import Evaluation, evaluate, gyroscopic, one_sided
+from velgain_cli.mapping import PrincipalRadius
 from velgain_cli.model import joint_id, limit_warnings, warn_model
 from velgain_cli.outputs.records import json_number, json_vector, record
 from velgain_cli.problem import JointValue, Problem
@@ -104,7 +105,12 @@ def gains(problem: Problem, q: Mapping[str, JointValue] | None = None, method: s
 def contact_info(problem: Problem, qpos: np.ndarray, ev: Evaluation) -> dict:
     """Rolling contacts: the foot's radius of curvature at the contact and what it means for an
     equilibrium here (stable if it exceeds |c|, Sec. 3); at a curvature step, the gains from
-    either side (Fig. 2). Empty for a sharp contact."""
+    either side (Fig. 2). Empty for a sharp contact.
+
+    ``contact_radius`` is one number: a planar foot's radius of curvature at the contact (None
+    on a flat side), a 3-D foot's smaller principal radius (a compliant sole's smaller
+    equivalent radius K l²/(m g)). A 3-D foot also has ``contact_radii``: both principal
+    radii, each with its axis (:func:`radii_records`)."""
     rho = problem.mapping.contact_radius(qpos)
     if rho is None:
         return {}
@@ -113,6 +119,9 @@ def contact_info(problem: Problem, qpos: np.ndarray, ev: Evaluation) -> dict:
     out: dict = {"contact_radius": rho if math.isfinite(rho) else None,
                  "equilibrium": ("stable" if rho > cn else "unstable")
                  + " (if balanced here: foot radius of curvature vs |c|, IJRR Sec. 3)"}
+    radii = problem.mapping.contact_radii(qpos)
+    if radii is not None:
+        out["contact_radii"] = radii_records(radii)
     if note is not None:
         out["note"] = note
     if int(ev.status[0]) & CURVATURE_STEP:
@@ -122,6 +131,20 @@ def contact_info(problem: Problem, qpos: np.ndarray, ev: Evaluation) -> dict:
                           "G_omega": json_number(e.result.G_omega[0, k])}
                    for k, name in enumerate(e.names)}
             for side, e in (("left", left), ("right", right))}
+    return out
+
+
+def radii_records(radii: Sequence[PrincipalRadius]) -> list[dict]:
+    """JSON objects of a 3-D foot's principal radii: ``radius`` [m] (None if infinite), ``body``
+    (the foot), ``axis`` (``x``, ``y`` or ``z`` where the section's tangent is that body axis,
+    else None), ``body_axis`` (the tangent in the foot's frame) and ``direction`` (in the
+    world)."""
+    out = []
+    for r in radii:
+        named = [n for n, e in zip("xyz", np.eye(3)) if abs(float(np.dot(r.body_axis, e))) > 1 - 1e-12]
+        out.append({"radius": r.radius if math.isfinite(r.radius) else None, "body": r.body,
+                    "axis": named[0] if named else None, "body_axis": list(r.body_axis),
+                    "direction": list(r.direction)})
     return out
 
 

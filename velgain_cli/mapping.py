@@ -177,6 +177,25 @@ class ContactGeometry:
     points: tuple[np.ndarray, ...] = ()
 
 
+@dataclass(frozen=True)
+class PrincipalRadius:
+    """A 3-D foot's radius of curvature in one principal section at the contact.
+
+    Attributes:
+        radius: the radius of curvature [m] of the foot's section through the contact normal
+            and ``body_axis``.
+        body: the foot body's name.
+        body_axis: (3,) the section's tangent direction, a unit vector in the foot body's frame
+            (its largest component positive).
+        direction: (3,) ``body_axis`` in world coordinates at the configuration.
+    """
+
+    radius: float
+    body: str
+    body_axis: tuple[float, float, float]
+    direction: tuple[float, float, float]
+
+
 class Mapping(abc.ABC):
     """Base class of every contact kind.
 
@@ -251,7 +270,13 @@ class Mapping(abc.ABC):
 
     def contact_radius(self, q: np.ndarray) -> float | None:
         """The foot's radius of curvature at the contact [m] (inf on a flat side), or None
-        for a sharp contact (a point or an edge)."""
+        for a sharp contact (a point or an edge). A 3-D foot with two principal radii
+        (:meth:`contact_radii`) gives the smaller one."""
+        return None
+
+    def contact_radii(self, q: np.ndarray) -> tuple[PrincipalRadius, ...] | None:
+        """A 3-D foot's two principal radii of curvature at the contact, each with its axis;
+        None where the contact has fewer curvatures (sharp, or planar)."""
         return None
 
     def with_side(self, side: str) -> Mapping:

@@ -162,6 +162,8 @@ def _table(problem: Any, rec: dict, sort: str = "G_omega") -> None:
         con.print(f"contact radius of curvature {fmt(rec['contact_radius'])} m, |c| "
                   f"{fmt(float(sum(x * x for x in rec['c'])) ** 0.5)} m: {rec['equilibrium']}",
                   markup=False)
+    if "contact_radii" in rec:
+        con.print(_radii_line(rec["contact_radii"]), markup=False)
     if "spinning" in rec and not any(v for v in rec["spinning"].values()):
         con.print("gyroscopic gains G_gomega, G_gv are zero because nothing spins: they are the "
                   "change against the same impulse with the spinning joints' speeds set to zero "
@@ -171,6 +173,18 @@ def _table(problem: Any, rec: dict, sort: str = "G_omega") -> None:
         con.print(f"{side}-hand limit: " + ", ".join(
             f"{n}: G_omega {fmt(g['G_omega'])}, G_v {fmt(g['G_v'])}" for n, g in vals.items()),
             markup=False)
+
+
+def _radii_line(radii: list[dict]) -> str:
+    """'principal radii of curvature of 'FOOT' at the contact: R1 m along its x (world [...]),
+    R2 m along its y (world [...])'; an axis off the body's own as its vector in the foot's
+    frame."""
+    parts = []
+    for r in radii:
+        along = f"its {r['axis']}" if r["axis"] else f"{fmt(r['body_axis'])} in its frame"
+        parts.append(f"{fmt(r['radius'])} m along {along} (world {fmt(r['direction'])})")
+    return (f"principal radii of curvature of '{radii[0]['body']}' at the contact: "
+            + ", ".join(parts))
 
 
 def _defined(x: float) -> float | None:

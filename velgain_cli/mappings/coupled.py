@@ -21,7 +21,13 @@ import numpy as np
 from velgain_cli import model as mdl
 from velgain_cli.dynamics import subtree_joints
 from velgain_cli.errors import SpecError
-from velgain_cli.mapping import ContactGeometry, Mapping, MapResult, SimConstraints
+from velgain_cli.mapping import (
+    ContactGeometry,
+    Mapping,
+    MapResult,
+    PrincipalRadius,
+    SimConstraints,
+)
 from velgain_cli.problem import Problem, key_path
 
 #: Step of the central difference of a coupling polynomial's derivative (exact for the linear
@@ -116,6 +122,9 @@ class CoupledMapping(Mapping):
 
     def contact_radius(self, q: np.ndarray) -> float | None:
         return self.inner.contact_radius(q)
+
+    def contact_radii(self, q: np.ndarray) -> tuple[PrincipalRadius, ...] | None:
+        return self.inner.contact_radii(q)
 
     def with_side(self, side: str) -> Mapping:
         inner = self.inner.with_side(side)

@@ -16,9 +16,16 @@ from velgain_cli import model as mdl
 from velgain_cli.dynamics import kinematics, robot_root
 from velgain_cli.errors import SpecError
 from velgain_cli.gainmath import Frame
-from velgain_cli.mapping import ContactGeometry, Mapping, MapResult, SimConstraints
+from velgain_cli.mapping import (
+    ContactGeometry,
+    Mapping,
+    MapResult,
+    PrincipalRadius,
+    SimConstraints,
+)
 from velgain_cli.mappings.outline import ellipsoid_outlines
 from velgain_cli.mappings.registry import register
+from velgain_cli.mappings.shapes import ellipsoid_radii, principal_radii
 from velgain_cli.mappings.vectors import cross_many, skew_many
 from velgain_cli.problem import (
     Problem,
@@ -84,6 +91,20 @@ class Rolling3D(Mapping):
 
     def passive_dofs(self, model: mujoco.MjModel) -> list[int]:
         return list(self.rot_dofs)
+
+    def contact_radii(self, q: np.ndarray) -> tuple[PrincipalRadius, ...]:
+        """The foot's principal radii of curvature at the contact at ``q`` (the point whose
+        outward normal is down), each along its principal direction."""
+        d = mujoco.MjData(self.model)
+        d.qpos[:] = q
+        mujoco.mj_kinematics(self.model, d)
+        R = d.xmat[self.foot].reshape(3, 3)
+        return principal_radii(self.model.body(self.foot).name, R,
+                               ellipsoid_radii(self.A2, R.T @ (-self.up)))
+
+    def contact_radius(self, q: np.ndarray) -> float:
+        """The smaller of the two principal radii at the contact (:meth:`contact_radii`)."""
+        return min(r.radius for r in self.contact_radii(q))
 
     def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
         """No joint equality ties slides to a ball: the foot rolls through a real plane contact,

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from velgain_cli.errors import SpecError
+from velgain_cli.mapping import PrincipalRadius
 
 
 @dataclass(frozen=True, eq=False)
@@ -209,3 +210,42 @@ def ellipsoid_support_many(semi2: np.ndarray, center: np.ndarray,
     Js = np.eye(3) * (semi2 / s[:, None])[:, None, :] \
         - Ad[:, :, None] * Ad[:, None, :] / (s ** 3)[:, None, None]
     return center + Ad / s[:, None], Js
+
+
+def ellipsoid_radii(semi2: np.ndarray, d: np.ndarray) -> list[tuple[float, np.ndarray]]:
+    """The two principal radii of curvature [m] of an ellipsoid (squared semi-axes ``semi2``
+    (3,)) at the point whose outward normal is the body-frame unit direction ``d`` (3,), each
+    with its principal direction (a unit tangent (3,) in the body frame).
+
+    They are the eigenvalues of the support point's derivative J_s (:func:`ellipsoid_support`,
+    the Hessian of the support function √(dᵀ A d)) on the plane normal to d (J_s d = 0): at the
+    lowest point of an upright ellipsoid (a, b, c), a²/c along x and b²/c along y. Where the
+    two are equal (a sphere) the directions are the body axes farthest from d, made tangent.
+    """
+    d = np.asarray(d, float) / np.linalg.norm(d)
+    _, Js = ellipsoid_support(np.asarray(semi2, float), np.zeros(3), d)
+    k = int(np.argsort(np.abs(d))[0])  # the body axis farthest from d starts the tangent basis
+    t1 = np.eye(3)[k] - d[k] * d
+    t1 /= np.linalg.norm(t1)
+    T = np.column_stack([t1, np.cross(d, t1)])
+    M = T.T @ Js @ T
+    lam, V = np.linalg.eigh(0.5 * (M + M.T))
+    if abs(lam[1] - lam[0]) <= 1e-12 * max(abs(lam[1]), 1e-300):
+        V = np.eye(2)
+    out = []
+    for i in range(2):
+        t = T @ V[:, i]
+        t = t / np.linalg.norm(t)
+        if t[int(np.argmax(np.abs(t)))] < 0:
+            t = -t
+        out.append((float(V[:, i] @ M @ V[:, i]), t))
+    out.sort(key=lambda rt: int(np.argmax(np.abs(rt[1]))))  # x before y before z
+    return out
+
+
+def principal_radii(body: str, R: np.ndarray,
+                    radii: list[tuple[float, np.ndarray]]) -> tuple[PrincipalRadius, ...]:
+    """:class:`~velgain_cli.mapping.PrincipalRadius` records of (radius, body-frame axis) pairs,
+    the foot body's world rotation ``R`` (3, 3) turning each axis into its world direction."""
+    return tuple(PrincipalRadius(float(r), body, tuple(float(x) for x in a),  # type: ignore[arg-type]
+                                 tuple(float(x) for x in R @ a)) for r, a in radii)

@@ -29,12 +29,16 @@ from velgain_cli import model as mdl
 from velgain_cli.dynamics import robot_root
 from velgain_cli.errors import SpecError
 from velgain_cli.gainmath import Frame
-from velgain_cli.mapping import ContactGeometry, SimConstraints
+from velgain_cli.mapping import ContactGeometry, PrincipalRadius, SimConstraints
 from velgain_cli.mappings.area import equivalent_radius
 from velgain_cli.mappings.floating import FloatingContact
 from velgain_cli.mappings.outline import ellipsoid_outlines
 from velgain_cli.mappings.registry import register
-from velgain_cli.mappings.shapes import ellipsoid_support, ellipsoid_support_many
+from velgain_cli.mappings.shapes import (
+    ellipsoid_support,
+    ellipsoid_support_many,
+    principal_radii,
+)
 from velgain_cli.problem import Problem, actuated_joints, key_path, make_problem, on_body, robot
 
 if TYPE_CHECKING:
@@ -79,6 +83,17 @@ class FloatingSole(FloatingContact):
     def contact_radius(self, q: np.ndarray) -> float | None:
         """The smaller of the sole's equivalent radii (the stabler axis has the larger one)."""
         return min(self.radii)
+
+    def contact_radii(self, q: np.ndarray) -> tuple[PrincipalRadius, ...]:
+        """The sole's equivalent radii K_x l_x²/(m g) along the foot's x and K_y l_y²/(m g) along
+        its y (the rocker's radii at the flat sole: parameters of the model, the same at every
+        configuration); the directions are those axes in the world at ``q``."""
+        d = mujoco.MjData(self.model)
+        d.qpos[:] = q
+        mujoco.mj_kinematics(self.model, d)
+        R = d.xmat[self.body].reshape(3, 3)
+        return principal_radii(self.model.body(self.body).name, R,
+                               [(self.radii[0], np.eye(3)[0]), (self.radii[1], np.eye(3)[1])])
 
     def contact_geometry(self, d: mujoco.MjData) -> ContactGeometry:
         return ContactGeometry(outlines=tuple(ellipsoid_outlines(self.A2, self.center, self.body, d)))
