@@ -63,6 +63,12 @@ def rule_axes(problem: Problem, i: int, rule: CheckRule) -> tuple[str, tuple[str
         if rule.norm not in ("inf", "2"):
             raise SpecError(f"{where}.norm: G_min is computed with the inf-norm or the 2-norm "
                             f"(norm: inf or norm: 2), not the {rule.norm}-norm")
+    elif rule.joint == "best" and "best" not in groups:
+        raise SpecError(f"{where}.joint: 'best' (the best combination of the balancing joints) "
+                        "needs two or more balancing joints, and this robot has "
+                        f"{len(problem.actuated_names)} ({', '.join(problem.actuated_names)}); "
+                        "name a direction instead (valid: " + ", ".join(problem.direction_names)
+                        + ")")
     elif rule.joint not in groups:
         raise UnknownName("balancing joint", rule.joint, groups, f"{where}.joint")
     if rule.joint == "best" and "best" not in problem.direction_names and \

@@ -19,6 +19,7 @@ from velgain_cli.cli.common import (
     bind_inputs,
     command_line,
     fmt,
+    load_problem,
     stderr_console,
     stdout_console,
     wrote,
@@ -96,7 +97,6 @@ def balance_cmd(
 ) -> None:
     """A balance controller from Y1, Y2 and a time constant (IJRR Fig. 12), run in MuJoCo; exit 1
     when the robot falls or does not settle at the target."""
-    from velgain_cli import api
     from velgain_cli.balance import balance
     from velgain_cli.balance.records import balance_record, tracking_record, write_balance_h5
     from velgain_cli.balance.start import check_joint, check_problem
@@ -106,7 +106,7 @@ def balance_cmd(
     from velgain_cli.runtime.progress import progress_bar
 
     tx = begin_outputs([("-o", output), ("--plot", plot)], model, spec, force)
-    problem = api.load(model, spec)
+    problem = load_problem(model, spec)
     bind_inputs(tx, problem)
     check_problem(problem)  # a spec balance cannot run is refused before its options are read
     check_joint(problem, joint)

@@ -18,6 +18,7 @@ from velgain_cli.cli.common import (
     assignments,
     begin_outputs,
     bind_inputs,
+    load_problem,
     stdout_console,
 )
 from velgain_cli.cli.core import app
@@ -35,11 +36,10 @@ def check(
     force: ForceOpt = False,
 ) -> None:
     """CI gate: evaluate the spec's check: rules. Exit 0 if all pass, 1 if any fails."""
-    from velgain_cli import api
     from velgain_cli.check import junit_xml, run_checks
 
     tx = begin_outputs([("--junit", junit)], model, spec, force)
-    problem = api.load(model, spec)
+    problem = load_problem(model, spec)
     bind_inputs(tx, problem)
     results = run_checks(problem, problem.configuration(assignments(q)))
     suite = f"velgain check {problem.loaded.path.name}"

@@ -206,3 +206,42 @@ def wrote(con: Out, items: Sequence[tuple[str, Path | None]]) -> None:
     for label, p in items:
         if p is not None:
             con.print(f"wrote {label}: {p}", markup=False)
+
+
+def load_problem(model: str | None, spec: Any, level: bool = False, balanced: bool = False) -> Any:
+    """``api.load`` and then :func:`bound_checks`: every command takes the whole spec as
+    ``velgain spec FILE`` does (a section it does not use that is invalid is refused too)."""
+    from velgain_cli import api
+
+    problem = api.load(model, spec, level=level, balanced=balanced)
+    bound_checks(problem)
+    return problem
+
+
+def bound_checks(problem: Any) -> list[str]:
+    """The checks the commands make after binding, run on ``problem`` without computing
+    anything: the parameters (sweep, optimize, study), the check rules (``check``), the design
+    (``optimize``) and the stance configurations (``stance``). Returns what was checked."""
+    from velgain_cli.parameters import check_parameters
+
+    spec = problem.spec
+    done = []
+    if spec.parameters:
+        check_parameters(problem)
+        done.append("parameters")
+    if spec.check:
+        from velgain_cli.check import check_rules
+
+        check_rules(problem)
+        done.append("check rules")
+    if spec.optimize is not None:
+        from velgain_cli.design.scoring import Design
+
+        Design(problem)
+        done.append("optimize")
+    if spec.stance is not None and spec.stance.configs:
+        from velgain_cli.stance import configurations
+
+        configurations(problem)
+        done.append("stance configurations")
+    return done

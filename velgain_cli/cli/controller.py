@@ -18,6 +18,7 @@ from velgain_cli.cli.common import (
     begin_outputs,
     bind_inputs,
     command_line,
+    load_problem,
     stderr_console,
 )
 from velgain_cli.cli.core import app
@@ -53,7 +54,6 @@ def controller_cmd(
 ) -> None:
     """The balance controller of IJRR Eq. 46 to deploy: Y1, Y2, T_c, G_v, H_pp, c_z, the gains
     and the closed-loop poles; exit 1 when an entry's validation run did not end balanced."""
-    from velgain_cli import api
     from velgain_cli.balance.export import controller_export, controller_record
     from velgain_cli.balance.render import SUFFIXES, render
     from velgain_cli.runtime.progress import progress_bar
@@ -61,7 +61,7 @@ def controller_cmd(
     fmt = format_.value if format_ is not None else \
         SUFFIXES.get(output.suffix.lower(), "json") if output is not None else "json"
     tx = begin_outputs([("-o", output)], model, spec, force)
-    problem = api.load(model, spec)
+    problem = load_problem(model, spec)
     bind_inputs(tx, problem)
     with progress_bar(1000, f"controller {joint}") as tick:
         export = controller_export(problem, problem.configuration(assignments(q)), joint,

@@ -182,7 +182,8 @@ def _main(argv: list[str] | None, signals: Any) -> int:
         return 2
     except OSError as e:  # an I/O fault outside an output transaction: stdout, mostly
         where = getattr(e, "filename", None) or "standard output"
-        sys.stderr.write(f"velgain: error: {where}: {one_line(e.strerror or e)[:300]}\n")
+        what = one_line(e.strerror or e)[:300]
+        sys.stderr.write(f"velgain: error: {what if what.startswith(where) else where + ': ' + what}\n")
         return 2
     except Exception as e:  # the last resort: one line, not a traceback
         return _internal(e)
@@ -212,7 +213,7 @@ class _Closed:
     def _fail(self, *args: object, **kw: object) -> None:
         import errno
 
-        raise OSError(errno.EBADF, f"standard {self.name} is closed")
+        raise OSError(errno.EBADF, f"standard {self.name} is closed", f"standard {self.name}")
 
     write = read = readline = flush = fileno = _fail
 

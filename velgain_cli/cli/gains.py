@@ -22,6 +22,7 @@ from velgain_cli.cli.common import (
     begin_outputs,
     bind_inputs,
     fmt,
+    load_problem,
     stdout_console,
     wrote,
 )
@@ -58,7 +59,7 @@ def gains(
             raise InputError("--plot: not with '-q -' (one figure per configuration)")
         return _stream(model, spec, format_, method, level, balanced)
     tx = begin_outputs([("--plot", plot)], model, spec, force)
-    problem = api.load(model, spec, level=level, balanced=balanced)
+    problem = load_problem(model, spec, level=level, balanced=balanced)
     bind_inputs(tx, problem)
     res = api.gains(problem, assignments(q), method=method.value, v=assignments(v, "-v") or None)
     with tx:
@@ -82,12 +83,16 @@ def gains(
 
 def _stream(model: str | None, spec: Any, format_: Format, method: Method, level: bool,
             balanced: bool) -> None:
-    from velgain_cli import api
     from velgain_cli.outputs.text import stream_gains
+    from velgain_cli.runtime.textio import stdin_closed
 
     if spec is not None and str(spec) == "-":
         raise InputError("-s -: not with '-q -' (both would read standard input)")
-    problem = api.load(model, spec, level=level, balanced=balanced)
+    if stdin_closed():
+        raise InputError("-q -: standard input is closed; pipe the configurations into velgain "
+                         "as CSV (a header of joint names, one row per configuration: ... -q - < "
+                         "FILE.csv) or give the joint values as -q NAME=VALUE")
+    problem = load_problem(model, spec, level=level, balanced=balanced)
     stream_gains(problem, sys.stdin, sys.stdout, format_.value, method.value)
 
 

@@ -26,6 +26,7 @@ from velgain_cli.cli.common import (
     begin_outputs,
     bind_inputs,
     command_line,
+    load_problem,
     stdout_console,
     wrote,
 )
@@ -75,14 +76,14 @@ def map_cmd(
 ) -> None:
     """2-D maps of the gains over two joints or parameters (IJRR Figure 8), one per balancing
     joint, virtual joint and the best combination."""
-    from velgain_cli import api, api_grid
+    from velgain_cli import api_grid
     from velgain_cli.runtime.progress import progress_bar
 
     wanted = api_grid.parse_gains(gains_, extras=MAP_EXTRAS)
     if plot is not None and plot_gain not in wanted:
         raise InputError(f"--plot-gain {plot_gain}: not among --gains {','.join(wanted)}")
     tx = begin_outputs([("-o", output), ("--plot", plot)], model, spec, force)
-    problem = api.load(model, spec, level=level, balanced=balanced)
+    problem = load_problem(model, spec, level=level, balanced=balanced)
     bind_inputs(tx, problem)
     chosen = _names(directions)
     for name in chosen or ():  # checked before the map is computed

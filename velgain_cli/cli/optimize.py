@@ -19,6 +19,7 @@ from velgain_cli.cli.common import (
     WorkersOpt,
     begin_outputs,
     bind_inputs,
+    load_problem,
     stdout_console,
     wrote,
 )
@@ -41,13 +42,12 @@ def optimize(
 ) -> None:
     """Design optimisation over the spec's parameters (the spec's optimize: section). With
     differential evolution, --workers (forked local processes) or --scheduler (Dask) score each population."""
-    from velgain_cli import api
     from velgain_cli.design.optimize import optimize as run_opt
     from velgain_cli.parameters import output_model_xml, with_values
     from velgain_cli.runtime.progress import progress_bar
 
     tx = begin_outputs([("--output-model", output_model), ("--plot", plot)], model, spec, force)
-    problem = api.load(model, spec)
+    problem = load_problem(model, spec)
     bind_inputs(tx, problem)
     if problem.spec.optimize is None:
         raise InputError(f"{problem.spec.path or 'spec'}: optimize: the spec has no optimize: "

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Annotated, Optional
 
 import typer
 
+from velgain_cli.cli.common import bound_checks
 from velgain_cli.cli.core import app
 from velgain_cli.errors import InputError
 
@@ -46,32 +47,3 @@ def spec_cmd(
                    f"{', '.join(p.direction_names)}" + (f"; checked {', '.join(checked)}" if checked else ""))
     else:
         typer.echo(f"{file}: valid (not bound to a model: give --model to check the names)")
-
-
-def bound_checks(problem: Any) -> list[str]:
-    """The checks the commands make after binding, run on ``problem`` without computing
-    anything: the parameters (sweep, optimize, study), the check rules (``check``), the design
-    (``optimize``) and the stance configurations (``stance``). Returns what was checked."""
-    from velgain_cli.parameters import check_parameters
-
-    spec = problem.spec
-    done = []
-    if spec.parameters:
-        check_parameters(problem)
-        done.append("parameters")
-    if spec.check:
-        from velgain_cli.check import check_rules
-
-        check_rules(problem)
-        done.append("check rules")
-    if spec.optimize is not None:
-        from velgain_cli.design.scoring import Design
-
-        Design(problem)
-        done.append("optimize")
-    if spec.stance is not None and spec.stance.configs:
-        from velgain_cli.stance import configurations
-
-        configurations(problem)
-        done.append("stance configurations")
-    return done

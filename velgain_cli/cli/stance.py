@@ -19,6 +19,7 @@ from velgain_cli.cli.common import (
     assignments,
     begin_outputs,
     bind_inputs,
+    bound_checks,
     command_line,
     stderr_console,
     stdout_console,
@@ -95,6 +96,7 @@ def stance(
         if len(sup) != 2:
             raise InputError(f"--support {support}: two supporting feet FOOT,FOOT")
     problem = S.load(model, spec, sup, torso)
+    bound_checks(problem)
     bind_inputs(tx, problem)
     configs = S.configurations(problem, config, assignments(q))
     res = S.study(problem, configs, heights_value(height), imu_noise_value(imu_noise), relative)

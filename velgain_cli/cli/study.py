@@ -25,6 +25,7 @@ from velgain_cli.cli.common import (
     begin_outputs,
     bind_inputs,
     command_line,
+    load_problem,
     stderr_console,
     stdout_console,
     wrote,
@@ -71,7 +72,6 @@ def study(
     parameters within their bounds (and sums), scores each design with the spec's optimize:
     section, writes /designs and /score to -o (rerun to resume), prints the best design and
     each parameter's sensitivity; Ctrl-C stops, keeping finished batches."""
-    from velgain_cli import api
     from velgain_cli.design.study import run_study
     from velgain_cli.runtime import signals
     from velgain_cli.runtime.progress import progress_bar
@@ -80,7 +80,7 @@ def study(
     # -o is the study's own resumable file (rewritten whole as batches finish); the figure is
     # an output transaction of its own
     tx = begin_outputs([("-o", output), ("--plot", plot)], model, spec, force)
-    problem = api.load(model, spec)
+    problem = load_problem(model, spec)
     bind_inputs(tx, problem)
     try:
         with progress_bar(samples, "study") as tick:

@@ -25,6 +25,7 @@ from velgain_cli.cli.common import (
     begin_outputs,
     bind_inputs,
     command_line,
+    load_problem,
 )
 from velgain_cli.cli.core import app
 from velgain_cli.cli.map import MemoryOpt, _size, summary
@@ -61,7 +62,7 @@ def sweep(
     the position gain (integral of the velocity gain) along joint sweeps and paths."""
     import numpy as np
 
-    from velgain_cli import api, api_grid
+    from velgain_cli import api_grid
     from velgain_cli.runtime.progress import progress_bar
     from velgain_cli.values import parse_number, split_assignment
 
@@ -70,7 +71,7 @@ def sweep(
         raise InputError("--param: give exactly one of --param NAME=START:STOP:N or --path FILE")
     tx = begin_outputs([("-o", output), ("--plot", plot)], model, spec, force,
                        inputs=[("--path", path)])
-    problem = api.load(model, spec, level=level, balanced=balanced)
+    problem = load_problem(model, spec, level=level, balanced=balanced)
     bind_inputs(tx, problem)
     fixed = assignments(q)
     if path is not None:

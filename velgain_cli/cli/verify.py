@@ -15,6 +15,7 @@ from velgain_cli.cli.common import (
     SpecOpt,
     assignments,
     fmt,
+    load_problem,
     stdout_console,
 )
 from velgain_cli.cli.core import app
@@ -38,12 +39,11 @@ def verify(
     format_: Annotated[Format, typer.Option("--format", "-f", help="table or json.")] = Format.table,
 ) -> None:
     """Simulated impulse in MuJoCo against the computed gains; exit 1 past the tolerance."""
-    from velgain_cli import api
     from velgain_cli.verify import verify as run_verify
 
     if not tol > 0:
         raise InputError(f"--tol {tol}: must be > 0")
-    problem = api.load(model, spec, level=level, balanced=balanced)
+    problem = load_problem(model, spec, level=level, balanced=balanced)
     if height is None and config is None:
         qpos = problem.configuration(assignments(q))
     else:

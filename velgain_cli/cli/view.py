@@ -7,7 +7,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from velgain_cli.cli.common import BalancedOpt, LevelOpt, ModelArg, QOpt, SpecOpt, assignments
+from velgain_cli.cli.common import BalancedOpt, LevelOpt, ModelArg, QOpt, SpecOpt, assignments, load_problem
 from velgain_cli.cli.core import app
 
 
@@ -29,7 +29,6 @@ def view(
     ranked, the CoM velocity step as an arrow, a map to click. Ctrl-C stops it."""
     import sys
 
-    from velgain_cli import api
     from velgain_cli.errors import InputError
     from velgain_cli.view import serve
 
@@ -38,7 +37,7 @@ def view(
     fixed = assignments(q)
 
     def load(lv: bool, bal: bool):  # type: ignore[no-untyped-def]
-        return api.load(model, spec, level=lv, balanced=bal)
+        return load_problem(model, spec, level=lv, balanced=bal)
 
     def ready(addr) -> None:  # type: ignore[no-untyped-def]
         sys.stdout.write(f"velgain view: serving {addr.url} (Ctrl-C stops)\n")

@@ -150,6 +150,41 @@ def joint_couplings(model: mujoco.MjModel) -> tuple[JointCoupling, ...]:
     return tuple(out)
 
 
+def refuse_cycles(couplings: tuple[JointCoupling, ...], path: Path) -> None:
+    """Couplings through which a joint follows itself (URDF ``knee`` mimics ``hip`` and ``hip``
+    mimics ``knee``; a longer loop of mimics or joint equalities) leave no joint of the loop
+    free to set the others: refused, naming the joints, rather than leaving the robot with no
+    joint to balance with."""
+    by_dep = {c.dependent: c for c in couplings}
+    done: set[str] = set()
+    for start in by_dep:
+        trail: list[str] = []
+        on_trail: set[str] = set()
+        stack = [(start, iter(j for j in by_dep[start].joints[1:] if j in by_dep))]
+        trail.append(start)
+        on_trail.add(start)
+        while stack:
+            joint, nxt = stack[-1]
+            j = next(nxt, None)
+            if j is None:
+                stack.pop()
+                trail.pop()
+                on_trail.discard(joint)
+                done.add(joint)
+                continue
+            if j in on_trail:
+                loop = trail[trail.index(j):]
+                steps = ", ".join(f"'{a}' follows '{b}' ({by_dep[a].element})"
+                                  for a, b in zip(loop, loop[1:] + loop[:1]))
+                raise ModelError(f"{path}: a cycle of joint couplings: {steps}; every joint of "
+                                 "it follows another, so none is free to set them or to balance "
+                                 "with: remove one of these couplings")
+            if j not in done:
+                stack.append((j, iter(k for k in by_dep[j].joints[1:] if k in by_dep)))
+                trail.append(j)
+                on_trail.add(j)
+
+
 EQ_KIND = {
     int(mujoco.mjtEq.mjEQ_CONNECT): "connect",
     int(mujoco.mjtEq.mjEQ_WELD): "weld",

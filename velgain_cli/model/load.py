@@ -18,7 +18,12 @@ import mujoco
 import numpy as np
 
 from velgain_cli.errors import ModelError
-from velgain_cli.model.couplings import JointCoupling, _refuse_equalities, joint_couplings
+from velgain_cli.model.couplings import (
+    JointCoupling,
+    _refuse_equalities,
+    joint_couplings,
+    refuse_cycles,
+)
 from velgain_cli.model.finite import refuse_non_finite
 from velgain_cli.model.inertia import InertiaRepair, _compile_repaired, _finite_inertias
 from velgain_cli.model.messages import ModelWarning, _first_line_mujoco, _mujoco_warning
@@ -158,6 +163,7 @@ def _built(path: Path, kind: str, spec: mujoco.MjSpec, sha: str, file_mass: floa
     refuse_non_finite(model, path)
     _refuse_equalities(model, path)
     couplings = joint_couplings(model)
+    refuse_cycles(couplings, path)
     if couplings:
         notes.append(f"{path.name}: {len(couplings)} joint coupling(s): each dependent joint "
                      "follows the joints it is tied to (a coupling none of whose joints "

@@ -4,6 +4,7 @@ most a limit of bytes, and CSV streams as numbered lines in blocks (constant mem
 from __future__ import annotations
 
 import contextlib
+import errno
 import io
 import os
 import stat
@@ -29,6 +30,9 @@ def read_bounded(path: str | Path, where: str, limit: int = MAX_INPUT_BYTES,
     """
     p = str(path)
     if p == "-":
+        if stdin_closed():
+            raise error(f"{where} -: standard input is closed; pipe the text into velgain "
+                        "(... < FILE) or give the file's name instead of -")
         data = _read_limited(sys.stdin.buffer if hasattr(sys.stdin, "buffer") else sys.stdin,
                              limit, where, "standard input", error)
     else:
@@ -53,6 +57,18 @@ def read_bounded(path: str | Path, where: str, limit: int = MAX_INPUT_BYTES,
     except UnicodeDecodeError:
         raise error(f"{where} {p}: is not UTF-8 text") from None
     return text.removeprefix("\ufeff")
+
+
+def stdin_closed() -> bool:
+    """Whether standard input was closed when velgain started (its stand-in, or a stream whose
+    descriptor is gone, fails with EBADF)."""
+    try:
+        sys.stdin.fileno()
+    except OSError as e:
+        return e.errno == errno.EBADF
+    except (ValueError, AttributeError, io.UnsupportedOperation):
+        return False  # closed by the program, or no descriptor (a test's stand-in)
+    return False
 
 
 def _read_limited(fh, limit: int, where: str, name: str, error: type[Exception]):  # type: ignore[no-untyped-def]

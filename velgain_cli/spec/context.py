@@ -19,7 +19,7 @@ class _Ctx:
         self.source = source
 
     def err(self, where: str, msg: str) -> SpecError:
-        return SpecError(f"{self.source}: {where}: {msg}")
+        return SpecError(f"{self.source}: {where}: {msg}" if where else f"{self.source}: {msg}")
 
     def mapping(self, v: Any, where: str, allowed: tuple[str, ...]) -> dict:
         if not isinstance(v, dict):

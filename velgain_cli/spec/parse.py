@@ -73,6 +73,10 @@ def parse_spec(text: str, path: Path | None = None, source: str | None = None) -
         raise SpecError(f"{source}: {where}: YAML syntax error: {problem}") from None
     if raw is None:
         raw = {}
+    if not isinstance(raw, dict):
+        raise SpecError(f"{source}: the spec must be a mapping of keys ({', '.join(TOP_KEYS)}), "
+                        "not " + ("a list" if isinstance(raw, list)
+                                  else f"a single value ({_short(raw)})"))
     raw = ctx.mapping(raw, "", TOP_KEYS)
     schema = raw.get("schema", SCHEMA)
     if schema != SCHEMA:

@@ -154,8 +154,9 @@ KEYS: dict[str, Key] = {
                                      choices=("pos", "mass", "inertia", "ipos", "quat", "length")),
     "parameters.*.also[].index": Key("integer", "Coupled component."),
     # ---- check rules
-    "check[].joint": Key("string", "Balancing direction (joint, virtual joint or `best`); `-` "
-                         "for G_min."),
+    "check[].joint": Key("string", "Balancing direction (joint, virtual joint or `best`: the "
+                         "best combination, on a robot with two or more balancing joints; its "
+                         "G_omega and G_v only); `-` for G_min."),
     "check[].gain": Key("string", "The gain the rule tests (G_omega, G_v, G_m, G_o, G_min).",
                         "G_omega"),
     "check[].over": Key("map-of-ranges", "Region: joint or parameter → 'START:STOP:N'.", {}),
