@@ -247,5 +247,7 @@ def principal_radii(body: str, R: np.ndarray,
                     radii: list[tuple[float, np.ndarray]]) -> tuple[PrincipalRadius, ...]:
     """:class:`~velgain_cli.mapping.PrincipalRadius` records of (radius, body-frame axis) pairs,
     the foot body's world rotation ``R`` (3, 3) turning each axis into its world direction."""
-    return tuple(PrincipalRadius(float(r), body, tuple(float(x) for x in a),  # type: ignore[arg-type]
-                                 tuple(float(x) for x in R @ a)) for r, a in radii)
+    def v3(v: np.ndarray) -> tuple[float, float, float]:
+        return float(v[0]), float(v[1]), float(v[2])
+
+    return tuple(PrincipalRadius(float(r), body, v3(a), v3(R @ a)) for r, a in radii)
