@@ -73,6 +73,14 @@ def named_chain(*names: str, up: float = 1.0) -> str:
             + "</body>" * (len(names) + 1) + "</worldbody></mujoco>")
 
 
+#: a double pendulum on a point whose hip is limited to ±1 rad (a new user's trial model)
+DPL_XML = """<mujoco model="dpl"><compiler angle="radian"/><worldbody>
+ <body name="link1"><joint name="ankle" type="hinge" axis="0 1 0"/>
+  <inertial pos="0 0 0.5" mass="1" diaginertia="0.1 0.1 0.01"/>
+  <body name="link2" pos="0 0 1"><joint name="hip" type="hinge" axis="0 1 0" range="-1 1"/>
+   <inertial pos="0 0 0.5" mass="2" diaginertia="0.2 0.2 0.01"/></body></body></worldbody></mujoco>"""
+
+
 def rot2(a: float) -> np.ndarray:
     return np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
 

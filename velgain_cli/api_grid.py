@@ -36,9 +36,8 @@ from velgain_cli.grid import (
     zero_crossings,
     zero_crossings_series,
 )
-from velgain_cli.grid.axes import outside_limits
 from velgain_cli.grid.crossings import series_points
-from velgain_cli.model import limit_warnings, warn_model
+from velgain_cli.grid.limits import DOTTED, HATCHED, joint_columns, warn_limits
 from velgain_cli.names import MAP_EXTRAS, MAP_GAINS, POINT_THRESHOLD, field_key
 from velgain_cli.outputs.streamed import StreamedH5
 from velgain_cli.outputs.text import TableStream
@@ -57,7 +56,8 @@ class GridRun:
         zero: ``{(group, gain): (K, n_axes)}`` points where a scalar gain changes sign.
         zero_series: sweeps only: ``{(group, gain, series index): (K,)}`` positions along the
             swept axis, per curve.
-        position: ``{(group, gain): cumulative position gain}`` along joint sweeps and paths.
+        position: ``{(group, gain): cumulative position gain}`` along joint sweeps and paths:
+            (N[, d]), with a series (N, S[, d]), one integral along the swept axis per value.
     """
 
     problem: Problem
@@ -115,10 +115,7 @@ def _map_inputs(problem: Problem, x: AxisSpec, y: AxisSpec, gains: str | Sequenc
     if ax_x.name == ax_y.name:
         raise InputError(f"{arg('x')} and {arg('y')} both vary '{ax_x.name}'")
     base = base_configuration(problem, q, (ax_x, ax_y))
-    axis_names = {ax_x.name, ax_y.name}
-    warn_model(w for w in limit_warnings(problem.model, base) if w.split("'")[1] not in axis_names)
-    warn_model(f"map axis {a} passes the joint's limits (values outside them are hatched in the "
-               "figure)" for a in outside_limits(problem.model, (ax_x, ax_y)))
+    warn_limits(problem.model, base, (ax_x, ax_y), "map axis", HATCHED)
     return wanted, ax_x, ax_y, base
 
 
@@ -152,6 +149,32 @@ def sweep(problem: Problem, param: AxisSpec, series: AxisSpec | None = None,
     """Gains along one joint or spec parameter (IJRR Fig. 11 style), optionally one curve per
     value of a second one (``series``), with the position gain along a joint sweep.
     ``memory``: the memory budget, as for :func:`map`."""
+    wanted, axes, base = _sweep_inputs(problem, param, series, gains, q)
+    ax = axes[0]
+    chunk, budget = plan_grid(problem, axes, wanted, memory)
+    grid = run_grid(problem, axes, base, wanted, method, progress, workers=workers, chunk=chunk,
+                    budget=budget)
+    zs = zero_crossings_series(grid, wanted)
+    position = {}
+    if ax.kind == "joint" and ax.name in problem.actuated_names:
+        # the gains are per unit step of the sign-normalised direction: its coordinate is
+        # sign × the joint's own q, so the integral is the same however the file writes it.
+        # With a series, G is (N, S[, d]): as (N, 1, S[, d]) the series is a trailing axis of
+        # the integrand, one integral per series value, (N, S[, d])
+        sign = float(problem.sign[problem.actuated_names.index(ax.name)])
+        for gain in ("G_omega", "G_v"):
+            if (field_key(ax.name), gain) in grid.fields:
+                position[(field_key(ax.name), gain)] = position_gain(
+                    sign * ax.values[:, None], grid.get(field_key(ax.name), gain)[:, None])
+    return GridRun(problem, grid, wanted, zero=series_points(grid, zs), zero_series=zs,
+                   position=position)
+
+
+def _sweep_inputs(problem: Problem, param: AxisSpec, series: AxisSpec | None,
+                  gains: str | Sequence[str], q: Mapping[str, JointValue] | None
+                  ) -> tuple[tuple[str, ...], list[Axis], np.ndarray]:
+    """A sweep's gains, axes (the swept one, then the series) and base configuration; warnings
+    for joints (axes included) past the model's limits, as :func:`map` warns."""
     wanted = parse_gains(gains)
     ax = parse_axis(problem, param, arg("param"))
     axes = [ax]
@@ -160,21 +183,10 @@ def sweep(problem: Problem, param: AxisSpec, series: AxisSpec | None = None,
         if axes[1].name == ax.name:
             raise InputError(f"{arg('series', value=ax.name)}: the same name as {arg('param')}")
     base = base_configuration(problem, q, axes)
-    chunk, budget = plan_grid(problem, axes, wanted, memory)
-    grid = run_grid(problem, axes, base, wanted, method, progress, workers=workers, chunk=chunk,
-                    budget=budget)
-    zs = zero_crossings_series(grid, wanted)
-    position = {}
-    if ax.kind == "joint" and ax.name in problem.actuated_names and series is None:
-        # the gains are per unit step of the sign-normalised direction: its coordinate is
-        # sign × the joint's own q, so the integral is the same however the file writes it
-        sign = float(problem.sign[problem.actuated_names.index(ax.name)])
-        for gain in ("G_omega", "G_v"):
-            if (field_key(ax.name), gain) in grid.fields:
-                position[(field_key(ax.name), gain)] = position_gain(
-                    sign * ax.values[:, None], grid.get(field_key(ax.name), gain)[:, None])
-    return GridRun(problem, grid, wanted, zero=series_points(grid, zs), zero_series=zs,
-                   position=position)
+    warn_limits(problem.model, base, axes[:1], "sweep axis", HATCHED,
+                skip=[a.name for a in axes], stacklevel=4)
+    warn_limits(problem.model, None, axes[1:], "sweep series", DOTTED, stacklevel=4)
+    return wanted, axes, base
 
 
 def sweep_path(problem: Problem, qpos: np.ndarray, gains: str | Sequence[str] = MAP_GAINS,
@@ -186,6 +198,7 @@ def sweep_path(problem: Problem, qpos: np.ndarray, gains: str | Sequence[str] = 
     """
     wanted = parse_gains(gains)
     qpos = checked_qpos(problem, qpos)
+    warn_limits(problem.model, None, joint_columns(problem.model, qpos), "path joint")
     ev = evaluate(problem, qpos, method=method if len(qpos) > POINT_THRESHOLD else "jacobian")
     f = fields(problem, ev, wanted)
     grid = GridArrays((Axis("index", np.arange(len(qpos), dtype=float), "path", "-"),), f,
@@ -240,14 +253,10 @@ def sweep_to_text(problem: Problem, param: AxisSpec, out: TextIO, fmt: str,
     """A joint sweep's table (``sweep -f csv|json``) computed and written block by block: the
     same rows as :func:`~velgain_cli.outputs.text.stream_grid` of :func:`sweep`, in memory
     bounded by the budget whatever the number of points. Returns the number of rows."""
-    wanted = parse_gains(gains)
-    axes = [parse_axis(problem, param, arg("param"))]
-    if series is not None:
-        axes.append(parse_axis(problem, series, arg("series")))
+    wanted, axes, base = _sweep_inputs(problem, param, series, gains, q)
     if any(a.kind != "joint" for a in axes):
         raise ArgumentError(f"{arg('param')}: sweep_to_text streams sweeps over joints; a "
                             "parameter axis goes through sweep()")
-    base = base_configuration(problem, q, axes)
     budget = budget_of(memory)
     return sweep_in_blocks(problem, axes, base, wanted, method, progress, workers, budget,
                            TableStream(out, fmt, axes, workers))

@@ -21,6 +21,7 @@ import numpy as np
 from velgain_cli.errors import SpecError, UnknownName
 from velgain_cli.evaluate import checked_qpos
 from velgain_cli.grid import check_size, make_axis, run_grid, zero_crossings_1d
+from velgain_cli.grid.limits import warn_limits
 from velgain_cli.names import ZERO_TOL
 from velgain_cli.problem import Problem
 from velgain_cli.spec import CheckRule
@@ -104,6 +105,7 @@ def run_rule(problem: Problem, i: int, rule: CheckRule, base_qpos: np.ndarray) -
         def coords(i: int) -> dict[str, float]:
             return {}
     else:
+        warn_limits(problem.model, None, axes, f"{where}.over")
         grid = run_grid(problem, axes, base_qpos, gains)
         key = ("G_min", rule.norm) if rule.gain == "G_min" else (_key(problem, rule), rule.gain)
         vals = grid.fields[key]
@@ -165,6 +167,9 @@ def run_checks(problem: Problem, base_qpos: np.ndarray) -> list[RuleResult]:
     if not problem.spec.check:
         raise SpecError(f"{problem.spec.path or 'spec'}: check: the spec has no rules to check")
     base_qpos = checked_qpos(problem, base_qpos, "base_qpos", many=False)
+    # the base's joints past their limits, those every rule varies aside (warned per rule)
+    varied = set.intersection(*({n for n, _ in r.over} for r in problem.spec.check))
+    warn_limits(problem.model, base_qpos, skip=varied)
     return [run_rule(problem, i, r, base_qpos) for i, r in enumerate(problem.spec.check)]
 
 

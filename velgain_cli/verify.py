@@ -27,6 +27,7 @@ from velgain_cli.dynamics import PointDynamics
 from velgain_cli.errors import ModelError
 from velgain_cli.evaluate import checked_qpos, evaluate
 from velgain_cli.gainmath import velocity_gains
+from velgain_cli.grid.limits import warn_limits
 from velgain_cli.mapping import add_connect, add_joint_tie, add_linear_tie, sim_options
 from velgain_cli.model import joint_dofs, joint_id, joint_qpos
 from velgain_cli.problem import Problem
@@ -244,6 +245,7 @@ def impulse_scale(problem: Problem, q: np.ndarray, name: str, preloaded: bool,
 def verify(problem: Problem, qpos: np.ndarray, dt: float = DT) -> list[Check]:
     """Compare simulated and computed G_v, G_omega for every actuated joint at ``qpos``."""
     qpos = checked_qpos(problem, qpos, many=False)
+    warn_limits(problem.model, qpos)
     ev = evaluate(problem, qpos[None, :], method="jacobian")
     q = ev.qpos[0]
     m0 = problem.model

@@ -33,6 +33,7 @@ from velgain_cli.balance.simulate import BalanceRun, balance
 from velgain_cli.balance.start import check_joint, for_balance, with_best
 from velgain_cli.errors import InputError
 from velgain_cli.grid.axes import AxisSpec, parse_axis
+from velgain_cli.grid.limits import warn_limits
 from velgain_cli.model import joint_kind
 from velgain_cli.outputs.records import joint_values, json_number
 from velgain_cli.problem import Problem
@@ -126,6 +127,7 @@ def controller_export(problem: Problem, qpos: np.ndarray, joint: str, tau: float
                              f"(one of {', '.join(problem.actuated_names)}), not "
                              + ("the passive joint" if ax.name == passive else "a model parameter"))
         m = problem.model
+        warn_limits(m, base, (ax,), "controller schedule")
         col = int(m.jnt_qposadr[m.joint(ax.name).id])
         name, unit_s, postures = ax.name, ax.units, []
         for v in ax.values:

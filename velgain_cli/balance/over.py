@@ -27,6 +27,7 @@ from velgain_cli.balance.start import BEST, for_balance
 from velgain_cli.design.backend import Backend, ProblemKey, problem_for, remember_problem
 from velgain_cli.errors import CannotBalance, InputError
 from velgain_cli.grid.axes import Axis, AxisSpec, parse_axis
+from velgain_cli.grid.limits import warn_limits
 from velgain_cli.problem import Problem
 from velgain_cli.runtime.signals import checkpoint
 
@@ -260,6 +261,7 @@ def balance_over(problem: Problem, qpos: np.ndarray, joint: str, over: Sequence[
                              f"({', '.join(problem.actuated_names)})")
     if len(axes) == 2 and axes[0].name == axes[1].name:
         raise InputError(f"{arg('over')} {axes[0].name}: the same joint twice")
+    warn_limits(m, np.asarray(qpos, float), axes, "balance grid axis")
     names = tuple(FIELDS) + (tuple(PUSH_FIELDS) if largest_push else ())
     if joint == BEST and BEST not in problem.direction_names:  # chosen again at every point
         names += tuple(COMBINATION + n for n in problem.actuated_names)

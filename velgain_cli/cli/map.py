@@ -99,6 +99,7 @@ def map_cmd(
         if why:
             raise InputError(f"--plot-gain {plot_gain}: nothing to draw: {why}")
     fixed = assignments(q)
+    marks = _marks(problem, x, y, mark, fixed)  # checked before the map is computed
     if output is not None and plot is None and format_ is None and not mark:
         from velgain_cli.api_grid import can_stream, map_to_h5
 
@@ -113,7 +114,6 @@ def map_cmd(
     with progress_bar(_size(problem, x, y), f"map {x.rpartition('=')[0]} x {y.rpartition('=')[0]}") as tick:
         run = api_grid.map(problem, x, y, wanted, fixed, method.value, tick, workers=None,
                       memory=memory)
-    marks = _marks(problem, run, mark, fixed)
     with tx:
         if output is not None:
             from velgain_cli.outputs.h5 import write_h5
@@ -153,11 +153,16 @@ def _size(problem: Any, *axes: str) -> int:
     return n
 
 
-def _marks(problem: Any, run: Any, mark: list[str] | None, fixed: dict) -> list:
+def _marks(problem: Any, x: str, y: str, mark: list[str] | None, fixed: dict) -> list:
+    """The ``--mark`` configurations ``[(label, x, y, qpos or None)]``, each a point of the map
+    (one outside its ranges is refused)."""
+    from velgain_cli.grid import check_within, parse_axis
     from velgain_cli.values import parse_number, split_assignment
 
-    ax_x, ax_y = run.axes
-    base = problem.configuration(fixed) if mark else None
+    if not mark:
+        return []
+    ax_x, ax_y = parse_axis(problem, x, "--x"), parse_axis(problem, y, "--y")
+    base = problem.configuration(fixed)
     marks = []
     for item in mark or []:
         lab, val = split_assignment(item, "--mark")
@@ -166,8 +171,9 @@ def _marks(problem: Any, run: Any, mark: list[str] | None, fixed: dict) -> list:
             raise InputError(f"--mark {item}: expected LABEL=X:Y (values of {ax_x.name} and "
                              f"{ax_y.name})")
         mx, my = (parse_number(v, f"--mark {lab}") for v in parts)
+        check_within((ax_x, ax_y), (mx, my), f"--mark {item}")
         qm = None
-        if ax_x.kind == ax_y.kind == "joint" and base is not None:
+        if ax_x.kind == ax_y.kind == "joint":
             m = problem.model
             qm = base.copy()
             qm[m.jnt_qposadr[m.joint(ax_x.name).id]] = mx

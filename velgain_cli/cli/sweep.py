@@ -124,9 +124,13 @@ def sweep(
         return
     if path is None:
         summary(problem, run, output, plot)
+    ser_axis = run.axes[1] if len(run.axes) > 1 else None
     for (g, gain), P in run.position.items():
-        total = np.array2string(np.asarray(P[-1]), precision=6)
-        typer.echo(f"position gain {label.format(g=g, gain=gain)}: {total}")
+        totals = np.asarray(P[-1])  # (S[, d]) with a series: one position gain per curve
+        for j, at in enumerate([""] if ser_axis is None else
+                               [f" at {ser_axis.name} = {v:.4g}" for v in ser_axis.values]):
+            total = np.array2string(totals if ser_axis is None else totals[j], precision=6)
+            typer.echo(f"position gain {label.format(g=g, gain=gain)}{at}: {total}")
 
 
 def _joint_axes(problem, names: list[str]) -> bool:  # type: ignore[no-untyped-def]

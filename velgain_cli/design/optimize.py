@@ -40,6 +40,7 @@ def optimize(problem: Problem, progress: Callable[[int, float], None] | None = N
     """
     backend = Backend(workers, scheduler)
     d = Design(problem)
+    d.warn_limits()
     opt = d.opt
     if opt.method != "differential-evolution" and not backend.local:
         raise InputError(f"{arg('workers')}/{arg('scheduler')}: {problem.spec.path}: optimize.method is "

@@ -17,6 +17,7 @@ import numpy as np
 from velgain_cli.errors import SpecError, UnknownName
 from velgain_cli.evaluate import evaluate
 from velgain_cli.grid import check_size, make_axis
+from velgain_cli.grid.limits import warn_limits
 from velgain_cli.names import ZERO_TOL
 from velgain_cli.parameters import current_value, with_values
 from velgain_cli.problem import Problem
@@ -46,6 +47,8 @@ class Design:
         self.names = self.free + list(self.dependent)
         self.bounds = np.array([self.params[n].bounds for n in self.free])
         self.regions = []
+        #: (where, axes) of each region, for :meth:`warn_limits`
+        self.region_axes: list[tuple[str, list]] = []
         for i, r in enumerate(opt.regions):
             ranges = [(n, parse_range(t, f"{where}.regions[{i}].over.{n}")) for n, t in r.over]
             check_size(problem, None, ("G_omega",), where=f"{where}.regions[{i}]",
@@ -55,9 +58,16 @@ class Design:
             for a in axes:
                 if a.kind != "joint":
                     raise SpecError(f"{where}.regions[{i}].over.{a.name}: regions span joints")
+            self.region_axes.append((f"{where}.regions[{i}].over", axes))
             grids = np.meshgrid(*[a.values for a in axes], indexing="ij")
             self.regions.append(([a.name for a in axes], [g.ravel() for g in grids], r.weight))
         self.evaluations = 0
+
+    def warn_limits(self) -> None:
+        """Warn of the regions whose joints pass the model's limits (once, where the run
+        starts: a worker process builds its own Design without warning)."""
+        for where, axes in self.region_axes:
+            warn_limits(self.problem.model, None, axes, where, stacklevel=4)
 
     def _solve_sums(self, sums: tuple, where: str) -> None:
         """Sums are linear equalities: pick one parameter per sum to solve for (the last one

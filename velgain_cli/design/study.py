@@ -241,6 +241,7 @@ def run_study(problem: Problem, samples: int, seed: int = 0, method: str = "sobo
     check_samples(samples, seed, method)
     backend = Backend(workers, scheduler)
     d = Design(problem)
+    d.warn_limits()
     check_memory(samples, method, len(d.names), len(d.regions))
     smp = sample(d, samples, method, seed)
     N, P = smp.designs.shape

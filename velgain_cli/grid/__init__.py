@@ -10,7 +10,15 @@ give them), :mod:`~velgain_cli.grid.run` (a grid's results in memory),
 an output writer).
 """
 
-from velgain_cli.grid.axes import Axis, AxisSpec, base_configuration, make_axis, parse_axis, parse_gains
+from velgain_cli.grid.axes import (
+    Axis,
+    AxisSpec,
+    base_configuration,
+    check_within,
+    make_axis,
+    parse_axis,
+    parse_gains,
+)
 from velgain_cli.grid.blocks import Sink, StreamedMap, map_in_blocks, sweep_in_blocks
 from velgain_cli.grid.crossings import (
     ColumnCrossings,
@@ -25,7 +33,7 @@ from velgain_cli.grid.summary import SummaryRow, SummaryStats, status_counts, su
 
 __all__ = ["Axis", "AxisSpec", "ColumnCrossings", "GridArrays", "Sink", "StreamedMap", "SummaryRow",
            "SummaryStats",
-           "base_configuration", "check_size", "crossable", "make_axis", "map_in_blocks",
+           "base_configuration", "check_size", "check_within", "crossable", "make_axis", "map_in_blocks",
            "parse_axis", "parse_gains", "plan_grid", "position_gain", "run_grid", "status_counts",
            "summary_rows", "sweep_in_blocks", "zero_crossings", "zero_crossings_1d",
            "zero_crossings_2d", "zero_crossings_series"]

@@ -99,29 +99,22 @@ def base_configuration(problem: Problem, q: Mapping[str, JointValue] | None,
     return problem.configuration(fixed)
 
 
-def axis_limits(model, axis) -> tuple[float, float] | None:
-    """(lower, upper) of a joint axis whose joint the model limits, None otherwise."""
-    if getattr(axis, "kind", "") != "joint":
-        return None
-    j = joint_id(model, axis.name)
-    if not model.jnt_limited[j] or joint_kind(model, j) not in ("hinge", "slide"):
-        return None
-    lo, hi = (float(v) for v in model.jnt_range[j])
-    return lo, hi
+def check_within(axes: Sequence[Axis], point: Sequence[float], what: str) -> None:
+    """Refuse ``point`` (one value per axis) outside the axes' ranges (``what``: the point, as
+    the message names it: ``--mark B=5:5``); the ends themselves are inside.
+
+    Raises:
+        InputError: a value below the smallest or above the largest of its axis's values.
+    """
+    for a, v in zip(axes, point):
+        lo, hi = float(np.min(a.values)), float(np.max(a.values))
+        tol = 1e-9 * max(1.0, hi - lo)
+        if not lo - tol <= float(v) <= hi + tol:
+            ranges = ", ".join(f"{b.name} = {float(np.min(b.values)):.4g}.."
+                               f"{float(np.max(b.values)):.4g} {b.units}" for b in axes)
+            raise InputError(f"{what}: {a.name} = {float(v):.4g} is outside the map ({ranges}); "
+                             "a mark is a point of the map")
 
 
-def outside_limits(model, axes) -> list[str]:
-    """One phrase per axis whose values pass its joint's limits ('' list when none does)."""
-    out = []
-    for a in axes:
-        lim = axis_limits(model, a)
-        if lim is None:
-            continue
-        v = np.asarray(a.values, float)
-        if v.min() < lim[0] - 1e-9 or v.max() > lim[1] + 1e-9:
-            out.append(f"{a.name} [{lim[0]:.4g}, {lim[1]:.4g}] {a.units}")
-    return out
-
-
-__all__ = ["Axis", "AxisSpec", "axis_limits", "base_configuration", "make_axis",
-           "outside_limits", "parse_axis", "parse_gains"]
+__all__ = ["Axis", "AxisSpec", "base_configuration", "check_within", "make_axis", "parse_axis",
+           "parse_gains"]

@@ -4,6 +4,8 @@ ranges (warned about, not refused)."""
 
 from __future__ import annotations
 
+from collections.abc import Collection
+
 import mujoco
 import numpy as np
 
@@ -68,11 +70,14 @@ def joint_qpos(model: mujoco.MjModel, jid: int) -> np.ndarray:
     return np.arange(a, a + n)
 
 
-def limit_warnings(model: mujoco.MjModel, qpos: np.ndarray) -> list[str]:
-    """Joints of 1-DoF type whose value in ``qpos`` lies outside their range (warn, don't refuse)."""
+def limit_warnings(model: mujoco.MjModel, qpos: np.ndarray,
+                   skip: Collection[str] = ()) -> list[str]:
+    """Joints of 1-DoF type whose value in ``qpos`` lies outside their range (warn, don't refuse);
+    ``skip``: names of joints not to report (the axes of a run, whose values replace qpos's)."""
     out = []
     for j in range(model.njnt):
-        if not model.jnt_limited[j] or joint_kind(model, j) not in ("hinge", "slide"):
+        if not model.jnt_limited[j] or joint_kind(model, j) not in ("hinge", "slide") \
+                or model.joint(j).name in skip:
             continue
         lo, hi = model.jnt_range[j]
         v = float(qpos[model.jnt_qposadr[j]])

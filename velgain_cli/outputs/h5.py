@@ -295,12 +295,15 @@ def write_h5_extras(f, out: H5Grid, axes: list[str], zero: dict | None,
         ds.attrs["axes"] = axes
         ds.attrs["meaning"] = "points where the gain changes sign (balancing impossible)"
     for (group, gain), arr in (position or {}).items():
-        ds = out.dataset(f"position_gain/{h5_name(group)}/{gain}", arr.shape[1:], arr.dtype,
-                         ndim=1, sample=arr)
+        # shaped by the run's axes like the gains (a series: one integral per value, along
+        # the first axis), plus a vector gain's components
+        n = len(out.shape)
+        ds = out.dataset(f"position_gain/{h5_name(group)}/{gain}", arr.shape[n:], arr.dtype,
+                         ndim=n, sample=arr)
         _name_group(f[f"position_gain/{h5_name(group)}"], group, problem)
         ds[...] = arr
         ds.attrs["total"] = arr[-1] if arr.ndim == 1 else arr[-1].tolist()
-        ds.attrs["meaning"] = "cumulative integral of the velocity gain along the axis"
+        ds.attrs["meaning"] = "cumulative integral of the velocity gain along the first axis"
 
 
 def _name_group(g, key: str, problem: Problem) -> None:  # type: ignore[no-untyped-def]

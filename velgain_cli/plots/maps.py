@@ -9,10 +9,10 @@ import numpy as np
 
 from velgain_cli.dynamics import subtree_bodies
 from velgain_cli.errors import InputError
-from velgain_cli.grid.axes import outside_limits
+from velgain_cli.grid.axes import check_within
 from velgain_cli.names import UNITS
 from velgain_cli.plots._mpl import _legend, _mesh, _plt, _save, band_plot, band_scale
-from velgain_cli.plots.panels import choose_panels, hatch_outside
+from velgain_cli.plots.panels import choose_panels, hatch_outside, limits_note
 from velgain_cli.problem import Problem
 
 
@@ -36,8 +36,10 @@ def map_figure(problem: Problem, grid, gain: str, target, marks=None, title: str
             to the data, one scale for every panel: :func:`band_scale`).
         directions: ``--directions``: the names to draw (``best``: the best combination).
     """
-    plt = _plt()
     ax_x, ax_y = grid.axes
+    for lab, mx, my, _ in marks or []:  # a mark off the map would stretch its axes
+        check_within((ax_x, ax_y), (mx, my), f"marks {lab}")
+    plt = _plt()
     note = ""
     if gain == "G_min":
         panels = [(("G_min", k), f"G_min ({'∞' if k == 'inf' else k}-norm)")
@@ -84,8 +86,7 @@ def map_figure(problem: Problem, grid, gain: str, target, marks=None, title: str
     fig.suptitle(title or f"{problem.loaded.path.name}: {gain}", fontsize=11)
     notes = [note] if note else []
     if hatched:
-        notes.append("hatched //: past the model's joint limits (" + "; ".join(
-            outside_limits(problem.model, (ax_x, ax_y))) + "), dashed: the limits")
+        notes.append(limits_note(problem.model, (ax_x, ax_y)))
     if notes:
         fig.text(0.01, 0.005, "\n".join(notes), fontsize=7, ha="left", va="bottom", wrap=True)
     bottom = 0.03 * len(notes) / max(nrow, 1) + (0.02 if notes else 0.0)

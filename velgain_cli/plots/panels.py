@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from velgain_cli.errors import InputError, UnknownName
-from velgain_cli.grid.axes import axis_limits
+from velgain_cli.grid.limits import axis_limits, outside_limits
 from velgain_cli.names import field_key
 
 #: The most panels a map figure draws (the best combination included).
@@ -72,11 +72,12 @@ def choose_panels(directions: Sequence[str], grid, gain: str,
 
 
 def hatch_outside(ax, axis_x, axis_y, model) -> bool:
-    """Hatch ('//') the parts of a panel past the joint limits of its axes, the limits drawn as
-    dashed lines; True where anything was hatched."""
+    """Hatch ('//') the parts of a panel past the joint limits of its axes (``axis_y`` None: a
+    sweep's panel, its x axis only), the limits drawn as dashed lines; True where anything was
+    hatched."""
     drew = False
     for k, a in enumerate((axis_x, axis_y)):
-        lim = axis_limits(model, a)
+        lim = None if a is None else axis_limits(model, a)
         if lim is None:
             continue
         v = np.asarray(a.values, float)
@@ -98,4 +99,12 @@ def hatch_outside(ax, axis_x, axis_y, model) -> bool:
     return drew
 
 
-__all__ = ["MAX_PANELS", "choose_panels", "hatch_outside", "informative"]
+def limits_note(model, axes) -> str:
+    """The figure's note on what :func:`hatch_outside` drew ('' when no axis passes its joint's
+    limits)."""
+    past = outside_limits(model, axes)
+    return ("hatched //: past the model's joint limits (" + "; ".join(past)
+            + "), dashed: the limits") if past else ""
+
+
+__all__ = ["MAX_PANELS", "choose_panels", "hatch_outside", "informative", "limits_note"]

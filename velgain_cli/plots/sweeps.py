@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from velgain_cli.grid.limits import axis_limits, outside_limits
 from velgain_cli.names import SHORT_UNITS, UNITS, field_key
 from velgain_cli.plots._mpl import _plt, _save
+from velgain_cli.plots.panels import hatch_outside, limits_note
 from velgain_cli.problem import Problem
 
 #: Up to this many ``--series`` values get a legend; more get a colour bar.
@@ -24,8 +26,11 @@ def sweep_figure(problem: Problem, grid, gains: list[str], target, position=None
     Without a second axis: one panel per gain, one line per direction, the legend outside on
     the right. With a second axis (``--series``): small multiples — one column per direction,
     one row per gain — with one curve per series value: up to :data:`FEW_SERIES` values named
-    in a legend, more coloured along a colour bar, so that many series stay readable. Vector
-    gains of spatial robots are drawn as their norm.
+    in a legend, more coloured along a colour bar, so that many series stay readable; the
+    position gains one row each, in the swept direction's column. Vector gains of spatial robots
+    are drawn as their norm. Values of the swept joint past the model's limits are hatched as on
+    a map (:func:`~velgain_cli.plots.panels.hatch_outside`), the curves of series values past
+    their joint's limits dotted; a note says so.
     """
     plt = _plt()
     ax0 = grid.axes[0]
@@ -73,6 +78,8 @@ def sweep_figure(problem: Problem, grid, gains: list[str], target, position=None
             a.grid(alpha=0.3)
             a.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
         axs[-1, 0].set_xlabel(xl)
+        for a in axs[:, 0]:
+            hatch_outside(a, ax0, None, problem.model)
     else:
         from matplotlib.cm import ScalarMappable
         from matplotlib.colors import Normalize
@@ -89,8 +96,13 @@ def sweep_figure(problem: Problem, grid, gains: list[str], target, position=None
         else:
             def colour(j: int):  # noqa: ANN202
                 return cmap(norm(sv[j]))
-        fig, axs = plt.subplots(len(gains), len(groups),
-                                figsize=(3.6 * len(groups) + 1.4, 2.9 * len(gains) + 0.8),
+        lim = axis_limits(problem.model, series)
+        past = np.zeros(len(sv), bool) if lim is None else \
+            (sv < lim[0] - 1e-9) | (sv > lim[1] + 1e-9)
+        pos = list((position or {}).items())
+        rows = len(gains) + len(pos)
+        fig, axs = plt.subplots(rows, len(groups),
+                                figsize=(3.6 * len(groups) + 1.4, 2.9 * rows + 0.8),
                                 squeeze=False, sharex=True)
         for r, gain in enumerate(gains):
             for c, g in enumerate(groups):
@@ -101,7 +113,9 @@ def sweep_figure(problem: Problem, grid, gains: list[str], target, position=None
                 Z, vec = curve(g, gain)
                 for j in range(Z.shape[1]):
                     a.plot(ax0.values, Z[:, j], color=colour(j), lw=1.2,
-                           label=f"{series.name} = {sv[j]:.4g} {series.units}")
+                           ls=":" if past[j] else "-",
+                           label=f"{series.name} = {sv[j]:.4g} {series.units}"
+                           + (" (past its limits)" if past[j] else ""))
                     for zx in (zero or {}).get((g, gain, j), []):
                         a.plot([zx], [0.0], "x", color="k", ms=6, mew=1.5)
                 a.axhline(0, color="0.5", lw=0.8)
@@ -110,8 +124,27 @@ def sweep_figure(problem: Problem, grid, gains: list[str], target, position=None
                     a.set_title("best combination" if g == "best" else g, fontsize=10)
                 if c == 0:
                     a.set_ylabel(_ylabel(gain, vec))
-                if r == len(gains) - 1:
+                if r == rows - 1:
                     a.set_xlabel(xl)
+        for r, ((g, gain), P) in enumerate(pos, start=len(gains)):
+            for c, col in enumerate(groups):
+                a = axs[r, c]
+                if col != g:
+                    a.axis("off")
+                    continue
+                P = np.asarray(P)  # (N, S[, d]): one integral per series value
+                for j in range(P.shape[1]):
+                    Pj = P[:, j]
+                    a.plot(ax0.values, np.linalg.norm(Pj, axis=-1) if Pj.ndim > 1 else Pj,
+                           color=colour(j), lw=1.2, ls=":" if past[j] else "-")
+                a.set_title(f"position gain of {g}", fontsize=10)
+                a.set_ylabel(f"from {gain} [{'m' if gain == 'G_v' else 'rad'}]")
+                a.grid(alpha=0.3)
+                if r == rows - 1:
+                    a.set_xlabel(xl)
+        for a in axs.flat:
+            if a.axison:
+                hatch_outside(a, ax0, None, problem.model)
         if few:
             h, lab = axs[0, 0].get_legend_handles_labels()
             fig.legend(h, lab, loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8,
@@ -120,7 +153,14 @@ def sweep_figure(problem: Problem, grid, gains: list[str], target, position=None
             fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=axs, shrink=0.8,
                          label=f"{series.name} [{series.units}] (one curve per value)")
     fig.suptitle(title or f"{problem.loaded.path.name}: sweep of {ax0.name}", fontsize=11)
+    notes = [limits_note(problem.model, (ax0,))]
+    if series is not None and outside_limits(problem.model, (series,)):
+        notes.append(f"dotted curves: {series.name} past its joint's limits ("
+                     + "; ".join(outside_limits(problem.model, (series,))) + ")")
+    notes = [n for n in notes if n]
+    if notes:
+        fig.text(0.01, 0.005, "\n".join(notes), fontsize=7, ha="left", va="bottom", wrap=True)
     if series is None or few:
-        fig.tight_layout()
+        fig.tight_layout(rect=(0, 0.025 * len(notes) + (0.01 if notes else 0.0), 1, 1))
     _save(fig, target)
     plt.close(fig)
