@@ -226,10 +226,11 @@ ARMATURE_XML = """<mujoco><compiler angle="radian"/><worldbody><site name="ancho
 
 
 def erd_urdf(name: str) -> Path:
-    """The installed file of an example-robot-data URDF by its file name."""
+    """The installed file of an example-robot-data URDF by its file name (in a robot's
+    ``urdf/`` folder, or ``robots/`` as Talos's)."""
     dist = importlib.metadata.distribution("example-robot-data")
     for f in dist.files or []:
-        if str(f).endswith(f"/urdf/{name}"):
+        if str(f).endswith((f"/urdf/{name}", f"_data/robots/{name}")):
             return Path(str(dist.locate_file(f)))
     raise FileNotFoundError(name)
 

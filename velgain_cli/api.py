@@ -88,7 +88,8 @@ def gains(problem: Problem, q: Mapping[str, JointValue] | None = None, method: s
     Args:
         q: joint values, ``{name: value}`` [rad, m]; text such as ``"30deg"`` also works; ball
             and free joints take sequences in MuJoCo's qpos order. Unset joints keep the
-            model's reference value.
+            model's reference value (a stance's raised legs: its default configuration,
+            the first of ``stance.configs``; the record's ``stance_pose`` names it).
         method: ``jacobian`` (Eq. 22), ``direct`` (Eq. 20) or ``augmented`` (Eqs. 23–24).
         v: joint velocities before the impulse [rad/s] (gyroscopic gains, Sec. 8).
     """
@@ -99,6 +100,7 @@ def gains(problem: Problem, q: Mapping[str, JointValue] | None = None, method: s
     if problem.spec.spinning or v:
         _add_gyroscopic(problem, ev.qpos[0], rec, v or {})
     rec.update(contact_info(problem, ev.qpos[0], ev))
+    rec.update(problem.mapping.pose_report(ev.qpos[0]))
     return GainsResult(problem, ev.qpos[0], ev, rec)
 
 

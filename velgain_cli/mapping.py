@@ -266,6 +266,12 @@ class Mapping(abc.ABC):
         user's joint values (``Problem.configuration``); default: ``q`` unchanged."""
         return q
 
+    def defaults(self) -> dict[str, float]:
+        """Joint values [rad, m] a configuration starts from, on top of the model's reference,
+        where the user gives none (``Problem.configuration``; a stance's raised legs stand in
+        its default configuration); default: none."""
+        return {}
+
     # ---- hooks for reports and verification ---------------------------------------------------
 
     def contact_radius(self, q: np.ndarray) -> float | None:
@@ -308,6 +314,11 @@ class Mapping(abc.ABC):
         configurations (N, nq) where the mapping turns the base itself (``level``,
         ``balanced``), else None."""
         return None
+
+    def pose_report(self, q: np.ndarray) -> dict:
+        """Keys for a gains record saying where the mapping placed the robot at ``q`` (nq,)
+        (a stance: ``stance_pose``, its configuration and torso height); default: none."""
+        return {}
 
     def base_pose(self, q: np.ndarray) -> dict | None:
         """The floating base's pose at the analysed configuration ``q`` (nq,) — ``{joint,

@@ -107,7 +107,8 @@ class Problem:
     def configuration(self, assignments: AbcMapping[str, JointValue] | None = None,
                       where: str | None = None) -> np.ndarray:
         """qpos (nq,) from ``{joint: value}`` (text, a number [rad, m] or a sequence for ball and
-        free joints); unset joints keep the model's reference value, or an MJCF keyframe's
+        free joints); unset joints keep the mapping's defaults (:meth:`Mapping.defaults`: a
+        stance's default configuration), else the model's reference value, or an MJCF keyframe's
         (``{"key": NAME}``: the joint values given apply on top of it; a joint named ``key``
         is set as a joint instead); the mapping completes it (:meth:`Mapping.complete`: a
         stance solves its supporting legs). ``where`` names the argument in errors (default
@@ -120,6 +121,9 @@ class Problem:
         if KEY in assignments and mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, KEY) < 0:
             q = keyframe_qpos(self.model, str(assignments.pop(KEY)).strip(),
                               arg("q", KEY) if where is None else f"{where} {KEY}", self.loaded.kind)
+        else:
+            for name, v in self.mapping.defaults().items():
+                q[mdl.joint_qpos(self.model, mdl.joint_id(self.model, name))] = v
         tied = {c.dependent: c for c in self.loaded.couplings}
         for name, text in assignments.items():
             at = arg("q", name) if where is None else f"{where} {name}"

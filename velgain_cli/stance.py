@@ -22,6 +22,7 @@ from velgain_cli.bind import bind, build_problem
 from velgain_cli.errors import InputError, UnknownName, Unreachable
 from velgain_cli.evaluate import evaluate
 from velgain_cli.grid import Axis, GridArrays
+from velgain_cli.mappings.stance import check_support
 from velgain_cli.model import MODELS_DIR, joint_id, limit_warnings, load_model, resolve_model
 from velgain_cli.outputs.h5 import write_h5 as write
 from velgain_cli.problem import Problem, joint_value
@@ -46,13 +47,17 @@ def row_configuration(problem: Problem, height: float | None,
                       values: Mapping[str, float] | None = None) -> np.ndarray:
     """qpos (nq,) of a stance row: the torso at ``height`` [m] (None: the free joint's height
     of the model's reference, else the seeds' standing height, as ``Problem.configuration``),
-    the other joints at ``values`` — solved as :func:`study` solves a row."""
+    the other joints at ``values`` on the model's reference (``{}``: the reference; the default
+    configuration is ``problem.mapping.defaults()``) — solved as :func:`study` solves a row."""
     mp = problem.mapping
     if problem.spec.contact is None or problem.spec.contact.type != "stance":
         raise InputError(f"{arg('height')}/{arg('config')}: the spec's contact is not a stance "
                          "(type: stance, support: [FOOT_A, FOOT_B])")
-    if height is None:
-        return problem.configuration(dict(values or {}))
+    if height is None:  # the default configuration's joints back at the model's reference
+        m = problem.model  # first, so that a named configuration stands as its rows do
+        reset = {j: float(m.qpos0[int(m.jnt_qposadr[joint_id(m, j)])])
+                 for j in problem.mapping.defaults()}
+        return problem.configuration({**reset, **(values or {})})
     if not height > 0:
         raise InputError(f"{arg('height', value=f'{height:g}')}: must be > 0 m")
     return mp.configuration(float(height), values)  # type: ignore[attr-defined]
@@ -71,12 +76,12 @@ def load(model: str | Path | None, spec: str | Path | None = None,
                          f"with a stance contact (presets: {', '.join(pre) or 'none'})")
     if spec is None:
 
-        assert support is not None
+        assert support is not None and model is not None
+        loaded = load_model(resolve_model(model), floating_base=True)
+        check_support(loaded.model, support, arg("support", value=",".join(support)), False)
         s = Spec(floating_base=True, contact=Contact("stance", support=(support[0], support[1]),
                                                      torso=torso))
-
-        assert model is not None
-        return bind(load_model(resolve_model(model), floating_base=True), s)
+        return bind(loaded, s)
     p = build_problem(model, spec)
     if support is None and torso is None:
         if p.spec.contact is None or p.spec.contact.type != "stance":
@@ -86,6 +91,7 @@ def load(model: str | Path | None, spec: str | Path | None = None,
     c = p.spec.contact if p.spec.contact is not None and p.spec.contact.type == "stance" \
         else Contact("stance")
     if support is not None:
+        check_support(p.model, support, arg("support", value=",".join(support)), False)
         c = dataclasses.replace(c, support=(support[0], support[1]), hips=None)
     if torso is not None:
         c = dataclasses.replace(c, torso=torso)

@@ -156,6 +156,13 @@ ForceOpt = Annotated[bool, typer.Option("--force", help="Replace output files ev
                      "are read-only.")]
 
 
+
+def stance_line(pose: dict) -> str:
+    """The table line of a record's ``stance_pose``: the raised legs' configuration and the
+    torso height."""
+    which = f"config '{pose['config']}'" if pose["config"] is not None else "the joints given"
+    return f"stance: {which}, torso height {fmt(pose['height'])} m ({pose['height_definition']})"
+
 def begin_outputs(items: Sequence[tuple[str, Path | None]], model: str | Path | None = None,
                   spec: str | Path | None = None, force: bool = False,
                   inputs: Sequence[tuple[str, Path | None]] = ()) -> OutputTransaction:

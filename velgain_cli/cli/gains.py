@@ -23,6 +23,7 @@ from velgain_cli.cli.common import (
     bind_inputs,
     fmt,
     load_problem,
+    stance_line,
     stdout_console,
     wrote,
 )
@@ -151,6 +152,8 @@ def _table(problem: Any, rec: dict, sort: str = "G_omega") -> None:
     if "G_min" in rec:
         con.print(f"G_min (smallest |G_v| over horizontal directions): inf-norm "
                   f"{fmt(rec['G_min']['inf'])} m, 2-norm {fmt(rec['G_min']['2'])} m")
+    if "stance_pose" in rec:
+        con.print(stance_line(rec["stance_pose"]), markup=False)
     if "base_pose" in rec:
         bp = rec["base_pose"]
         how = "balanced" if bp["balanced"] else "level" if bp["level"] else "as given"

@@ -16,6 +16,7 @@ from velgain_cli.cli.common import (
     assignments,
     fmt,
     load_problem,
+    stance_line,
     stdout_console,
 )
 from velgain_cli.cli.core import app
@@ -56,6 +57,8 @@ def verify(
             if "," in config:
                 raise InputError(f"--config {config}: verify takes one configuration")
             values.update(next(iter(S.configurations(problem, config).values())))
+        else:  # the stance's default configuration, as without --height
+            values.update(problem.mapping.defaults())
         if q:
             values.update(S.configurations(problem, None, assignments(q))["q"])
         qpos = S.row_configuration(problem, h, values)
@@ -68,6 +71,7 @@ def verify(
                                **({"height": float(qpos_height(problem, qpos))}
                                   if height is not None else {}),
                                **({"config": config} if config is not None else {}),
+                               **problem.mapping.pose_report(qpos),
                                "passed": worst <= tol, "checks": [
                                    {"joint": c.joint, "gain": c.gain,
                                     "computed": c.computed.tolist(),
@@ -87,6 +91,9 @@ def verify(
         con.print(t)
         con.print(f"worst relative difference {worst:.2e} ({'within' if worst <= tol else 'PAST'}"
                   f" the tolerance {tol:g})")
+        pose = problem.mapping.pose_report(qpos)
+        if "stance_pose" in pose:
+            con.print(stance_line(pose["stance_pose"]), markup=False)
     if not worst <= tol:  # NaN (an undefined gain) fails too
         raise typer.Exit(code=1)
 

@@ -146,6 +146,12 @@ class CoupledMapping(Mapping):
     def base_pose(self, q: np.ndarray) -> dict | None:
         return self.inner.base_pose(q)
 
+    def defaults(self) -> dict[str, float]:
+        return self.inner.defaults()
+
+    def pose_report(self, q: np.ndarray) -> dict:
+        return self.inner.pose_report(q)
+
     def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
         return self.inner.sim_constraints(model, q)
 

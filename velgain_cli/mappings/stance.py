@@ -19,6 +19,7 @@ section with named configurations and IK seeds (see the spec reference).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -30,7 +31,8 @@ from velgain_cli.errors import SpecError, UnknownName
 from velgain_cli.gainmath import Frame
 from velgain_cli.mapping import MapResult, SimConstraints
 from velgain_cli.mappings.registry import register
-from velgain_cli.mappings.stance_pose import FLAT_JOINTS, StancePose, joints_between
+from velgain_cli.mappings.stance_feet import joints_between, lower_than_foot
+from velgain_cli.mappings.stance_pose import FLAT_JOINTS, StancePose
 from velgain_cli.problem import Problem, key_path, welded_to
 
 if TYPE_CHECKING:
@@ -139,6 +141,40 @@ class Stance(StancePose):
                 col += n
         return MapResult(qpos, G, fa.copy(), None)
 
+    #: the configuration (name, {joint: value}) the robot stands in where none is named
+    #: (:func:`default_config`)
+    config: tuple[str, dict[str, float]] = ("default", {})
+    #: the spec's named configurations (``stance.configs``), which reports recognise
+    configs: dict[str, dict[str, float]] = {}
+
+    def defaults(self) -> dict[str, float]:
+        return dict(self.config[1])
+
+    def pose_report(self, q: np.ndarray) -> dict:
+        """``stance_pose``: the configuration the raised legs are in at ``q`` (the name of the
+        default configuration or of another of ``stance.configs`` whose values, on the model's
+        reference, the joints off the supporting legs have; None where they have none's: given
+        by ``-q``), the torso height [m] and what it measures."""
+        m, d = self.model, self.data
+        legs = {j for leg in self.leg_joints for j in leg}
+        other = [int(m.jnt_qposadr[j]) for j in range(m.njnt) if j not in legs and
+                 int(m.jnt_type[j]) in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)]
+        found = None
+        for name, values in (self.config, *self.configs.items()):
+            expect = m.qpos0.copy()
+            for j, v in values.items():
+                expect[int(m.jnt_qposadr[mdl.joint_id(m, j)])] = v
+            if np.allclose(q[other], expect[other], rtol=0.0, atol=1e-12):
+                found = name
+                break
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        return {"stance_pose": {
+            "config": found,
+            "height": float(d.xpos[self.torso][2] - self.foot_points(d)[0][2]),
+            "height_definition": f"{m.body(self.torso).name} origin above the supporting foot "
+                                 "points"}}
+
     def sim_constraints(self, model: mujoco.MjModel, q: np.ndarray) -> SimConstraints:
         """The feet held where they are (a flat foot's body welded, a point foot's point
         connected); the torso moved by a virtual double pendulum (a hinge about the foot line
@@ -170,15 +206,14 @@ def support_foot(m: mujoco.MjModel, foot: SupportFoot, where: str) -> tuple[int,
     return mdl.body_id(m, foot, where), np.zeros(3)
 
 
-@register("stance", form="two supporting feet of a floating base (support: [FOOT_A, FOOT_B])",
-          applies=lambda contact, model: True)
-def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) -> Problem:
-    """A floating-base robot on two feet: the virtual double pendulum (θ1 passive, θ2)."""
-    m = loaded.model
-    where = key_path(spec, "contact.support")
-    if contact.support is None or len(contact.support) != 2:
-        raise SpecError(f"{where}: a stance needs two supporting feet: support: [FOOT_A, FOOT_B]")
-    held = [support_foot(m, f, f"{where}[{k}]") for k, f in enumerate(contact.support)]
+def check_support(m: mujoco.MjModel, support: Sequence[SupportFoot], where: str,
+                  indexed: bool = True) -> list[tuple[int, np.ndarray]]:
+    """The two supporting feet resolved (:func:`support_foot`) and checked: two points on two
+    legs of one floating-base robot, each leg of hinges and slides. ``where`` names them in
+    errors (the spec's ``contact.support``, or ``--support``), each foot ``where[k]`` if
+    ``indexed``."""
+    held = [support_foot(m, f, f"{where}[{k}]" if indexed else where)
+            for k, f in enumerate(support)]
     feet = (held[0][0], held[1][0])
     if feet[0] == feet[1] and np.allclose(held[0][1], held[1][1]):
         raise SpecError(f"{where}: the two supporting feet are the same point")
@@ -186,15 +221,6 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
         raise SpecError(f"{where}: the two supporting feet are on the same body "
                         f"'{m.body(feet[0]).name}' (a stance stands on two legs)")
     root = robot_root(m, feet[0])
-    first = int(m.body_jntadr[root])
-    if m.body_jntnum[root] < 1 or mdl.joint_kind(m, first) != "free":
-        raise SpecError(f"{key_path(spec, 'floating_base')}: the robot's root "
-                        f"'{m.body(root).name}' has no free joint; set floating_base: true")
-    torso = mdl.body_id(m, contact.torso, key_path(spec, "contact.torso")) \
-        if contact.torso else root
-    if not welded_to(m, torso, root):
-        raise SpecError(f"{key_path(spec, 'contact.torso')}: '{contact.torso}' must be the "
-                        f"floating-base body '{m.body(root).name}' or welded to it")
     for f in feet:
         if robot_root(m, f) != root:
             raise SpecError(f"{where}: the feet must belong to one robot")
@@ -205,6 +231,74 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
             if mdl.joint_kind(m, j) not in ("hinge", "slide"):
                 raise SpecError(f"{where}: leg joint '{m.joint(j).name}' is a "
                                 f"{mdl.joint_kind(m, j)} joint (hinges and slides only)")
+    return held
+
+
+def default_config(m: mujoco.MjModel, spec: Spec, mapping: Stance) -> tuple[str, dict[str, float]]:
+    """The configuration a stance stands in where none is named (``velgain gains`` and
+    ``verify`` on a stance, a map's other joints): the first of ``stance.configs`` whose
+    values lie within their joints' limits (HyQ's Table 1 A and B turn the hip abduction past
+    the URDF's limit; C is within), else the first; ``default`` (the model's reference values)
+    without any. The joints are checked here: they exist and are not on a supporting leg."""
+    configs = spec.stance.configs if spec.stance is not None else {}
+    within = []
+    for name, values in configs.items():
+        where = key_path(spec, f"stance.configs.{name}")
+        ok = True
+        for j, v in values.items():
+            jid = mdl.joint_id(m, j, where)
+            if j in mapping.dependent:
+                raise SpecError(f"{where}.{j}: a supporting leg's joint is solved by inverse "
+                                "kinematics, not given")
+            lo, hi = m.jnt_range[jid]
+            ok = ok and not (m.jnt_limited[jid] and not lo <= v <= hi)
+        if ok:
+            within.append(name)
+    if not configs:
+        return "default", {}
+    name = within[0] if within else next(iter(configs))
+    return name, dict(configs[name])
+
+
+def lower_notes(m: mujoco.MjModel, mapping: Stance, support: Sequence[SupportFoot]) -> list[str]:
+    """A warning for each supporting foot named by a body whose welded bodies reach lower
+    than its origin, the foot point (an ankle link named, its sole link below it): which body
+    is lowest and by how much, at the reference stance (torso level, legs at the model's
+    reference)."""
+    mapping.reference(0.0)  # the kinematics of the reference stance, in mapping.data
+    out = []
+    for f, body, point in zip(support, mapping.support, mapping.points):
+        if not isinstance(f, str) or m.body(body).name != f:
+            continue  # a site or a body point: the point the user chose
+        low = lower_than_foot(m, mapping.data, body, point, mapping.base)
+        if low:
+            name, dz = low[0]
+            out.append(f"supporting foot '{f}': the foot point is its origin; '{name}', welded "
+                       f"to it, lies {dz:.3g} m lower (support on '{name}', or on [{f}, "
+                       "[x, y, z]], to stand on it)")
+    return out
+
+
+@register("stance", form="two supporting feet of a floating base (support: [FOOT_A, FOOT_B])",
+          applies=lambda contact, model: True)
+def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) -> Problem:
+    """A floating-base robot on two feet: the virtual double pendulum (θ1 passive, θ2)."""
+    m = loaded.model
+    if contact.support is None or len(contact.support) != 2:
+        raise SpecError(f"{key_path(spec, 'contact.support')}: a stance needs two supporting "
+                        "feet: support: [FOOT_A, FOOT_B]")
+    held = check_support(m, contact.support, key_path(spec, "contact.support"))
+    feet = (held[0][0], held[1][0])
+    root = robot_root(m, feet[0])
+    first = int(m.body_jntadr[root])
+    if m.body_jntnum[root] < 1 or mdl.joint_kind(m, first) != "free":
+        raise SpecError(f"{key_path(spec, 'floating_base')}: the robot's root "
+                        f"'{m.body(root).name}' has no free joint; set floating_base: true")
+    torso = mdl.body_id(m, contact.torso, key_path(spec, "contact.torso")) \
+        if contact.torso else root
+    if not welded_to(m, torso, root):
+        raise SpecError(f"{key_path(spec, 'contact.torso')}: '{contact.torso}' must be the "
+                        f"floating-base body '{m.body(root).name}' or welded to it")
     hips = None
     if contact.hips is not None:
         hips = [(mdl.body_id(m, bn, key_path(spec, "contact.hips")), np.asarray(p, float))
@@ -225,6 +319,9 @@ def bind(loaded: LoadedModel, spec: Spec, contact: Contact, d: mujoco.MjData) ->
                                 f"'{m.body(f).name}' has {n} joints; holding a foot flat takes "
                                 f"six (give feet: point)")
     mapping = Stance(m, feet, torso, hips, seed, [p for _, p in held], flat)  # type: ignore[arg-type]
+    mapping.config = default_config(m, spec, mapping)
+    mapping.configs = dict(spec.stance.configs) if spec.stance is not None else {}
+    mdl.warn_model(lower_notes(m, mapping, contact.support))
     frame = Frame.planar(np.asarray(spec.up), mapping.foot_axis(), kind="line")
     return Problem(loaded, spec, mapping, frame, root, float(m.body_subtreemass[root]),
                       ("theta2",), ("theta2",), np.array([[1.0]]), np.array([1.0]),

@@ -2,8 +2,8 @@
 (θ1 turns the whole robot about the foot line, θ2 the torso about the hip line). At θ = 0 the
 torso is level, the supporting feet are at the ground (height 0) directly below their hip
 points; the torso height is the torso origin's height above the feet. The supporting legs
-reach their feet by inverse kinematics from seeds; the legs' geometry (hip points, raised feet,
-leg length) and the checks on the IK branch found are here too.
+reach their feet by inverse kinematics from seeds; the legs' geometry (hip points, leg length;
+which bodies are feet is :mod:`.stance_feet`'s) and the checks on the IK branch found are here too.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from velgain_cli.arguments import arg
 from velgain_cli.dynamics import robot_root
 from velgain_cli.errors import Unreachable
 from velgain_cli.mapping import ContactGeometry, Mapping
+from velgain_cli.mappings.stance_feet import joints_between, raised_feet
 from velgain_cli.mappings.stance_ik import Leg, closest, foot_point, newton
 
 #: Legs of at least this many joints hold their feet flat by default (stance.feet).
@@ -38,22 +39,6 @@ def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
     a = axis / np.linalg.norm(axis)
     K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
     return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
-
-
-def joints_between(m: mujoco.MjModel, top: int, body: int) -> list[int]:
-    """Joint ids on the path from body ``top`` (exclusive) down to ``body`` (inclusive), from
-    the torso outwards."""
-    chain = []
-    b = body
-    while b != top:
-        if b == 0:
-            return []
-        chain.append(b)
-        b = int(m.body_parentid[b])
-    out: list[int] = []
-    for b in reversed(chain):
-        out += list(range(int(m.body_jntadr[b]), int(m.body_jntadr[b]) + int(m.body_jntnum[b])))
-    return out
 
 
 class StancePose(Mapping):
@@ -88,26 +73,11 @@ class StancePose(Mapping):
         dependent = tuple(model.joint(j).name for leg in legs for j in leg)
         super().__init__(names, [0] + list(range(2, len(names))), [1], dependent=dependent)
         self.seed = dict(seed or {})
-        self.raised_feet = self._raised_feet()
+        #: the raised legs' feet (:func:`.stance_feet.raised_feet`)
+        self.raised_feet = raised_feet(model, self.base, self.support, legs)
         self.soles = self._soles()
 
     # ---- geometry ------------------------------------------------------------------------------
-
-    def _raised_feet(self) -> list[int]:
-        """The other legs' feet: leaf bodies (not on a supporting leg) at the supporting legs'
-        joint depth or deeper."""
-        m = self.model
-        on_support = {b for f in self.support for b in self._chain(f)}
-        depth = min(len(leg) for leg in self.leg_joints)
-        out = []
-        for b in range(1, m.nbody):
-            if any(int(m.body_parentid[c]) == b for c in range(m.nbody)) or b in on_support:
-                continue
-            if robot_root(m, b) != self.base:
-                continue
-            if len(joints_between(m, self.base, b)) >= depth:
-                out.append(b)
-        return out
 
     def _chain(self, body: int) -> list[int]:
         out = []
