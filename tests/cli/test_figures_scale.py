@@ -129,7 +129,7 @@ def test_humanoid_map_has_bounded_panels_none_blank_legend_beside(humanoid, tmp_
                                                                    monkeypatch):
     q = {k: float(v) for k, v in (a.split("=") for a in POSE) if k not in ("left_knee",
                                                                             "left_ankle_pitch")}
-    with pytest.warns(ModelWarning, match="passes the joint's limits"):
+    with pytest.warns(ModelWarning, match="passes its joint's limits"):
         m = vg.map(humanoid, ("left_knee", np.linspace(0, 2.6, 9)),
                    ("left_ankle_pitch", np.linspace(-1.0, 0.6, 8)), gains=["G_omega"], q=q)
     seen = _capture(monkeypatch, maps)
@@ -194,7 +194,7 @@ def test_map_cli_directions_and_limits(run, humanoid_files, tmp_path):
             "left_ankle_pitch=-1:0.6:4", "--gains", "G_omega", "--plot", str(tmp_path / "m.png")]
     code, out, err = run(args + ["--directions", "left_knee,best"])
     assert code == 0, err
-    assert "map axis left_knee [0, 2.4] rad passes the joint's limits" in err
+    assert "map axis left_knee = 0..2.6 rad passes its joint's limits [0, 2.4]" in err
     code, _, err = run(args + ["--directions", "left_kne"])
     assert code == 2 and "did you mean 'left_knee'" in err and "Traceback" not in err
 

@@ -32,8 +32,9 @@ def axis_limits(model, axis) -> tuple[float, float] | None:
 
 
 def outside_limits(model, axes: Sequence[Axis]) -> list[str]:
-    """One phrase ``NAME [lo, hi] UNITS`` per axis whose values pass its joint's limits (an
-    empty list when none does)."""
+    """One phrase ``NAME = a..b UNITS passes its joint's limits [lo, hi]`` (a, b the axis's
+    smallest and largest values) per axis whose values pass its joint's limits (an empty list
+    when none does)."""
     out = []
     for a in axes:
         lim = axis_limits(model, a)
@@ -41,7 +42,8 @@ def outside_limits(model, axes: Sequence[Axis]) -> list[str]:
             continue
         v = np.asarray(a.values, float)
         if v.size and (v.min() < lim[0] - 1e-9 or v.max() > lim[1] + 1e-9):
-            out.append(f"{a.name} [{lim[0]:.4g}, {lim[1]:.4g}] {a.units}")
+            out.append(f"{a.name} = {v.min():.4g}..{v.max():.4g} {a.units} passes its joint's "
+                       f"limits [{lim[0]:.4g}, {lim[1]:.4g}]")
     return out
 
 
@@ -63,12 +65,12 @@ def warn_limits(model, base: np.ndarray | None, axes: Sequence[Axis] = (),
     """The warnings (:class:`~velgain_cli.model.ModelWarning`) of a run whose configurations
     pass the model's joint limits: each joint of ``base`` (nq,; None: not checked) outside its
     range, as ``gains`` warns — the axes' own joints and ``skip`` aside (their values replace
-    base's); then ``"<what> NAME [lo, hi] UNITS passes the joint's limits (<note>)"`` per axis
-    whose values pass them (``map``: ``what`` "map axis", ``note`` :data:`HATCHED`)."""
+    base's); then ``"<what> NAME = a..b UNITS passes its joint's limits [lo, hi] (<note>)"``
+    per axis whose values pass them (``map``: ``what`` "map axis", ``note`` :data:`HATCHED`)."""
     if base is not None:
         names = {a.name for a in axes if a.kind == "joint"} | set(skip)
         warn_model(limit_warnings(model, base, skip=names), stacklevel=stacklevel)
-    warn_model((f"{what} {a} passes the joint's limits ({note})"
+    warn_model((f"{what} {a} ({note})"
                 for a in outside_limits(model, axes)), stacklevel=stacklevel)
 
 

@@ -21,7 +21,11 @@ from velgain_cli.plots import sweeps
 from velgain_cli.verify import verify
 
 SPEC = "contact: {type: point, joint: ankle}\nactuated: [hip]\n"
-PAST = "hip [-1, 1] rad passes the joint's limits"
+PAST = "hip = -3..3 rad passes its joint's limits [-1, 1]"
+
+
+def past(lo: str, hi: str) -> str:
+    return f"hip = {lo}..{hi} rad passes its joint's limits [-1, 1]"
 
 
 @pytest.fixture
@@ -43,7 +47,7 @@ def test_outside_limits_and_path_columns(dpl):
     q[:, m.joint("hip").qposadr[0]] = [0.0, 0.5, 1.5]
     (hip,) = joint_columns(m, q)  # the ankle is not limited
     assert hip.name == "hip" and list(hip.values) == [0.0, 0.5, 1.5]
-    assert outside_limits(m, [hip]) == ["hip [-1, 1] rad"]
+    assert outside_limits(m, [hip]) == [past("0", "1.5")]
     q[:, m.joint("hip").qposadr[0]] = [-1.0, 0.0, 1.0]  # at the limits is inside
     assert outside_limits(m, joint_columns(m, q)) == []
 
@@ -54,7 +58,7 @@ def test_sweep_warns_past_the_limits(dpl):
     assert _said(lambda: vg.sweep(dpl, "hip=-1:1:5", gains="G_omega")) == []
     said = _said(lambda: vg.sweep(dpl, "ankle=-1:1:5", series=("hip", [0.0, 2.0]),
                                   gains="G_omega"))
-    assert said == [f"sweep series {PAST} (curves of values outside them are dotted in the "
+    assert said == [f"sweep series {past('0', '2')} (curves of values outside them are dotted in the "
                     "figure)"]
     said = _said(lambda: vg.sweep(dpl, "ankle=-1:1:5", q={"hip": 3.0}, gains="G_omega"))
     assert said == ["joint 'hip' = 3 rad is outside its range [-1, 1]"]
@@ -65,7 +69,7 @@ def test_sweep_path_warns_past_the_limits(dpl):
     q = np.zeros((2, m.nq))
     q[:, m.joint("hip").qposadr[0]] = [2.0, 3.0]
     said = _said(lambda: vg.sweep_path(dpl, q, gains="G_omega"))
-    assert said == [f"path joint {PAST} (values outside them are evaluated all the same)"]
+    assert said == [f"path joint {past('2', '3')} (values outside them are evaluated all the same)"]
 
 
 def test_check_controller_balance_verify_warn(dpl, tmp_path):
@@ -79,7 +83,7 @@ def test_check_controller_balance_verify_warn(dpl, tmp_path):
     assert said == [f"controller schedule {PAST} (values outside them are evaluated all the "
                     "same)"]
     said = _said(lambda: balance_over(dpl, q0, "hip", ["hip=0.5:2:2"], duration=0.2))
-    assert f"balance grid axis {PAST} (values outside them are evaluated all the same)" in said
+    assert f"balance grid axis {past('0.5', '2')} (values outside them are evaluated all the same)" in said
     said = _said(lambda: verify(dpl, dpl.configuration({"hip": 3.0})))
     assert said == ["joint 'hip' = 3 rad is outside its range [-1, 1]"]
 
@@ -98,7 +102,7 @@ def test_cli_sweep_check_controller_warn(tmp_path, capsys):
 
 
 def test_sweep_figure_hatches_past_the_limits(dpl, tmp_path, monkeypatch):
-    with pytest.warns(ModelWarning, match="passes the joint's limits"):
+    with pytest.warns(ModelWarning, match="passes its joint's limits"):
         s = vg.sweep(dpl, "hip=-3:3:31", gains=["G_omega", "G_v"])
     seen = {}
 
@@ -115,7 +119,7 @@ def test_sweep_figure_hatches_past_the_limits(dpl, tmp_path, monkeypatch):
         assert len(spans) == 2  # [-3, -1] and [1, 3]
         xs = sorted((round(p.get_x(), 9), round(p.get_x() + p.get_width(), 9)) for p in spans)
         assert xs == [(-3.0, -1.0), (1.0, 3.0)]
-    assert any("hatched //: past the model's joint limits (hip [-1, 1] rad)" in t
+    assert any(f"hatched //: past the model's joint limits ({PAST})" in t
                for t in seen["texts"])
     # within the limits: nothing hatched, no note
     s = vg.sweep(dpl, "hip=-1:1:11", gains=["G_omega"])
