@@ -20,8 +20,10 @@ import numpy as np
 
 from velgain_cli.errors import SpecError, UnknownName
 from velgain_cli.evaluate import checked_qpos
-from velgain_cli.grid import check_size, make_axis, run_grid, zero_crossings_1d
+from velgain_cli.grid.axes import make_axis
+from velgain_cli.grid.crossings import zero_crossings_1d
 from velgain_cli.grid.limits import warn_limits
+from velgain_cli.grid.run import check_size, run_grid
 from velgain_cli.names import ZERO_TOL
 from velgain_cli.problem import Problem
 from velgain_cli.spec import CheckRule
