@@ -41,6 +41,12 @@ class Sink(Protocol):
         """Refuse now, before any work, ``points`` results of ``per_point`` bytes the sink
         could never hold (a file larger than its disk's free space)."""
 
+    def align(self, rows: int) -> None:
+        """Every block but the last will be a whole multiple of ``rows`` rows of the first
+        axis, and ``rows`` is at most ~1 MiB of any field's values: storage chunked in
+        ``rows`` takes each block as whole chunks (called before :meth:`open`; a map of one
+        block does not call it)."""
+
     def open(self, example: dict) -> None:
         """Ready for blocks of results like ``example`` (one point's fields, keyed by
         ``(group, gain)``); called again, a no-op. It may be called while the first block is
@@ -106,6 +112,15 @@ def map_in_blocks(problem: Problem, ax_x: Axis, ax_y: Axis, base: np.ndarray,
     if rows_per_block < nx:
         rows_per_block = max(1, rows_per_block // 2)
     rows_per_block = min(nx, rows_per_block)
+    if rows_per_block < nx:
+        # blocks of whole chunks: the rows of ~1 MiB of the widest field (or a whole block,
+        # if less), so that no block leaves a chunk half written for the next (a file's
+        # chunk cache, ~1 MiB a dataset, would hold it: hundreds of MB for a humanoid's
+        # every-joint map, outside the budget)
+        chunk_rows = max(1, min(rows_per_block, (1 << 20) // max(
+            1, ny * max(v.nbytes for v in one.values()))))
+        rows_per_block -= rows_per_block % chunk_rows
+        sink.align(chunk_rows)
     chunk = int(min(ev.CHUNK, max(1, (budget // 4) // (2 * work))))
     m = problem.model
     cols = [int(m.jnt_qposadr[joint_id(m, a.name)]) for a in (ax_x, ax_y)]

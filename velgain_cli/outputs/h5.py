@@ -87,8 +87,9 @@ class H5Grid:
     """
 
     def __init__(self, f, axes, compression: str = "lzf", axis_labels: dict | None = None,
-                 problem: Problem | None = None) -> None:
+                 problem: Problem | None = None, chunk_rows: int | None = None) -> None:
         self.problem = problem
+        self.chunk_rows = chunk_rows  # every dataset's chunks this many rows (blocks of them)
         self.keys: dict[str, str] = {}  # escaped group name -> the result key
         if compression not in COMPRESSIONS:
             raise InputError(f"compression={compression}: choose one of "  # no CLI option
@@ -130,6 +131,8 @@ class H5Grid:
         most = max(1, min(shape[0], 2**20 // row))  # rows of at most ~1 MiB a chunk,
         count = max(1, -(-shape[0] // most))  # as even as can be
         chunks = (max(1, -(-shape[0] // count)),) + shape[1:]
+        if self.chunk_rows is not None:  # a map written in blocks of whole chunks
+            chunks = (min(shape[0], self.chunk_rows),) + shape[1:]
         g = self._group(path)
         filters = self.filters
         if self.compression == "auto" and np.dtype(dtype).kind == "f" and sample is not None \

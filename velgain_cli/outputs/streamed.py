@@ -47,6 +47,7 @@ class StreamedH5:
         self.later: dict = {}  # auto: datasets of floats made at the first write, from its data
         self.first: np.ndarray | None = None  # the first point's base pose
         self.same = True  # whether every point shares it
+        self.chunk_rows: int | None = None  # blocks of whole chunks (align)
         self._stack = contextlib.ExitStack()
 
     def __enter__(self) -> StreamedH5:
@@ -65,18 +66,27 @@ class StreamedH5:
         (:func:`check_disk`)."""
         check_disk(self.target, points, per_point, self.label, self.shape)
 
+    def align(self, rows: int) -> None:
+        """Chunk every dataset in ``rows`` rows of the first axis: each block then writes
+        whole chunks, which go to the file as they are written (:meth:`open`)."""
+        self.chunk_rows = int(rows)
+
     def open(self, example: dict) -> None:
         """The output file and its datasets, for results like ``example``: done while the
         forked worker starts on the first block (h5py's import and the file's layout overlap
-        the evaluation)."""
+        the evaluation). The file has no chunk cache: every write is of whole chunks (a
+        block of whole chunks, :meth:`align`, or the whole map), and HDF5's cache (1 MiB a
+        dataset by default) would hold the last of each dataset's, hundreds of MB for a
+        humanoid's every-joint map, outside the memory budget."""
         if self.dsets is not None:
             return
         import h5py
 
         tmp = self._stack.enter_context(atomic_path(self.target))
-        f = self._stack.enter_context(h5py.File(tmp, "w"))
+        f = self._stack.enter_context(h5py.File(tmp, "w", rdcc_nbytes=0))
         h5_header(f, self.problem, self.command, self.base)
-        out = H5Grid(f, self.axes, self.compression, problem=self.problem)
+        out = H5Grid(f, self.axes, self.compression, problem=self.problem,
+                     chunk_rows=self.chunk_rows)
         out.keys.update({h5_name(g): g for g, _ in example})
         self.f, self.out = f, out
         dsets = {}

@@ -267,6 +267,9 @@ class TableStream:
     def reserve(self, points: int, per_point: int) -> None:
         """A stream has no size limit to check."""
 
+    def align(self, rows: int) -> None:
+        """A stream has no chunks to align."""
+
     def open(self, example: dict) -> None:
         """The header, for results like ``example`` (one point's fields)."""
         names, self.parts = grid_columns(SimpleNamespace(axes=self.grid.axes, fields=example))

@@ -100,6 +100,21 @@ def _h5_items(path):
     return out
 
 
+def _record_writes(monkeypatch) -> list[tuple[int, int]]:
+    """The rows [r0, r1) of every block a streamed map writes."""
+    from velgain_cli.outputs import streamed
+
+    writes: list[tuple[int, int]] = []
+    real = streamed.StreamedH5.write
+
+    def write(self, start, stop, block, meanwhile=None):
+        writes.append((start // self.shape[1], stop // self.shape[1]))
+        return real(self, start, stop, block, meanwhile)
+
+    monkeypatch.setattr(streamed.StreamedH5, "write", write)
+    return writes
+
+
 @pytest.mark.parametrize("name,x,y,gains", [
     pytest.param("triple_pendulum_initial", "q2=0:3.141592653589793:61", "q3=-3.2:3.2:73",
                  "G_omega,G_v,Y1", marks=pytest.mark.slow),  # 2-4 s
@@ -107,7 +122,8 @@ def _h5_items(path):
     ("spatial_double_pendulum", "hx=-1:1:23", "hy=-1:1:19", "G_omega,G_v"),
 ])
 @pytest.mark.parametrize("blocks", ["few rows", "one block"])
-def test_streamed_map_file_equals_the_in_memory_one(tmp_path, name, x, y, gains, blocks):
+def test_streamed_map_file_equals_the_in_memory_one(tmp_path, monkeypatch, name, x, y, gains,
+                                                    blocks):
     """Tiny blocks (a memory budget of a few rows) and one block (whose column crossings come
     from memory, not from the file) give the same file and summary."""
     from velgain_cli.api_grid import map_to_h5
@@ -118,13 +134,22 @@ def test_streamed_map_file_equals_the_in_memory_one(tmp_path, name, x, y, gains,
     write_h5(a, p, run.grid, "cmd", zero=run.zero)
     ny = int(y.rsplit(":", 1)[1])
     memory = ny * 400 * 5 if blocks == "few rows" else None  # a few rows a block, or one
+    writes = _record_writes(monkeypatch)
     res = map_to_h5(p, x, y, b, "cmd", gains=gains, memory=memory)
     A, B = _h5_items(a), _h5_items(b)
     assert A.keys() == B.keys()
+    nx = int(x.rsplit(":", 1)[1])
     for k in A:
         np.testing.assert_array_equal(A[k][0], B[k][0], err_msg=k)
-        if not k.startswith("zero_crossings"):
+        if k.startswith("zero_crossings") or A[k][2] is None:
+            continue
+        if blocks == "one block":
             assert A[k][2] == B[k][2], k
+        else:  # blocks of whole chunks: every chunk the same rows, each block a multiple
+            rows = B[k][2][0]
+            assert B[k][2][1:] == A[k][2][1:] and rows * B[k][0][0].nbytes <= 2**20, k
+            assert len(writes) > 1 and all(r0 % rows == 0 and (r1 % rows == 0 or r1 == nx)
+                                           for r0, r1 in writes), (k, rows, writes)
         assert {n: v for n, v in A[k][1].items() if n != "created"} == \
             {n: v for n, v in B[k][1].items() if n != "created"}, k
     assert res.summary() == run.summary()
@@ -516,3 +541,54 @@ def test_auto_judges_small_and_short_datasets_by_their_values(shape):
         assert not g.pays(noise) and g.pays(holes)
     finally:
         g.close()
+
+
+
+def _malloc_in_use() -> int:
+    """Bytes glibc's malloc has handed out and not had back (mallinfo2: the C heap, where
+    HDF5 keeps its chunk cache; numpy's and Python's blocks are there too)."""
+    import ctypes
+
+    class Info(ctypes.Structure):
+        _fields_ = [(n, ctypes.c_size_t) for n in (
+            "arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks",
+            "fordblks", "keepcost")]
+
+    libc = ctypes.CDLL("libc.so.6")
+    libc.mallinfo2.restype = Info
+    info = libc.mallinfo2()
+    return int(info.uordblks + info.hblkhd)
+
+
+@pytest.mark.slow
+def test_streamed_map_memory_does_not_grow_block_by_block(tmp_path, monkeypatch):
+    """A streamed map in many blocks holds no more memory at its last block than at its
+    second: Solo12 with every joint balancing (30 datasets), 401² at a 64 MiB budget, ~80 MB
+    of results. With blocks that left a chunk of each dataset half written for the next,
+    HDF5's chunk cache kept ~1 MiB a dataset and its LZF buffers, and the C heap grew by
+    about a block's size every block (~90 MB over the map); the blocks now write whole
+    chunks to a file without a chunk cache."""
+    from velgain_cli.api_grid import map_to_h5
+    from velgain_cli.outputs import streamed
+
+    spec = tmp_path / "solo.yaml"
+    spec.write_text("schema: 1\nfloating_base: true\ncontact: {type: point, body: FL_FOOT, "
+                    "point: [0, 0, 0]}\n")
+    p = vg.load("solo12", spec)
+    seen: list[int] = []
+    real = streamed.StreamedH5.write
+
+    def write(self, start, stop, block, meanwhile=None):
+        seen.append(_malloc_in_use())
+        return real(self, start, stop, block, meanwhile)
+
+    monkeypatch.setattr(streamed.StreamedH5, "write", write)
+    out = tmp_path / "m.h5"
+    map_to_h5(p, "FL_KFE=-2:0:401", "FL_HFE=-1:1:401", out, "cmd", gains="G_omega,G_v",
+              memory="64M")
+    with h5py.File(out) as f:
+        size = sum(f[k].nbytes for k in _h5_items(out))
+        assert all(f[k].chunks[0] == f["status"].chunks[0] for k in _h5_items(out)
+                   if f[k].chunks and f[k].ndim >= 2)  # one chunk layout, whole rows
+    assert size > 60e6 and len(seen) >= 6, (size, len(seen))
+    assert max(seen[1:]) - seen[1] < size / 8, ([round(x / 1e6) for x in seen], size)
