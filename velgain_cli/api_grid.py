@@ -201,7 +201,7 @@ def sweep_path(problem: Problem, qpos: np.ndarray, gains: str | Sequence[str] = 
     warn_limits(problem.model, None, joint_columns(problem.model, qpos), "path joint")
     ev = evaluate(problem, qpos, method=method if len(qpos) > POINT_THRESHOLD else "jacobian")
     f = fields(problem, ev, wanted)
-    grid = GridArrays((Axis("index", np.arange(len(qpos), dtype=float), "path", "-"),), f,
+    grid = GridArrays((Axis("index", np.arange(len(qpos)), "path", "-"),), f,
                       problem.direction_names)
     adr = [int(problem.model.jnt_qposadr[problem.model.joint(a).id])
            for a in problem.actuated_names]

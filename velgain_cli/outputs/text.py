@@ -242,9 +242,14 @@ def stream_grid(out: TextIO, grid, fmt: str, rows: int = STREAM_ROWS,
     (:meth:`TableWriter.blocks`)."""
     names, parts = grid_columns(grid)
     N = int(np.prod(grid.shape))
-    table_writer(out, names, fmt).blocks(
+    table_writer(out, names, fmt, int_first=_int_axis(grid)).blocks(
         -(-N // rows), lambda i: grid_block(grid, parts, i * rows, min(N, (i + 1) * rows)),
         workers)
+
+
+def _int_axis(grid) -> bool:
+    """Whether the first axis holds integers (a path's ``index``): written as integers."""
+    return bool(grid.axes) and np.asarray(grid.axes[0].values).dtype.kind in "iu"
 
 
 class TableStream:
@@ -301,8 +306,9 @@ class TableWriter:
     part of a write); any other stream gets text. A ``TextIOWrapper`` made with
     ``newline="\r\n"`` is not seen as translating: give such a stream without ``.buffer``."""
 
-    def __init__(self, out: TextIO, names: list[str], fmt: str) -> None:
+    def __init__(self, out: TextIO, names: list[str], fmt: str, int_first: bool = False) -> None:
         import codecs
+        import re
 
         self.out, self.fmt = out, fmt
         raw = getattr(out, "buffer", None)
@@ -319,13 +325,21 @@ class TableWriter:
             keys = [json.dumps(n) for n in names]
             self._pieces = [p.encode() for p in
                             ["{" + keys[0] + ": "] + [f", {k}: " for k in keys[1:]]]
+        # the first column's integers (a path's index) without the float's ".0": one pass in C
+        lead = b"" if fmt == "csv" else re.escape(self._pieces[0])
+        self._int_first = re.compile(b"^(" + lead + rb"-?\d+)\.0(?=[,}\n])", re.M) \
+            if int_first else None
 
     def parts(self, M: np.ndarray) -> list[bytes]:
         """The block's lines, UTF-8, formatted :data:`PIECE_ROWS` rows at a time."""
         if self.fmt == "csv":
-            return [csv_bytes(M[i:i + PIECE_ROWS]) for i in range(0, len(M), PIECE_ROWS)]
-        return [json_bytes(M[i:i + PIECE_ROWS], self._pieces)
-                for i in range(0, len(M), PIECE_ROWS)]
+            out = [csv_bytes(M[i:i + PIECE_ROWS]) for i in range(0, len(M), PIECE_ROWS)]
+        else:
+            out = [json_bytes(M[i:i + PIECE_ROWS], self._pieces)
+                   for i in range(0, len(M), PIECE_ROWS)]
+        if self._int_first is not None:
+            out = [self._int_first.sub(rb"\1", piece) for piece in out]
+        return out
 
     def __call__(self, M: np.ndarray) -> None:
         self._emit(self.parts(M))
@@ -387,10 +401,11 @@ class TableWriter:
         helper.finish()
 
 
-def table_writer(out: TextIO, names: list[str], fmt: str) -> TableWriter:
+def table_writer(out: TextIO, names: list[str], fmt: str, int_first: bool = False) -> TableWriter:
     """Write the header of a ``csv``/``json`` table of these columns (status last) and return
-    its :class:`TableWriter` (``write(M)`` for a block of rows; see :func:`stream_grid`)."""
-    return TableWriter(out, names, fmt)
+    its :class:`TableWriter` (``write(M)`` for a block of rows; see :func:`stream_grid`);
+    ``int_first``: the first column holds integers (a path's index), written as such."""
+    return TableWriter(out, names, fmt, int_first)
 
 
 __all__ = ["PIECE_ROWS", "STREAM_ROWS", "TableStream", "TableWriter", "csv_columns", "csv_matrix",

@@ -301,3 +301,38 @@ def test_table_on_a_raw_or_non_utf8_stream_loses_nothing(fmt):
     stream_grid(text16, run.grid, fmt, rows=700, workers=1)
     text16.flush()
     assert wide.getvalue().decode("utf-16") == ref.getvalue()
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_path_index_is_an_integer_column(tmp_path, workers):
+    """A path's ``index`` is the row number: written as ``0, 1, ...`` (CSV and JSON), an integer
+    dataset in HDF5; the other columns keep their float text."""
+    import io
+    import json
+
+    import h5py
+
+    from velgain_cli.outputs.h5 import write_h5
+    from velgain_cli.outputs.text import STREAM_ROWS, stream_grid
+
+    p = vg.load(MODELS / "triple_pendulum_initial.xml")
+    n = STREAM_ROWS + 3  # two blocks: the helper's block too
+    q = np.zeros((n, 3))
+    q[:, 1] = np.linspace(0.0, 1.0, n)
+    run = vg.sweep_path(p, q, gains="G_omega")
+    assert run.grid.axes[0].values.dtype.kind == "i"
+    out = io.StringIO()
+    stream_grid(out, run.grid, "csv", workers=workers)
+    lines = out.getvalue().splitlines()
+    assert [ln.split(",")[0] for ln in lines] == ["index", *map(str, range(n))]
+    assert lines[1].split(",")[1] == repr(float(run.gain("q2", "G_omega")[0]))
+    out = io.StringIO()
+    stream_grid(out, run.grid, "json", workers=workers)
+    rows = [json.loads(ln) for ln in out.getvalue().splitlines()]
+    assert [r["index"] for r in rows] == list(range(n))
+    assert all(type(r["index"]) is int for r in rows)
+    assert isinstance(rows[0]["q2.G_omega"], float)
+    write_h5(tmp_path / "p.h5", p, run.grid, "test")
+    with h5py.File(tmp_path / "p.h5") as f:
+        assert f["axes/index"].dtype.kind == "i"
+        assert list(f["axes/index"][:4]) == [0, 1, 2, 3]
