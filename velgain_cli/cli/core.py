@@ -44,7 +44,9 @@ def _options(
     """Options for every command (before the command name)."""
     from velgain_cli import bind
     from velgain_cli.arguments import cli_names
+    from velgain_cli.values import memory_budget
 
+    memory_budget()  # VELGAIN_MEMORY, read by any command: refused alike by every one of them
     bind.STRICT_INERTIA = strict_inertia
     # while the command runs, the library's messages name its options (-q, --workers, ...), not
     # the Python keywords (q, workers, ...): velgain_cli/arguments.py

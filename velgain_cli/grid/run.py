@@ -19,7 +19,7 @@ from velgain_cli.model import joint_id
 from velgain_cli.names import PER_DIRECTION, POINT_THRESHOLD
 from velgain_cli.parameters import with_values
 from velgain_cli.problem import Problem
-from velgain_cli.values import budget_of, budget_words, memory_budget
+from velgain_cli.values import budget_of, budget_words, format_size, memory_budget
 
 
 @dataclass(frozen=True)
@@ -38,13 +38,6 @@ class GridArrays:
         """A result array shaped by the axes (plus any component dimension)."""
         a = self.fields[(group, gain)]
         return a.reshape(self.shape + a.shape[1:])
-
-
-def _bytes(n: float) -> str:
-    for unit, k in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
-        if n >= k:
-            return f"{n / k:.3g} {unit}"
-    return f"{n:.0f} B"
 
 
 def check_size(problem: Problem, axes: list[Axis] | tuple[Axis, ...] | None,
@@ -72,8 +65,8 @@ def check_size(problem: Problem, axes: list[Axis] | tuple[Axis, ...] | None,
         by = " VELGAIN_MEMORY" if env else ""
         fix = env[1] if env else f"{arg('memory', value='SIZE')} or VELGAIN_MEMORY"
         raise InputError(f"{where + ': ' if where else ''}{dims} = {N:.4g} points need about "
-                         f"{_bytes(need)} for their results, more than the memory budget{by} of "
-                         f"{_bytes(budget)} (fewer points, fewer {arg('gains')}, {fix})")
+                         f"{format_size(need)} for their results, more than the memory budget{by} of "
+                         f"{format_size(budget)} (fewer points, fewer {arg('gains')}, {fix})")
     return N
 
 

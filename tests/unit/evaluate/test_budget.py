@@ -66,3 +66,43 @@ def test_long_chain_gets_small_chunks(tmp_path):
     assert run.gain("q1", "G_omega")[0, 3] == pytest.approx(one.result.G_omega[0, 0], rel=1e-10)
 
 
+
+
+def test_every_budget_message_formats_sizes_alike():
+    """A grid refused by its size and a study refused by its size print the same budget the
+    same way: powers of 1024, as ``parse_size`` reads them (1K = 1024 B is ``1 kB``)."""
+    from velgain_cli.design.study import check_memory
+    from velgain_cli.grid import check_size
+
+    p = vg.load("triple_pendulum_initial")
+    budget = parse_size("1K")
+    with pytest.raises(InputError) as grid:
+        check_size(p, None, ("G_omega",), budget=budget, sizes=[10_000])
+    with pytest.raises(InputError) as study:
+        check_memory(10_000, "random", 2, 1, budget=budget)
+    for e in (grid, study):
+        assert "of 1 kB (" in str(e.value), str(e.value)
+    assert format_size(1024) == "1 kB" and format_size(1536) == "1.5 kB"
+
+
+BAD_BUDGET = "VELGAIN_MEMORY abc: expected a size such as 512M, 2G or 800MB"
+
+
+@pytest.mark.parametrize("argv", [["gains", "triple_pendulum_initial"],
+                                  ["map", "triple_pendulum_initial", "--x", "q2=0:1:3",
+                                   "--y", "q3=0:1:3"],
+                                  ["sweep", "triple_pendulum_initial", "--param", "q2=0:1:3"],
+                                  ["verify", "triple_pendulum_initial"],
+                                  ["balance", "triple_pendulum_initial", "-j", "q2", "--push",
+                                   "0.01"],
+                                  ["models"]])
+def test_a_bad_budget_is_refused_by_every_command(argv, capsys, monkeypatch):
+    """``VELGAIN_MEMORY`` applies to any command, so every command refuses a bad one with the
+    same line (exit 2) before any work, whether or not it would have used the budget."""
+    from velgain_cli.cli import main
+
+    monkeypatch.setenv("VELGAIN_MEMORY", "abc")
+    code = main(argv)
+    out, err = capsys.readouterr()
+    assert code == 2 and out == ""
+    assert err.strip().splitlines() == [f"velgain: error: {BAD_BUDGET}"]
