@@ -30,6 +30,7 @@ from velgain_cli.errors import InputError, UnknownName
 from velgain_cli.evaluate import Evaluation, evaluate, gyroscopic, one_sided
 from velgain_cli.mapping import PrincipalRadius
 from velgain_cli.model import joint_id, limit_warnings, warn_model
+from velgain_cli.names import GAIN_FIELDS
 from velgain_cli.outputs.records import json_number, json_vector, record
 from velgain_cli.problem import JointValue, Problem
 from velgain_cli.status import CURVATURE_STEP
@@ -74,11 +75,35 @@ class GainsResult:
         return copy.deepcopy(self.record)
 
     def __getitem__(self, direction: str) -> dict:
-        """The gains of one balancing direction: ``{G_v, G_omega, G_m, G_o, ...}``."""
+        """The gains of one balancing direction: ``{G_v, G_omega, G_m, G_o, ...}`` as numbers
+        (floats; a spatial robot's vector gains (3,) arrays), NaN where undefined (the status
+        bits say why) — the record's JSON holds ``null`` there."""
         try:
-            return self.record["gains"][direction]
+            rec = self.record["gains"][direction]
         except KeyError:
             raise UnknownName("balancing direction", direction, list(self.record["gains"])) from None
+        return _numbers(rec, self.evaluation, list(self.evaluation.names).index(direction))
+
+
+def _numbers(rec: dict, ev: Evaluation, k: int) -> dict:
+    """A direction's JSON gains ``rec`` (column ``k`` of ``ev``) as numbers: the gains and
+    Y1, Y2 from the evaluation's arrays, any other null NaN (a gyroscopic gain's of the gains'
+    shape), lists as arrays."""
+    shape = np.shape(ev.result.G_v[0, k])
+    out: dict = {}
+    for key, val in rec.items():
+        arr = getattr(ev.result, key) if key in GAIN_FIELDS else \
+            getattr(ev, key) if key in ("Y1", "Y2") else None
+        if arr is not None:
+            val = arr[0, k]
+        elif val is None:  # a gyroscopic gain has the gains' shape; the rank is one number
+            val = np.full(shape if key.startswith("G_") else (), math.nan)
+        elif not isinstance(val, list):
+            out[key] = val  # the rank: an integer
+            continue
+        val = np.array(val, float)
+        out[key] = float(val) if val.ndim == 0 else val
+    return out
 
 
 def gains(problem: Problem, q: Mapping[str, JointValue] | None = None, method: str = "jacobian",

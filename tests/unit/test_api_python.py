@@ -305,6 +305,63 @@ def test_summary_of_a_gain_undefined_everywhere_is_nan():
     assert y1.count == 0 and math.isnan(y1.min) and math.isnan(y1.max)
 
 
+def _no_none(value) -> None:
+    """No None anywhere in ``value`` (a dict of numbers and arrays)."""
+    assert value is not None
+    if isinstance(value, dict):
+        for v in value.values():
+            _no_none(v)
+
+
+def test_undefined_gains_are_nan_in_the_api_and_null_in_the_json(tmp_path):
+    """A free-based leg on its heel-toe line with the ankle pitched (the line not horizontal,
+    status 64): every gain of a direction is NaN in ``result[direction]`` (docs/api.md), null
+    only in the JSON record; a defined point's numbers are the evaluation's arrays."""
+    from builders import TALOS_HEEL, TALOS_LEG, TALOS_TOE
+
+    from velgain_cli.names import GAIN_FIELDS
+    from velgain_cli.status import CONTACT_TILTED
+
+    (tmp_path / "leg.xml").write_text(TALOS_LEG)
+    (tmp_path / "line.yaml").write_text(
+        f"model: leg.xml\ncontact: {{type: line, points: [[foot, {TALOS_HEEL}], "
+        f"[foot, {TALOS_TOE}]]}}\n")
+    leg = vg.load(None, tmp_path / "line.yaml")
+    r = vg.gains(leg, q={"hip": 0.2, "knee": -0.5, "ankle": 0.6})
+    assert r.record["status"] & CONTACT_TILTED
+    for name in ("hip", "knee", "ankle"):
+        g = r[name]
+        _no_none(g)
+        assert set(GAIN_FIELDS) | {"Y1", "Y2", "rank"} <= set(g)
+        assert all(isinstance(v, float) and math.isnan(v) for v in g.values()), g
+        assert r.record["gains"][name]["G_v"] is None  # the JSON keeps null
+        assert r.to_dict()["gains"][name]["G_omega"] is None
+    ok = vg.gains(leg)  # the reference pose: the sole flat, every gain defined
+    assert ok.record["status"] == 0
+    k = list(ok.evaluation.names).index("knee")
+    assert ok["knee"]["G_omega"] == ok.evaluation.result.G_omega[0, k]
+    assert ok["knee"]["Y1"] == ok.evaluation.Y1[0, k] and isinstance(ok["knee"]["rank"], int)
+
+
+def test_a_spatial_robots_vector_gains_are_arrays(tmp_path):
+    """On a floating base's point contact (spatial) the vector gains are arrays (G_v: its 2
+    horizontal components), not lists, and None appears nowhere, the gyroscopic gains included."""
+    from builders import TALOS_HEEL, TALOS_LEG
+
+    (tmp_path / "leg.xml").write_text(TALOS_LEG)
+    (tmp_path / "pt.yaml").write_text(
+        f"model: leg.xml\ncontact: {{type: point, body: foot, point: {TALOS_HEEL}}}\n")
+    leg = vg.load(None, tmp_path / "pt.yaml")
+    r = vg.gains(leg, q={"knee": -0.3}, v={"hip": 1.0})
+    g = r["hip"]
+    _no_none(g)
+    k = list(r.evaluation.names).index("hip")
+    assert isinstance(g["G_v"], np.ndarray) and g["G_v"].shape == (2,)
+    np.testing.assert_array_equal(g["G_v"], r.evaluation.result.G_v[0, k])
+    assert isinstance(g["G_gv"], np.ndarray) and g["G_gv"].shape == (2,)
+    assert isinstance(g["G_omega"], np.ndarray) and isinstance(r.record["gains"]["hip"]["G_v"], list)
+
+
 def test_summary_table_formats_the_numbers(p, capsys):
     from velgain_cli.cli.map import summary_cells
 
