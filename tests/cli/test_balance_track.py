@@ -4,6 +4,7 @@ command, and the faults (one line, exit 2)."""
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -75,3 +76,48 @@ def test_balance_refuses_a_stance_before_reading_its_options(argv, capsys):
     assert code == 2 and len(lines) == 1, err
     assert "balance cannot run a stance" in lines[0] and "contact type line" in lines[0]
     assert out == ""
+
+
+def test_tracking_errors_are_over_the_whole_run_against_the_command():
+    """docs/balance.md's definition: error_max = max |θ_J − r| and error_rms = √(mean (θ_J − r)²)
+    over every sample of the run, t = 0 to its end (default: 15 τ after the command's last
+    change), r the command (not the previewed reference), computed here from the run's series."""
+    from velgain_cli.balance import balance
+    from velgain_cli.balance.simulate import DURATION_TAUS
+    from velgain_cli.bind import build_problem
+
+    p = build_problem("double_pendulum", None)
+    cmd = parse_track("step(0.3, 0.05)")
+    run = balance(p, p.model.qpos0.copy(), "q2", 0.0, track=cmd, preview=0.3)
+    assert run.t[0] == 0.0
+    assert run.t[-1] == pytest.approx(cmd.last_change + DURATION_TAUS * run.design.tau,
+                                      abs=run.dt)
+    r = cmd.at(run.t, float(run.reference[0]))
+    np.testing.assert_array_equal(run.reference, r)  # the command itself, at every sample
+    assert not np.allclose(run.controller_reference, r)  # not the previewed r_p
+    e = run.q_a - r
+    tr = run.tracking
+    assert tr.error_rms == pytest.approx(math.sqrt(float(np.sum(e * e)) / len(run.t)), rel=1e-12)
+    assert tr.error_max == pytest.approx(float(np.max(np.abs(e))), rel=1e-12)
+    # the window matters: the settled tail dilutes the RMS (a shorter run gives a larger one)
+    short = run.t <= cmd.last_change + 3 * run.design.tau
+    assert math.sqrt(float(np.mean(e[short] ** 2))) > 1.3 * tr.error_rms
+
+
+def test_the_docs_table_states_the_run_length_the_code_uses():
+    """docs/balance.md's tracking table names the run it was made from: the default duration
+    (15 τ after the step at t = 1 s, τ = T_c of the triple pendulum straight up), which the
+    code's constant and the model's T_c give independently of any simulation."""
+    import re
+    from pathlib import Path
+
+    import velgain_cli as vg
+    from velgain_cli.balance.simulate import DURATION_TAUS
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "balance.md").read_text()
+    m = re.search(r"default run of (\d+) τ after the command's last change: 1 \+ \d+ × "
+                  r"([0-9.]+) =\s+([0-9.]+) s", text)
+    assert m is not None
+    T_c = vg.gains(vg.load("triple_pendulum_initial")).record["T_c"]
+    assert float(m.group(1)) == DURATION_TAUS and float(m.group(2)) == round(T_c, 3)
+    assert float(m.group(3)) == round(1 + DURATION_TAUS * T_c, 1)
