@@ -96,7 +96,27 @@ def build_problem(model_arg: str | Path | None, spec_arg: str | Path | None,
         spec = dataclasses.replace(spec, level=True, balanced=spec.balanced or balanced)
     loaded = mdl.load_model(path, floating_base=spec.floating_base,
                             strict_inertia=strict_inertia or spec.strict_inertia)
-    return bind(loaded, spec)
+    return _base_options_apply(bind(loaded, spec), level, balanced)
+
+
+def _base_options_apply(problem: Problem, level: bool, balanced: bool) -> Problem:
+    """``problem``, or a refusal of ``level`` / ``balanced`` (option or spec key) where the
+    contact places no free-floating base for them to turn (a fixed base: they would do
+    nothing, the CoM left where the joints put it)."""
+    spec = problem.spec
+    if not (spec.level or spec.balanced) or \
+            problem.mapping.base_pose(problem.model.qpos0.copy()) is not None:
+        return problem
+    key = "balanced" if balanced or (spec.balanced and not level) else "level"
+    what = arg(key) if balanced or level else f"{spec.path or 'spec'}: {key}: true"
+    does = ("turns a free-floating base about its contact until the CoM is above it"
+            if key == "balanced" else "turns a free-floating base so that its contact is level")
+    kind = spec.contact.type if spec.contact is not None else "point"
+    joints = ", ".join(problem.contact_joints) or "none"
+    raise InputError(f"{what}: {does}; {problem.loaded.path.name}'s {kind} contact places no "
+                     f"such base (contact joints: {joints}), so it would do nothing: set the "
+                     f"contact joint with {arg('q')} (velgain controller solves it for the CoM "
+                     "above the contact), or give a spec with floating_base: true")
 
 
 def bind(loaded: mdl.LoadedModel, spec: Spec) -> Problem:

@@ -136,3 +136,49 @@ def test_output_clashes_in_process(tmp_path, capsys, monkeypatch):
         assert code == 2 and expect in err and len(err.strip().splitlines()) == 1
         assert (model.read_bytes(), sp.read_bytes()) == before
     assert not list(tmp_path.glob(".*part*"))
+
+
+BASE_CMDS = [["gains", "triple_pendulum_improved", "-q", "q2=0.6"],
+             ["map", "triple_pendulum_improved", "--x", "q2=0:1:3", "--y", "q3=0:1:3"],
+             ["sweep", "triple_pendulum_improved", "--param", "q2=0:1:3"],
+             ["verify", "triple_pendulum_improved"]]
+
+
+@pytest.mark.parametrize("argv", BASE_CMDS)
+@pytest.mark.parametrize("flag,does", [("--balanced", "until the CoM is above it"),
+                                       ("--level", "so that its contact is level")])
+def test_level_and_balanced_refused_on_a_fixed_base(argv, flag, does, capsys):
+    """--level / --balanced turn a free-floating base; on a chain whose contact is a hinge
+    welded to the world there is none, and every command refuses them alike (exit 2, one line
+    naming the option and what it needs) instead of ignoring them."""
+    from velgain_cli.cli import main
+
+    code = main([*argv, flag])
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert code == 2 and out == "" and len(lines) == 1, err
+    assert lines[0].startswith(f"velgain: error: {flag}: turns a free-floating base") and does in lines[0]
+    assert "contact joints: q1" in lines[0] and "floating_base: true" in lines[0]
+
+
+def test_level_refused_from_python_and_the_spec_key(tmp_path):
+    """The library names its keyword, a spec its key; a floating base keeps both working."""
+    import velgain_cli as vg
+    from velgain_cli.errors import InputError
+
+    with pytest.raises(InputError, match=r"^balanced: turns a free-floating base"):
+        vg.load("triple_pendulum_improved", balanced=True)
+    spec = tmp_path / "s.yaml"
+    spec.write_text(f"model: {MODELS / 'triple_pendulum_improved.xml'}\nlevel: true\n"
+                    "contact: {type: point, joint: q1}\n")
+    with pytest.raises(InputError, match=r"s\.yaml: level: true: turns a free-floating base "
+                                         r"so that its contact is level"):
+        vg.load(None, spec)
+    leg = tmp_path / "leg.xml"
+    from builders import TALOS_HEEL, TALOS_LEG, TALOS_TOE
+
+    leg.write_text(TALOS_LEG)
+    (tmp_path / "line.yaml").write_text(f"model: leg.xml\ncontact: {{type: line, points: "
+                                        f"[[foot, {TALOS_HEEL}], [foot, {TALOS_TOE}]]}}\n")
+    p = vg.load(None, tmp_path / "line.yaml", balanced=True)
+    assert vg.gains(p).record["base_pose"] is not None
