@@ -28,7 +28,8 @@ ZERO_C = 1  #: |c| = 0: G_ω, G_o, the best combination and G_min_omega undefine
 SINGULAR_HPP = 2  #: H_pp singular: the passive response (Eq. 19) and every gain undefined.
 CURVATURE_STEP = 4  #: step change of foot curvature at the contact.
 ZERO_GV = 8  #: G_v = 0 for a balancing direction: its Y1, Y2 (Eq. 46) undefined.
-LOW_COM = 16  #: the CoM is not above the contact (centre of curvature): T_c undefined.
+LOW_COM = 16  #: the CoM is not above the contact (centre of curvature): T_c undefined (set
+#: whatever gains a run asks for: it says the frozen robot does not topple).
 ZERO_INERTIA = 32  #: a balancing direction moves no mass: its G_m, G_o (and Y1, Y2) undefined.
 CONTACT_TILTED = 64  #: a floating base's contact line is not horizontal here: every gain undefined.
 UNREACHABLE = 128  #: a stance's supporting legs cannot reach their feet at this torso height.
@@ -41,7 +42,10 @@ REASONS = {
     CURVATURE_STEP: "step change of foot curvature at the contact: gains undefined",
     ZERO_GV: "G_v = 0 for a balancing direction: its Y1 and Y2 (Eq. 46, 1/G_v) are undefined",
     LOW_COM: "the CoM is not above the contact (for a rolling foot: its centre of curvature): "
-             "the frozen robot does not topple, so T_c is undefined (Y1 = h/(H_pp G_v) is not)",
+             "the frozen robot does not topple, so T_c is undefined (Y1 = h/(H_pp G_v) is not); "
+             "on a rolling or compliant foot whose radius of curvature passes the CoM's height "
+             "the robot stands (statically stable), and its gains describe the foot rocking "
+             "about a support point that far away, growing with the radius",
     ZERO_INERTIA: "a balancing direction moves no mass (zero effective inertia): its G_m, G_o, "
                   "Y1 and Y2 are undefined",
     CONTACT_TILTED: "the contact line is not horizontal here: gains undefined (--level turns the "

@@ -390,3 +390,29 @@ def test_simulated_frozen_robot_obeys_eq46(name, circle, values):
     u = 1e-4
     L, Ldd = sim.L_and_Ldd(0.7e-4, u * p.S[:, 0])
     assert ev.Y1[0, 0] * L + ev.Y2[0, 0] * Ldd == pytest.approx(u, rel=1e-7)
+
+
+@pytest.mark.parametrize("gains", ["G_omega", "G_omega,G_v,Y1,Y2"])
+def test_a_stiff_sole_that_stands_is_flagged_whatever_gains_are_asked(gains):
+    """A compliant sole whose equivalent radius ρ = K l²/(m g) (Sec. 3, written out here)
+    passes the CoM's height above the sole stands: the frozen robot does not topple, and
+    the point has status 16 — also for a sweep that asks for G_omega alone (it had status 0
+    there, with gains growing with ρ and nothing said). At balance (c_x = 0, hip at 0 puts
+    the CoM 1.6 cm off the sole centre: first order, so compared where it is not close) the
+    bit is h = c_z − ρ ≤ 0."""
+    import velgain_cli as vg
+
+    p = vg.load("ellipse_foot", MODELS / "flat_foot.yaml")
+    c = p.spec.contact
+    stiff = np.array([100.0, 1000.0, 2000.0, 1e4, 1e5, 1e6])
+    status = []
+    for K in stiff:  # (a sweep from K to a hair above it: a range needs two points)
+        r = vg.sweep(p, f"stiffness={K}:{K * (1 + 1e-9)}:2", gains=gains)
+        status.append(int(r.grid.fields[("status", "")][0]))
+    ev = gains_at(p, p.configuration({}))
+    cz = float(ev.result.c[0, 2]) - c.foot.center[2]  # the CoM above the sole
+    rho = stiff * c.foot.size[0] ** 2 / (p.mass * 9.81)
+    for K, r, st in zip(stiff, rho, status):
+        if abs(cz - r) > 0.05 * cz:  # away from the threshold (first-order terms aside)
+            assert bool(st & 16) == (cz - r <= 0), (K, r, cz, st)
+    assert (status[0] & 16) == 0 and status[-1] & 16

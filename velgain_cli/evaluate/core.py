@@ -182,6 +182,9 @@ def _finish_math(problem: Problem, mr, com, res: gm.GainResult, dc, dphi, Hpp, l
             dvp = rx[:, mp.passive[0], None] * dphi + rx[:, mp.actuated] @ problem.S
         h, G = gm.frozen_linearisation(res.c, dc, dphi, Hpp[:, 0, 0], problem.frame,
                                        problem.mass, rate, dvp)
+    elif problem.frame.scalar:  # the height alone: whether the frozen robot topples (LOW_COM)
+        rate = None if mr.contact_rate is None else mr.contact_rate[:, :, problem.mapping.passive[0]]
+        h = gm.toppling_height(res.c, Hpp[:, 0, 0], problem.frame, problem.mass, rate)
     res, h, G = _mapping_status(mr, res, h, G)
     if not steps:
         res = dataclasses.replace(res, dtheta=np.empty((0,)), dc=np.empty((0,)))
@@ -292,6 +295,10 @@ def _extras(problem: Problem, q, com, res: gm.GainResult, Hpp, params: bool = Tr
             st = res.status | np.where(low & np.isfinite(h), gm.LOW_COM, gm.OK) \
                 | np.where(zero.any(axis=1), gm.ZERO_GV, gm.OK)
             res = dataclasses.replace(res, status=st.astype(np.uint8))
+        elif h is not None and length is not None:  # a point's status whatever gains it asked
+            low = ~(h > gm.REL_TOL * length) & np.isfinite(h)
+            res = dataclasses.replace(res, status=(res.status | np.where(
+                low, gm.LOW_COM, gm.OK)).astype(np.uint8))
         if na >= 2:
             best, best_s = gm.best_combination(res.G_omega[:, :na], w, norm)
             best_gv = np.einsum("ni,ni->n", res.G_v[:, :na], best_s)

@@ -20,6 +20,7 @@ from velgain_cli.gainmath.control import (
     acceleration_gains,
     balance_parameters,
     frozen_linearisation,
+    toppling_height,
     toppling_time,
 )
 from velgain_cli.gainmath.core import (
@@ -75,5 +76,5 @@ __all__ = [
     "BLOCK", "finish", "frozen_linearisation", "g_min", "g_min_columns", "g_min_parts", "gains",
     "length_scale", "PassiveRows", "passive_response", "passive_response_rows", "com_step_rows",
     "reasons", "steps_from_passive",
-    "toppling_time", "unresolved_c", "velocity_gains",
+    "toppling_height", "toppling_time", "unresolved_c", "velocity_gains",
 ]

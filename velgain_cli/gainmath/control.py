@@ -68,6 +68,20 @@ def frozen_linearisation(
     return h, G_v - kappa[:, None] * _along(frame.up, dc) - lever[:, None] * dvp
 
 
+def toppling_height(c: np.ndarray, H_pp: np.ndarray, frame: Frame, mass: float,
+                    rate: np.ndarray | None = None) -> np.ndarray:
+    """h (N,) [m] of :func:`frozen_linearisation` alone (the CoM's height above the centre
+    of rotation, first order off balance): what decides whether the frozen robot topples,
+    where the Eq. 46 gains are not asked for."""
+    cz = c @ frame.up
+    if rate is None:
+        return cz
+    r = rate @ frame.xhat
+    cx = c @ frame.xhat
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return cz + r + 2.0 * (mass * r * cx / H_pp) * cx
+
+
 def toppling_time(H_pp: np.ndarray, mass: float, g: float, h: np.ndarray,
                   length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """T_c = sqrt(H_pp / (m g h)) [s]: the robot frozen into one rigid body (Eq. 46).

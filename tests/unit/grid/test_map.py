@@ -63,9 +63,13 @@ def test_h5_contract(tmp_path, capsys):
         assert G.shape == (5, 7) and list(G.attrs["axes"]) == ["q1", "q2"]
         status = f["status"][()]
         reasons = json.loads(f["status"].attrs["reasons"])
-        assert np.all(np.isnan(G[:, -1])) and np.all(status[:, -1] == 1)
+        # |c| = 0 there (bit 1), and so the CoM is not above the contact (16: whatever gains
+        # the map asked for, as when it asks for T_c)
+        assert np.all(np.isnan(G[:, -1])) and np.all(status[:, -1] == 1 | 16)
         assert "|c| = 0" in reasons["1"]
-        assert np.all(status[:, :-1] == 0) and np.all(np.abs(G[:, :-1]) < 1e-12)
+        # elsewhere G_omega is zero (the impossible balancer) and defined; the CoM dips below
+        # the contact at the far corner (16, T_c's bit, set whatever the gains asked)
+        assert np.all(status[:, :-1] & 0xEF == 0) and np.all(np.abs(G[:, :-1]) < 1e-12)
         assert np.all(np.isfinite(f["gains/q2/G_v"][()]))
 
 
