@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from velgain_cli.names import FIGURE_FORMATS
+from velgain_cli.plots.ticks import readable_ticks
 from velgain_cli.runtime.signals import checkpoint, test_pause
 from velgain_cli.runtime.transaction import atomic_path
 
@@ -40,11 +41,18 @@ def _plt():
     return plt
 
 
+def _savefig(fig, path, fmt: str) -> None:
+    """Write ``fig`` to ``path`` in ``fmt``, its overlapping tick labels thinned first
+    (:func:`~velgain_cli.plots.ticks.readable_ticks`)."""
+    readable_ticks(fig)
+    fig.savefig(path, format=fmt, dpi=130, bbox_inches="tight")
+
+
 def _save(fig, target: str | Path) -> None:
     target = Path(target)
     with atomic_path(target, "--plot") as tmp:
         test_pause("plot")
-        fig.savefig(tmp, format=target.suffix.lstrip(".").lower(), dpi=130, bbox_inches="tight")
+        _savefig(fig, tmp, target.suffix.lstrip(".").lower())
         checkpoint()
 
 

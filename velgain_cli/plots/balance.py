@@ -11,7 +11,7 @@ import numpy as np
 
 from velgain_cli.balance import BalanceRun
 from velgain_cli.balance.over import BalanceGrid
-from velgain_cli.plots._mpl import _plt, _save
+from velgain_cli.plots._mpl import _plt, _save, _savefig
 from velgain_cli.problem import Problem
 
 
@@ -59,7 +59,7 @@ def balance_figure(problem: Problem, run: BalanceRun, path: str | Path, fmt: str
                  f"T_c = {d.T_c:.3g} s, τ = {d.tau:.3g} s, G_v = {d.G_v:.3g} m/rad, "
                  f"Y1 = {d.Y1:.3g}, Y2 = {d.Y2:.3g}; {verdict}", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
-    fig.savefig(path, format=fmt, dpi=130, bbox_inches="tight")
+    _savefig(fig, path, fmt)
     plt.close(fig)
 
 
@@ -134,7 +134,7 @@ def tracking_figure(problem: Problem, runs: list[BalanceRun], path: str | Path,
                  f"{r0.track.text if r0.track is not None else ''}\n"
                  f"T_c = {d.T_c:.3g} s, τ = {d.tau:.3g} s, G_v = {d.G_v:.3g} m/rad", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.94))
-    fig.savefig(path, format=fmt, dpi=130, bbox_inches="tight")
+    _savefig(fig, path, fmt)
     plt.close(fig)
 
 
@@ -175,5 +175,5 @@ def grid_figure(problem: Problem, grid: BalanceGrid, path: str | Path, fmt: str 
                  f" N m s over {axes}; peak speed predicted 4 L0/(m g G_v T_c²) at τ = T_c",
                  fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.93))
-    fig.savefig(path, format=fmt, dpi=130, bbox_inches="tight")
+    _savefig(fig, path, fmt)
     plt.close(fig)

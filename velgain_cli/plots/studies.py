@@ -1,5 +1,6 @@
-"""Design figures: a study's scores against each parameter with the best design's G_omega maps,
-and optimize's G_omega maps before and after."""
+"""Design figures: a study's scores against each parameter with the best design's G_omega over
+the first optimisation region, and optimize's G_omega there before and after (maps for a region
+of two or more joints, curves for one: :mod:`~velgain_cli.plots.regions`)."""
 
 from __future__ import annotations
 
@@ -7,62 +8,52 @@ import math
 
 import numpy as np
 
-from velgain_cli.grid import make_axis, run_grid
 from velgain_cli.parameters import UNITS
-from velgain_cli.plots._mpl import _legend, _plt, _save, band_plot, band_scale
+from velgain_cli.plots._mpl import _legend, _plt, _save, band_scale
+from velgain_cli.plots.regions import draw_curves, draw_map, region_slice
 from velgain_cli.problem import Problem
-from velgain_cli.values import parse_range
-
-
-def _region_maps(p: Problem, n: int):
-    """G_omega of ``p`` over the first optimisation region's two joints, ``n`` × ``n`` points:
-    ``(names, axes, grid)``."""
-    opt = p.spec.optimize
-    assert opt is not None  # optimize and study run only with an optimize: section
-    reg = opt.regions[0]
-    names = [nm for nm, _ in reg.over][:2]
-    rngs = [parse_range(t, "optimize") for _, t in reg.over][:2]
-    axes = [make_axis(p, nm, np.linspace(r.start, r.stop, n), "optimize")
-            for nm, r in zip(names, rngs)]
-    return names, axes, run_grid(p, axes, p.model.qpos0, ("G_omega",))
 
 
 def before_after_figure(before: Problem, after: Problem, target, n: int = 121,
                         bands: str = "paper") -> None:
-    """G_omega maps of the balancing joints over (q2-like, q3-like) axes: start vs optimised.
+    """G_omega of the balancing joints over the first optimisation region: start vs optimised.
 
-    The axes are the first optimisation region's two joints; ``bands``: ``paper`` or ``auto``
-    (one scale for both rows, :func:`~velgain_cli.plots.band_scale`).
+    A region of two or more joints: maps over its first two (a row per design; further joints
+    held, :mod:`~velgain_cli.plots.regions`); of one joint: one panel per balancing joint with
+    a curve per design. ``bands``: ``paper`` or ``auto`` (one scale for both designs,
+    :func:`~velgain_cli.plots.band_scale`).
     """
     plt = _plt()
     opt = before.spec.optimize
     assert opt is not None  # optimize runs only with an optimize: section
     joints = list(opt.joints)
-    fig, axs = plt.subplots(2, len(joints), figsize=(5.2 * len(joints), 9.0), squeeze=False)
-    maps = {label: _region_maps(p, n) for label, p in (("start", before), ("optimised", after))}
-    scale = band_scale([g.get(j, "G_omega") for _, _, g in maps.values() for j in joints]) \
+    slices = {"start": region_slice(before, n), "optimised": region_slice(after, n)}
+    scale = band_scale([sl.grid.get(j, "G_omega") for sl in slices.values() for j in joints]) \
         if bands == "auto" else 1.0
-    for row, (label, (names, axes, grid)) in enumerate(maps.items()):
-        for col, j in enumerate(joints):
-            band_plot(axs[row, col], axes[0].values, axes[1].values, grid.get(j, "G_omega"),
-                      f"{label}: G_omega of {j}", _label(names[0], axes[0]),
-                      _label(names[1], axes[1]), scale)
-    fig.suptitle(f"{before.loaded.path.name}: before and after optimisation")
+    one = len(slices["start"].axes) == 1
+    fig, axs = plt.subplots(1 if one else 2, len(joints), squeeze=False,
+                            figsize=(5.2 * len(joints), 5.4 if one else 9.0))
+    for col, j in enumerate(joints):
+        if one:
+            draw_curves(axs[0, col], slices, j, f"G_omega of {j}: start and optimised", scale)
+            continue
+        for row, (label, sl) in enumerate(slices.items()):
+            draw_map(axs[row, col], sl, j, f"{label}: G_omega of {j}", scale)
+    note = slices["start"].held_note()
+    fig.suptitle(f"{before.loaded.path.name}: before and after optimisation"
+                 + (f"\n{note}" if note else ""), fontsize=11)
     _legend(fig, scale)
-    fig.tight_layout(rect=(0, 0.09, 1, 0.97))
+    fig.tight_layout(rect=(0, 0.13 if one else 0.09, 1, 0.95 if note else 0.97))
     _save(fig, target)
     plt.close(fig)
-
-
-def _label(name: str, axis) -> str:
-    return f"{name} [{axis.units}]"
 
 
 def study_figure(problem: Problem, best: Problem, res, sens, target, n: int = 121,
                  bands: str = "paper") -> None:
     """A design study: the score against each parameter (every computed design, the binned
     means as a partial-dependence line, the best design starred), then the best design's
-    G_omega maps over the first optimisation region's joints.
+    G_omega over the first optimisation region (maps over its first two joints, further ones
+    held; curves for a region of one joint).
 
     Args:
         best: the problem with the best design's parameter values.
@@ -108,16 +99,19 @@ def study_figure(problem: Problem, best: Problem, res, sens, target, n: int = 12
                  + ("" if i is None else f"; best score {res.score[i]:.4g} (design {i})"),
                  fontsize=11)
     maps = bottom.subplots(1, len(joints), squeeze=False)[0]
-    names, axes, grid = _region_maps(best, n)
-    scale = band_scale([grid.get(j, "G_omega") for j in joints]) if bands == "auto" else 1.0
+    sl = region_slice(best, n)
+    scale = band_scale([sl.grid.get(j, "G_omega") for j in joints]) if bands == "auto" else 1.0
     for a, j in zip(maps, joints):
-        band_plot(a, axes[0].values, axes[1].values, grid.get(j, "G_omega"),
-                  f"best design: G_omega of {j}", _label(names[0], axes[0]),
-                  _label(names[1], axes[1]), scale)
-    if i is not None:
-        vals = ", ".join(f"{nm} = {v:.4g}" for nm, v in zip(res.names, res.designs[i]))
-        bottom.suptitle(f"best design: {vals}", fontsize=10)
-    bottom.subplots_adjust(bottom=0.27, top=0.88, wspace=0.25)
+        if len(sl.axes) == 1:
+            draw_curves(a, {"best design": sl}, j, f"best design: G_omega of {j}", scale)
+        else:
+            draw_map(a, sl, j, f"best design: G_omega of {j}", scale)
+    lines = [] if i is None else \
+        ["best design: " + ", ".join(f"{nm} = {v:.4g}" for nm, v in zip(res.names, res.designs[i]))]
+    lines += [sl.held_note()] if sl.held else []
+    if lines:
+        bottom.suptitle("\n".join(lines), fontsize=10)
+    bottom.subplots_adjust(bottom=0.27, top=0.88 if len(lines) < 2 else 0.84, wspace=0.25)
     _legend(bottom, scale)
     _save(fig, target)
     plt.close(fig)
