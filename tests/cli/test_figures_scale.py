@@ -108,13 +108,13 @@ def _capture(monkeypatch, module):
     seen = {}
     orig = module._save
 
-    def keep(fig, target):
+    def keep(fig, target, thin_ticks=False):
         seen["fig"] = fig
         seen["axes"] = list(fig.axes)
         seen["legends"] = list(fig.legends)
         seen["texts"] = [t.get_text() for t in fig.texts]
         seen["size"] = tuple(fig.get_size_inches() * fig.dpi)
-        orig(fig, target)
+        orig(fig, target, thin_ticks)
 
     monkeypatch.setattr(module, "_save", keep)
     return seen

@@ -41,18 +41,21 @@ def _plt():
     return plt
 
 
-def _savefig(fig, path, fmt: str) -> None:
-    """Write ``fig`` to ``path`` in ``fmt``, its overlapping tick labels thinned first
-    (:func:`~velgain_cli.plots.ticks.readable_ticks`)."""
-    readable_ticks(fig)
+def _savefig(fig, path, fmt: str, thin_ticks: bool = False) -> None:
+    """Write ``fig`` to ``path`` in ``fmt``; with ``thin_ticks`` its overlapping tick labels
+    thinned first (:func:`~velgain_cli.plots.ticks.readable_ticks`: a draw of the whole figure
+    more, ~0.3 s for a map with its robot insets, so only the figures whose axes can crowd
+    ask for it: a study's narrow parameter panels, the 3-D stance renders)."""
+    if thin_ticks:
+        readable_ticks(fig)
     fig.savefig(path, format=fmt, dpi=130, bbox_inches="tight")
 
 
-def _save(fig, target: str | Path) -> None:
+def _save(fig, target: str | Path, thin_ticks: bool = False) -> None:
     target = Path(target)
     with atomic_path(target, "--plot") as tmp:
         test_pause("plot")
-        _savefig(fig, tmp, target.suffix.lstrip(".").lower())
+        _savefig(fig, tmp, target.suffix.lstrip(".").lower(), thin_ticks)
         checkpoint()
 
 

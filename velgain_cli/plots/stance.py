@@ -30,7 +30,7 @@ def stance_figure(res, target, title: str = "") -> None:  # type: ignore[no-unty
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    _save(fig, target)
+    _save(fig, target, thin_ticks=True)
     plt.close(fig)
 
 
@@ -102,7 +102,7 @@ def stance_render(res, height: float, target) -> None:  # type: ignore[no-untype
                             "along the foot line (pendulum plane)", fontsize=9)
     fig.suptitle("supporting legs black, raised legs orange", fontsize=9)
     fig.tight_layout()
-    _save(fig, target)
+    _save(fig, target, thin_ticks=True)
     plt.close(fig)
 
 
@@ -168,5 +168,5 @@ def compare_figure(cmp, target) -> None:  # type: ignore[no-untyped-def]
               title="configuration (line style)", fontsize=7, title_fontsize=8,
               loc="lower left", bbox_to_anchor=(1.01, 0.0), frameon=False)
     fig.tight_layout()
-    _save(fig, target)
+    _save(fig, target, thin_ticks=True)
     plt.close(fig)

@@ -44,7 +44,7 @@ def before_after_figure(before: Problem, after: Problem, target, n: int = 121,
                  + (f"\n{note}" if note else ""), fontsize=11)
     _legend(fig, scale)
     fig.tight_layout(rect=(0, 0.13 if one else 0.09, 1, 0.95 if note else 0.97))
-    _save(fig, target)
+    _save(fig, target, thin_ticks=True)
     plt.close(fig)
 
 
@@ -113,5 +113,5 @@ def study_figure(problem: Problem, best: Problem, res, sens, target, n: int = 12
         bottom.suptitle("\n".join(lines), fontsize=10)
     bottom.subplots_adjust(bottom=0.27, top=0.88 if len(lines) < 2 else 0.84, wspace=0.25)
     _legend(bottom, scale)
-    _save(fig, target)
+    _save(fig, target, thin_ticks=True)
     plt.close(fig)

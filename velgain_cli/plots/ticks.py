@@ -1,5 +1,5 @@
-"""Readable tick labels on every figure: a numeric axis whose labels run together is given fewer
-ticks.
+"""Readable tick labels on the figures whose axes can crowd: a numeric axis whose labels run
+together is given fewer ticks.
 
 matplotlib's default locator picks ticks for the axis's length in inches, not for the width
 of their labels: on a narrow panel with long labels (bounds [−0.2, −0.05] step by 0.025 and
@@ -10,8 +10,8 @@ each axis whose labels come closer than :data:`GAP`, replaces its locator by a
 of ten: short labels) until they do not; an x axis whose labels still touch at two ticks gets
 them slanted. At a corner of a 3-D box, where one axis's last label meets the next axis's
 first, the later axis's label is left blank. Axes with fixed ticks (names on a bar chart) and
-log axes are left alone. :func:`~velgain_cli.plots._mpl._savefig` calls it for every figure
-velgain writes.
+log axes are left alone. :func:`~velgain_cli.plots._mpl._savefig` calls it for the figures
+that ask (``thin_ticks``: a study's panels, the 3-D stance renders; it costs a draw of the figure).
 """
 
 from __future__ import annotations

@@ -387,7 +387,7 @@ def test_study_figure_panels(tmp_path, monkeypatch):
     res = run_study(p, 12)
     sens = sensitivity(res.designs, res.score)
     figs = []
-    monkeypatch.setattr(studies, "_save", lambda fig, target: figs.append(fig))
+    monkeypatch.setattr(studies, "_save", lambda fig, target, thin_ticks=False: figs.append(fig))
     plotting.study_figure(p, with_values(p, res.best_values()), res, sens, tmp_path / "f.png", n=21)
     axes = figs[0].get_axes()
     labels = [a.get_xlabel() for a in axes]

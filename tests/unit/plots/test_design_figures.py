@@ -28,7 +28,7 @@ def spec_over(tmp_path, over: str):
 @pytest.fixture
 def saved(monkeypatch):
     figs: list = []
-    monkeypatch.setattr(studies, "_save", lambda fig, target: figs.append(fig))
+    monkeypatch.setattr(studies, "_save", lambda fig, target, thin_ticks=False: figs.append(fig))
     return figs
 
 

@@ -95,9 +95,9 @@ def test_study_figure_with_narrow_bounds_has_readable_ticks(tmp_path, monkeypatc
     res = run_study(p, 24)
     figs = []
 
-    def keep(fig, target):
+    def keep(fig, target, thin_ticks=False):
         figs.append(fig)
-        _mpl._save(fig, target)
+        _mpl._save(fig, target, thin_ticks)
 
     monkeypatch.setattr(studies, "_save", keep)
     studies.study_figure(p, with_values(p, res.best_values()), res,
