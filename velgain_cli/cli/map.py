@@ -85,13 +85,7 @@ def map_cmd(
     tx = begin_outputs([("-o", output), ("--plot", plot)], model, spec, force)
     problem = load_problem(model, spec, level=level, balanced=balanced)
     bind_inputs(tx, problem)
-    chosen = _names(directions)
-    for name in chosen or ():  # checked before the map is computed
-        if name != "best" and name not in problem.direction_names:
-            from velgain_cli.errors import UnknownName
-
-            raise UnknownName("balancing direction", name, [*problem.direction_names, "best"],
-                              "--directions")
+    chosen = directions_of(problem, directions)  # checked before the map is computed
     if plot is not None:
         from velgain_cli.evaluate import undefined_gain
 
@@ -136,12 +130,20 @@ def map_cmd(
         summary(problem, run, output, plot)
 
 
-def _names(text: str | None) -> list[str] | None:
+def directions_of(problem: Any, text: str | None) -> list[str] | None:
+    """``--directions a,b,best`` (map and sweep figures): the names, each a balancing direction
+    of ``problem`` or ``best``; None when not given."""
     if text is None:
         return None
     names = [t.strip() for t in text.split(",") if t.strip()]
     if not names:
         raise InputError("--directions: name at least one balancing direction")
+    for name in names:
+        if name != "best" and name not in problem.direction_names:
+            from velgain_cli.errors import UnknownName
+
+            raise UnknownName("balancing direction", name, [*problem.direction_names, "best"],
+                              "--directions")
     return names
 
 

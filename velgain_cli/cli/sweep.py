@@ -28,7 +28,7 @@ from velgain_cli.cli.common import (
     load_problem,
 )
 from velgain_cli.cli.core import app
-from velgain_cli.cli.map import MemoryOpt, _size, summary
+from velgain_cli.cli.map import MemoryOpt, _size, directions_of, summary
 from velgain_cli.errors import InputError
 
 if TYPE_CHECKING:
@@ -53,6 +53,11 @@ def sweep(
     plot: PlotOpt = None,
     format_: StreamOpt = None,
     gains_: Annotated[str, typer.Option("--gains", help="Gains: comma list or all.")] = "all",
+    directions: Annotated[Optional[str], typer.Option("--directions", help="Directions of the "
+                          "figure: a comma list of balancing directions (best: the best "
+                          "combination). Default: all, or with more than 12 the best combination "
+                          "and the 11 with the largest |gain| over the sweep (98th percentile of "
+                          "the first gain drawn, G_omega).")] = None,
     method: Annotated[Method, typer.Option(help="Calculation method.")] = Method.augmented,
     force: ForceOpt = False,
     memory: MemoryOpt = None,
@@ -73,6 +78,7 @@ def sweep(
                        inputs=[("--path", path)])
     problem = load_problem(model, spec, level=level, balanced=balanced)
     bind_inputs(tx, problem)
+    chosen = directions_of(problem, directions)  # checked before the sweep is computed
     fixed = assignments(q)
     if path is not None:
         if series is not None:
@@ -116,7 +122,7 @@ def sweep(
             shown: list[str] = [g for g in ("G_omega", "G_v") if g in wanted] or list(wanted[:1])
             with tx.writing("--plot") as tmp:
                 sweep_figure(problem, run.grid, shown, tmp, position=run.position,
-                             zero=run.zero_series)
+                             zero=run.zero_series, directions=chosen)
     if format_ is not None:
         from velgain_cli.outputs.text import stream_grid
 

@@ -31,6 +31,10 @@ BANDS = [
 FORMATS = FIGURE_FORMATS
 
 
+#: The attribute :func:`fit_layout` sets on a figure it laid out.
+LAID_OUT = "_velgain_laid_out"
+
+
 def _plt():
     import matplotlib
 
@@ -42,16 +46,20 @@ def _plt():
 
 
 def _savefig(fig, path, fmt: str, thin_ticks: bool = False) -> None:
-    """Write ``fig`` to ``path`` in ``fmt``; with ``thin_ticks`` its overlapping tick labels
-    thinned first (:func:`~velgain_cli.plots.ticks.readable_ticks`: a draw of the whole figure
-    more, ~0.3 s for a map with its robot insets, so only the figures whose axes can crowd
-    ask for it: a study's narrow parameter panels, the 3-D stance renders)."""
+    """Write ``fig`` to ``path`` in ``fmt``, cropped to what is drawn; a figure laid out by
+    :func:`fit_layout` (everything within it) is saved as laid out, which spares matplotlib a
+    drawing of the whole figure. With ``thin_ticks`` its overlapping tick labels are thinned
+    first (:func:`~velgain_cli.plots.ticks.readable_ticks`: a draw of the whole figure more,
+    ~0.3 s for a map with its robot insets, so only the figures whose axes can crowd ask for
+    it: a study's narrow parameter panels, the 3-D stance renders)."""
     if thin_ticks:
         readable_ticks(fig)
-    fig.savefig(path, format=fmt, dpi=130, bbox_inches="tight")
+    fig.savefig(path, format=fmt, dpi=130,
+                bbox_inches=None if getattr(fig, LAID_OUT, False) else "tight")
 
 
 def _save(fig, target: str | Path, thin_ticks: bool = False) -> None:
+    """``fig`` to ``target`` (its suffix the format), atomically (:func:`_savefig`)."""
     target = Path(target)
     with atomic_path(target, "--plot") as tmp:
         test_pause("plot")
@@ -181,3 +189,30 @@ def _mesh(ax, x, y, Z, cmap, norm, unit: str) -> None:
         ax.contourf(X, Y, np.isnan(Z).astype(float), levels=[0.5, 1.5], colors="none",
                     hatches=["xxx"])
     return None
+
+
+def fit_layout(fig, legend=None, notes=(), side: float = 0.0) -> float:
+    """Lay the panels out so that nothing leaves the figure or covers a panel: the suptitle on
+    top, the ``notes`` (wrapped to the figure's width) along the bottom, ``legend`` (a figure
+    legend, ``loc="center left"``) in a strip of its own measured width on the right, or an
+    empty strip ``side`` [in] wide for a colour bar. Returns the strip's left edge (figure
+    fraction)."""
+    import textwrap
+
+    w, h = fig.get_size_inches()
+    r = fig._get_renderer()  # (the canvas's renderer; any backend)
+    text = "\n".join(textwrap.fill(n, max(40, int(w * 72 / (7 * 0.55)))) for n in notes if n)
+    bottom = 0.0
+    if text:
+        t = fig.text(0.01, 0.005, text, fontsize=7, ha="left", va="bottom")
+        bottom = (t.get_window_extent(r).height + 6) / fig.bbox.height
+    right = 1.0 - side / w
+    if legend is not None:
+        right = 1.0 - (legend.get_window_extent(r).width + 8) / fig.bbox.width
+    top = 1.0 - 0.45 / h if fig._suptitle is not None else 1.0
+    fig.tight_layout(rect=(0, bottom, right, top))
+    if legend is not None:
+        legend.set_bbox_to_anchor((right + 2 / fig.bbox.width, (bottom + top) / 2),
+                                  transform=fig.transFigure)
+    setattr(fig, LAID_OUT, True)
+    return right

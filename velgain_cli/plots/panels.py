@@ -1,10 +1,11 @@
-"""Which panels a map figure draws, and the joint limits drawn on them.
+"""Which directions a map or sweep figure draws, and the joint limits drawn on them.
 
-A robot with many balancing directions gets at most :data:`MAX_PANELS` panels: the best
-combination (the headline) and the directions whose gain is largest over the map — ranked by the
-98th percentile of |gain| over the map's defined points (a vector gain by its norm), ties in file
-order. A direction whose gain is small everywhere (a wrist on a humanoid) carries the least; the
-HDF5 file (``-o``) holds every direction. ``--directions a,b,c`` chooses the panels instead.
+A robot with many balancing directions gets at most :data:`MAX_PANELS` of them (a map's panels,
+a sweep's curves or columns): the best combination (the headline) and the directions whose gain
+is largest over the map or sweep — ranked by the 98th percentile of |gain| over its defined
+points (a vector gain by its norm), ties in file order. A direction whose gain is small
+everywhere (a wrist on a humanoid) carries the least; the HDF5 file (``-o``) holds every
+direction. ``--directions a,b,c`` chooses them instead.
 """
 
 from __future__ import annotations
@@ -21,11 +22,12 @@ from velgain_cli.names import field_key
 MAX_PANELS = 12
 
 
-def informative(Z: np.ndarray) -> float:
+def informative(Z: np.ndarray, ndim: int = 2) -> float:
     """The rank key of one panel: the 98th percentile of |Z| over its defined points (a vector
-    gain's norm), −1 where no point is defined."""
+    gain's norm: ``Z`` has more than ``ndim`` dimensions, the grid's), −1 where no point is
+    defined."""
     A = np.asarray(Z, float)
-    if A.ndim > 2:
+    if A.ndim > ndim:
         A = np.linalg.norm(A, axis=-1)
     fin = np.abs(A[np.isfinite(A)])
     return float(np.percentile(fin, 98)) if fin.size else -1.0
@@ -33,13 +35,15 @@ def informative(Z: np.ndarray) -> float:
 
 def choose_panels(directions: Sequence[str], grid, gain: str,
                   chosen: Sequence[str] | None = None,
-                  max_panels: int = MAX_PANELS) -> tuple[list[tuple[str, str]], str]:
-    """The panels ``[(group key, label)]`` of a map of ``gain`` and a note saying which were left
-    out and by what rule ('' when every direction is drawn).
+                  max_panels: int = MAX_PANELS, where: str = "map"
+                  ) -> tuple[list[tuple[str, str]], str]:
+    """The panels ``[(group key, label)]`` of a map (or sweep) of ``gain`` and a note saying
+    which were left out and by what rule ('' when every direction is drawn).
 
     Args:
         directions: the problem's balancing directions, in file order.
         chosen: ``--directions``: names among ``directions`` (and ``best``), drawn in that order.
+        where: what the figure draws over, in the note (``map``, ``sweep``).
     """
     avail = [(field_key(d), d) for d in directions if (field_key(d), gain) in grid.fields]
     has_best = ("best", gain) in grid.fields
@@ -62,11 +66,12 @@ def choose_panels(directions: Sequence[str], grid, gain: str,
     if len(panels) <= max_panels:
         return panels, ""
     keep = max_panels - (1 if has_best else 0)
-    score = [informative(grid.get(k, gain)) for k, _ in avail]
+    ndim = len(getattr(grid, "axes", ())) or 2
+    score = [informative(grid.get(k, gain), ndim) for k, _ in avail]
     order = sorted(range(len(avail)), key=lambda i: (-score[i], i))[:keep]
     picked = [avail[i] for i in sorted(order)]  # drawn in file order
     note = (f"{keep} of {len(avail)} directions drawn: those with the largest |{gain}| over the "
-            f"map (98th percentile){', and the best combination' if has_best else ''}; "
+            f"{where} (98th percentile){', and the best combination' if has_best else ''}; "
             "--directions a,b,c chooses; the HDF5 file (-o) holds all")
     return picked + ([("best", "best combination")] if has_best else []), note
 

@@ -113,7 +113,7 @@ def test_sweep_figure_hatches_past_the_limits(dpl, tmp_path, monkeypatch):
     monkeypatch.setattr(sweeps, "_save", keep)
     plotting.sweep_figure(dpl, s.grid, ["G_omega", "G_v"], tmp_path / "s.png",
                           position=s.position)
-    assert len(seen["axes"]) == 3  # G_omega, G_v, the position gain
+    assert len(seen["axes"]) == 4  # G_omega, G_v, the position gains from each
     for a in seen["axes"]:
         spans = [p for p in a.patches if p.get_hatch() == "//"]
         assert len(spans) == 2  # [-3, -1] and [1, 3]
