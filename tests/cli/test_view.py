@@ -103,6 +103,36 @@ def cell_on_screen(geo: dict, cell: tuple[int, int], shape: tuple[int, int],
     return bx + (ndc_x + 1) / 2 * w, by + (1 - ndc_y) / 2 * h
 
 
+def click_cell(page, want: tuple[int, int], shape: tuple[int, int]) -> tuple[str, dict]:  # type: ignore[no-untyped-def]
+    """Click the centre of map cell ``want``, projected to the screen from the panel's place and
+    the first view's camera (the page's #vg-map data; a pinhole camera, vertical fov); the pose
+    panel's title and joint values once it answers."""
+    geo = json.loads(page.evaluate("() => document.querySelector('#vg-map').dataset.geometry"))
+    box = page.evaluate("""() => { const r = document.querySelector('canvas')
+        .getBoundingClientRect(); return [r.x, r.y, r.width, r.height]; }""")
+    x, y = cell_on_screen(geo, want, shape, box)
+    page.mouse.move(x, y)
+    for _ in range(5):  # the same point again if the page was still busy
+        page.mouse.click(x, y)
+        page.wait_for_timeout(1000)
+        if "map cell" in pose_title(page):
+            break
+    assert "map cell" in pose_title(page), "the click at the projected cell did not answer"
+    page.wait_for_timeout(300)
+    return pose_title(page), page_q(page)
+
+
+def not_blank(page, path: Path) -> None:  # type: ignore[no-untyped-def]
+    """The page's screenshot is not blank, nor its 3-D scene (left of the panel)."""
+    from PIL import Image
+
+    page.screenshot(path=str(path))
+    pix = np.asarray(Image.open(path).convert("L"), float)
+    assert pix.std() > 5.0
+    canvas = np.asarray(Image.open(path).convert("RGB"), float)[:, :900]
+    assert canvas.std(axis=(0, 1)).max() > 5.0  # the 3-D scene drew something
+
+
 @pytest.mark.slow
 def test_page_slider_gains_map_click_screenshot(tmp_path: Path) -> None:
     from playwright.sync_api import sync_playwright
@@ -150,32 +180,9 @@ def test_page_slider_gains_map_click_screenshot(tmp_path: Path) -> None:
                 '#vg-gains td[data-gain="G_omega"]')].map(td => td.textContent)""")
             mags = [abs(float(x)) for x in order if x != "undefined"]
             assert mags == sorted(mags, reverse=True)
-            # the screenshot is not blank
-            shot = tmp_path / "page.png"
-            page.screenshot(path=str(shot))
-            from PIL import Image
-
-            pix = np.asarray(Image.open(shot).convert("L"), float)
-            assert pix.std() > 5.0
-            canvas = np.asarray(Image.open(shot).convert("RGB"), float)[:, :900]
-            assert canvas.std(axis=(0, 1)).max() > 5.0  # the 3-D scene drew something
-            # click the centre of map cell (1, 3), projected to the screen from the panel's place
-            # and the first view's camera (the page's #vg-map data; a pinhole camera, vertical fov)
-            geo = json.loads(page.evaluate(
-                "() => document.querySelector('#vg-map').dataset.geometry"))
-            box = page.evaluate("""() => { const r = document.querySelector('canvas')
-                .getBoundingClientRect(); return [r.x, r.y, r.width, r.height]; }""")
+            not_blank(page, tmp_path / "page.png")
             want = (1, 3)
-            x, y = cell_on_screen(geo, want, (6, 5), box)
-            page.mouse.move(x, y)
-            for _ in range(5):  # the same point again if the page was still busy
-                page.mouse.click(x, y)
-                page.wait_for_timeout(1000)
-                if "map cell" in pose_title(page):
-                    break
-            assert "map cell" in pose_title(page), "the click at the projected cell did not answer"
-            page.wait_for_timeout(300)
-            title, q = pose_title(page), page_q(page)
+            title, q = click_cell(page, want, (6, 5))
             import h5py
 
             with h5py.File(tmp_path / "m.h5") as f:
@@ -188,6 +195,46 @@ def test_page_slider_gains_map_click_screenshot(tmp_path: Path) -> None:
             assert shown["q2/G_omega"] == printed(G[i, j])
             rec = gains_json("-q", f"q2={q['q2']}", "-q", f"q3={q['q3']}")
             assert shown["q3/G_omega"] == printed(rec["gains"]["q3"]["G_omega"])
+            ctx.close()
+    finally:
+        rc = stop(proc)
+        shutil.rmtree(profile, ignore_errors=True)
+    assert rc == 130
+
+
+@pytest.mark.slow
+def test_spatial_map_shows_g_min_and_a_click_poses_there(tmp_path: Path) -> None:
+    """A spatial map written with default options (vector gains, G_min, G_min_omega) is
+    loaded, its G_min (∞-norm) shown first, and a click on a cell poses the robot there with
+    the file's G_min at that cell."""
+    from playwright.sync_api import sync_playwright
+
+    assert os.access(CHROMIUM, os.X_OK), f"the browser test needs {CHROMIUM}: make chromium"
+    model = "spatial_double_pendulum"
+    subprocess.run([*VELGAIN, "map", model, "--x", "hx=-0.5:0.5:6", "--y", "hy=-0.5:0.5:5",
+                    "-o", "s.h5"], cwd=tmp_path, check=True, capture_output=True)
+    proc, url = start(model, "--map", "s.h5", cwd=tmp_path)
+    profile = tempfile.mkdtemp(dir=tmp_path)
+    try:
+        with sync_playwright() as pw:
+            ctx = pw.chromium.launch_persistent_context(
+                profile, executable_path=CHROMIUM, args=ARGS, headless=True,
+                viewport={"width": 1400, "height": 850})
+            page = ctx.new_page()
+            page.goto(url)
+            page.wait_for_selector("#vg-map", state="attached", timeout=30000)
+            page.wait_for_timeout(500)
+            not_blank(page, tmp_path / "spatial.png")
+            want = (4, 1)
+            title, q = click_cell(page, want, (6, 5))
+            import h5py
+
+            with h5py.File(tmp_path / "s.h5") as f:
+                hx, hy, G = f["axes/hx"][()], f["axes/hy"][()], f["G_min/inf"][()]
+            i, j = (int(t) for t in title.split("(")[1].split(")")[0].split(","))
+            assert (i, j) == want, title
+            assert float(q["hx"]) == hx[i] and float(q["hy"]) == hy[j]
+            assert f"map G_min/inf = {G[i, j]:.6g}" in title, title
             ctx.close()
     finally:
         rc = stop(proc)

@@ -1,6 +1,12 @@
 """A map file (``velgain map -o FILE.h5``) as the view shows it: one gain as an image with its
 zero crossing, and a cell → the configuration the map computed there.
 
+The gains it offers are the file's 2-D scalars over the two axes: a planar map's
+``<direction>/<gain>``; a spatial map's ``G_min/inf``, ``G_min/2``, ``G_min_omega/inf``,
+``G_min_omega/2`` and each direction's vector gain by its length, ``|<direction>/<gain>|``. The
+first shown (:func:`default_gain`) is a spatial map's G_min (∞-norm) [m], else the first
+direction's G_omega.
+
 The configuration of a cell is the file's own: its root attribute ``base_q`` (the joint values the
 map's axes varied, written by ``velgain map``) with the two axis joints set to the cell's values,
 and the file's ``--level`` / ``--balanced`` choice. A file made for another model (its SHA-256)
@@ -31,7 +37,8 @@ class MapFile:
         path: the file.
         axes: the two axis joint names (x, then y).
         values: their values, (nx,) and (ny,) [rad, m].
-        gains: ``{"<direction>/<gain>": (nx, ny) array}`` of the scalar gains it holds.
+        gains: ``{name: (nx, ny) array}`` of the scalar gains it holds (see the module
+            docstring: ``<direction>/<gain>``, ``|<direction>/<gain>|``, ``G_min/inf``, ...).
         base_q: the map's configuration ``{joint: value}`` (MuJoCo qpos order).
         level, balanced: the map's floating-base choice.
     """
@@ -99,17 +106,37 @@ def read_map(path: Path, problem: Problem) -> MapFile:
         if kinds != ["joint", "joint"]:
             raise InputError(f"{where}: its axes must be joints (they are {', '.join(kinds)})")
         values = (np.asarray(f["axes"][axes[0]][()], float), np.asarray(f["axes"][axes[1]][()], float))
+        shape = (len(values[0]), len(values[1]))
         gains: dict[str, np.ndarray] = {}
+        for group in ("G_min", "G_min_omega"):  # a spatial map's, at the root
+            for norm in ("inf", "2"):
+                ds = f.get(f"{group}/{norm}")
+                if isinstance(ds, h5py.Dataset) and ds.shape == shape:
+                    gains[f"{group}/{norm}"] = np.asarray(ds[()], float)
         for key, grp in f["gains"].items():
             direction = str(grp.attrs.get("name", key))
             for gname, ds in grp.items():
-                if isinstance(ds, h5py.Dataset) and ds.ndim == 2 and ds.shape == (
-                        len(values[0]), len(values[1])) and gname.startswith("G_"):
+                if not (isinstance(ds, h5py.Dataset) and gname.startswith("G_")
+                        and ds.shape[:2] == shape):
+                    continue
+                if ds.ndim == 2:
                     gains[f"{direction}/{gname}"] = np.asarray(ds[()], float)
+                elif ds.ndim == 3:  # a spatial robot's vector gain: its length
+                    gains[f"|{direction}/{gname}|"] = np.linalg.norm(np.asarray(ds[()], float),
+                                                                     axis=-1)
         if not gains:
-            raise InputError(f"{where}: holds no scalar gain over its two axes")
+            raise InputError(f"{where}: holds no gain over its two axes")
         return MapFile(path, (names[0], names[1]), values, gains, json.loads(f.attrs["base_q"]),
                        bool(f.attrs.get("base_level", False)), bool(f.attrs.get("base_balanced", False)))
+
+
+def default_gain(mf: MapFile) -> str:
+    """The gain the view shows first: G_min (∞-norm) of a spatial map, else the first
+    direction's G_omega (not the best combination's), else the first the file holds."""
+    keys = list(mf.gains)
+    prefer = [k for k in keys if k == "G_min/inf"]
+    prefer += [k for k in keys if k.endswith("/G_omega") and not k.startswith("best/")]
+    return (prefer or keys)[0]
 
 
 def map_image(a: np.ndarray, pixels: int = 240) -> np.ndarray:

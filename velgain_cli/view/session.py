@@ -21,7 +21,7 @@ from velgain_cli import api
 from velgain_cli.errors import VelgainError
 from velgain_cli.problem import Problem
 from velgain_cli.view.contact import contact_drawing
-from velgain_cli.view.mapfile import MapFile, map_image
+from velgain_cli.view.mapfile import MapFile, default_gain, map_image
 from velgain_cli.view.panel import Panel, gains_html, pose_html, ranked
 from velgain_cli.view.robot import RobotScene
 
@@ -222,10 +222,10 @@ class Session:
     def _map_panel(self, mf: MapFile) -> None:
         gui = self.server.gui
         keys = list(mf.gains)
-        prefer = [k for k in keys if k.endswith("/G_omega") and not k.startswith("best/")] or keys
+        first = default_gain(mf)
         with gui.add_folder("Map"):
-            self.map_gain = gui.add_dropdown("map gain", options=keys, initial_value=prefer[0])
-            self.map_gui = gui.add_image(map_image(mf.gains[prefer[0]]), label=None)
+            self.map_gain = gui.add_dropdown("map gain", options=keys, initial_value=first)
+            self.map_gui = gui.add_image(map_image(mf.gains[first]), label=None)
             gui.add_markdown(f"x: **{mf.axes[0]}**, y: **{mf.axes[1]}**; black: zero crossing "
                              "(balancing impossible). Click the map in the scene to pose the robot "
                              "at a cell.")
@@ -233,7 +233,7 @@ class Session:
         s = self._size_cached()
         self.map_extent = (1.2 * s, 1.2 * s)
         self.map_node = self.server.scene.add_image(
-            "/map", map_image(mf.gains[prefer[0]]), render_width=self.map_extent[0],
+            "/map", map_image(mf.gains[first]), render_width=self.map_extent[0],
             render_height=self.map_extent[1], position=self._map_origin(), wxyz=self._map_wxyz())
         self.map_node.on_click(self._clicked)
         self.map_gain.on_update(lambda _e: self._map_redraw())
