@@ -229,11 +229,11 @@ def bound_checks(problem: Any) -> list[str]:
     """The checks the commands make after binding, run on ``problem`` without computing
     anything: the parameters (sweep, optimize, study), the check rules (``check``), the design
     (``optimize``) and the stance configurations (``stance``). Returns what was checked."""
-    from velgain_cli.parameters import check_parameters
-
     spec = problem.spec
     done = []
     if spec.parameters:
+        from velgain_cli.parameters import check_parameters
+
         check_parameters(problem)
         done.append("parameters")
     if spec.check:
