@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -133,16 +134,17 @@ def not_blank(page, path: Path) -> None:  # type: ignore[no-untyped-def]
     assert canvas.std(axis=(0, 1)).max() > 5.0  # the 3-D scene drew something
 
 
-@pytest.mark.slow
-def test_page_slider_gains_map_click_screenshot(tmp_path: Path) -> None:
+@contextlib.contextmanager
+def map_page(tmp_path: Path, model: str, x: str, y: str, name: str):  # type: ignore[no-untyped-def]
+    """``velgain map MODEL --x X --y Y -o NAME``, then ``velgain view MODEL --map NAME`` served
+    and opened in Debian's chromium (never skipped: make test installs it first, make
+    chromium): yields the page; the server is stopped by SIGINT afterwards and must exit 130."""
     from playwright.sync_api import sync_playwright
 
-    # never skipped: make test installs Debian's chromium first (make chromium)
     assert os.access(CHROMIUM, os.X_OK), f"the browser test needs {CHROMIUM}: make chromium"
-
-    subprocess.run([*VELGAIN, "map", MODEL, "--x", "q2=-0.6:0.6:6", "--y", "q3=-0.6:0.6:5",
-                    "-o", "m.h5"], cwd=tmp_path, check=True, capture_output=True)
-    proc, url = start(MODEL, "--map", "m.h5", cwd=tmp_path)
+    subprocess.run([*VELGAIN, "map", model, "--x", x, "--y", y, "-o", name], cwd=tmp_path,
+                   check=True, capture_output=True)
+    proc, url = start(model, "--map", name, cwd=tmp_path)
     profile = tempfile.mkdtemp(dir=tmp_path)
     try:
         with sync_playwright() as pw:
@@ -151,55 +153,61 @@ def test_page_slider_gains_map_click_screenshot(tmp_path: Path) -> None:
                 viewport={"width": 1400, "height": 850})
             page = ctx.new_page()
             page.goto(url)
-            page.wait_for_selector("#vg-gains td[data-gain]", state="attached", timeout=30000)
-            # every gain at the start pose as velgain gains prints it
-            start_rec = gains_json()
-            shown = page_gains(page)
-            for name, g in start_rec["gains"].items():
-                assert shown[f"{name}/G_omega"] == printed(g["G_omega"])
-            # move q2's slider: type 20 steps (2 pi / 400 each) into its number box (arrow keys
-            # would also move viser's camera, which the map click below projects with)
-            box_q2 = page.locator("[role=slider]").first.locator(
-                "xpath=ancestor::*[.//input[not(@type='hidden')]][1]").locator(
-                "input:not([type=hidden])").first
-            box_q2.fill(f"{20 * 2 * np.pi / 400:.6f}")
-            box_q2.press("Tab")
-            page.wait_for_function("""() => { const td = document.querySelector(
-                '#vg-pose td[data-q="q2"]'); return td && parseFloat(td.dataset.value) > 0.2; }""",
-                timeout=20000)
-            page.wait_for_timeout(500)  # the last key's update
-            q = page_q(page)
-            assert 0.2 < float(q["q2"]) < 0.5 and float(q["q3"]) == 0.0
-            rec = gains_json("-q", f"q2={q['q2']}", "-q", f"q3={q['q3']}")
-            shown = page_gains(page)
-            for name, g in rec["gains"].items():
-                for c in ("G_omega", "G_v", "G_m", "G_o"):
-                    assert shown[f"{name}/{c}"] == printed(g[c]), (name, c)
-            # ranked by |G_omega|
-            order = page.evaluate("""() => [...document.querySelectorAll(
-                '#vg-gains td[data-gain="G_omega"]')].map(td => td.textContent)""")
-            mags = [abs(float(x)) for x in order if x != "undefined"]
-            assert mags == sorted(mags, reverse=True)
-            not_blank(page, tmp_path / "page.png")
-            want = (1, 3)
-            title, q = click_cell(page, want, (6, 5))
-            import h5py
-
-            with h5py.File(tmp_path / "m.h5") as f:
-                ax2, ax3 = f["axes/q2"][()], f["axes/q3"][()]
-                G = f["gains/q2/G_omega"][()]
-            i, j = (int(t) for t in title.split("(")[1].split(")")[0].split(","))
-            assert (i, j) == want, title
-            assert float(q["q2"]) == ax2[i] and float(q["q3"]) == ax3[j]
-            shown = page_gains(page)
-            assert shown["q2/G_omega"] == printed(G[i, j])
-            rec = gains_json("-q", f"q2={q['q2']}", "-q", f"q3={q['q3']}")
-            assert shown["q3/G_omega"] == printed(rec["gains"]["q3"]["G_omega"])
+            yield page
             ctx.close()
     finally:
         rc = stop(proc)
         shutil.rmtree(profile, ignore_errors=True)
     assert rc == 130
+
+
+@pytest.mark.slow
+def test_page_slider_gains_map_click_screenshot(tmp_path: Path) -> None:
+    with map_page(tmp_path, MODEL, "q2=-0.6:0.6:6", "q3=-0.6:0.6:5", "m.h5") as page:
+        page.wait_for_selector("#vg-gains td[data-gain]", state="attached", timeout=30000)
+        # every gain at the start pose as velgain gains prints it
+        start_rec = gains_json()
+        shown = page_gains(page)
+        for name, g in start_rec["gains"].items():
+            assert shown[f"{name}/G_omega"] == printed(g["G_omega"])
+        # move q2's slider: type 20 steps (2 pi / 400 each) into its number box (arrow keys
+        # would also move viser's camera, which the map click below projects with)
+        box_q2 = page.locator("[role=slider]").first.locator(
+            "xpath=ancestor::*[.//input[not(@type='hidden')]][1]").locator(
+            "input:not([type=hidden])").first
+        box_q2.fill(f"{20 * 2 * np.pi / 400:.6f}")
+        box_q2.press("Tab")
+        page.wait_for_function("""() => { const td = document.querySelector(
+            '#vg-pose td[data-q="q2"]'); return td && parseFloat(td.dataset.value) > 0.2; }""",
+            timeout=20000)
+        page.wait_for_timeout(500)  # the last key's update
+        q = page_q(page)
+        assert 0.2 < float(q["q2"]) < 0.5 and float(q["q3"]) == 0.0
+        rec = gains_json("-q", f"q2={q['q2']}", "-q", f"q3={q['q3']}")
+        shown = page_gains(page)
+        for name, g in rec["gains"].items():
+            for c in ("G_omega", "G_v", "G_m", "G_o"):
+                assert shown[f"{name}/{c}"] == printed(g[c]), (name, c)
+        # ranked by |G_omega|
+        order = page.evaluate("""() => [...document.querySelectorAll(
+            '#vg-gains td[data-gain="G_omega"]')].map(td => td.textContent)""")
+        mags = [abs(float(x)) for x in order if x != "undefined"]
+        assert mags == sorted(mags, reverse=True)
+        not_blank(page, tmp_path / "page.png")
+        want = (1, 3)
+        title, q = click_cell(page, want, (6, 5))
+        import h5py
+
+        with h5py.File(tmp_path / "m.h5") as f:
+            ax2, ax3 = f["axes/q2"][()], f["axes/q3"][()]
+            G = f["gains/q2/G_omega"][()]
+        i, j = (int(t) for t in title.split("(")[1].split(")")[0].split(","))
+        assert (i, j) == want, title
+        assert float(q["q2"]) == ax2[i] and float(q["q3"]) == ax3[j]
+        shown = page_gains(page)
+        assert shown["q2/G_omega"] == printed(G[i, j])
+        rec = gains_json("-q", f"q2={q['q2']}", "-q", f"q3={q['q3']}")
+        assert shown["q3/G_omega"] == printed(rec["gains"]["q3"]["G_omega"])
 
 
 @pytest.mark.slow
@@ -207,39 +215,21 @@ def test_spatial_map_shows_g_min_and_a_click_poses_there(tmp_path: Path) -> None
     """A spatial map written with default options (vector gains, G_min, G_min_omega) is
     loaded, its G_min (∞-norm) shown first, and a click on a cell poses the robot there with
     the file's G_min at that cell."""
-    from playwright.sync_api import sync_playwright
+    with map_page(tmp_path, "spatial_double_pendulum", "hx=-0.5:0.5:6", "hy=-0.5:0.5:5",
+                  "s.h5") as page:
+        page.wait_for_selector("#vg-map", state="attached", timeout=30000)
+        page.wait_for_timeout(500)
+        not_blank(page, tmp_path / "spatial.png")
+        want = (4, 1)
+        title, q = click_cell(page, want, (6, 5))
+        import h5py
 
-    assert os.access(CHROMIUM, os.X_OK), f"the browser test needs {CHROMIUM}: make chromium"
-    model = "spatial_double_pendulum"
-    subprocess.run([*VELGAIN, "map", model, "--x", "hx=-0.5:0.5:6", "--y", "hy=-0.5:0.5:5",
-                    "-o", "s.h5"], cwd=tmp_path, check=True, capture_output=True)
-    proc, url = start(model, "--map", "s.h5", cwd=tmp_path)
-    profile = tempfile.mkdtemp(dir=tmp_path)
-    try:
-        with sync_playwright() as pw:
-            ctx = pw.chromium.launch_persistent_context(
-                profile, executable_path=CHROMIUM, args=ARGS, headless=True,
-                viewport={"width": 1400, "height": 850})
-            page = ctx.new_page()
-            page.goto(url)
-            page.wait_for_selector("#vg-map", state="attached", timeout=30000)
-            page.wait_for_timeout(500)
-            not_blank(page, tmp_path / "spatial.png")
-            want = (4, 1)
-            title, q = click_cell(page, want, (6, 5))
-            import h5py
-
-            with h5py.File(tmp_path / "s.h5") as f:
-                hx, hy, G = f["axes/hx"][()], f["axes/hy"][()], f["G_min/inf"][()]
-            i, j = (int(t) for t in title.split("(")[1].split(")")[0].split(","))
-            assert (i, j) == want, title
-            assert float(q["hx"]) == hx[i] and float(q["hy"]) == hy[j]
-            assert f"map G_min/inf = {G[i, j]:.6g}" in title, title
-            ctx.close()
-    finally:
-        rc = stop(proc)
-        shutil.rmtree(profile, ignore_errors=True)
-    assert rc == 130
+        with h5py.File(tmp_path / "s.h5") as f:
+            hx, hy, G = f["axes/hx"][()], f["axes/hy"][()], f["G_min/inf"][()]
+        i, j = (int(t) for t in title.split("(")[1].split(")")[0].split(","))
+        assert (i, j) == want, title
+        assert float(q["hx"]) == hx[i] and float(q["hy"]) == hy[j]
+        assert f"map G_min/inf = {G[i, j]:.6g}" in title, title
 
 
 @pytest.mark.slow
