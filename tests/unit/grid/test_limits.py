@@ -72,6 +72,7 @@ def test_sweep_path_warns_past_the_limits(dpl):
     assert said == [f"path joint {past('2', '3')} (values outside them are evaluated all the same)"]
 
 
+@pytest.mark.slow  # (a few seconds: the whole suite runs it, make test-fast not)
 def test_check_controller_balance_verify_warn(dpl, tmp_path):
     p = problem_from(DPL_XML, SPEC + 'check: [{joint: hip, over: {hip: "-3:3:31"}, max: 0}]\n',
                      tmp_path, "dplc")
@@ -88,6 +89,7 @@ def test_check_controller_balance_verify_warn(dpl, tmp_path):
     assert said == ["joint 'hip' = 3 rad is outside its range [-1, 1]"]
 
 
+@pytest.mark.slow  # (a few seconds: the whole suite runs it, make test-fast not)
 def test_cli_sweep_check_controller_warn(tmp_path, capsys):
     xml = tmp_path / "dpl.xml"
     xml.write_text(DPL_XML)

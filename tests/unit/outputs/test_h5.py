@@ -491,6 +491,7 @@ def test_auto_compression_only_where_it_pays(tmp_path):
                 {"lzf": "lzf", "none": None}[c]
 
 
+@pytest.mark.slow  # (a few seconds: the whole suite runs it, make test-fast not)
 def test_auto_streamed_map_equals_the_lzf_file(tmp_path, monkeypatch):
     """A map streamed in several blocks under ``auto``: the same values, names,
     attributes and scales as under ``lzf``; its float datasets made at the first block (whose

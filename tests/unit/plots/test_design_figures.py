@@ -92,6 +92,7 @@ def test_three_joint_region_holds_the_third_at_its_middle_value(tmp_path, saved)
     assert "q1 = 0.2333 rad held" in texts(saved[1])
 
 
+@pytest.mark.slow  # (a few seconds: the whole suite runs it, make test-fast not)
 def test_cli_optimize_and_study_plot_a_one_joint_region(tmp_path):
     from velgain_cli.cli.core import main
 

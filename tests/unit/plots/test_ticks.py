@@ -78,6 +78,7 @@ def test_3d_panel_labels_apart_corners_included():
     assert min_gap(fig) >= GAP
 
 
+@pytest.mark.slow  # (a few seconds: the whole suite runs it, make test-fast not)
 def test_study_figure_with_narrow_bounds_has_readable_ticks(tmp_path, monkeypatch):
     from velgain_cli.bind import build_problem
     from velgain_cli.design.study import run_study, sensitivity
