@@ -17,11 +17,10 @@ from velgain_cli.runtime import workers
 
 
 def test_usable_cpus_follows_the_affinity(monkeypatch):
-    if not hasattr(os, "sched_getaffinity"):
-        pytest.skip("this platform has no processor affinity")  # (Linux CI has one)
-    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {3})
+    """The affinity decides (set here, also where the platform has none)."""
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {3}, raising=False)
     assert workers.usable_cpus() == 1
-    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 2, 5})
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 2, 5}, raising=False)
     assert workers.usable_cpus() == 3
 
 
