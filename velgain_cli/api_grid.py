@@ -25,6 +25,7 @@ from velgain_cli.grid import (
     SummaryRow,
     base_configuration,
     map_in_blocks,
+    noted_bits,
     parse_axis,
     parse_gains,
     plan_grid,
@@ -93,6 +94,11 @@ class GridRun:
     def status_counts(self) -> dict[int, int]:
         """status bit → the number of points carrying it."""
         return status_counts(self.status)
+
+    def noted_bits(self) -> int:
+        """The status bits that leave none of this run's results undefined (bit 16 where the
+        run has no T_c: :func:`~velgain_cli.grid.summary.noted_bits`)."""
+        return noted_bits(self.grid.fields)
 
     def summary(self) -> tuple[list[SummaryRow], int]:
         """The summary table's rows and the number of points with undefined gains: per

@@ -68,6 +68,31 @@ def test_sweep_summary_counts_undefined_values_by_reason(tmp_path, capsys):
     assert f"{low} point(s), status {LOW_COM}:" in out
 
 
+
+def test_a_bit_that_leaves_every_asked_value_defined_is_a_note_not_an_undefined_value(tmp_path,
+                                                                                     capsys):
+    """The same sweep asking for G_omega alone: the 10 points where the CoM is not above the
+    contact still carry bit 16 (the frozen robot does not topple), but no value asked for is
+    NaN there, so the summary counts no undefined value and says the bit apart."""
+    from velgain_cli.status import LOW_COM
+
+    (tmp_path / "p.xml").write_text(two_r_xml(1.0, 0.05, 0.1, 0.0, 2.0, 0.05, 0.5, 0.2))
+    (tmp_path / "p.yaml").write_text("contact: {type: point, joint: q1}\nactuated: [q2]\n")
+    low = sum(1 for k in range(31) if math.cos(0.1 * k) <= -0.5)
+    s = vg.sweep(vg.load(str(tmp_path / "p.xml")), param="q2=0:3:31", gains="G_omega,G_v")
+    nan = np.zeros(31, bool)
+    for (g, _), arr in s.grid.fields.items():
+        if g != "status":
+            nan |= np.isnan(np.asarray(arr, float).reshape(31, -1)).any(axis=1)
+    assert not nan.any() and s.summary()[1] == 0
+    st = s.grid.fields[("status", "")]
+    assert int(np.count_nonzero(st & LOW_COM)) == low
+    assert main(["sweep", str(tmp_path / "p.xml"), "--param", "q2=0:3:31", "--gains",
+                 "G_omega,G_v"]) == 0
+    out = capsys.readouterr().out
+    assert "undefined value" not in out
+    assert f"{low} point(s) with status {LOW_COM}, every value asked for defined" in out
+
 def test_summary_share_columns_only_where_they_mean_something(tmp_path):
     """'share <= -0.1' is G_omega's band; 'reversed sign' a positive G_omega (or G_o, which has
     its sign); a positive G_v or G_m is not reversed."""

@@ -198,13 +198,19 @@ def summary(problem: Any, run: Any, output: Path | None, plot: Path | None) -> N
     for r in rows:
         t.add_row(*summary_cells(r))
     con.print(t)
-    if bad:
+    counts, noted = run.status_counts(), run.noted_bits()
+    where = f"bits per point in {output}:/status" if output else "-o FILE writes /status per point"
+    if bad or any(bit & noted for bit in counts):
         from velgain_cli.status import REASONS
-
-        where = f"bits per point in {output}:/status" if output else "-o FILE writes /status per point"
+    if bad:
         con.parts((f"{bad} point(s) with an undefined value (NaN; {where}):", "yellow"))
-        for bit, k in run.status_counts().items():
-            con.print(f"  {k} point(s), status {bit}: {REASONS[bit]}", markup=False)
+        for bit, k in counts.items():
+            if not bit & noted:
+                con.print(f"  {k} point(s), status {bit}: {REASONS[bit]}", markup=False)
+    for bit, k in counts.items():  # bits that leave every value asked for defined
+        if bit & noted:
+            con.print(f"{k} point(s) with status {bit}, every value asked for defined "
+                      f"({where}): {REASONS[bit]}", markup=False)
     wrote(con, [("HDF5", output), ("figure", plot)])
 
 

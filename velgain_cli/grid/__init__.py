@@ -32,7 +32,13 @@ if TYPE_CHECKING:  # for the type checkers; at run time each name is imported wh
         zero_crossings_series,
     )
     from velgain_cli.grid.run import GridArrays, check_size, plan_grid, position_gain, run_grid
-    from velgain_cli.grid.summary import SummaryRow, SummaryStats, status_counts, summary_rows
+    from velgain_cli.grid.summary import (
+        SummaryRow,
+        SummaryStats,
+        noted_bits,
+        status_counts,
+        summary_rows,
+    )
 
 #: public name → the module of this package that defines it: a name is imported when first
 #: used, so that ``velgain_cli.grid.axes`` (what a spec's check rules need to be validated)
@@ -62,6 +68,7 @@ _EXPORTS = {
     "run_grid": "run",
     "SummaryRow": "summary",
     "SummaryStats": "summary",
+    "noted_bits": "summary",
     "status_counts": "summary",
     "summary_rows": "summary",
 }
@@ -79,7 +86,8 @@ def __getattr__(name: str):
 
 __all__ = ["Axis", "AxisSpec", "ColumnCrossings", "GridArrays", "Sink", "StreamedMap", "SummaryRow",
            "SummaryStats",
-           "base_configuration", "check_size", "check_within", "crossable", "make_axis", "map_in_blocks",
+           "base_configuration", "check_size", "check_within", "crossable", "make_axis",
+           "map_in_blocks", "noted_bits",
            "parse_axis", "parse_gains", "plan_grid", "position_gain", "run_grid", "status_counts",
            "summary_rows", "sweep_in_blocks", "zero_crossings", "zero_crossings_1d",
            "zero_crossings_2d", "zero_crossings_series"]

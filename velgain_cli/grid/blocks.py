@@ -24,7 +24,7 @@ from velgain_cli.arguments import arg
 from velgain_cli.errors import BudgetError
 from velgain_cli.grid.axes import Axis
 from velgain_cli.grid.crossings import ColumnCrossings, _crossings, _masks, column_crossings, crossable
-from velgain_cli.grid.summary import SummaryStats
+from velgain_cli.grid.summary import SummaryStats, noted_bits
 from velgain_cli.model import joint_id
 from velgain_cli.names import ZERO_TOL
 from velgain_cli.problem import Problem
@@ -68,9 +68,15 @@ class StreamedMap:
     undefined: int
     zero_counts: dict
     reasons: dict  # status bit -> points with that bit
+    noted: int = 0  # the bits that leave none of the results undefined (noted_bits)
 
     def status_counts(self) -> dict[int, int]:
         return dict(self.reasons)
+
+    def noted_bits(self) -> int:
+        """The status bits that leave none of this map's results undefined
+        (:func:`~velgain_cli.grid.summary.noted_bits`)."""
+        return self.noted
 
     def summary(self) -> tuple[list, int]:
         """The summary table's rows (:class:`~velgain_cli.grid.summary.SummaryRow`, numbers)
@@ -195,7 +201,7 @@ def map_in_blocks(problem: Problem, ax_x: Axis, ax_y: Axis, base: np.ndarray,
                 row_zero[key] + [np.column_stack([px, ax_y.values[c]])]).reshape(-1, 2)
     rows, bad = stats.rows(zero)
     return StreamedMap((ax_x, ax_y), (nx, ny), rows, bad, {k: len(v) for k, v in zero.items()},
-                       dict(stats.reasons)), zero
+                       dict(stats.reasons), noted_bits(one)), zero
 
 
 def sweep_in_blocks(problem: Problem, axes: list[Axis], base: np.ndarray,

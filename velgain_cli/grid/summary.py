@@ -10,7 +10,7 @@ import numpy as np
 
 from velgain_cli.grid.run import GridArrays
 from velgain_cli.names import ZERO_TOL
-from velgain_cli.status import REASONS
+from velgain_cli.status import LOW_COM, REASONS
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,9 +97,9 @@ class SummaryStats:
                     st[5] += int(np.count_nonzero(v <= -0.1))
                     st[6] += int(np.count_nonzero(v > ZERO_TOL))
         st = np.asarray(fields[("status", "")], int)
-        self.bad += int(np.count_nonzero(st))
         for bit, k in status_counts(st).items():
             self.reasons[bit] = self.reasons.get(bit, 0) + k
+        self.bad += int(np.count_nonzero(st & ~noted_bits(fields)))
 
     def rows(self, zero: dict) -> tuple[list[SummaryRow], int]:
         """The rows (numbers, NaN where a column does not apply) and the undefined points."""
@@ -127,6 +127,13 @@ def _squares(arr: np.ndarray) -> np.ndarray:
     return sq
 
 
+def noted_bits(fields) -> int:
+    """The status bits of these results that leave none of them undefined: LOW_COM (the frozen
+    robot does not topple) makes only T_c NaN, so where a run has no T_c among its results
+    it is a note on the point, not an undefined value."""
+    return 0 if ("T_c", "") in fields else LOW_COM
+
+
 def status_counts(status: np.ndarray) -> dict[int, int]:
     """status bit → the number of points carrying it (bits that occur only)."""
     st = np.asarray(status, int)
@@ -144,4 +151,4 @@ def summary_rows(grid: GridArrays, wanted, zero: dict) -> tuple[list[SummaryRow]
     return st.rows(zero)
 
 
-__all__ = ["SummaryRow", "SummaryStats", "status_counts", "summary_rows"]
+__all__ = ["SummaryRow", "SummaryStats", "noted_bits", "status_counts", "summary_rows"]
