@@ -52,15 +52,14 @@ def frozen_linearisation(
     Returns:
         h (N,) [m], G (N, k) [m].
     """
-    cz = c @ frame.up
+    h = toppling_height(c, H_pp, frame, mass, rate)
     G_v = _along(frame.xhat, dc)
     if rate is None:
-        return cz, G_v
+        return h, G_v
     r = rate @ frame.xhat
     cx = c @ frame.xhat
     with np.errstate(divide="ignore", invalid="ignore"):
         kappa = mass * r * cx / H_pp
-    h = cz + r + 2.0 * kappa * cx
     if dvp is None:
         return h, G_v - kappa[:, None] * (_along(frame.up, dc) + cx[:, None] * dphi)
     with np.errstate(divide="ignore", invalid="ignore"):
